@@ -1,0 +1,5 @@
+import sys
+
+from laserpose.cli import main
+
+sys.exit(main())

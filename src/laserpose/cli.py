@@ -1,0 +1,250 @@
+"""The command line: ``laserpose optimize | compare | demo | verify``.
+
+Bad input exits 2 with one line naming file and line (SPEC 7); outputs are
+written to temporary files and moved into place only when complete and
+verified.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from laserpose import __version__
+from laserpose.energy import KINETIC_MODES
+from laserpose.errors import InputError, VerifyError
+from laserpose.plan import METHODS
+
+
+def _machine(spec: str):
+    from laserpose.machine import load_machine
+    return load_machine(spec)
+
+
+def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
+    p.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH",
+                   help="machine preset or TOML file (default: esamo-2545)")
+    if kinetic:
+        p.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute",
+                       help="cost of kinetic-energy changes (default: absolute)")
+    p.add_argument("--format", choices=None, default=None, help="input format (default: by extension)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="laserpose",
+                                 description="Minimum-energy B/C poses and NC programs for 5-axis laser cutting.")
+    ap.add_argument("--version", action="version", version=f"laserpose {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    o = sub.add_parser("optimize", help="poses, NC program, axes CSV and summary of a CL file")
+    o.add_argument("cl_file")
+    _common(o)
+    o.add_argument("--method", choices=METHODS, default="global")
+    o.add_argument("--nc", metavar="OUT", help="write the NC program")
+    o.add_argument("--axes-csv", metavar="OUT", help="write the axes CSV")
+    o.add_argument("--summary-json", metavar="OUT", help="write the summary JSON")
+    _nc_options(o)
+
+    c = sub.add_parser("compare", help="both methods side by side (the paper's table)")
+    c.add_argument("cl_file")
+    _common(c)
+
+    d = sub.add_parser("demo", help="the paper-like demo loop: comparison and all outputs")
+    d.add_argument("--out", default="laserpose-demo", metavar="DIR")
+    d.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH")
+    d.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute")
+    return ap
+
+
+def _nc_options(p: argparse.ArgumentParser) -> None:
+    from laserpose.machine import DIALECTS
+    p.add_argument("--dialect", choices=DIALECTS, default=None,
+                   help="controller dialect (default: the machine file's [nc] dialect, else linuxcnc)")
+    p.add_argument("--rapid", choices=("g1", "g0"), default="g1",
+                   help="rapid moves as G1 at the rapid feed (default) or G0")
+    p.add_argument("--block-numbers", action="store_true", help="number the blocks N10, N20, ...")
+
+
+def _fmt_table(rows: list[list[str]]) -> str:
+    widths = [max(len(r[q]) for r in rows) for q in range(len(rows[0]))]
+    out = []
+    for k, r in enumerate(rows):
+        out.append("  ".join(v.ljust(widths[0]) if q == 0 else v.rjust(widths[q]) for q, v in enumerate(r)))
+        if k == 0:
+            out.append("  ".join("-" * w for w in widths))
+    return "\n".join(out)
+
+
+def _short_summary(s: dict) -> str:
+    return (f"{s['method']}: {s['points']} points, energy {s['total_energy_j']:.3f} J "
+            f"(friction {s['friction_energy_j']:.3f}, kinetic {s['kinetic_energy_j']:.3f}), "
+            f"cycle time {s['cycle_time_s']:.3f} s, largest step B {s['max_step_b_deg']:.3f} deg, "
+            f"C {s['max_step_c_deg']:.3f} deg, swings {s['swings']}")
+
+
+def _nc_bytes(res, args, machine) -> bytes:
+    from laserpose.post import DIALECTS, NCOptions, write_program
+    nc = machine.nc
+    dialect = DIALECTS[getattr(args, "dialect", None) or nc.dialect]
+    opts = NCOptions(rapid=getattr(args, "rapid", "g1"), block_numbers=getattr(args, "block_numbers", False),
+                     laser_on=nc.laser_on, laser_off=nc.laser_off, pierce_dwell_s=nc.pierce_dwell_s,
+                     retract_mm=nc.retract_mm)
+    return write_program(res, dialect, opts)
+
+
+def _check_nc(data: bytes, res, out_path: str) -> None:
+    """Replay the program just written against its CL data before it is moved into place."""
+    from laserpose.checks import check_written_program
+    check_written_program(data, res, out_path)
+
+
+def cmd_optimize(args) -> int:
+    from laserpose.io_util import atomic_outputs, check_output_path
+    from laserpose.plan import optimize
+    from laserpose.readers import read_cl
+    from laserpose.summary import summarize
+    from laserpose.writers import axes_csv_bytes, summary_json_bytes
+
+    outs = [p for p in (args.nc, args.axes_csv, args.summary_json) if p]
+    for p in outs:
+        check_output_path(p, [args.cl_file])
+    if len(set(map(os.path.abspath, outs))) != len(outs):
+        raise InputError("two outputs name the same file")
+    machine = _machine(args.machine)
+    cl = read_cl(args.cl_file, args.format)
+    for w in cl.warnings:
+        print(f"laserpose: warning: {w}", file=sys.stderr)
+    res = optimize(cl, machine, args.method, args.kinetic)
+    s = summarize(res)
+    with atomic_outputs() as ao:
+        if args.nc:
+            data = _nc_bytes(res, args, machine)
+            _check_nc(data, res, args.nc)
+            ao.write(args.nc, data)
+        if args.axes_csv:
+            ao.write(args.axes_csv, axes_csv_bytes(res))
+        if args.summary_json:
+            ao.write(args.summary_json, summary_json_bytes(s))
+    print(_short_summary(s))
+    return 0
+
+
+def compare_rows(summaries: dict) -> list[list[str]]:
+    """The comparison table: local, global and the reduction (paper's section 5.2)."""
+    loc, glo = summaries.get("local"), summaries["global"]
+    rows = [["", "local", "global", "reduction"]]
+    spec = [("total energy [J]", "total_energy_j", "{:.3f}"), ("friction energy [J]", "friction_energy_j", "{:.3f}"),
+            ("kinetic energy [J]", "kinetic_energy_j", "{:.3f}"), ("cycle time [s]", "cycle_time_s", "{:.3f}"),
+            ("largest |dB| [deg]", "max_step_b_deg", "{:.3f}"), ("largest |dC| [deg]", "max_step_c_deg", "{:.3f}"),
+            ("swings (|dC| > 90 deg)", "swings", "{:d}")]
+    for label, key, fmt in spec:
+        g = glo[key]
+        if isinstance(loc, str):
+            rows.append([label, loc if key == "total_energy_j" else "-", fmt.format(g), "n/a"])
+            continue
+        lv = loc[key]
+        if isinstance(lv, float) and lv != 0:
+            red = f"{100.0 * (lv - g) / lv:.1f} %"
+        else:
+            red = "n/a" if key != "swings" else ""
+        rows.append([label, fmt.format(lv), fmt.format(g), red])
+    return rows
+
+
+def run_both(cl, machine, mode):
+    """Results of both methods; ``local`` may be a message when it is infeasible."""
+    from laserpose.errors import InfeasibleError
+    from laserpose.plan import build_plan, choose, node_error, optimize, result_of
+    plan = build_plan(cl, machine)
+    results = {"global": optimize(cl, machine, "global", mode, plan=plan)}
+    try:
+        choice = choose(plan, machine, "local", mode)
+        results["local"] = result_of(cl, plan, machine, choice, "local", mode)
+    except InfeasibleError as exc:
+        err = node_error(cl, plan, exc)
+        results["local"] = f"infeasible at line {err.line}"
+    return results
+
+
+def cmd_compare(args) -> int:
+    from laserpose.readers import read_cl
+    from laserpose.summary import summarize
+    machine = _machine(args.machine)
+    cl = read_cl(args.cl_file, args.format)
+    for w in cl.warnings:
+        print(f"laserpose: warning: {w}", file=sys.stderr)
+    results = run_both(cl, machine, args.kinetic)
+    sums = {k: (summarize(v) if not isinstance(v, str) else v) for k, v in results.items()}
+    print(f"{cl.path}: {cl.n} points, {len(cl.labels)} contour(s), machine {machine.name}, "
+          f"kinetic {args.kinetic}")
+    print(_fmt_table(compare_rows(sums)))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from laserpose.demo import demo_csv_text
+    from laserpose.io_util import atomic_outputs
+    from laserpose.clcsv import parse_cl_csv
+    from laserpose.summary import summarize
+    from laserpose.writers import axes_csv_bytes, summary_json_bytes
+
+    machine = _machine(args.machine)
+    out = args.out
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise InputError("output path exists and is not a folder", path=out)
+    parent = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(parent):
+        raise InputError("output folder's parent does not exist", path=out)
+    os.makedirs(out, exist_ok=True)
+    text = demo_csv_text()
+    cl_path = os.path.join(out, "demo-loop.csv")
+    cl = parse_cl_csv(text, cl_path)
+    results = run_both(cl, machine, args.kinetic)
+    sums = {}
+    with atomic_outputs() as ao:
+        ao.write(cl_path, text.encode())
+        for method, res in results.items():
+            if isinstance(res, str):
+                continue
+            s = summarize(res)
+            sums[method] = s
+            data = _nc_bytes(res, args, machine)
+            nc_path = os.path.join(out, f"{method}.ngc")
+            _check_nc(data, res, nc_path)
+            ao.write(nc_path, data)
+            ao.write(os.path.join(out, f"{method}-axes.csv"), axes_csv_bytes(res))
+            ao.write(os.path.join(out, f"{method}-summary.json"), summary_json_bytes(s))
+    for k, v in results.items():
+        if isinstance(v, str):
+            sums[k] = v
+    print(f"laserpose demo: a closed loop of {cl.n} CL points on a domed part "
+          f"(like Wu, Deng, Hu 2013, Fig. 4), machine {machine.name}")
+    print(_fmt_table(compare_rows(sums)))
+    print(f"wrote {out}/: demo-loop.csv, and for each method: METHOD.ngc, METHOD-axes.csv, METHOD-summary.json")
+    return 0
+
+
+COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 1 internal, 2 input/usage, 3 verify)."""
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except InputError as exc:
+        print(f"laserpose: error: {exc}", file=sys.stderr)
+        return 2
+    except VerifyError as exc:
+        print(f"laserpose: verify: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("laserpose: interrupted; no output written", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an internal failure, not the user's input
+        if os.environ.get("LASERPOSE_DEBUG"):
+            raise
+        print(f"laserpose: internal error: {type(exc).__name__}: {exc} "
+              f"(set LASERPOSE_DEBUG=1 for a traceback)", file=sys.stderr)
+        return 1

@@ -1,0 +1,114 @@
+"""File helpers at the edge: reading with clear errors, atomic writes."""
+
+from __future__ import annotations
+
+import os
+import signal
+import tempfile
+from contextlib import contextmanager
+
+from laserpose.errors import InputError
+
+
+def read_bytes_file(path: str, what: str = "file", hint: str = "") -> bytes:
+    """Read a whole file; missing files, directories and permissions give an InputError."""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except FileNotFoundError:
+        extra = f" ({hint})" if hint else ""
+        raise InputError(f"{what} not found{extra}", path=path) from None
+    except IsADirectoryError:
+        raise InputError(f"{what} is a directory", path=path) from None
+    except PermissionError:
+        raise InputError(f"no permission to read the {what}", path=path) from None
+    except OSError as exc:
+        raise InputError(f"cannot read the {what}: {exc.strerror}", path=path) from None
+
+
+def decode_utf8(data: bytes, path: str) -> str:
+    """UTF-8 text (a BOM is dropped); other encodings are refused with the line."""
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise InputError(f"not UTF-8 text (byte 0x{data[exc.start]:02x}); save the file as UTF-8",
+                         path=path, line=line, column=col) from None
+
+
+def read_text_file(path: str, what: str = "file", hint: str = "") -> str:
+    """Read a UTF-8 text file (see :func:`read_bytes_file` and :func:`decode_utf8`)."""
+    return decode_utf8(read_bytes_file(path, what, hint), path)
+
+
+def check_output_path(path: str, inputs: list[str]) -> None:
+    """Refuse an output path whose folder is missing, or that would overwrite an input."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError("output folder does not exist", path=path)
+    if os.path.isdir(path):
+        raise InputError("output path is a directory", path=path)
+    for inp in inputs:
+        try:
+            if os.path.exists(path) and os.path.samefile(path, inp):
+                raise InputError("output would overwrite the input file", path=path)
+        except OSError:
+            pass
+
+
+class AtomicOutputs:
+    """Collects outputs and moves them into place only when all are complete.
+
+    Each output is written to a temporary file in its own folder; ``commit``
+    renames them all; anything else (an error, SIGINT, SIGTERM) removes them.
+    """
+
+    def __init__(self):
+        self._pending: list[tuple[str, str]] = []
+
+    def write(self, path: str, data: bytes) -> str:
+        """Write ``data`` to a temporary file beside ``path``; returns the temporary path."""
+        folder = os.path.dirname(os.path.abspath(path)) or "."
+        fd, tmp = tempfile.mkstemp(prefix=".laserpose-", suffix=".tmp", dir=folder)
+        self._pending.append((tmp, path))
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        return tmp
+
+    def commit(self) -> None:
+        for tmp, path in self._pending:
+            os.replace(tmp, path)
+        self._pending.clear()
+
+    def discard(self) -> None:
+        for tmp, _ in self._pending:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        self._pending.clear()
+
+
+@contextmanager
+def atomic_outputs():
+    """Context giving an :class:`AtomicOutputs`; SIGTERM is turned into a clean exit."""
+    outs = AtomicOutputs()
+    old = signal.getsignal(signal.SIGTERM)
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        old = None
+    try:
+        yield outs
+        outs.commit()
+    finally:
+        outs.discard()
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)

@@ -1,0 +1,39 @@
+"""One registry of CL readers, chosen by ``--format`` or by the file's extension."""
+
+from __future__ import annotations
+
+import os
+from typing import Callable
+
+from laserpose.clcsv import parse_cl_csv
+from laserpose.errors import InputError
+from laserpose.io_util import read_text_file
+from laserpose.model import CLData
+
+# format name -> (parser of text, extensions)
+READERS: dict[str, tuple[Callable[[str, str], CLData], tuple[str, ...]]] = {
+    "csv": (parse_cl_csv, (".csv", ".txt", ".cl.csv")),
+}
+
+
+def register(name: str, parser: Callable[[str, str], CLData], extensions: tuple[str, ...]) -> None:
+    READERS[name] = (parser, extensions)
+
+
+def format_of(path: str, fmt: str | None) -> str:
+    if fmt:
+        if fmt not in READERS:
+            raise InputError(f"unknown format {fmt!r} (one of: {', '.join(READERS)})", path=path)
+        return fmt
+    ext = os.path.splitext(path)[1].lower()
+    for name, (_, exts) in READERS.items():
+        if ext in exts:
+            return name
+    return "csv"
+
+
+def read_cl(path: str, fmt: str | None = None) -> CLData:
+    """Read CL data of any registered format."""
+    name = format_of(path, fmt)
+    text = read_text_file(path, what="CL file")
+    return READERS[name][0](text, path)
