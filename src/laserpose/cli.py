@@ -28,7 +28,8 @@ def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
     if kinetic:
         p.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute",
                        help="cost of kinetic-energy changes (default: absolute)")
-    p.add_argument("--format", choices=None, default=None, help="input format (default: by extension)")
+    p.add_argument("--format", choices=("csv", "apt"), default=None,
+                   help="CL input format (default: by extension: .apt/.cl/.cls are APT, others CSV)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -112,7 +113,7 @@ def cmd_optimize(args) -> int:
     if len(set(map(os.path.abspath, outs))) != len(outs):
         raise InputError("two outputs name the same file")
     machine = _machine(args.machine)
-    cl = read_cl(args.cl_file, args.format)
+    cl = read_cl(args.cl_file, args.format, machine)
     for w in cl.warnings:
         print(f"laserpose: warning: {w}", file=sys.stderr)
     res = optimize(cl, machine, args.method, args.kinetic)
@@ -171,7 +172,7 @@ def cmd_compare(args) -> int:
     from laserpose.readers import read_cl
     from laserpose.summary import summarize
     machine = _machine(args.machine)
-    cl = read_cl(args.cl_file, args.format)
+    cl = read_cl(args.cl_file, args.format, machine)
     for w in cl.warnings:
         print(f"laserpose: warning: {w}", file=sys.stderr)
     results = run_both(cl, machine, args.kinetic)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from typing import Callable
 
+from laserpose.apt import parse_apt
 from laserpose.clcsv import parse_cl_csv
 from laserpose.errors import InputError
 from laserpose.io_util import read_text_file
@@ -12,7 +13,8 @@ from laserpose.model import CLData
 
 # format name -> (parser of text, extensions)
 READERS: dict[str, tuple[Callable[[str, str], CLData], tuple[str, ...]]] = {
-    "csv": (parse_cl_csv, (".csv", ".txt", ".cl.csv")),
+    "csv": (parse_cl_csv, (".csv", ".txt")),
+    "apt": (parse_apt, (".apt", ".cl", ".cls")),
 }
 
 
@@ -32,8 +34,17 @@ def format_of(path: str, fmt: str | None) -> str:
     return "csv"
 
 
-def read_cl(path: str, fmt: str | None = None) -> CLData:
-    """Read CL data of any registered format."""
+def read_cl(path: str, fmt: str | None = None, machine=None) -> CLData:
+    """Read CL data of any registered format.
+
+    With ``machine`` given, a CL feed (APT ``FEDRAT``) that differs from the
+    machine's feed adds a warning: the machine's feed defines the model.
+    """
     name = format_of(path, fmt)
     text = read_text_file(path, what="CL file")
-    return READERS[name][0](text, path)
+    cl = READERS[name][0](text, path)
+    feeds = cl.info.get("cl_feed_mm_min", [])
+    if machine is not None and any(f != machine.feed_mm_min for f in feeds):
+        cl.warnings.append(f"{path}: CL feed(s) {', '.join(f'{f:g}' for f in feeds)} mm/min differ from the "
+                           f"machine's {machine.feed_mm_min:g} mm/min; the machine's feed is used")
+    return cl
