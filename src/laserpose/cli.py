@@ -180,7 +180,29 @@ def cmd_compare(args) -> int:
     print(f"{cl.path}: {cl.n} points, {len(cl.labels)} contour(s), machine {machine.name}, "
           f"kinetic {args.kinetic}")
     print(_fmt_table(compare_rows(sums)))
+    if len(cl.labels) > 1:
+        print()
+        print(_fmt_table(contour_rows(sums)))
     return 0
+
+
+def contour_rows(summaries: dict) -> list[list[str]]:
+    """Per-contour energies and swings of both methods, plus the rapid moves."""
+    loc, glo = summaries.get("local"), summaries["global"]
+    rows = [["contour", "points", "local [J]", "global [J]", "reduction", "swings local", "swings global"]]
+    for k, gc in enumerate(glo["contours"]):
+        if isinstance(loc, dict):
+            lc = loc["contours"][k]
+            red = (f"{100.0 * (lc['total_energy_j'] - gc['total_energy_j']) / lc['total_energy_j']:.1f} %"
+                   if lc["total_energy_j"] != 0 else "n/a")
+            rows.append([gc["label"], str(gc["points"]), f"{lc['total_energy_j']:.3f}",
+                         f"{gc['total_energy_j']:.3f}", red, str(lc["swings"]), str(gc["swings"])])
+        else:
+            rows.append([gc["label"], str(gc["points"]), "-", f"{gc['total_energy_j']:.3f}", "n/a", "-",
+                         str(gc["swings"])])
+    lr = f"{loc['rapid_energy_j']:.3f}" if isinstance(loc, dict) else "-"
+    rows.append(["rapid moves", "", lr, f"{glo['rapid_energy_j']:.3f}", "", "", ""])
+    return rows
 
 
 def cmd_demo(args) -> int:
