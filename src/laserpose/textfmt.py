@@ -32,6 +32,11 @@ rounds ``fraction * 10**d`` in exact integer arithmetic, so no floating-point
 error is involved.  Supported magnitudes are ``|v| < 2**63`` (about 9.2e18);
 larger or non-finite values raise :class:`ValueError`.
 
+The kernel is compiled with ``parallel=True``: both passes (row lengths, then
+writing each row at its offset in one preallocated buffer) run over rows with
+``prange``, on as many threads as numba uses (``NUMBA_NUM_THREADS`` or
+``numba.set_num_threads`` limit it).
+
 Import cost
 -----------
 Importing this module only imports numpy.  numba is imported (and the cached
@@ -517,8 +522,12 @@ def fixed_lines_masked(
 
     Examples
     --------
+    Omit words whose value is unchanged from the previous row:
+
     >>> v = np.array([[1.0, 2.0], [1.0, 3.0]])
-    >>> fixed_lines_masked([b"X", b" Y"], v, [1, 1], v != [[np.nan, np.nan], v[0]])
+    >>> changed = np.ones(v.shape, dtype=bool)
+    >>> changed[1:] = v[1:] != v[:-1]
+    >>> fixed_lines_masked([b"X", b" Y"], v, [1, 1], changed)
     b'X1.0 Y2.0\\n Y3.0\\n'
     """
     prefixes, values, decimals, suffix = _check_fixed_args(
