@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_textfmt.py [--max-n 1000000] [--repeat 3]
+    python benchmarks/bench_textfmt.py [--max-n 1000000] [--repeat 3] [--skip-slow]
 
 Prints wall-clock seconds (best of ``--repeat`` runs) for n = 1e3 .. 1e6 rows:
 
@@ -77,6 +77,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-n", type=int, default=1_000_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--skip-slow", action="store_true", help="skip the pure-Python columns (shown as nan)"
+    )
     args = ap.parse_args(argv)
 
     rng = np.random.default_rng(0)
@@ -100,15 +103,21 @@ def main(argv=None):
         cc = csv_columns(n, rng)
         # naive Python at 1e6 rows takes seconds: run it once there
         rep_slow = 1 if n >= 1_000_000 else args.repeat
+        nan = float("nan")
+        if args.skip_slow:
+            def best_slow(fn, repeat):
+                return nan
+        else:
+            best_slow = best
         row = [
             best(lambda: tf.fixed_lines(PREFIXES, v, DECIMALS, engine="numba"), args.repeat),
-            best(lambda: tf.fixed_lines(PREFIXES, v, DECIMALS, engine="python"), rep_slow),
-            best(lambda: naive_nc(v), rep_slow),
+            best_slow(lambda: tf.fixed_lines(PREFIXES, v, DECIMALS, engine="python"), rep_slow),
+            best_slow(lambda: naive_nc(v), rep_slow),
             best(lambda: tf.roundtrip_csv_bytes(HEADER, cc, engine="polars"), args.repeat)
             if have_polars
-            else float("nan"),
-            best(lambda: tf.roundtrip_csv_bytes(HEADER, cc, engine="python"), rep_slow),
-            best(lambda: naive_csv(HEADER, cc), rep_slow),
+            else nan,
+            best_slow(lambda: tf.roundtrip_csv_bytes(HEADER, cc, engine="python"), rep_slow),
+            best_slow(lambda: naive_csv(HEADER, cc), rep_slow),
         ]
         print("%10d" % n + "".join("%16.4f" % t for t in row))
         sys.stdout.flush()
