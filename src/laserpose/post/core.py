@@ -50,10 +50,7 @@ class NCOptions:
 
 
 def _fmt_rows(prefix: str, values: np.ndarray, decimals, suffix: str = "") -> list[str]:
-    try:
-        from laserpose.textfmt import fixed_lines
-    except ImportError:  # pragma: no cover - until the bulk formatter lands
-        fixed_lines = _slow_fixed_lines
+    from laserpose.textfmt import fixed_lines
     if len(values) == 0:
         return []
     names = [" X", " Y", " Z", " B", " C", " F"][: values.shape[1]]
@@ -176,15 +173,3 @@ def _number(lines: list[str], dialect: Dialect) -> list[str]:
             k += 10
     return numbered
 
-
-def _slow_fixed_lines(prefixes, values, decimals, suffix):
-    rows = []
-    for row in values:
-        parts = []
-        for pre, v, d in zip(prefixes, row, decimals):
-            t = f"{v:.{d}f}"
-            if float(t) == 0:
-                t = t.lstrip("-")
-            parts.append(pre.decode() + t)
-        rows.append("".join(parts) + suffix.decode())
-    return "".join(rows).encode()
