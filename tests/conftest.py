@@ -1,0 +1,36 @@
+"""Shared fixtures: the paper's machine and made-up machines for the oracles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from laserpose.machine import load_machine
+
+
+@pytest.fixture(scope="session")
+def esamo():
+    """The built-in preset: the paper's ESAMO-2545 (section 5.1)."""
+    return load_machine("esamo-2545")
+
+
+@pytest.fixture(scope="session")
+def heavy(esamo):
+    """A made-up machine whose kinetic energy outweighs friction: large inertia, small torque.
+
+    Still feasible everywhere: |w| <= F/k_dl = 2 rad/s and M_max - k_E * 2 > 0.
+    """
+    return esamo.with_changes(inertia_b_kgm2=4.0, inertia_c_kgm2=12.0, torque_b_max_nm=0.3,
+                              torque_c_max_nm=0.3, k_e_b_nms=0.01, k_e_c_nms=0.01)
+
+
+@pytest.fixture(scope="session")
+def weak(esamo):
+    """A made-up machine with M_max / k_E = 1 rad/s below F / k_dl = 2 rad/s on both axes:
+    a segment turning an axis faster than 1 rad/s is infeasible."""
+    return esamo.with_changes(torque_b_max_nm=0.8, k_e_b_nms=0.8, torque_c_max_nm=1.8, k_e_c_nms=1.8)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20130103)

@@ -1,0 +1,202 @@
+"""Machine files (SPEC 5 and the [nc] table of SPEC 8)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+from laserpose.errors import InputError
+from laserpose.machine import load_machine, parse_machine_text
+
+BASE = {
+    "": {"name": '"ESAMO-2545"'},
+    "kinematics": {"type": '"head-bc"', "l1_mm": "300.0", "l2_mm": "800.0", "singular_tol_deg": "0.001"},
+    "limits": {"x_mm": "[0.0, 4500.0]", "y_mm": "[0.0, 2500.0]", "z_mm": "[0.0, 1000.0]",
+               "b_deg": "[-135.0, 135.0]", "c_deg": "[-360.0, 360.0]"},
+    "dynamics": {"feed_mm_min": "18000.0", "k_dl_mm_per_rad": "150.0", "mass_b_kg": "6.0", "mass_c_kg": "15.0",
+                 "inertia_b_kgm2": "0.06", "inertia_c_kgm2": "0.4", "torque_b_max_nm": "8.0",
+                 "torque_c_max_nm": "18.0", "k_e_b_nms": "0.8", "k_e_c_nms": "1.8"},
+}
+
+
+def toml(changes=None, drop=(), extra_tables=None):
+    """The SPEC's example file, with ``changes`` {"table.key": "toml value"} and ``drop`` keys."""
+    changes = dict(changes or {})
+    lines = []
+    tables = {t: dict(v) for t, v in BASE.items()}
+    for t, v in (extra_tables or {}).items():
+        tables.setdefault(t, {}).update(v)
+    for full, v in changes.items():
+        t, _, k = full.rpartition(".")
+        tables.setdefault(t, {})[k] = v
+    for t, keys in tables.items():
+        if t:
+            lines.append(f"[{t}]")
+        for k, v in keys.items():
+            full = f"{t}.{k}" if t else k
+            if full not in drop:
+                lines.append(f"{k} = {v}")
+    return "\n".join(lines) + "\n"
+
+
+def test_preset_has_the_papers_values():
+    m = load_machine("esamo-2545")
+    assert m.name == "ESAMO-2545"
+    assert (m.l1_mm, m.l2_mm) == (300.0, 800.0)
+    assert m.x_mm == (0.0, 4500.0) and m.y_mm == (0.0, 2500.0) and m.z_mm == (0.0, 1000.0)
+    assert m.b_deg == (-135.0, 135.0) and m.c_deg == (-360.0, 360.0)    # +-3/4 pi, +-2 pi
+    assert m.feed_mm_min == 18000.0 and m.feed_si == pytest.approx(0.3)  # F = 0.3 m/s
+    assert m.rapid_mm_min == 18000.0                                      # default: the feed
+    assert m.k_dl_si == pytest.approx(0.15)
+    assert (m.mass_b_kg, m.mass_c_kg) == (6.0, 15.0)
+    assert (m.inertia_b_kgm2, m.inertia_c_kgm2) == (0.06, 0.4)
+    assert (m.torque_b_max_nm, m.torque_c_max_nm) == (8.0, 18.0)
+    assert (m.k_e_b_nms, m.k_e_c_nms) == (0.8, 1.8)
+    assert m.singular_tol_deg == 0.001
+    assert m.nc.dialect == "linuxcnc" and m.nc.retract_mm == 0.0 and m.nc.pierce_dwell_s == 0.0
+    assert m.dynamics_vector() == pytest.approx((0.15, 0.06, 0.4, 8.0, 18.0, 0.8, 1.8))
+
+
+def test_example_file_parses_like_the_preset():
+    a = parse_machine_text(toml(), "m.toml")
+    b = load_machine("esamo-2545")
+    for f in ("name", "l1_mm", "l2_mm", "x_mm", "y_mm", "z_mm", "b_deg", "c_deg", "feed_mm_min", "rapid_mm_min",
+              "k_dl_mm_per_rad", "inertia_b_kgm2", "inertia_c_kgm2", "torque_b_max_nm", "torque_c_max_nm",
+              "k_e_b_nms", "k_e_c_nms", "singular_tol_deg", "mass_b_kg", "mass_c_kg"):
+        assert getattr(a, f) == getattr(b, f), f
+
+
+def test_load_from_path(tmp_path):
+    p = tmp_path / "my-machine.toml"
+    p.write_text(toml({"dynamics.rapid_mm_min": "40000"}, drop={"name"}))
+    m = load_machine(str(p))
+    assert m.rapid_mm_min == 40000.0 and isinstance(m.rapid_mm_min, float)
+    assert m.name == "my-machine"                       # name omitted: from the file name
+
+
+def test_missing_machine_file_names_the_path(tmp_path):
+    p = str(tmp_path / "nope.toml")
+    with pytest.raises(InputError) as ei:
+        load_machine(p)
+    assert p in str(ei.value)
+
+
+def test_optional_keys_may_be_omitted():
+    m = parse_machine_text(toml(drop={"name", "kinematics.singular_tol_deg", "dynamics.mass_b_kg",
+                                      "dynamics.mass_c_kg", "limits.x_mm", "limits.y_mm", "limits.z_mm"}), "m.toml")
+    assert m.singular_tol_deg == 0.001
+    assert m.x_mm == (-math.inf, math.inf) and m.z_mm == (-math.inf, math.inf)
+    assert m.mass_b_kg is None
+
+
+def test_integers_are_accepted_as_floats():
+    m = parse_machine_text(toml({"kinematics.l1_mm": "300", "limits.c_deg": "[-360, 360]",
+                                 "dynamics.feed_mm_min": "18000"}), "m.toml")
+    assert m.l1_mm == 300.0 and isinstance(m.l1_mm, float)
+    assert m.c_deg == (-360.0, 360.0)
+
+
+def test_nc_table():
+    m = parse_machine_text(toml(extra_tables={"nc": {"dialect": '"sinumerik"', "laser_on": '"M10"',
+                                                     "laser_off": '"M11"', "pierce_dwell_s": "0.5",
+                                                     "retract_mm": "2"}}), "m.toml")
+    assert m.nc.dialect == "sinumerik" and m.nc.laser_on == "M10" and m.nc.laser_off == "M11"
+    assert m.nc.pierce_dwell_s == 0.5 and m.nc.retract_mm == 2.0
+
+
+REQUIRED = ["kinematics.type", "kinematics.l1_mm", "kinematics.l2_mm", "limits.b_deg", "limits.c_deg",
+            "dynamics.feed_mm_min", "dynamics.k_dl_mm_per_rad", "dynamics.inertia_b_kgm2",
+            "dynamics.inertia_c_kgm2", "dynamics.torque_b_max_nm", "dynamics.torque_c_max_nm",
+            "dynamics.k_e_b_nms", "dynamics.k_e_c_nms"]
+
+
+def assert_names_key(text, key):
+    with pytest.raises(InputError) as ei:
+        parse_machine_text(text, "bad.toml")
+    msg = str(ei.value)
+    assert "bad.toml" in msg
+    assert re.search(rf"\b{re.escape(key)}\b", msg), msg
+    return msg
+
+
+@pytest.mark.parametrize("key", REQUIRED)
+def test_missing_key(key):
+    msg = assert_names_key(toml(drop={key}), key)
+    assert "missing" in msg
+
+
+@pytest.mark.parametrize("key", ["kinematics.l3_mm", "dynamics.feed", "limits.a_deg", "nc.speed", "colour"])
+def test_unknown_key(key):
+    text = toml({key: "1.0"})
+    msg = assert_names_key(text, key)
+    assert "unknown" in msg
+
+
+def test_unknown_table():
+    assert_names_key(toml() + "[extras]\nx = 1\n", "extras")
+
+
+BAD_VALUES = [
+    # wrong types
+    ("kinematics.l1_mm", '"300"'), ("kinematics.type", "3"), ("limits.b_deg", "135.0"),
+    ("limits.b_deg", "[-135.0]"), ("limits.c_deg", '["a", 360.0]'), ("name", "[1]"),
+    ("dynamics.feed_mm_min", "[18000.0]"),
+    # booleans are not numbers
+    ("kinematics.l2_mm", "true"), ("dynamics.torque_b_max_nm", "false"), ("limits.x_mm", "[true, 100.0]"),
+    ("kinematics.singular_tol_deg", "true"),
+    # non-finite
+    ("kinematics.l1_mm", "inf"), ("dynamics.inertia_c_kgm2", "nan"), ("limits.z_mm", "[0.0, inf]"),
+    ("limits.c_deg", "[-inf, 360.0]"), ("dynamics.k_e_c_nms", "-inf"),
+    # min > max
+    ("limits.x_mm", "[4500.0, 0.0]"), ("limits.c_deg", "[10.0, -10.0]"), ("limits.b_deg", "[5.0, 4.0]"),
+    # B outside (-180, 180)
+    ("limits.b_deg", "[-180.0, 135.0]"), ("limits.b_deg", "[-135.0, 180.0]"), ("limits.b_deg", "[-200.0, 0.0]"),
+    # zero or negative feed, rapid feed, k_dl, inertia, torque, k_e
+    ("dynamics.feed_mm_min", "0.0"), ("dynamics.feed_mm_min", "-1.0"), ("dynamics.rapid_mm_min", "0"),
+    ("dynamics.k_dl_mm_per_rad", "0.0"), ("dynamics.k_dl_mm_per_rad", "-150.0"),
+    ("dynamics.inertia_b_kgm2", "0.0"), ("dynamics.inertia_c_kgm2", "-0.4"),
+    ("dynamics.torque_b_max_nm", "0.0"), ("dynamics.torque_c_max_nm", "-18.0"),
+    ("dynamics.k_e_b_nms", "0.0"), ("dynamics.k_e_c_nms", "-1.8"),
+    # negative masses, negative singular tolerance
+    ("dynamics.mass_b_kg", "-6.0"), ("dynamics.mass_c_kg", "-0.001"), ("kinematics.singular_tol_deg", "-0.001"),
+    # [nc]
+    ("nc.dialect", '"fanuc"'), ("nc.dialect", "1"), ("nc.pierce_dwell_s", "-0.5"), ("nc.retract_mm", "-1"),
+    ("nc.laser_on", "true"),
+]
+
+
+@pytest.mark.parametrize("key, value", BAD_VALUES)
+def test_bad_value_names_the_key(key, value):
+    assert_names_key(toml({key: value}), key)
+
+
+def test_zero_masses_and_tolerance_are_fine():
+    m = parse_machine_text(toml({"dynamics.mass_b_kg": "0", "kinematics.singular_tol_deg": "0.0"}), "m.toml")
+    assert m.mass_b_kg == 0.0 and m.singular_tol_deg == 0.0
+
+
+def test_b_limits_just_inside_180_are_fine():
+    m = parse_machine_text(toml({"limits.b_deg": "[-179.9, 179.9]"}), "m.toml")
+    assert m.b_deg == (-179.9, 179.9)
+
+
+def test_table_given_as_value():
+    assert_names_key('kinematics = 3\n' + toml(drop=set(f"kinematics.{k}" for k in BASE["kinematics"]))
+                     .replace("[kinematics]\n", ""), "kinematics")
+
+
+@pytest.mark.parametrize("text", ["[kinematics\nl1_mm = 3\n", "name = \n", "a = = 1\n", "[x]\n[x]\n"])
+def test_bad_toml(text):
+    with pytest.raises(InputError) as ei:
+        parse_machine_text(text, "bad.toml")
+    assert "bad.toml" in str(ei.value) and "TOML" in str(ei.value)
+
+
+def test_bad_toml_file_through_load(tmp_path):
+    p = tmp_path / "broken.toml"
+    p.write_text(toml().replace("l1_mm = 300.0", "l1_mm = 300.0.0"))
+    with pytest.raises(InputError) as ei:
+        load_machine(str(p))
+    assert str(p) in str(ei.value)
