@@ -261,8 +261,6 @@ def test_unreachable_point_names_the_limit(tmp_path, capsys, first):
     assert f"{cl}:3" in err and "Z travel" in err
 
 
-@pytest.mark.xfail(strict=True, reason="src bug: a singular point before an unreachable one is reported "
-                   "instead, with a false reason (kinematics.inverse, see test_kinematics)")
 def test_unreachable_point_after_a_vertical_one_names_its_line_and_limit(tmp_path, capsys):
     # line 2 is vertical (singular) and reachable with B = 0, C = 0; line 3 is not reachable
     # (Z travel). The error belongs to line 3.

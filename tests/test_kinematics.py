@@ -325,9 +325,6 @@ def test_unreachable_by_travel(esamo, name, xyz, axis):
     assert f"{name} travel" in ei.value.message
 
 
-@pytest.mark.xfail(strict=True, reason="src bug in kinematics.inverse: a singular point whose only regular "
-                   "neighbour is unreachable gets an empty C pool and is reported first, as 'X/Y/Z travel is "
-                   "in the way (no pose is inside all three at once)', though B = 0, C = 0 reaches it")
 def test_unreachable_neighbour_of_a_singular_point_is_the_one_reported(esamo):
     # point 0 vertical at (2000, 1200, 0): B = 0, C = 0 gives pivot (2000, 900, 800), inside the
     # travel. Point 1 needs pivot Z = 600 + 800 cos 5.7 > 1000: the Z travel is in the way there.

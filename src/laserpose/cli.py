@@ -109,7 +109,7 @@ def cmd_optimize(args) -> int:
 
     outs = [p for p in (args.nc, args.axes_csv, args.summary_json) if p]
     for p in outs:
-        check_output_path(p, [args.cl_file])
+        check_output_path(p, [args.cl_file, args.machine])
     if len(set(map(os.path.abspath, outs))) != len(outs):
         raise InputError("two outputs name the same file")
     machine = _machine(args.machine)

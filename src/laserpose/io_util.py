@@ -72,15 +72,28 @@ class AtomicOutputs:
     def write(self, path: str, data: bytes) -> str:
         """Write ``data`` to a temporary file beside ``path``; returns the temporary path."""
         folder = os.path.dirname(os.path.abspath(path)) or "."
-        fd, tmp = tempfile.mkstemp(prefix=".laserpose-", suffix=".tmp", dir=folder)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=".laserpose-", suffix=".tmp", dir=folder)
+        except OSError as exc:
+            raise InputError(f"cannot write the output: {exc.strerror}", path=path) from None
         self._pending.append((tmp, path))
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        # mkstemp makes the file 0600; an output should follow the umask like any new file.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+        except OSError as exc:
+            raise InputError(f"cannot write the output: {exc.strerror}", path=path) from None
         return tmp
 
     def commit(self) -> None:
         for tmp, path in self._pending:
-            os.replace(tmp, path)
+            try:
+                os.replace(tmp, path)
+            except OSError as exc:
+                raise InputError(f"cannot move the output into place: {exc.strerror}", path=path) from None
         self._pending.clear()
 
     def discard(self) -> None:

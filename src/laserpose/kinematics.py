@@ -233,7 +233,8 @@ def inverse(xyz, axis, group, l1: float, l2: float, x_lim, y_lim, z_lim, b_lim, 
         sx, sy, sz = np.broadcast_arrays(*pivot(xyz[sp][:, None, :], 0.0, np.nan_to_num(pool), l1, l2))
         sok = ~np.isnan(pool) & _travel_ok(sx, sy, sz, lim)
         scount = sok.sum(axis=1)
-        sbad = np.flatnonzero(scount == 0)
+        # An empty pool means the neighbours are unreachable: their own error is the one to report.
+        sbad = np.flatnonzero((scount == 0) & ~np.isnan(pool).all(axis=1))
         if sbad.size and sp[sbad[0]] < first_bad:
             q = int(sbad[0])
             first_bad = int(sp[q])

@@ -18,6 +18,7 @@ PRESETS = ("esamo-2545",)
 DIALECTS = ("linuxcnc", "iso", "sinumerik")
 
 _INF = math.inf
+MAX_C_SPAN_DEG = 7200.0
 
 
 @dataclass(frozen=True)
@@ -125,7 +126,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool]]] = {
         "y_mm": ("range", "", False),
         "z_mm": ("range", "", False),
         "b_deg": ("range", "b", True),
-        "c_deg": ("range", "", True),
+        "c_deg": ("range", "c", True),
     },
     "dynamics": {
         "feed_mm_min": ("num", ">0", True),
@@ -193,6 +194,9 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
         bad(f"min {lo:g} is greater than max {hi:g}")
     if check == "b" and not (-180.0 < lo and hi < 180.0):
         bad(f"B limits must lie inside (-180, 180) degrees, got [{lo:g}, {hi:g}]")
+    if check == "c" and hi - lo > MAX_C_SPAN_DEG:
+        bad(f"a C range of {hi - lo:g} degrees is more than {MAX_C_SPAN_DEG:g} (20 turns); "
+            "no head has one, and every turn adds two candidates a point")
     return (lo, hi)
 
 

@@ -88,7 +88,8 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
 
     pose = np.column_stack([res.X, res.Y, res.Z, res.B, res.C])
     nop = res.plan.node_of_point
-    kind = res.plan.kind[nop]
+    # A repeat of a contour's first point shares that node's arriving kind but is no rapid move.
+    kind = np.where(res.repeat, CUT, res.plan.kind[nop])
     keep = ~res.repeat
     keep[0] = False
     r = opts.retract_mm
