@@ -1,0 +1,333 @@
+"""The HTML report, the PNG figures and the progress indicator.
+
+The report is opened in real headless Chromium (tests/browser.py): it must
+draw its four figures without a JavaScript error, show the numbers of the
+comparison table, and not be blank. These tests skip when chromium is
+missing, except on CI (CI=true), where they fail.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from browser import Browser, image_stats, require_chromium
+from laserpose.cli import compare_rows, run_both
+from laserpose.demo import demo_cl, demo_loop
+from laserpose.machine import load_machine
+from laserpose.model import CLData
+from laserpose.plots import PLOT_FILES, write_plots
+from laserpose.progress import stage
+from laserpose.report import (METHOD_COLORS, METHOD_NAMES, decimate, split_line, swing_points,
+                              write_report)
+from laserpose.summary import summarize
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+INFEASIBLE = "infeasible at line 7"
+
+
+def multi_cl(n: int = 60) -> CLData:
+    """Three loops on the dome (labels with HTML in them), joined by rapid moves through via points."""
+    parts, contour = [], []
+    for k, (dx, dy) in enumerate([(0, 0), (900, 300), (-700, 500)]):
+        p = demo_loop(n, start_deg=-60 + 40 * k)
+        p[:, 0] += dx
+        p[:, 1] += dy
+        if k:
+            via = p[0].copy()
+            via[2] += 40.0
+            via[3:] = (0.0, 0.0, 1.0)
+            parts.append(via[None])
+            contour.append([-1])
+        parts.append(p)
+        contour.append([k] * len(p))
+    pts = np.vstack(parts)
+    return CLData.from_arrays(pts[:, :3], pts[:, 3:], contour=np.concatenate(contour),
+                              labels=["outer <a>", "hole 1", "hole & 2"], path="multi.csv")
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine()
+
+
+@pytest.fixture(scope="module")
+def cases(machine):
+    """name -> results as from run_both."""
+    demo = run_both(demo_cl(), machine, "absolute")
+    multi = run_both(multi_cl(), machine, "absolute")
+    infeasible = dict(multi, local=INFEASIBLE)
+    return {"demo": demo, "multi": multi, "infeasible": infeasible}
+
+
+def _sums(results):
+    return {k: (v if isinstance(v, str) else summarize(v)) for k, v in results.items()}
+
+
+@pytest.fixture(scope="module")
+def reports(cases, machine, tmp_path_factory):
+    """name -> (path, html) of the written reports."""
+    out = tmp_path_factory.mktemp("reports")
+    got = {}
+    for name, results in cases.items():
+        path = str(out / f"{name}.html")
+        got[name] = (path, write_report(results, machine, path))
+    return got
+
+
+# --------------------------------------------------------------------------
+# The HTML text
+# --------------------------------------------------------------------------
+
+def test_demo_case_has_a_local_swing(cases):
+    # The figures are only worth checking if there is something to mark.
+    assert len(swing_points(cases["demo"]["local"])) == 1
+    assert len(swing_points(cases["demo"]["global"])) == 0
+
+
+def test_written_file_is_the_returned_text(reports):
+    path, text = reports["demo"]
+    with open(path, encoding="utf-8") as fh:
+        assert fh.read() == text
+    assert not [f for f in os.listdir(os.path.dirname(path)) if f.endswith(".tmp")]
+
+
+def test_report_is_self_contained(reports):
+    for _, text in reports.values():
+        assert text.startswith("<!DOCTYPE html>")
+        # plotly.js inline, no external script, style sheet or font.
+        assert "Plotly" in text and len(text) > 3_000_000
+        assert not re.search(r"<script[^>]*\ssrc=", text)
+        assert not re.search(r"<link[^>]*\shref=", text)
+        assert "@import" not in text
+        assert len(re.findall(r'class="plotly-graph-div"', text)) == 4
+
+
+def test_report_holds_the_comparison_table_and_machine(reports, cases, machine):
+    text = reports["demo"][1]
+    for row in compare_rows(_sums(cases["demo"]))[1:]:
+        for cell in row:
+            assert f">{html.escape(cell)}<" in text, cell
+    for name, value in machine.as_table():
+        assert f">{html.escape(value)}<" in text
+    assert "rapid energy [J]" in text
+
+
+def test_report_escapes_labels_and_lists_contours(reports, cases):
+    text = reports["multi"][1]
+    assert "outer &lt;a&gt;" in text and "hole &amp; 2" in text
+    assert ">outer <a><" not in text
+    for c in summarize(cases["multi"]["global"])["contours"]:
+        assert f">{c['total_energy_j']:.3f}<" in text
+
+
+def test_infeasible_local_shows_the_message_and_only_global(reports):
+    text = reports["infeasible"][1]
+    assert INFEASIBLE in text
+    assert "Local method infeasible" in text
+    assert METHOD_NAMES["local"] not in text
+    assert METHOD_NAMES["global"] in text
+
+
+def test_large_input_is_thinned_and_stays_small(machine, tmp_path):
+    cl = demo_cl(200_000)
+    results = run_both(cl, machine, "absolute")
+    text = write_report(results, machine)
+    assert "Plots thinned" in text and "200,001 CL points" in text
+    assert len(text.encode()) < 8_000_000
+    # The swing survives the thinning: its two points are drawn.
+    s = swing_points(results["local"])
+    assert len(s) == 1
+    paths = write_plots(results, machine, str(tmp_path / "png"))
+    assert all(os.path.getsize(p) > 10_000 for p in paths)
+
+
+def test_decimate_keeps_extremes_and_requested_points():
+    rng = np.random.default_rng(1)
+    y = rng.normal(size=100_000)
+    y[12_345] = 50.0
+    y[67_890] = -50.0
+    idx = decimate(y, 1000, keep=np.array([5, 99_998]))
+    assert len(idx) <= 1000 + 2 + 2
+    assert {0, 5, 12_345, 67_890, 99_998, 99_999} <= set(idx.tolist())
+    assert np.all(np.diff(idx) > 0)
+    assert np.array_equal(decimate(y[:10], 1000), np.arange(10))
+
+
+def test_split_line_breaks_at_rapid_moves():
+    y = np.arange(10.0)
+    line = split_line(y, np.array([4]), 100)
+    # Cutting line: NaN between point 3 and 4; rapid piece 3 -> 4 apart.
+    assert np.isnan(line.y).sum() == 1
+    k = int(np.flatnonzero(np.isnan(line.y))[0])
+    assert line.x[k - 1] == 3 and line.x[k + 1] == 4
+    assert list(line.rx[:2]) == [3, 4] and list(line.ry[:2]) == [3.0, 4.0]
+
+
+def test_modules_import_no_plotting_or_display_library():
+    code = ("import sys, laserpose.report, laserpose.plots, laserpose.progress; "
+            "print([m for m in ('plotly', 'matplotlib', 'rich') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+# --------------------------------------------------------------------------
+# In a real browser
+# --------------------------------------------------------------------------
+
+def _color_pixels(png: bytes, hex_color: str, tol: int = 40) -> int:
+    from matplotlib import image as mpimg
+    img = mpimg.imread(io.BytesIO(png), format="png")
+    rgb = (img[..., :3] * 255).astype(int) if img.dtype != np.uint8 else img[..., :3].astype(int)
+    want = np.array([int(hex_color[i:i + 2], 16) for i in (1, 3, 5)])
+    return int(np.sum(np.all(np.abs(rgb - want) <= tol, axis=-1)))
+
+
+FIGURE_COUNTS = {"n": "return document.querySelectorAll('.plotly-graph-div').length;",
+                 "drawn": ("return Array.from(document.querySelectorAll('.plotly-graph-div'))"
+                           ".filter(function (d) { return d._fullLayout && d.data.length > 0; }).length;"),
+                 "gl": "return document.querySelectorAll('#fig-path canvas').length;",
+                 "traces": ("return Array.from(document.querySelectorAll('.plotly-graph-div'))"
+                            ".map(function (d) { return d.data.map(function (t) { return t.name; }); });"),
+                 # Hover over point 5 of the energy plot, as a mouse would.
+                 "hover": ("var gd = document.getElementById('fig-energy');"
+                           "Plotly.Fx.hover(gd, {xval: 5}, ['xy']);"
+                           "return gd.querySelector('.hoverlayer').textContent;")}
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    require_chromium()
+    with Browser() as b:
+        yield b
+
+
+@pytest.mark.parametrize("name", ["demo", "multi", "infeasible"])
+def test_report_renders_in_chromium(name, reports, cases, chromium, tmp_path):
+    path, _ = reports[name]
+    page = chromium.render(path, evaluate=FIGURE_COUNTS)
+    (tmp_path / f"{name}.png").write_bytes(page.screenshot)
+    assert page.severe == [], page.severe
+    assert page.errors == [], page.errors
+    assert page.values["n"] == 4 and page.values["drawn"] == 4
+    assert page.values["gl"] >= 1, "no WebGL canvas for the 3D view"
+    assert "WebGL is not supported" not in page.text
+
+    # The numbers of the comparison table, as formatted there, are in the page.
+    rows = compare_rows(_sums(cases[name]))
+    for row in rows[1:]:
+        for cell in row[1:]:
+            if cell:
+                assert cell in page.text, cell
+    assert "Rotary axes per CL point" in page.text and "Machine" in page.text
+    e5 = cases[name]["global"].energy[5]
+    assert page.values["hover"].startswith("5") and f"global: {e5:.4f} J" in page.values["hover"]
+
+    # Not blank: many colours, some ink, both methods' colours drawn.
+    stats = image_stats(page.screenshot)
+    assert stats["height"] > 2500 and stats["colors"] > 300 and stats["ink"] > 0.03, stats
+    assert _color_pixels(page.screenshot, METHOD_COLORS["global"]) > 2000
+    names = [t for fig in page.values["traces"] for t in fig]
+    if name == "infeasible":
+        assert not any(str(t).startswith("local") for t in names)
+        assert INFEASIBLE in page.text
+    else:
+        assert _color_pixels(page.screenshot, METHOD_COLORS["local"]) > 2000
+        assert METHOD_NAMES["local"] in names
+    if name == "multi":
+        assert "outer <a>" in page.text
+        assert "via points" in names and "rapid moves (laser off)" in names
+
+
+# --------------------------------------------------------------------------
+# PNG figures
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["demo", "multi", "infeasible"])
+def test_png_figures(name, cases, machine, tmp_path):
+    from matplotlib import image as mpimg
+
+    out = tmp_path / "figs"
+    paths = write_plots(cases[name], machine, str(out))
+    assert [os.path.basename(p) for p in paths] == list(PLOT_FILES)
+    assert sorted(os.listdir(out)) == sorted(PLOT_FILES)  # no temporary files left
+    for p in paths:
+        with open(p, "rb") as fh:
+            data = fh.read()
+        assert data[:8] == PNG_SIGNATURE, p
+        img = mpimg.imread(p)
+        assert img.shape[1] == 1500 and img.shape[0] > 800, (p, img.shape)
+        stats = image_stats(data)
+        assert stats["colors"] > 100 and stats["ink"] > 0.01, (p, stats)
+    angles = open(paths[0], "rb").read()
+    assert _color_pixels(angles, METHOD_COLORS["global"]) > 1000
+    has_local = _color_pixels(angles, METHOD_COLORS["local"]) > 1000
+    assert has_local == (name != "infeasible")
+
+
+# --------------------------------------------------------------------------
+# Progress
+# --------------------------------------------------------------------------
+
+class FakeTTY(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_is_silent_when_not_a_terminal():
+    buf = io.StringIO()
+    with stage("reading CL file", delay=0, stream=buf) as st:
+        st.update(5)
+    assert buf.getvalue() == "" and st.done == 5 and not st.shown
+
+
+def test_progress_is_silent_for_a_short_stage_on_a_terminal():
+    buf = FakeTTY()
+    with stage("quick", stream=buf, delay=5.0) as st:
+        st.update()
+    assert buf.getvalue() == "" and not st.shown
+
+
+def test_progress_shows_on_a_terminal_and_leaves_a_line():
+    pytest.importorskip("rich")
+    buf = FakeTTY()
+    with stage("solving [global]", total=10, delay=0, stream=buf) as st:
+        for _ in range(10):
+            st.update()
+    assert st.shown
+    assert "laserpose: solving [global]: done in" in buf.getvalue()
+
+
+def test_progress_nested_and_failing_stages():
+    pytest.importorskip("rich")
+    buf = FakeTTY()
+    with stage("outer", delay=0, stream=buf) as outer:
+        with stage("inner", delay=0, stream=buf) as inner:
+            pass
+    assert outer.shown and not inner.shown
+    buf = FakeTTY()
+    with pytest.raises(KeyboardInterrupt):
+        with stage("failing", delay=0, stream=buf) as st:
+            raise KeyboardInterrupt
+    assert st.shown and "done in" not in buf.getvalue()
+    with stage("disabled", delay=0, stream=FakeTTY(), enabled=False) as st:
+        pass
+    assert not st.shown
+
+
+def test_browser_helper_sees_javascript_errors(chromium, tmp_path):
+    # The check above is only worth something if an error would show.
+    page = tmp_path / "broken.html"
+    page.write_text("<!DOCTYPE html><html><body><p>hello</p>"
+                    "<script>noSuchFunction();</script></body></html>", encoding="utf-8")
+    got = chromium.render(str(page), wait_for="return document.readyState === 'complete';")
+    assert got.errors and "noSuchFunction" in got.errors[0]
+    assert any("noSuchFunction" in e["message"] for e in got.severe)
+    assert image_stats(got.screenshot)["ink"] < 0.01  # a nearly blank page would fail the ink check
