@@ -15,6 +15,7 @@ from laserpose import __version__
 from laserpose.energy import KINETIC_MODES
 from laserpose.errors import InputError, VerifyError
 from laserpose.plan import METHODS
+from laserpose.progress import stage
 
 
 def _machine(spec: str):
@@ -46,16 +47,25 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--axes-csv", metavar="OUT", help="write the axes CSV")
     o.add_argument("--summary-json", metavar="OUT", help="write the summary JSON")
     _nc_options(o)
+    _report_options(o)
 
     c = sub.add_parser("compare", help="both methods side by side (the paper's table)")
     c.add_argument("cl_file")
     _common(c)
+    _report_options(c)
 
     d = sub.add_parser("demo", help="the paper-like demo loop: comparison and all outputs")
     d.add_argument("--out", default="laserpose-demo", metavar="DIR")
     d.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH")
     d.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute")
+    _report_options(d, default_note=" (default: DIR/report.html)")
     return ap
+
+
+def _report_options(p: argparse.ArgumentParser, default_note: str = "") -> None:
+    p.add_argument("--report", metavar="OUT.html",
+                   help="write an interactive HTML report of both methods" + default_note)
+    p.add_argument("--plots", metavar="DIR", help="write the report's figures as PNG files into DIR")
 
 
 def _nc_options(p: argparse.ArgumentParser) -> None:
@@ -110,25 +120,64 @@ def cmd_optimize(args) -> int:
     outs = [p for p in (args.nc, args.axes_csv, args.summary_json) if p]
     for p in outs:
         check_output_path(p, [args.cl_file, args.machine])
+    if args.report:
+        check_output_path(args.report, [args.cl_file, args.machine])
+        outs.append(args.report)
     if len(set(map(os.path.abspath, outs))) != len(outs):
         raise InputError("two outputs name the same file")
+    _check_plots_dir(args)
     machine = _machine(args.machine)
-    cl = read_cl(args.cl_file, args.format, machine)
+    with stage("reading CL file"):
+        cl = read_cl(args.cl_file, args.format, machine)
     for w in cl.warnings:
         print(f"laserpose: warning: {w}", file=sys.stderr)
-    res = optimize(cl, machine, args.method, args.kinetic)
+    results = None
+    with stage(f"choosing poses ({args.method})"):
+        if args.report or args.plots:
+            results = run_both(cl, machine, args.kinetic)
+            res = results[args.method]
+            if isinstance(res, str):   # local infeasible: the message of a plain run
+                res = optimize(cl, machine, args.method, args.kinetic)
+        else:
+            res = optimize(cl, machine, args.method, args.kinetic)
     s = summarize(res)
     with atomic_outputs() as ao:
         if args.nc:
-            data = _nc_bytes(res, args, machine)
-            _check_nc(data, res, args.nc)
-            ao.write(args.nc, data)
+            with stage("writing and verifying the NC program"):
+                data = _nc_bytes(res, args, machine)
+                _check_nc(data, res, args.nc)
+                ao.write(args.nc, data)
         if args.axes_csv:
-            ao.write(args.axes_csv, axes_csv_bytes(res))
+            with stage("writing the axes CSV"):
+                ao.write(args.axes_csv, axes_csv_bytes(res))
         if args.summary_json:
             ao.write(args.summary_json, summary_json_bytes(s))
+        if results is not None:
+            _write_pictures(ao, results, machine, args.report, args.plots)
     print(_short_summary(s))
     return 0
+
+
+def _check_plots_dir(args) -> None:
+    if getattr(args, "plots", None):
+        parent = os.path.dirname(os.path.abspath(args.plots))
+        if os.path.exists(args.plots) and not os.path.isdir(args.plots):
+            raise InputError("plots path exists and is not a folder", path=args.plots)
+        if not os.path.isdir(parent):
+            raise InputError("the plots folder's parent does not exist", path=args.plots)
+
+
+def _write_pictures(ao, results, machine, report: str | None, plots: str | None) -> None:
+    """HTML report (into the same atomic batch) and PNG figures."""
+    if report:
+        from laserpose.report import write_report
+        with stage("writing the HTML report"):
+            ao.write(report, write_report(results, machine).encode("utf-8"))
+    if plots:
+        from laserpose.plots import write_plots
+        os.makedirs(plots, exist_ok=True)
+        with stage("drawing the PNG figures"):
+            write_plots(results, machine, plots)
 
 
 def compare_rows(summaries: dict) -> list[list[str]]:
@@ -171,12 +220,21 @@ def run_both(cl, machine, mode):
 def cmd_compare(args) -> int:
     from laserpose.readers import read_cl
     from laserpose.summary import summarize
+    from laserpose.io_util import atomic_outputs, check_output_path
+    if args.report:
+        check_output_path(args.report, [args.cl_file, args.machine])
+    _check_plots_dir(args)
     machine = _machine(args.machine)
-    cl = read_cl(args.cl_file, args.format, machine)
+    with stage("reading CL file"):
+        cl = read_cl(args.cl_file, args.format, machine)
     for w in cl.warnings:
         print(f"laserpose: warning: {w}", file=sys.stderr)
-    results = run_both(cl, machine, args.kinetic)
+    with stage("choosing poses (global and local)"):
+        results = run_both(cl, machine, args.kinetic)
     sums = {k: (summarize(v) if not isinstance(v, str) else v) for k, v in results.items()}
+    if args.report or args.plots:
+        with atomic_outputs() as ao:
+            _write_pictures(ao, results, machine, args.report, args.plots)
     print(f"{cl.path}: {cl.n} points, {len(cl.labels)} contour(s), machine {machine.name}, "
           f"kinetic {args.kinetic}")
     print(_fmt_table(compare_rows(sums)))
@@ -238,13 +296,17 @@ def cmd_demo(args) -> int:
             ao.write(nc_path, data)
             ao.write(os.path.join(out, f"{method}-axes.csv"), axes_csv_bytes(res))
             ao.write(os.path.join(out, f"{method}-summary.json"), summary_json_bytes(s))
+        report = args.report or os.path.join(out, "report.html")
+        _check_plots_dir(args)
+        _write_pictures(ao, results, machine, report, args.plots)
     for k, v in results.items():
         if isinstance(v, str):
             sums[k] = v
     print(f"laserpose demo: a closed loop of {cl.n} CL points on a domed part "
           f"(like Wu, Deng, Hu 2013, Fig. 4), machine {machine.name}")
     print(_fmt_table(compare_rows(sums)))
-    print(f"wrote {out}/: demo-loop.csv, and for each method: METHOD.ngc, METHOD-axes.csv, METHOD-summary.json")
+    print(f"wrote {out}/: demo-loop.csv, report.html, and for each method: METHOD.ngc, METHOD-axes.csv, "
+          "METHOD-summary.json" + (f"; figures in {args.plots}/" if args.plots else ""))
     return 0
 
 
