@@ -1,0 +1,1166 @@
+"""Bad input and edge cases through the CLI (SPEC 2, 3, 6, 7, 8; table in docs/errors.md).
+
+Every row of the table in ``docs/errors.md`` has a case id in backticks; the
+tests below use the same ids (``test_docs_table_matches_tests`` holds the two
+together). Refused inputs must exit 2 with exactly one line on stderr that
+names the file (and the line and column, or the key, where there is one),
+with no traceback, and must leave every output file as it was: no output
+created, none changed, no ``.laserpose-*.tmp`` left behind.
+
+Tests run as root, where ``chmod 000`` stops nothing: the permission rows run
+the CLI in a subprocess under ``setpriv`` with CAP_DAC_OVERRIDE and
+CAP_DAC_READ_SEARCH dropped from the bounding set (so root obeys file
+modes), and skip when that is not possible.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from laserpose.cli import main
+from laserpose.demo import demo_csv_text
+from laserpose.kinematics import forward
+from laserpose.machine import load_machine
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs" / "errors.md"
+PRESET_TOML = (ROOT / "src" / "laserpose" / "machines" / "esamo-2545.toml").read_text("utf-8")
+KEEP = b"KEEP: an earlier output that a refused run must not touch\n"
+ESAMO = load_machine("esamo-2545")
+
+# Valid CL lines: inside the ESAMO-2545 work space, tool axis 5.7 deg off vertical.
+P0 = "2000,1200,100,0.1,0,0.99498743710662"
+P1 = "2010,1200,100,0.1,0,0.99498743710662"
+P2 = "2020,1205,100,0.1,0,0.99498743710662"
+GOOD_CSV = f"{P0}\n{P1}\n{P2}\n"
+
+
+# ----------------------------------------------------------------------------------------------
+# Helpers
+
+def cli(capsys, *argv):
+    """Run ``laserpose.cli.main``; returns (exit code, stdout, stderr). Usage errors exit via SystemExit."""
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def run_py(*argv, cwd=None, prefix=(), timeout=120):
+    """``python -m laserpose ...`` in a subprocess (a real run: tracebacks would show)."""
+    env = dict(os.environ)
+    env.pop("LASERPOSE_DEBUG", None)
+    return subprocess.run([*prefix, sys.executable, "-m", "laserpose", *map(str, argv)], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def where(path, line=None, col=None):
+    """Regex of the location prefix ``path[:line[:col]]: `` of a message.
+
+    With a line but no column given, a column in the message is allowed.
+    """
+    s = re.escape(str(path))
+    if line is not None:
+        s += f":{line}"
+        s += f":{col}" if col is not None else r"(:\d+)?"
+    return s + ": "
+
+
+def assert_refused(code, err, loc, *phrases):
+    """Exit 2, one line on stderr ``laserpose: error: <loc>...`` holding every phrase."""
+    assert code == 2, f"exit {code}, stderr: {err!r}"
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, f"expected one line on stderr, got: {err!r}"
+    msg = lines[0]
+    assert msg.startswith("laserpose: error: "), msg
+    body = msg[len("laserpose: error: "):]
+    if loc is not None:
+        assert re.match(loc, body), f"{body!r} does not start with the location /{loc}/"
+    for p in phrases:
+        assert p.lower() in msg.lower(), f"{p!r} not in {msg!r}"
+
+
+def temp_files(folder):
+    return glob.glob(os.path.join(str(folder), ".laserpose-*.tmp"))
+
+
+class Outputs:
+    """Output paths in a folder, the NC one pre-created with known content."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self.nc = folder / "out.ngc"
+        self.csv = folder / "out-axes.csv"
+        self.json = folder / "out.json"
+        self.nc.write_bytes(KEEP)
+
+    def args(self):
+        return ["--nc", self.nc, "--axes-csv", self.csv, "--summary-json", self.json]
+
+    def assert_untouched(self):
+        assert self.nc.read_bytes() == KEEP, "an existing output was changed"
+        assert not self.csv.exists(), "an output was created"
+        assert not self.json.exists(), "an output was created"
+        assert temp_files(self.folder) == [], "temporary files were left behind"
+
+
+@pytest.fixture
+def outs(tmp_path):
+    d = tmp_path / "out"
+    d.mkdir()
+    return Outputs(d)
+
+
+def toml_with(**changes) -> str:
+    """The preset's TOML with ``key = value`` lines replaced (value given as TOML text)."""
+    text = PRESET_TOML
+    for key, value in changes.items():
+        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
+        assert n == 1, key
+    return text
+
+
+def toml_without(key) -> str:
+    text, n = re.subn(rf"(?m)^{key} = .*\n", "", PRESET_TOML)
+    assert n == 1
+    return text
+
+
+def can_drop_dac() -> bool:
+    return shutil.which("setpriv") is not None
+
+
+SETPRIV = ("setpriv", "--inh-caps=-dac_override,-dac_read_search",
+           "--bounding-set=-dac_override,-dac_read_search")
+
+
+def as_unprivileged():
+    """A command prefix under which file modes apply, or skip the test."""
+    if os.geteuid() != 0:
+        return ()
+    if not can_drop_dac():
+        pytest.skip("running as root and setpriv is missing: chmod 000 cannot stop root")
+    probe = subprocess.run([*SETPRIV, "true"], capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip(f"running as root and setpriv cannot drop CAP_DAC_OVERRIDE: {probe.stderr!r}")
+    return SETPRIV
+
+
+def read_axes(path):
+    from laserpose.writers import read_axes_csv
+    return read_axes_csv(str(path))
+
+
+def g1_blocks(nc_text: str) -> list[str]:
+    return [ln for ln in nc_text.splitlines() if ln.startswith("G1")]
+
+
+def motion_and_m_lines(nc_text: str) -> list[str]:
+    """Every line that is not a comment: what the controller executes."""
+    return [ln for ln in nc_text.splitlines() if ln and not ln.startswith("(")]
+
+
+# ----------------------------------------------------------------------------------------------
+# Refused CL CSV files: (id, file bytes, line, column, phrases, machine TOML or None)
+
+MACHINE_C_0_10 = toml_with(c_deg="[0.0, 10.0]")
+MACHINE_B_10_20 = toml_with(b_deg="[10.0, 20.0]")
+# M_max / k_E far below F / k_dl = 2 rad/s on both axes: any rotation is infeasible.
+MACHINE_WEAK = toml_with(torque_b_max_nm="0.1", torque_c_max_nm="0.1")
+
+ROT = "2010,1200,100,0,0.1,0.99498743710662"   # P1's point, tool axis turned by 90 deg about Z
+
+CSV_REFUSED = [
+    ("csv-empty", b"", None, None, ["no CL points"], None),
+    ("csv-only-comments", b"# made by CAM\n\n   \n# nothing else\n", None, None, ["no CL points"], None),
+    ("csv-only-header", b"x,y,z,i,j,k\n", None, None, ["no CL points"], None),
+    ("csv-too-few-columns", f"{P0}\n2010,1200,100,0.1,0\n".encode(), 2, None, ["5 values", "6"], None),
+    ("csv-too-many-columns", f"{P0}\n{P1},7\n".encode(), 2, None, ["7 values", "6"], None),
+    ("csv-too-few-whitespace", f"{P0}\n2010 1200 100 0.1 0\n".encode(), 2, None, ["5 values"], None),
+    ("csv-row-longer-than-header", f"x,y,z,i,j,k\n{P0}\n{P1},3\n".encode(), 3, None,
+     ["7 values", "header has 6"], None),
+    ("csv-row-shorter-than-header", f"x,y,z,i,j,k,contour\n{P0},a\n{P1}\n".encode(), 3, None,
+     ["6 values", "header has 7"], None),
+    ("csv-malformed-number", f"{P0}\n2010,1200,1o0,0.1,0,0.995\n".encode(), 2, 3, ["z", "'1o0'", "not a number"], None),
+    ("csv-malformed-two-points", f"{P0}\n2010,1200.5.1,100,0.1,0,0.995\n".encode(), 2, 2, ["y", "not a number"], None),
+    ("csv-malformed-underscore", f"{P0}\n2_010,1200,100,0.1,0,0.995\n".encode(), 2, 1, ["x", "not a number"], None),
+    ("csv-malformed-hex", f"{P0}\n2010,1200,100,0x1,0,0.995\n".encode(), 2, 4, ["i", "not a number"], None),
+    ("csv-empty-field", f"{P0}\n2010,,100,0.1,0,0.995\n".encode(), 2, 2, ["y", "empty"], None),
+    ("csv-nan", f"{P0}\n2010,1200,nan,0.1,0,0.995\n".encode(), 2, 3, ["z", "nan", "finite"], None),
+    ("csv-nan-in-axis", f"{P0}\n2010,1200,100,NaN,0,0.995\n".encode(), 2, 4, ["i", "finite"], None),
+    ("csv-inf", f"{P0}\n2010,1200,100,0.1,0,inf\n".encode(), 2, 6, ["k", "inf", "finite"], None),
+    ("csv-minus-infinity", f"{P0}\n-Infinity,1200,100,0.1,0,0.995\n".encode(), 2, 1, ["x", "finite"], None),
+    ("csv-zero-axis", f"{P0}\n2010,1200,100,0,0,0\n".encode(), 2, None, ["zero tool axis"], None),
+    ("csv-axis-too-long", f"{P0}\n2010,1200,100,0,0,1.0011\n".encode(), 2, None, ["tool axis length", "0.001"], None),
+    ("csv-axis-too-short", f"{P0}\n2010,1200,100,0,0,0.998\n".encode(), 2, None, ["tool axis length"], None),
+    ("csv-header-missing-k", b"x,y,z,i,j\n1,2,3,0,0\n", 1, None, ["k"], None),
+    ("csv-header-duplicate", b"x,y,z,i,j,k,X\n1,2,3,0,0,1,4\n", 1, 7, ["duplicate", "'x'"], None),
+    ("csv-contour-not-contiguous", f"x,y,z,i,j,k,contour\n{P0},a\n{P1},b\n{P2},a\n".encode(), 4, None,
+     ["contour 'a'", "contiguous"], None),
+    ("unreachable-b", f"{P0}\n2010,1200,100,0,0,-1\n".encode(), 2, None, ["no pose", "B limits"], None),
+    ("unreachable-b-vertical", b"2000,1200,100,0,0,1\n", 1, None, ["no pose", "B limits", "B = 0"],
+     MACHINE_B_10_20),
+    ("unreachable-c", f"{P0}\n{ROT}\n".encode(), 2, None, ["no pose", "C limits"], MACHINE_C_0_10),
+    ("unreachable-x", f"{P0}\n-5000,1200,100,0.1,0,0.995\n".encode(), 2, None, ["no pose", "X travel"], None),
+    ("unreachable-y", f"{P0}\n2000,9000,100,0.1,0,0.995\n".encode(), 2, None, ["no pose", "Y travel"], None),
+    ("unreachable-z", f"{P0}\n2000,1200,900,0.1,0,0.995\n".encode(), 2, None, ["no pose", "Z travel"], None),
+    ("infeasible-path", f"{P0}\n{P1}\n{ROT}\n".encode(), 3, None,
+     ["no feasible candidate sequence", "contour '0'", "last CL line reached: 2"], MACHINE_WEAK),
+    ("csv-latin1", b"x,y,z,i,j,k\n# G\xe9om\xe9trie\n" + P0.encode() + b"\n", 2, 4, ["not UTF-8", "0xe9"], None),
+    ("csv-utf16", "x,y,z,i,j,k\n".encode("utf-16"), 1, 1, ["not UTF-8"], None),
+]
+
+
+@pytest.mark.parametrize("case, data, line, col, phrases, machine", CSV_REFUSED,
+                         ids=[c[0] for c in CSV_REFUSED])
+def test_csv_refused(capsys, tmp_path, outs, case, data, line, col, phrases, machine):
+    cl = tmp_path / "part.csv"
+    cl.write_bytes(data)
+    extra = []
+    if machine is not None:
+        m = tmp_path / "machine.toml"
+        m.write_text(machine)
+        extra = ["--machine", m]
+    code, out, err = cli(capsys, "optimize", cl, *extra, *outs.args())
+    loc = where(cl, line, col)
+    assert_refused(code, err, loc, *phrases)
+    assert out == ""
+    outs.assert_untouched()
+    assert cl.read_bytes() == data
+
+
+@pytest.mark.parametrize("case", ["csv-nan", "unreachable-x", "infeasible-path", "csv-latin1", "csv-empty"])
+def test_csv_refused_in_a_real_run(tmp_path, case):
+    """The same rows through ``python -m laserpose``: no traceback, one line, nothing written."""
+    _, data, line, col, phrases, machine = next(c for c in CSV_REFUSED if c[0] == case)
+    cl = tmp_path / "part.csv"
+    cl.write_bytes(data)
+    o = Outputs(tmp_path)
+    extra = []
+    if machine is not None:
+        (tmp_path / "machine.toml").write_text(machine)
+        extra = ["--machine", tmp_path / "machine.toml"]
+    r = run_py("optimize", cl, *extra, *o.args())
+    assert_refused(r.returncode, r.stderr, where(cl, line, col), *phrases)
+    o.assert_untouched()
+
+
+def test_refused_with_every_method_and_command(capsys, tmp_path, outs):
+    """A bad number is refused by ``optimize --method local`` and ``compare`` alike."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n2010,1200,1o0,0.1,0,0.995\n")
+    code, _, err = cli(capsys, "optimize", cl, "--method", "local", *outs.args())
+    assert_refused(code, err, where(cl, 2, 3), "not a number")
+    code, out, err = cli(capsys, "compare", cl)
+    assert_refused(code, err, where(cl, 2, 3), "not a number")
+    assert out == ""
+    outs.assert_untouched()
+
+
+def test_local_infeasible_is_refused(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n{P1}\n{ROT}\n")
+    m = tmp_path / "machine.toml"
+    m.write_text(MACHINE_WEAK)
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local", *outs.args())
+    assert_refused(code, err, where(cl, 3), "local", "no feasible")
+    outs.assert_untouched()
+
+
+# --- known bugs in the CSV reader ---------------------------------------------------------------
+
+@pytest.mark.xfail(strict=True, reason="clcsv.parse_number accepts '1e400' (float() overflows to inf): "
+                   "SPEC 7 refuses non-finite numbers; with a machine without travel limits the run "
+                   "then ends in an internal error (exit 1)")
+def test_csv_overflowing_number_is_refused(capsys, tmp_path, outs):
+    m = tmp_path / "free.toml"
+    m.write_text(toml_without("x_mm"))
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n1e400,1200,100,0.1,0,0.995\n")
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
+    assert_refused(code, err, where(cl, 2, 1), "x", "finite")
+    outs.assert_untouched()
+
+
+@pytest.mark.xfail(strict=True, reason="clcsv.check_axes squares the components (np.sum(axis*axis)): "
+                   "a tool axis like (1e200, 1e200, 1e200) overflows and numpy prints a RuntimeWarning "
+                   "(two extra lines) on stderr before the error line")
+def test_csv_huge_axis_gives_one_line(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n2010,1200,100,1e200,1e200,1e200\n")
+    r = run_py("optimize", cl, *outs.args())
+    assert_refused(r.returncode, r.stderr, where(cl, 2), "tool axis length")
+    outs.assert_untouched()
+
+
+@pytest.mark.xfail(strict=True, reason="huge coordinates: plan.build_plan computes d2 = sum((delta/1000)**2) "
+                   "before the limits are checked, without np.errstate, so numpy prints 'RuntimeWarning: "
+                   "overflow encountered in square' (2 lines) on stderr before the error; without travel "
+                   "limits textfmt.fixed_lines then raises ValueError (>= 2**63): exit 1, internal error")
+@pytest.mark.parametrize("machine", ["esamo-2545", "no-travel-limits"])
+def test_huge_coordinates(tmp_path, machine):
+    """x = 1e160 mm: refused naming the line (exit 2, one line on stderr), or handled (exit 0)."""
+    if machine == "no-travel-limits":
+        m = tmp_path / "free.toml"
+        m.write_text(toml_without("x_mm"))
+        machine = str(m)
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n1e160,1200,100,0.1,0,0.995\n")
+    o = Outputs(tmp_path)
+    r = run_py("optimize", cl, "--machine", machine, *o.args())
+    assert r.returncode in (0, 2), r.stderr
+    if r.returncode == 2:
+        assert_refused(r.returncode, r.stderr, where(cl, 2))
+        o.assert_untouched()
+    else:
+        assert r.stderr == ""
+
+
+@pytest.mark.xfail(strict=True, reason="clcsv.parse_cl_csv splits lines with str.splitlines(), which also "
+                   "breaks at \\x0c, \\x1c-\\x1e, \\x85, \\u2028, \\u2029: a comment holding a form feed is "
+                   "cut in two and its tail read as a data line (and later line numbers shift). "
+                   "Fix: split on '\\n' only (strip a trailing '\\r')")
+def test_csv_form_feed_in_comment(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"# made by CAM\x0c page 2\n{P0}\n{P1}\n")
+    code, out, err = cli(capsys, "optimize", cl, *outs.args())
+    assert code == 0, err
+
+
+@pytest.mark.xfail(strict=True, reason="clcsv.parse_cl_csv counts lines with str.splitlines(): after a "
+                   "U+2028 inside a comment the reported line is one too high (decode_utf8 and every "
+                   "editor count '\\n')")
+def test_csv_line_numbers_count_newlines_only(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"# note\u2028# more\n{P0}\n2010,1200,1o0,0.1,0,0.995\n", encoding="utf-8")
+    code, _, err = cli(capsys, "optimize", cl, *outs.args())
+    assert_refused(code, err, where(cl, 3, 3), "not a number")
+
+
+@pytest.mark.xfail(strict=True, reason="clcsv.parse_cl_csv builds 'N values, but the {what} 6' with "
+                   "what = 'a line without header needs': the message reads 'but the a line without header "
+                   "needs 6'. Fix: what = 'line without a header needs'")
+def test_csv_message_wording(capsys, tmp_path):
+    """The column-count message is one clear sentence."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n2010,1200,100,0.1,0\n")
+    code, _, err = cli(capsys, "optimize", cl)
+    assert code == 2
+    assert "the a line" not in err, f"garbled message: {err!r} (clcsv.parse_cl_csv: 'the {{what}}')"
+
+
+def test_singular_point_next_to_unreachable_one(capsys, tmp_path, outs):
+    """A vertical (singular) point takes its C values from its neighbours; when the neighbour is
+    unreachable, the message names that neighbour's line and its limit (X travel)."""
+    cl = tmp_path / "part.csv"
+    cl.write_text("2000,1200,100,0,0,1\n-9000,1200,100,0.1,0,0.995\n")
+    code, _, err = cli(capsys, "optimize", cl, *outs.args())
+    assert_refused(code, err, where(cl, 2), "X travel")
+    outs.assert_untouched()
+
+
+# ----------------------------------------------------------------------------------------------
+# Files that cannot be read, outputs that cannot be written
+
+def test_cl_file_missing(capsys, tmp_path, outs):
+    cl = tmp_path / "no-such.csv"
+    code, _, err = cli(capsys, "optimize", cl, *outs.args())
+    assert_refused(code, err, where(cl), "not found")
+    outs.assert_untouched()
+
+
+def test_cl_file_is_a_directory(capsys, tmp_path, outs):
+    d = tmp_path / "folder.csv"
+    d.mkdir()
+    code, _, err = cli(capsys, "optimize", d, *outs.args())
+    assert_refused(code, err, where(d), "directory")
+    outs.assert_untouched()
+
+
+def test_cl_file_no_permission(tmp_path):
+    prefix = as_unprivileged()
+    cl = tmp_path / "secret.csv"
+    cl.write_text(GOOD_CSV)
+    cl.chmod(0)
+    os.chmod(tmp_path, 0o755)
+    o = Outputs(tmp_path)
+    os.chmod(o.nc, 0o666)
+    try:
+        r = run_py("optimize", cl, *o.args(), prefix=prefix)
+    finally:
+        cl.chmod(0o644)
+    assert_refused(r.returncode, r.stderr, where(cl), "permission")
+    o.assert_untouched()
+
+
+def test_machine_file_no_permission(tmp_path):
+    prefix = as_unprivileged()
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    m = tmp_path / "machine.toml"
+    m.write_text(PRESET_TOML)
+    m.chmod(0)
+    try:
+        r = run_py("optimize", cl, "--machine", m, prefix=prefix)
+    finally:
+        m.chmod(0o644)
+    assert_refused(r.returncode, r.stderr, where(m), "permission")
+
+
+def test_output_folder_not_writable(tmp_path):
+    prefix = as_unprivileged()
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        r = run_py("optimize", cl, "--nc", ro / "out.ngc", prefix=prefix)
+    finally:
+        ro.chmod(0o755)
+    assert_refused(r.returncode, r.stderr, where(ro / "out.ngc"))
+    assert os.listdir(ro) == []
+
+
+def test_output_in_missing_folder(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    bad = tmp_path / "no-such-folder" / "out.ngc"
+    code, _, err = cli(capsys, "optimize", cl, *outs.args()[:2], "--axes-csv", bad)
+    assert_refused(code, err, where(bad), "folder does not exist")
+    assert not bad.parent.exists()
+    assert outs.nc.read_bytes() == KEEP
+    assert temp_files(outs.folder) == []
+
+
+def test_output_is_a_directory(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    code, _, err = cli(capsys, "optimize", cl, "--nc", outs.folder)
+    assert_refused(code, err, where(outs.folder), "directory")
+    outs.assert_untouched()
+
+
+@pytest.mark.parametrize("how", ["same-path", "other-spelling", "symlink", "hardlink"])
+def test_output_would_overwrite_input(capsys, tmp_path, monkeypatch, how):
+    monkeypatch.chdir(tmp_path)
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    if how == "same-path":
+        out = str(cl)
+    elif how == "other-spelling":
+        (tmp_path / "sub").mkdir()
+        out = "sub/../part.csv"
+    elif how == "symlink":
+        os.symlink(cl, tmp_path / "link.ngc")
+        out = "link.ngc"
+    else:
+        os.link(cl, tmp_path / "hard.ngc")
+        out = "hard.ngc"
+    code, _, err = cli(capsys, "optimize", cl, "--nc", out)
+    assert_refused(code, err, where(out), "overwrite the input")
+    assert cl.read_text() == GOOD_CSV
+    assert temp_files(tmp_path) == []
+
+
+def test_output_would_overwrite_machine_file(capsys, tmp_path):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    m = tmp_path / "machine.toml"
+    m.write_text(PRESET_TOML)
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--nc", m)
+    assert m.read_text() == PRESET_TOML, "the machine file was overwritten"
+    assert_refused(code, err, where(m), "overwrite")
+
+
+def test_two_outputs_same_file(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    code, _, err = cli(capsys, "optimize", cl, "--nc", outs.nc, "--axes-csv", outs.folder / "." / "out.ngc")
+    assert_refused(code, err, None, "same file")
+    outs.assert_untouched()
+
+
+def test_demo_out_in_missing_folder(capsys, tmp_path):
+    out = tmp_path / "a" / "b"
+    code, _, err = cli(capsys, "demo", "--out", out)
+    assert_refused(code, err, where(out), "does not exist")
+    assert not (tmp_path / "a").exists()
+
+
+def test_demo_out_is_a_file(capsys, tmp_path):
+    out = tmp_path / "demo"
+    out.write_bytes(KEEP)
+    code, _, err = cli(capsys, "demo", "--out", out)
+    assert_refused(code, err, where(out), "not a folder")
+    assert out.read_bytes() == KEEP
+
+
+def test_output_mode_follows_umask(capsys, tmp_path):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    old = os.umask(0o022)
+    try:
+        code, _, err = cli(capsys, "optimize", cl, "--nc", tmp_path / "out.ngc")
+    finally:
+        os.umask(old)
+    assert code == 0, err
+    assert (tmp_path / "out.ngc").stat().st_mode & 0o777 == 0o644
+
+
+def test_success_replaces_an_existing_output(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    code, out, err = cli(capsys, "optimize", cl, *outs.args())
+    assert code == 0, err
+    assert err == ""
+    assert outs.nc.read_bytes() != KEEP
+    assert outs.nc.read_text().count("\nG1 ") == 2
+    assert outs.csv.exists() and outs.json.exists()
+    assert temp_files(outs.folder) == []
+
+
+# ----------------------------------------------------------------------------------------------
+# Machine files: (id, TOML text, key, phrases)
+
+MACHINE_REFUSED = [
+    ("machine-not-toml", PRESET_TOML + "\n[[[\n", None, ["not valid TOML"]),
+    ("machine-empty", "", "kinematics.type", ["missing"]),
+    ("machine-unknown-top-key", "colour = 'red'\n" + PRESET_TOML, "colour", ["unknown key"]),
+    ("machine-unknown-table", PRESET_TOML + "\n[spindle]\nrpm = 1\n", "spindle", ["unknown key"]),
+    ("machine-unknown-key", PRESET_TOML.replace("l2_mm = 800.0", "l2_mm = 800.0\nl3_mm = 5.0"),
+     "kinematics.l3_mm", ["unknown key"]),
+    ("machine-missing-key", toml_without("l2_mm"), "kinematics.l2_mm", ["missing"]),
+    ("machine-missing-table", PRESET_TOML.split("[dynamics]")[0], "dynamics.feed_mm_min", ["missing"]),
+    ("machine-not-a-table", "kinematics = 3\n" + re.sub(r"(?s)\[kinematics\].*?(?=\[limits\])", "", PRESET_TOML),
+     "kinematics", ["table"]),
+    ("machine-string-for-number", toml_with(l1_mm='"300"'), "kinematics.l1_mm", ["number", "str"]),
+    ("machine-bool-for-number", toml_with(feed_mm_min="true"), "dynamics.feed_mm_min", ["number", "bool"]),
+    ("machine-date-for-number", toml_with(l1_mm="1979-05-27"), "kinematics.l1_mm", ["number"]),
+    ("machine-nan", toml_with(l1_mm="nan"), "kinematics.l1_mm", ["finite"]),
+    ("machine-inf", toml_with(inertia_b_kgm2="inf"), "dynamics.inertia_b_kgm2", ["finite"]),
+    ("machine-limit-inf", toml_with(x_mm="[-inf, 4500.0]"), "limits.x_mm", ["finite"]),
+    ("machine-min-above-max", toml_with(x_mm="[4500.0, 0.0]"), "limits.x_mm", ["greater than max"]),
+    ("machine-c-min-above-max", toml_with(c_deg="[10.0, -10.0]"), "limits.c_deg", ["greater than max"]),
+    ("machine-range-one-value", toml_with(y_mm="[0.0]"), "limits.y_mm", ["two numbers"]),
+    ("machine-range-not-numbers", toml_with(z_mm='["a", 1.0]'), "limits.z_mm", ["numbers"]),
+    ("machine-range-bool", toml_with(z_mm='[false, 1.0]'), "limits.z_mm", ["numbers"]),
+    ("machine-b-at-180", toml_with(b_deg="[-180.0, 135.0]"), "limits.b_deg", ["(-180, 180)"]),
+    ("machine-b-above-180", toml_with(b_deg="[-135.0, 200.0]"), "limits.b_deg", ["(-180, 180)"]),
+    ("machine-kinematics-type", toml_with(type='"table-ac"'), "kinematics.type", ["head-bc"]),
+    ("machine-name-not-string", toml_with(name="5"), "name", ["string"]),
+    ("machine-feed-zero", toml_with(feed_mm_min="0"), "dynamics.feed_mm_min", ["positive"]),
+    ("machine-feed-negative", toml_with(feed_mm_min="-18000.0"), "dynamics.feed_mm_min", ["positive"]),
+    ("machine-rapid-zero", PRESET_TOML.replace("[dynamics]\n", "[dynamics]\nrapid_mm_min = 0.0\n"),
+     "dynamics.rapid_mm_min", ["positive"]),
+    ("machine-kdl-zero", toml_with(k_dl_mm_per_rad="0.0"), "dynamics.k_dl_mm_per_rad", ["positive"]),
+    ("machine-inertia-b-zero", toml_with(inertia_b_kgm2="0.0"), "dynamics.inertia_b_kgm2", ["positive"]),
+    ("machine-inertia-c-negative", toml_with(inertia_c_kgm2="-0.4"), "dynamics.inertia_c_kgm2", ["positive"]),
+    ("machine-torque-b-zero", toml_with(torque_b_max_nm="0"), "dynamics.torque_b_max_nm", ["positive"]),
+    ("machine-torque-c-negative", toml_with(torque_c_max_nm="-18.0"), "dynamics.torque_c_max_nm", ["positive"]),
+    ("machine-ke-b-zero", toml_with(k_e_b_nms="0.0"), "dynamics.k_e_b_nms", ["positive"]),
+    ("machine-ke-c-negative", toml_with(k_e_c_nms="-1.8"), "dynamics.k_e_c_nms", ["positive"]),
+    ("machine-mass-negative", toml_with(mass_b_kg="-6.0"), "dynamics.mass_b_kg", ["negative"]),
+    ("machine-singular-tol-negative", toml_with(singular_tol_deg="-0.001"), "kinematics.singular_tol_deg",
+     ["negative"]),
+    ("machine-nc-unknown-key", PRESET_TOML + "\n[nc]\npower = 3\n", "nc.power", ["unknown key"]),
+    ("machine-nc-dialect", PRESET_TOML + '\n[nc]\ndialect = "fanuc"\n', "nc.dialect", ["dialect"]),
+    ("machine-nc-dwell-negative", PRESET_TOML + "\n[nc]\npierce_dwell_s = -1.0\n", "nc.pierce_dwell_s",
+     ["negative"]),
+    ("machine-nc-retract-negative", PRESET_TOML + "\n[nc]\nretract_mm = -2\n", "nc.retract_mm", ["negative"]),
+    ("machine-nc-laser-two-lines", PRESET_TOML + '\n[nc]\nlaser_on = "M3\\nM5"\n', "nc.laser_on", ["one line"]),
+    ("machine-nc-laser-not-string", PRESET_TOML + "\n[nc]\nlaser_off = 5\n", "nc.laser_off", ["string"]),
+]
+
+
+@pytest.mark.parametrize("case, text, key, phrases", MACHINE_REFUSED, ids=[c[0] for c in MACHINE_REFUSED])
+def test_machine_refused(capsys, tmp_path, outs, case, text, key, phrases):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    m = tmp_path / "machine.toml"
+    m.write_text(text)
+    code, out, err = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
+    loc = where(m) + (re.escape(f"key '{key}': ") if key else "")
+    assert_refused(code, err, loc, *phrases)
+    outs.assert_untouched()
+
+
+def test_machine_toml_error_names_line(capsys, tmp_path):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    m = tmp_path / "machine.toml"
+    m.write_text(PRESET_TOML.replace("l1_mm = 300.0", "l1_mm = = 300.0"))
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m)
+    line = PRESET_TOML.splitlines().index("l1_mm = 300.0") + 1
+    assert_refused(code, err, where(m), f"line {line}")
+
+
+def test_machine_integers_accepted(capsys, tmp_path):
+    """SPEC 5: integers are accepted where floats are written."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    m = tmp_path / "machine.toml"
+    m.write_text(toml_with(l1_mm="300", feed_mm_min="18000", x_mm="[0, 4500]"))
+    code, out1, err = cli(capsys, "optimize", cl, "--machine", m)
+    assert code == 0, err
+    code, out2, err = cli(capsys, "optimize", cl)
+    assert out1 == out2
+
+
+def test_machine_file_missing(capsys, tmp_path, outs):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    m = tmp_path / "nope.toml"
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
+    assert_refused(code, err, where(m), "not found", "esamo-2545")
+    outs.assert_untouched()
+
+
+def test_machine_unknown_preset(capsys, tmp_path):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    code, _, err = cli(capsys, "optimize", cl, "--machine", "esamo-9999")
+    assert_refused(code, err, where("esamo-9999"), "not found", "esamo-2545")
+
+
+def test_machine_file_is_a_directory(capsys, tmp_path):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    code, _, err = cli(capsys, "optimize", cl, "--machine", tmp_path)
+    assert_refused(code, err, where(tmp_path), "directory")
+
+
+def test_machine_file_latin1(capsys, tmp_path):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    m = tmp_path / "machine.toml"
+    m.write_bytes(PRESET_TOML.replace('name = "ESAMO-2545"', 'name = "Schwei\xdfanlage"').encode("latin-1"))
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m)
+    line = PRESET_TOML.splitlines().index('name = "ESAMO-2545"') + 1
+    assert_refused(code, err, where(m, line, 15), "not UTF-8")
+
+
+@pytest.mark.parametrize("span", ["[-1e7, 1e7]", "[-1e12, 1e12]"])
+def test_machine_huge_c_range(tmp_path, span):
+    """A C range of millions of turns: handled or refused naming limits.c_deg, never exit 1."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    m = tmp_path / "machine.toml"
+    m.write_text(toml_with(c_deg=span))
+    r = run_py("optimize", cl, "--machine", m)
+    assert r.returncode in (0, 2), r.stderr
+    if r.returncode == 2:
+        assert_refused(r.returncode, r.stderr, where(m), "c_deg")
+
+
+# ----------------------------------------------------------------------------------------------
+# Command-line usage: argparse exits 2 (SystemExit) with the usage and one error line
+
+USAGE_REFUSED = [
+    ("cli-unknown-option", ["optimize", "{cl}", "--bogus"], "--bogus"),
+    ("cli-bad-method", ["optimize", "{cl}", "--method", "best"], "--method"),
+    ("cli-bad-kinetic", ["optimize", "{cl}", "--kinetic", "total"], "--kinetic"),
+    ("cli-bad-format", ["optimize", "{cl}", "--format", "dxf"], "--format"),
+    ("cli-bad-dialect", ["optimize", "{cl}", "--dialect", "fanuc"], "--dialect"),
+    ("cli-bad-rapid", ["optimize", "{cl}", "--rapid", "g2"], "--rapid"),
+    ("cli-option-without-value", ["optimize", "{cl}", "--nc"], "--nc"),
+    ("cli-unknown-command", ["frobnicate", "{cl}"], "frobnicate"),
+    ("cli-no-command", [], "COMMAND"),
+    ("cli-no-cl-file", ["optimize"], "cl_file"),
+    ("cli-option-of-other-command", ["compare", "{cl}", "--nc", "x.ngc"], "--nc"),
+]
+
+
+@pytest.mark.parametrize("case, argv, named", USAGE_REFUSED, ids=[c[0] for c in USAGE_REFUSED])
+def test_usage_refused(capsys, tmp_path, outs, case, argv, named):
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    argv = [a.format(cl=cl) for a in argv] + (outs.args() if argv[:1] == ["optimize"] and "--nc" not in argv
+                                               else [])
+    code, out, err = cli(capsys, *argv)
+    assert code == 2
+    assert "Traceback" not in err
+    last = err.splitlines()[-1]
+    assert re.match(r"laserpose( \w+)?: error: ", last), err
+    assert named in last, err
+    assert err.startswith("usage: ")
+    outs.assert_untouched()
+
+
+def test_usage_refused_in_a_real_run(tmp_path):
+    r = run_py("optimize", tmp_path / "x.csv", "--method", "best")
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr
+    assert "--method" in r.stderr.splitlines()[-1]
+
+
+def test_format_option_forces_reader(capsys, tmp_path):
+    """``--format apt`` reads a .csv name as APT (and refuses CSV text as APT, naming the line)."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    code, _, err = cli(capsys, "optimize", cl, "--format", "apt")
+    assert_refused(code, err, where(cl, 1), "statement")
+
+
+# ----------------------------------------------------------------------------------------------
+# Accepted CSV edge cases
+
+def optimize_files(capsys, tmp_path, text_or_bytes, name="part.csv", extra=()):
+    cl = tmp_path / name
+    if isinstance(text_or_bytes, bytes):
+        cl.write_bytes(text_or_bytes)
+    else:
+        cl.write_text(text_or_bytes)
+    d = tmp_path / (name + ".out")
+    d.mkdir()
+    code, out, err = cli(capsys, "optimize", cl, "--nc", d / "o.ngc", "--axes-csv", d / "a.csv",
+                         "--summary-json", d / "s.json", *extra)
+    assert code == 0, err
+    assert temp_files(d) == []
+    return (read_axes(d / "a.csv"), (d / "o.ngc").read_text(), json.loads((d / "s.json").read_text()), err)
+
+
+def test_accept_one_point(capsys, tmp_path):
+    ax, nc, s, err = optimize_files(capsys, tmp_path, f"{P0}\n")
+    assert err == ""
+    assert len(ax["index"]) == 1
+    assert ax["energy_j"][0] == 0.0 and ax["segment_time_s"][0] == 0.0
+    assert s["points"] == 1 and s["total_energy_j"] == 0.0 and s["cycle_time_s"] == 0.0
+    assert s["max_step_b_deg"] == 0.0 and s["max_step_c_deg"] == 0.0 and s["swings"] == 0
+    assert g1_blocks(nc) == []
+    assert sum(ln.startswith("G0 ") for ln in nc.splitlines()) == 1
+
+
+def test_accept_axis_off_unit_length_within_tolerance(capsys, tmp_path):
+    text = (f"2000,1200,100,0.1,0,0.99498743710662\n"
+            f"2010,1200,100,0.1001,0,0.9959\n"             # length 1.0009
+            f"2020,1200,100,0,0,0.9991\n"                  # length 0.9991
+            f"2030,1200,100,0,0,1.001\n")                  # length 1.001: |1.001 - 1| <= 1e-3
+    ax, nc, s, _ = optimize_files(capsys, tmp_path, text)
+    assert s["normalized_axes"] == 3
+    tip, axis = forward(ax["x_mm"], ax["y_mm"], ax["z_mm"], np.radians(ax["b_deg"]), np.radians(ax["c_deg"]),
+                        ESAMO.l1_mm, ESAMO.l2_mm)
+    raw = np.array([[0.1, 0, 0.99498743710662], [0.1001, 0, 0.9959], [0, 0, 0.9991], [0, 0, 1.001]])
+    unit = raw / np.linalg.norm(raw, axis=1)[:, None]
+    np.testing.assert_allclose(tip[:, 0], [2000, 2010, 2020, 2030], atol=1e-9)
+    np.testing.assert_allclose(axis[:2], unit[:2], atol=1e-12)
+    # vertical (singular) axes: within singular_tol_deg of the CL axis
+    assert np.all(np.degrees(np.arccos(np.clip(np.sum(axis[2:] * unit[2:], axis=1), -1, 1)))
+                  <= ESAMO.singular_tol_deg + 1e-9)
+
+
+def test_accept_exactly_unit_axes_not_counted(capsys, tmp_path):
+    _, _, s, _ = optimize_files(capsys, tmp_path, GOOD_CSV.replace("0.99498743710662", "0.99498743710662"))
+    assert s["normalized_axes"] == 0
+
+
+def _without_header_comments(nc: str) -> list[str]:
+    return [ln for ln in motion_and_m_lines(nc)]
+
+
+def test_accept_repeated_point_in_contour(capsys, tmp_path):
+    """A repeat inside a contour: same pose, energy 0, time 0, and the same NC program."""
+    ax, nc, s, _ = optimize_files(capsys, tmp_path, f"{P0}\n{P1}\n{P1}\n{P2}\n")
+    for col in ("x_mm", "y_mm", "z_mm", "b_deg", "c_deg"):
+        assert ax[col][2] == ax[col][1]
+    assert ax["energy_j"][2] == 0.0 and ax["segment_time_s"][2] == 0.0
+    ax0, nc0, s0, _ = optimize_files(capsys, tmp_path, f"{P0}\n{P1}\n{P2}\n", name="plain.csv")
+    assert _without_header_comments(nc) == _without_header_comments(nc0)
+    assert s["total_energy_j"] == pytest.approx(s0["total_energy_j"], rel=1e-12, abs=0)
+    assert s["cycle_time_s"] == pytest.approx(s0["cycle_time_s"], rel=1e-12, abs=0)
+    assert s["points"] == 4
+
+
+def test_accept_repeated_first_point(capsys, tmp_path):
+    ax, nc, s, _ = optimize_files(capsys, tmp_path, f"{P0}\n{P0}\n{P1}\n{P2}\n")
+    assert ax["energy_j"][1] == 0.0 and ax["segment_time_s"][1] == 0.0
+    ax0, nc0, s0, _ = optimize_files(capsys, tmp_path, f"{P0}\n{P1}\n{P2}\n", name="plain.csv")
+    assert _without_header_comments(nc) == _without_header_comments(nc0)
+
+
+def test_accept_repeated_contour_start_with_retract(capsys, tmp_path):
+    """Two contours, the second one's first point repeated, retract_mm > 0: the repeat adds no
+    block, no laser switch, no retract or approach."""
+    m = tmp_path / "machine.toml"
+    m.write_text(PRESET_TOML + "\n[nc]\nretract_mm = 5.0\npierce_dwell_s = 0.5\n")
+    rows = ["x,y,z,i,j,k,contour", f"{P0},a", f"{P1},a", f"{P2.replace('2020', '2200')},b",
+            f"{P2.replace('2020', '2210')},b"]
+    plain = "\n".join(rows) + "\n"
+    rep = "\n".join(rows[:4] + rows[3:]) + "\n"
+    ax0, nc0, s0, _ = optimize_files(capsys, tmp_path, plain, name="plain.csv", extra=["--machine", m])
+    ax, nc, s, _ = optimize_files(capsys, tmp_path, rep, name="rep.csv", extra=["--machine", m])
+    assert _without_header_comments(nc) == _without_header_comments(nc0)
+    assert ax["energy_j"][3] == 0.0 and ax["segment_time_s"][3] == 0.0
+    assert s["total_energy_j"] == pytest.approx(s0["total_energy_j"], rel=1e-12, abs=0)
+    assert s["dwell_time_s"] == s0["dwell_time_s"]
+
+
+def test_accept_rotation_on_the_spot(capsys, tmp_path):
+    """The same point twice with different axes: a pure rotation, time k_dl*|dB,dC|/F, one G1 block."""
+    ax, nc, s, _ = optimize_files(capsys, tmp_path, f"{P0}\n{P1}\n{ROT}\n")
+    tip, axis = forward(ax["x_mm"], ax["y_mm"], ax["z_mm"], np.radians(ax["b_deg"]), np.radians(ax["c_deg"]),
+                        ESAMO.l1_mm, ESAMO.l2_mm)
+    np.testing.assert_allclose(tip[1], tip[2], atol=1e-9)
+    np.testing.assert_allclose(axis[2], [0, 0.1, 0.99498743710662], atol=1e-12)
+    db = math.radians(ax["b_deg"][2] - ax["b_deg"][1])
+    dc = math.radians(ax["c_deg"][2] - ax["c_deg"][1])
+    assert dc != 0.0
+    expect_t = ESAMO.k_dl_si * math.hypot(db, dc) / ESAMO.feed_si
+    assert ax["segment_time_s"][2] == pytest.approx(expect_t, rel=1e-12)
+    assert ax["energy_j"][2] > 0
+    assert len(g1_blocks(nc)) == 2
+    assert s["max_step_c_deg"] == pytest.approx(abs(math.degrees(dc)), rel=1e-12)
+
+
+def test_accept_bom_and_crlf(capsys, tmp_path):
+    plain = optimize_files(capsys, tmp_path, f"x,y,z,i,j,k\n{GOOD_CSV}", name="plain.csv")
+    bom = optimize_files(capsys, tmp_path, b"\xef\xbb\xbf" + f"x,y,z,i,j,k\n{GOOD_CSV}".encode(), name="bom.csv")
+    crlf = optimize_files(capsys, tmp_path, f"x,y,z,i,j,k\n{GOOD_CSV}".replace("\n", "\r\n").encode(),
+                          name="crlf.csv")
+    both = optimize_files(capsys, tmp_path, b"\xef\xbb\xbf" + f"{GOOD_CSV}".replace("\n", "\r\n").encode(),
+                          name="both.csv")
+    for other in (bom, crlf, both):
+        for col in plain[0]:
+            np.testing.assert_array_equal(other[0][col], plain[0][col])
+        assert _without_header_comments(other[1]) == _without_header_comments(plain[1])
+
+
+def test_bom_and_crlf_keep_line_numbers(capsys, tmp_path):
+    cl = tmp_path / "part.csv"
+    cl.write_bytes(b"\xef\xbb\xbfx,y,z,i,j,k\r\n" + P0.encode() + b"\r\n2010,1200,1o0,0.1,0,0.995\r\n")
+    code, _, err = cli(capsys, "optimize", cl)
+    assert_refused(code, err, where(cl, 3, 3), "'1o0'")
+
+
+def test_accept_header_by_name_and_whitespace(capsys, tmp_path):
+    text = "note, K , J, I ,Z,y,x,Contour\n" + "".join(
+        f"hello,{p.split(',')[5]},{p.split(',')[4]},{p.split(',')[3]},{p.split(',')[2]},{p.split(',')[1]},"
+        f"{p.split(',')[0]}, loop \n" for p in (P0, P1, P2))
+    ax, _, s, _ = optimize_files(capsys, tmp_path, text, name="named.csv")
+    ws = optimize_files(capsys, tmp_path, GOOD_CSV.replace(",", " \t "), name="ws.csv")
+    plain = optimize_files(capsys, tmp_path, GOOD_CSV, name="plain.csv")
+    for col in ("x_mm", "y_mm", "z_mm", "b_deg", "c_deg", "energy_j"):
+        np.testing.assert_array_equal(ax[col], plain[0][col])
+        np.testing.assert_array_equal(ws[0][col], plain[0][col])
+    assert s["contours"][0]["label"] == "loop"
+
+
+# ----------------------------------------------------------------------------------------------
+# APT CLDATA
+
+APT_REFUSED = [
+    ("apt-goto3-before-axis", "GOTO/2000,1200,100\n", 1, None, ["tool axis"]),
+    ("apt-goto-wrong-count", "GOTO/2000,1200,100,0,0\n", 1, None, ["3 or 6 values", "5"]),
+    ("apt-tlaxis-wrong-count", "TLAXIS/0,0\nGOTO/2000,1200,100\n", 1, None, ["TLAXIS", "3 values"]),
+    ("apt-malformed-number", "GOTO/2000,1200,100,0,0,1\nGOTO/2010,12o0,100,0,0,1\n", 2, 2, ["y", "not a number"]),
+    ("apt-nan", "GOTO/2000,1200,100,0,0,1\nGOTO/2010,1200,NAN,0,0,1\n", 2, 3, ["z", "finite"]),
+    ("apt-inf-axis", "TLAXIS/0,0,inf\n", 1, 3, ["k", "finite"]),
+    ("apt-zero-axis", "TLAXIS/0,0,0\nGOTO/2000,1200,100\n", 2, None, ["zero tool axis"]),
+    ("apt-axis-too-long", "GOTO/2000,1200,100,0,0,1.01\n", 1, None, ["tool axis length"]),
+    ("apt-unfinished-continuation", "GOTO/2000,1200,100,0,0,1\nGOTO/2010,1200,$\n", 2, None, ["'$'"]),
+    ("apt-unknown-units", "UNITS/FEET\nGOTO/2000,1200,100,0,0,1\n", 1, None, ["UNITS"]),
+    ("apt-fedrat-without-value", "FEDRAT/MMPM\nGOTO/2000,1200,100,0,0,1\n", 1, None, ["FEDRAT"]),
+    ("apt-no-goto", "$$ only a comment\nPARTNO/TEST\nFINI\n", None, None, ["no GOTO"]),
+    ("apt-empty", "", None, None, ["no GOTO"]),
+    ("apt-unreadable-statement", "GOTO/2000,1200,100,0,0,1\nGOTO 2010,1200,100\n", 2, None, ["cannot read"]),
+    ("apt-unreachable", "GOTO/2000,1200,100,0,0,1\nGOTO/-9000,1200,100,0,0.1,0.995\n", 2, None, ["X travel"]),
+]
+
+
+@pytest.mark.parametrize("case, text, line, col, phrases", APT_REFUSED, ids=[c[0] for c in APT_REFUSED])
+def test_apt_refused(capsys, tmp_path, outs, case, text, line, col, phrases):
+    cl = tmp_path / "part.apt"
+    cl.write_text(text)
+    code, out, err = cli(capsys, "optimize", cl, *outs.args())
+    assert_refused(code, err, where(cl, line, col), *phrases)
+    outs.assert_untouched()
+
+
+def test_apt_latin1(capsys, tmp_path, outs):
+    cl = tmp_path / "part.cls"
+    cl.write_bytes(b"PARTNO/TEST\n$$ Geh\xe4use\nGOTO/2000,1200,100,0,0,1\n")
+    code, _, err = cli(capsys, "optimize", cl, *outs.args())
+    assert_refused(code, err, where(cl, 2, 7), "not UTF-8")
+    outs.assert_untouched()
+
+
+def test_apt_refused_in_a_real_run(tmp_path):
+    cl = tmp_path / "part.apt"
+    cl.write_text("GOTO/2000,1200,100\n")
+    o = Outputs(tmp_path)
+    r = run_py("optimize", cl, *o.args())
+    assert_refused(r.returncode, r.stderr, where(cl, 1), "tool axis")
+    o.assert_untouched()
+
+
+APT_GOOD = """\
+$$ made by a CAM system
+PARTNO/LASERPOSE TEST
+UNITS/MM
+FEDRAT/18000,MMPM
+TLAXIS/0.1,0,0.99498743710662
+GOTO/2000,1200,100
+GOTO/2010,$
+1200,100  $$ continued
+GOTO/2020,1205,100,0.1,0,0.99498743710662
+FINI
+"""
+
+
+def test_apt_accepted_matches_csv(capsys, tmp_path):
+    apt = optimize_files(capsys, tmp_path, APT_GOOD, name="part.apt")
+    csv = optimize_files(capsys, tmp_path, GOOD_CSV, name="part.csv")
+    for col in apt[0]:
+        np.testing.assert_array_equal(apt[0][col], csv[0][col])
+    assert apt[3] == ""     # FEDRAT equal to the machine feed: no warning
+
+
+def test_apt_inches_and_feed_warning(capsys, tmp_path):
+    text = ("UNITS/INCHES\nFEDRAT/100\nTLAXIS/0.1,0,0.99498743710662\n"
+            f"GOTO/{2000 / 25.4!r},{1200 / 25.4!r},{100 / 25.4!r}\n"
+            f"GOTO/{2010 / 25.4!r},{1200 / 25.4!r},{100 / 25.4!r}\n")
+    ax, nc, s, err = optimize_files(capsys, tmp_path, text, name="inch.apt")
+    tip, _ = forward(ax["x_mm"], ax["y_mm"], ax["z_mm"], np.radians(ax["b_deg"]), np.radians(ax["c_deg"]),
+                     ESAMO.l1_mm, ESAMO.l2_mm)
+    np.testing.assert_allclose(tip[:, 0], [2000, 2010], atol=1e-9)
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("laserpose: warning: ") and "2540" in lines[0]
+    assert s["cl_feed_mm_min"] == [2540.0]
+
+
+def test_apt_unknown_statements_warn_once_per_kind(capsys, tmp_path):
+    text = ("GOTO/2000,1200,100,0.1,0,0.99498743710662\nCUTCOM/LEFT\nAIR/ON\nCUTCOM/OFF\n"
+            "GOTO/2010,1200,100,0.1,0,0.99498743710662\n")
+    _, _, _, err = optimize_files(capsys, tmp_path, text, name="warn.apt")
+    lines = err.splitlines()
+    assert len(lines) == 2, err
+    assert all(ln.startswith("laserpose: warning: ") for ln in lines)
+    assert "CUTCOM" in lines[0] and ":2:" in lines[0]
+    assert "AIR" in lines[1] and ":3:" in lines[1]
+
+
+def test_apt_rapid_contours_and_via_points(capsys, tmp_path):
+    text = ("GOTO/2000,1200,100,0.1,0,0.99498743710662\nGOTO/2010,1200,100,0.1,0,0.99498743710662\n"
+            "RAPID\nGOTO/2100,1300,150,0,0,1\n"            # via point: another RAPID follows
+            "RAPID\nGOTO/2200,1200,100,0.1,0,0.99498743710662\nGOTO/2210,1200,100,0.1,0,0.99498743710662\n")
+    ax, nc, s, _ = optimize_files(capsys, tmp_path, text, name="prog.apt")
+    assert list(ax["contour"]) == [0, 0, -1, 1, 1]
+    assert [c["points"] for c in s["contours"]] == [2, 2]
+    assert s["rapid_energy_j"] >= 0 and s["rapid_time_s"] > 0
+    assert s["total_energy_j"] == pytest.approx(sum(c["total_energy_j"] for c in s["contours"])
+                                                + s["rapid_energy_j"], rel=1e-12)
+
+
+def test_apt_lowercase_and_comment_after_statement(capsys, tmp_path):
+    text = "goto/2000,1200,100,0.1,0,0.99498743710662 $$ first\ngoto/2010,1200,100,0.1,0,0.99498743710662\n"
+    ax, _, _, err = optimize_files(capsys, tmp_path, text, name="low.apt")
+    assert len(ax["index"]) == 2 and err == ""
+
+
+# ----------------------------------------------------------------------------------------------
+# Interrupted runs leave nothing behind (SIGINT and SIGTERM)
+
+BIG_POINTS = 300_000
+
+
+@pytest.fixture(scope="module")
+def big_csv(tmp_path_factory):
+    d = tmp_path_factory.mktemp("big")
+    p = d / "BIG.csv"
+    p.write_text(demo_csv_text(BIG_POINTS))
+    return p
+
+
+def _rchar(pid):
+    try:
+        with open(f"/proc/{pid}/io") as fh:
+            for line in fh:
+                if line.startswith("rchar:"):
+                    return int(line.split()[1])
+    except OSError:
+        return -1
+    return -1
+
+
+SWALLOWED = pytest.mark.xfail(strict=False, reason=(
+    "race, not deterministic: a signal that arrives while numba loads a cached kernel is delivered inside "
+    "llvmlite's ctypes callback (ExecutionEngine._raw_object_cache_notify); ctypes prints 'Exception "
+    "ignored on calling ctypes callback function ... KeyboardInterrupt' (a traceback) and swallows it, "
+    "and the run completes with exit 0 and complete outputs (seen in 2 of 40 runs). Fix: let the handler "
+    "also set a flag that AtomicOutputs.commit() and cli.main check before renaming / returning 0"))
+
+
+@pytest.mark.parametrize("sig, phase", [
+    pytest.param(signal.SIGINT, "computing", marks=SWALLOWED, id="SIGINT-computing"),
+    pytest.param(signal.SIGINT, "writing", id="SIGINT-writing"),
+    pytest.param(signal.SIGTERM, "computing", id="SIGTERM-computing"),
+    pytest.param(signal.SIGTERM, "writing", id="SIGTERM-writing"),
+])
+def test_interrupted_run_leaves_no_output(tmp_path, big_csv, sig, phase):
+    """Signal a long run after it has read its input (``computing``), or while an output's
+    temporary file exists (``writing``): no output, no temporary file, non-zero exit, no traceback."""
+    if not os.path.exists("/proc/self/io"):
+        pytest.skip("needs /proc/<pid>/io to see that the process is past start-up")
+    work = tmp_path / "w"
+    work.mkdir()
+    nc, axes = work / "out.ngc", work / "out.csv"
+    size = big_csv.stat().st_size
+    env = dict(os.environ)
+    env.pop("LASERPOSE_DEBUG", None)
+    proc = subprocess.Popen([sys.executable, "-m", "laserpose", "optimize", str(big_csv), "--nc", str(nc),
+                             "--axes-csv", str(axes)], cwd=work, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    sent = False
+    deadline = time.monotonic() + 120
+    try:
+        while proc.poll() is None and time.monotonic() < deadline:
+            if phase == "computing":
+                ready = _rchar(proc.pid) >= size
+            else:
+                ready = bool(temp_files(work))
+            if ready:
+                if phase == "computing":
+                    time.sleep(0.2)
+                proc.send_signal(sig)
+                sent = True
+                break
+            time.sleep(0.001)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    if not sent:
+        pytest.fail(f"the run ended (exit {proc.returncode}) before the {phase} phase was seen")
+    assert proc.returncode != 0, f"the run finished despite the signal: {out!r}"
+    assert "Traceback" not in err, err
+    assert not nc.exists() and not axes.exists(), "an output was moved into place"
+    assert temp_files(work) == [], "temporary files were left behind"
+    assert os.listdir(work) == []
+
+
+# ----------------------------------------------------------------------------------------------
+# verify PROGRAM CL_FILE (exit 3 out of tolerance, 2 unreadable)
+
+def _has_verify() -> bool:
+    from laserpose import cli as cli_mod
+    return "verify" in getattr(cli_mod, "COMMANDS", {})
+
+
+needs_verify = pytest.mark.skipif(not _has_verify(), reason="laserpose verify is not in the CLI yet")
+
+
+@pytest.fixture
+def written(capsys, tmp_path):
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n{P1}\n{P2}\n")
+    nc = tmp_path / "part.ngc"
+    code, _, err = cli(capsys, "optimize", cl, "--nc", nc)
+    assert code == 0, err
+    return cl, nc
+
+
+@needs_verify
+def test_verify_accepts_written_program(capsys, written):
+    cl, nc = written
+    code, out, err = cli(capsys, "verify", nc, cl)
+    assert code == 0, err
+
+
+@needs_verify
+def test_verify_out_of_tolerance_exits_3(capsys, tmp_path, written):
+    cl, nc = written
+    lines = nc.read_text().splitlines()
+    k = next(q for q, ln in enumerate(lines) if ln.startswith("G1 "))
+    lines[k] = re.sub(r"X(-?\d+\.\d+)", lambda m: f"X{float(m.group(1)) + 1.0:.4f}", lines[k])
+    bad = tmp_path / "bad.ngc"
+    bad.write_text("\n".join(lines) + "\n")
+    code, out, err = cli(capsys, "verify", bad, cl)
+    assert code == 3, err
+    assert "Traceback" not in err
+    assert str(bad) in err
+
+
+VERIFY_UNREADABLE = [
+    ("verify-program-missing", None, None),
+    ("verify-program-latin1", b"(caf\xe9)\nG0 X1 Y2 Z3 B0 C0\n", 1),
+    ("verify-program-bad-word", b"G0 X1 Y2 Z3 B0 C0\nG1 X1e5 F10\n", 2),
+    ("verify-program-unknown-gcode", b"G0 X1 Y2 Z3 B0 C0\nG2 X1 Y2 I1 J0\n", 2),
+]
+
+
+@needs_verify
+@pytest.mark.parametrize("case, data, line", VERIFY_UNREADABLE, ids=[c[0] for c in VERIFY_UNREADABLE])
+def test_verify_unreadable_program_exits_2(capsys, tmp_path, written, case, data, line):
+    cl, _ = written
+    prog = tmp_path / "prog.ngc"
+    if data is not None:
+        prog.write_bytes(data)
+    code, _, err = cli(capsys, "verify", prog, cl)
+    assert_refused(code, err, where(prog, line))
+
+
+@needs_verify
+def test_verify_unreadable_cl_file_exits_2(capsys, tmp_path, written):
+    _, nc = written
+    cl = tmp_path / "missing.csv"
+    code, _, err = cli(capsys, "verify", nc, cl)
+    assert_refused(code, err, where(cl), "not found")
+
+
+@needs_verify
+def test_verify_in_a_real_run(tmp_path, written):
+    cl, nc = written
+    r = run_py("verify", nc, cl)
+    assert r.returncode == 0, r.stderr
+    r = run_py("verify", tmp_path / "nope.ngc", cl)
+    assert_refused(r.returncode, r.stderr, where(tmp_path / "nope.ngc"))
+
+
+# ----------------------------------------------------------------------------------------------
+# The table in docs/errors.md and these tests name the same cases
+
+def _ids_in_tests() -> set[str]:
+    ids = {c[0] for c in CSV_REFUSED} | {c[0] for c in MACHINE_REFUSED} | {c[0] for c in USAGE_REFUSED}
+    ids |= {c[0] for c in APT_REFUSED} | {c[0] for c in VERIFY_UNREADABLE}
+    src = Path(__file__).read_text("utf-8")
+    for line in re.findall(r"(?m)^# case: (.*)$", src):
+        ids |= set(re.findall(r"`([a-z0-9-]+)`", line))
+    return ids
+
+
+# case: `csv-overflow` `csv-huge-axis` `huge-coordinates` `csv-form-feed` `csv-line-separator`
+# case: `csv-message-wording` `file-missing` `file-directory` `file-no-permission`
+# case: `machine-no-permission` `out-folder-not-writable` `out-missing-folder` `out-is-directory`
+# case: `out-overwrites-input` `out-overwrites-machine` `out-two-same` `out-mode` `out-replaced`
+# case: `demo-out-missing-folder` `demo-out-is-file` `machine-toml-line` `machine-integers`
+# case: `machine-missing` `machine-unknown-preset` `machine-directory` `machine-latin1`
+# case: `machine-huge-c-range` `cli-format-apt` `local-infeasible` `accept-one-point`
+# case: `accept-axis-normalized` `accept-repeated-point` `accept-repeated-first-point`
+# case: `accept-rotation-on-the-spot` `accept-bom-crlf` `accept-header-names` `apt-latin1`
+# case: `apt-accepted` `apt-inches-feed-warning` `apt-unknown-statement` `apt-rapid-via`
+# case: `apt-lowercase` `interrupt-sigint` `interrupt-sigterm` `verify-ok` `verify-out-of-tolerance`
+# case: `verify-cl-missing` `singular-next-to-unreachable` `accept-repeated-start-retract`
+
+def test_docs_table_matches_tests():
+    text = DOCS.read_text("utf-8")
+    in_docs = set(re.findall(r"^\| `([a-z0-9-]+)`", text, flags=re.M))
+    in_tests = _ids_in_tests()
+    assert in_docs - in_tests == set(), "rows in docs/errors.md without a test"
+    assert in_tests - in_docs == set(), "tested cases missing from docs/errors.md"
