@@ -455,7 +455,7 @@ def _tmp_files(folder):
 
 @FUZZ_CLI
 @given(data=st.one_of(st.binary(max_size=300),
-                      st.sampled_from([VALID_CSV, VALID_CSV_PLAIN]).flatmap(
+                      st.sampled_from([VALID_CSV, VALID_CSV_PLAIN, VALID_APT]).flatmap(
                           lambda b: edits(TOKENS).map(lambda e: mutate(b, e).encode("utf-8"))),
                       st.sampled_from([VALID_CSV.encode()]).flatmap(
                           lambda b: st.tuples(st.integers(0, len(b)), st.binary(min_size=1, max_size=3)).map(
