@@ -3,6 +3,15 @@
 One point a line; commas or white space; blank lines and ``#`` lines
 skipped; an optional header (a first line holding no number) names the
 columns ``x, y, z, i, j, k`` and optionally ``contour``.
+
+Two parsers read the same language. The precise one (a Python loop over
+lines) gives every message with file, line and column. The fast one (a
+compiled byte tokenizer, for large files) accepts only plain ASCII text
+that it can read without doubt; on anything else, and on any error, it
+gives up and the precise parser reads the whole file again, so messages and
+accepted inputs are those of the precise parser. Its numbers are those of
+Python's ``float`` (correctly rounded: the Eisel-Lemire algorithm, and
+``float`` itself on the rare numbers it cannot settle).
 """
 
 from __future__ import annotations
@@ -11,6 +20,7 @@ import math
 import re
 
 import numpy as np
+from numba import njit
 
 from laserpose.errors import InputError
 from laserpose.model import CLData
@@ -20,6 +30,7 @@ _NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
 AXIS_TOL = 1e-3      # refuse tool axes whose length differs from 1 by more
 NORMALIZED_TOL = 1e-9
 REQUIRED = ("x", "y", "z", "i", "j", "k")
+FAST_MIN_CHARS = 1 << 16   # the fast parser is tried on texts at least this long
 
 
 def _fields(line: str) -> list[str]:
@@ -75,8 +86,50 @@ def contours_from_labels(labels_per_point: list[str], lines, path: str):
     return out, list(index)
 
 
+def _header_of(f: list[str], no: int, path: str):
+    """``(header, cols, ccol)`` if the fields ``f`` of line ``no`` are a header, else None."""
+    if any(_is_number(x) for x in f):
+        return None
+    header = [x.strip().lower() for x in f]
+    seen = set()
+    for c, name in enumerate(header, start=1):
+        if name and name in seen:
+            raise InputError(f"duplicate column {name!r} in the header", path=path, line=no, column=c)
+        seen.add(name)
+    missing = [r for r in REQUIRED if r not in header]
+    if missing:
+        raise InputError(f"header lacks column(s) {', '.join(missing)} "
+                         f"(needs x, y, z, i, j, k; optional contour)", path=path, line=no)
+    cols = [header.index(r) for r in REQUIRED]
+    ccol = header.index("contour") if "contour" in header else -1
+    return header, cols, ccol
+
+
+def _row_of(s: str, no: int, header, cols, ccol, path: str):
+    """The six numbers and the contour label of the data line ``s`` (stripped), line ``no``."""
+    f = _fields(s)
+    width = len(header) if header is not None else 6
+    if len(f) != width:
+        what = "header has" if header is not None else "a line without header needs"
+        raise InputError(f"{len(f)} values, but the {what} {width} "
+                         f"({'too many' if len(f) > width else 'too few'} columns)",
+                         path=path, line=no)
+    row = [parse_number(f[c], path, no, c + 1, REQUIRED[q]) for q, c in enumerate(cols)]
+    return row, (f[ccol].strip() if ccol >= 0 else "0")
+
+
+def _finish(arr: np.ndarray, lines_a: np.ndarray, labels, path: str) -> CLData:
+    axis, normalized = check_axes(arr[:, 3:6], lines_a, path)
+    contour, names = contours_from_labels(labels, lines_a, path)
+    return CLData(arr[:, :3].copy(), axis, contour, names, lines_a, path, normalized)
+
+
 def parse_cl_csv(text: str, path: str) -> CLData:
     """Parse CL CSV text.
+
+    Large texts go through the fast parser first; whatever it does not
+    accept without doubt is read by the precise one (same result, same
+    messages).
 
     Parameters
     ----------
@@ -94,52 +147,426 @@ def parse_cl_csv(text: str, path: str) -> CLData:
     InputError
         With file, line and column of the first problem.
     """
+    if len(text) >= FAST_MIN_CHARS:
+        cl = parse_cl_csv_fast(text, path)
+        if cl is not None:
+            return cl
+    return parse_cl_csv_precise(text, path)
+
+
+def parse_cl_csv_precise(text: str, path: str) -> CLData:
+    """The precise parser: a Python loop over lines (arguments as :func:`parse_cl_csv`)."""
     header: list[str] | None = None
     cols = None
+    ccol = -1
     rows: list[list[float]] = []
     labels: list[str] = []
     lines: list[int] = []
-    has_contour = False
     for no, raw in enumerate(text.splitlines(), start=1):
         s = raw.strip()
         if not s or s.startswith("#"):
             continue
-        f = _fields(s)
         if cols is None:
-            if not any(_is_number(x) for x in f):
-                header = [x.strip().lower() for x in f]
-                seen = set()
-                for c, name in enumerate(header, start=1):
-                    if name and name in seen:
-                        raise InputError(f"duplicate column {name!r} in the header", path=path, line=no,
-                                         column=c)
-                    seen.add(name)
-                missing = [r for r in REQUIRED if r not in header]
-                if missing:
-                    raise InputError(f"header lacks column(s) {', '.join(missing)} "
-                                     f"(needs x, y, z, i, j, k; optional contour)", path=path, line=no)
-                cols = [header.index(r) for r in REQUIRED]
-                has_contour = "contour" in header
-                ccol = header.index("contour") if has_contour else -1
+            info = _header_of(_fields(s), no, path)
+            if info is not None:
+                header, cols, ccol = info
                 continue
             cols = list(range(6))
             ccol = -1
-        width = len(header) if header is not None else 6
-        if len(f) != width:
-            what = "header has" if header is not None else "a line without header needs"
-            raise InputError(f"{len(f)} values, but the {what} {width} "
-                             f"({'too many' if len(f) > width else 'too few'} columns)",
-                             path=path, line=no)
-        rows.append([parse_number(f[c], path, no, c + 1, REQUIRED[q]) for q, c in enumerate(cols)])
-        labels.append(f[ccol].strip() if ccol >= 0 else "0")
+        row, label = _row_of(s, no, header, cols, ccol, path)
+        rows.append(row)
+        labels.append(label)
         lines.append(no)
     if not rows:
         raise InputError("no CL points (the file is empty or holds only comments and a header)", path=path)
-    arr = np.array(rows, dtype=float)
-    lines_a = np.array(lines, dtype=np.int64)
+    return _finish(np.array(rows, dtype=float), np.array(lines, dtype=np.int64), labels, path)
+
+
+# ---------------------------------------------------------------------------------------------
+# The fast parser.
+
+_BAD_BYTES = re.compile(rb"[\x00-\x08\x0a-\x1f\x7f]")   # after one trailing CR is dropped
+
+
+def _pow5_tables():
+    """128-bit truncated powers of five, 5**q for q in [-342, 308] (as in Lemire's fast_float)."""
+    hi = np.empty(651, dtype=np.uint64)
+    lo = np.empty(651, dtype=np.uint64)
+    mask = (1 << 64) - 1
+    for q in range(-342, 309):
+        if q < 0:
+            p5 = 5 ** -q
+            z = p5.bit_length()          # the least z with 2**z >= p5 (p5 is no power of two)
+            b = z + 127 if q >= -27 else 2 * z + 128
+            c = (1 << b) // p5 + 1
+            while c >= 1 << 128:
+                c >>= 1
+        else:
+            c = 5 ** q
+            while c < 1 << 127:
+                c <<= 1
+            while c >= 1 << 128:
+                c >>= 1
+        hi[q + 342] = c >> 64
+        lo[q + 342] = c & mask
+    return hi, lo
+
+
+_TABLES: list = []
+
+
+def _tables():
+    if not _TABLES:
+        hi, lo = _pow5_tables()
+        p2 = np.array([0.0] + [math.ldexp(1.0, e - 1075) for e in range(1, 2047)])
+        _TABLES.extend([hi, lo, np.array([10.0 ** k for k in range(23)]), p2])
+    return _TABLES
+
+
+_M32 = np.uint64(0xFFFFFFFF)
+_S32 = np.uint64(32)
+_ONES = np.uint64(0xFFFFFFFFFFFFFFFF)
+_MASK9 = np.uint64(0x1FF)
+_U1 = np.uint64(1)
+_U3 = np.uint64(3)
+_U52 = np.uint64(52)
+_U63 = np.uint64(63)
+_HIDDEN = np.uint64(1 << 52)
+_TWO53U = np.uint64(1 << 53)
+_U0 = np.uint64(0)
+_U9 = np.uint64(9)
+_U10 = np.uint64(10)
+_U48 = np.uint64(48)
+
+
+@njit(cache=True, inline="always")
+def _mul128(a, b):
+    a_lo = a & _M32
+    a_hi = a >> _S32
+    b_lo = b & _M32
+    b_hi = b >> _S32
+    p0 = a_lo * b_lo
+    p1 = a_lo * b_hi
+    p2 = a_hi * b_lo
+    p3 = a_hi * b_hi
+    mid = (p0 >> _S32) + (p1 & _M32) + (p2 & _M32)
+    lo = (mid << _S32) | (p0 & _M32)
+    hi = p3 + (p1 >> _S32) + (p2 >> _S32) + (mid >> _S32)
+    return hi, lo
+
+
+@njit(cache=True, inline="always")
+def _decimal_to_float(w, q, p5hi, p5lo, p2):
+    """w * 10**q correctly rounded (w a uint64 > 0), or -1.0 where the algorithm is not sure."""
+    if q < -342 or q > 308:
+        return -1.0
+    wu = w
+    lz = 0
+    for sh in (32, 16, 8, 4, 2, 1):
+        if (wu >> np.uint64(64 - sh)) == np.uint64(0):
+            wu = wu << np.uint64(sh)
+            lz += sh
+    idx = q + 342
+    hi, lo = _mul128(wu, p5hi[idx])
+    if (hi & _MASK9) == _MASK9:
+        hi2, lo2 = _mul128(wu, p5lo[idx])
+        lo = lo + hi2
+        if hi2 > lo:
+            hi = hi + _U1
+    if lo == _ONES and not (-27 <= q <= 55):
+        return -1.0
+    upper = np.int64(hi >> _U63)
+    shift = np.uint64(upper + 9)
+    mant = hi >> shift
+    power2 = ((217706 * q) >> 16) + 63 + upper - lz + 1023
+    if power2 <= 0:
+        return -1.0                  # subnormal: leave it to float()
+    if lo <= _U1 and -4 <= q <= 23 and (mant & _U3) == _U1:
+        if (mant << shift) == hi:
+            mant = mant & ~_U1
+    mant = mant + (mant & _U1)
+    mant = mant >> _U1
+    if mant >= (_HIDDEN << _U1):
+        mant = _HIDDEN
+        power2 += 1
+    if power2 >= 2047:
+        return -1.0
+    return float(mant) * p2[power2]      # exact: a 53-bit integer times a power of two
+
+
+@njit(cache=True, inline="always")
+def _number(buf, a, b, p5hi, p5lo, p10, p2):
+    """Parse ``buf[a:b]`` by the grammar of ``_NUMBER``.
+
+    Returns ``(status, value)``: 0 parsed, 1 valid but left to ``float()``,
+    2 not a number of that grammar.
+    """
+    pos = a
+    neg = False
+    if pos < b and (buf[pos] == 43 or buf[pos] == 45):
+        neg = buf[pos] == 45
+        pos += 1
+    w = np.uint64(0)                 # all digits; exact while there are at most 19
+    i0 = pos
+    while pos < b:
+        d = np.uint64(buf[pos]) - _U48
+        if d > _U9:
+            break
+        w = w * _U10 + d
+        pos += 1
+    i1 = pos
+    nf = 0
+    if pos < b and buf[pos] == 46:
+        pos += 1
+        f0 = pos
+        while pos < b:
+            d = np.uint64(buf[pos]) - _U48
+            if d > _U9:
+                break
+            w = w * _U10 + d
+            pos += 1
+        nf = pos - f0
+    if i1 == i0 and nf == 0:
+        return 2, 0.0
+    ev = 0
+    if pos < b and (buf[pos] == 101 or buf[pos] == 69):
+        pos += 1
+        eneg = False
+        if pos < b and (buf[pos] == 43 or buf[pos] == 45):
+            eneg = buf[pos] == 45
+            pos += 1
+        e0 = pos
+        while pos < b and buf[pos] >= 48 and buf[pos] <= 57:
+            if ev < 100000:
+                ev = ev * 10 + (np.int64(buf[pos]) - 48)
+            pos += 1
+        if pos == e0:
+            return 2, 0.0
+        if ev >= 100000:
+            return 1, 0.0
+        if eneg:
+            ev = -ev
+    if pos != b:
+        return 2, 0.0
+    if (i1 - i0) + nf > 19:
+        # Leading zeros do not count; more than 19 significant digits go to float().
+        s = i0
+        while s < i1 and buf[s] == 48:
+            s += 1
+        f0 = i1 + 1 if nf > 0 else i1
+        t = f0
+        if s == i1:
+            while t < f0 + nf and buf[t] == 48:
+                t += 1
+        if (i1 - s) + (f0 + nf - t) > 19:
+            return 1, 0.0
+    if w == _U0:
+        return 0, (-0.0 if neg else 0.0)
+    e10 = ev - nf
+    if w <= _TWO53U and -22 <= e10 <= 22:
+        v = float(w) * p10[e10] if e10 >= 0 else float(w) / p10[-e10]
+        return 0, (-v if neg else v)
+    v = _decimal_to_float(w, e10, p5hi, p5lo, p2)
+    if v < 0.0:
+        return 1, 0.0
+    return 0, (-v if neg else v)
+
+
+@njit(cache=True)
+def _scan(buf, pos, line_no, colmap, ccol, out, lines, row_a, row_b, lab_a, lab_b, slow, p5hi, p5lo, p10, p2):
+    """Data rows from ``buf[pos:]`` (``pos`` at the start of line ``line_no``).
+
+    ``colmap[f]`` is the output column (0-5) of field f, or -1 for an ignored
+    field; ``ccol`` the contour field or -1. Fills, per row, the numbers, the
+    line, the span of the stripped line, the span of the contour label and
+    whether a number is left to ``float()``. Returns ``(ok, rows)``; not ok
+    means: in doubt, let the precise parser read the file.
+    """
+    n = buf.shape[0]
+    width = colmap.shape[0]
+    r = 0
+    while pos < n:
+        e = pos
+        while e < n:
+            c = buf[e]
+            if c == 10:
+                break
+            if c < 32 or c >= 127:
+                if c == 13 and e + 1 < n and buf[e + 1] == 10:
+                    e += 1
+                    continue
+                if c != 9:
+                    return False, r
+            e += 1
+        le = e
+        if le > pos and buf[le - 1] == 13:
+            le -= 1
+        a = pos
+        while a < le and (buf[a] == 32 or buf[a] == 9):
+            a += 1
+        b = le
+        while b > a and (buf[b - 1] == 32 or buf[b - 1] == 9):
+            b -= 1
+        no = line_no
+        pos = e + 1
+        line_no += 1
+        if a == b or buf[a] == 35:
+            continue
+        comma = False
+        for t in range(a, b):
+            if buf[t] == 44:
+                comma = True
+                break
+        f = 0
+        t = a
+        while True:
+            if comma:
+                fa = t
+                while t < b and buf[t] != 44:
+                    t += 1
+                fb = t
+                while fa < fb and (buf[fa] == 32 or buf[fa] == 9):
+                    fa += 1
+                while fb > fa and (buf[fb - 1] == 32 or buf[fb - 1] == 9):
+                    fb -= 1
+            else:
+                fa = t
+                while t < b and buf[t] != 32 and buf[t] != 9:
+                    t += 1
+                fb = t
+            if f >= width:
+                return False, r
+            q = colmap[f]
+            if q >= 0:
+                st, v = _number(buf, fa, fb, p5hi, p5lo, p10, p2)
+                if st == 2:
+                    return False, r
+                if st == 1:
+                    slow[r] = True
+                out[r, q] = v
+            if f == ccol:
+                lab_a[r] = fa
+                lab_b[r] = fb
+            f += 1
+            if t >= b:
+                break
+            if comma:
+                t += 1              # past the comma
+            else:
+                while t < b and (buf[t] == 32 or buf[t] == 9):
+                    t += 1
+        if f != width:
+            return False, r
+        lines[r] = no
+        row_a[r] = a
+        row_b[r] = b
+        r += 1
+    return True, r
+
+
+@njit(cache=True)
+def _label_runs(buf, lab_a, lab_b, n):
+    """Rows where the contour label differs from the previous row's."""
+    starts = np.empty(n, np.int64)
+    k = 0
+    for r in range(n):
+        new = r == 0
+        if not new:
+            la = lab_b[r] - lab_a[r]
+            if la != lab_b[r - 1] - lab_a[r - 1]:
+                new = True
+            else:
+                p = lab_a[r]
+                o = lab_a[r - 1]
+                for t in range(la):
+                    if buf[p + t] != buf[o + t]:
+                        new = True
+                        break
+        if new:
+            starts[k] = r
+            k += 1
+    return starts[:k]
+
+
+def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
+    """The fast parser: CLData, or None where it is in doubt (then use the precise one).
+
+    It raises only where the precise parser raises the same error: a tool
+    axis refused by :func:`check_axes`, a contour that is not contiguous.
+    """
+    if not text.isascii():
+        return None
+    buf = text.encode("ascii")
+    # The first content line (header or data), read as the precise parser does.
+    pos = 0
+    no = 1
+    while True:
+        nl = buf.find(b"\n", pos)
+        end = len(buf) if nl < 0 else nl
+        raw = buf[pos:end]
+        if raw.endswith(b"\r"):
+            raw = raw[:-1]
+        if _BAD_BYTES.search(raw):
+            return None
+        s = raw.decode("ascii").strip()
+        if s and not s.startswith("#"):
+            break
+        if nl < 0:
+            return None
+        pos, no = end + 1, no + 1
+    try:
+        info = _header_of(_fields(s), no, path)
+    except InputError:
+        return None
+    if info is None:
+        header, cols, ccol = None, list(range(6)), -1
+        start, start_no = pos, no
+    else:
+        header, cols, ccol = info
+        start, start_no = end + 1, no + 1
+    width = len(header) if header is not None else 6
+    colmap = np.full(width, -1, dtype=np.int64)
+    for q, c in enumerate(cols):
+        colmap[c] = q
+    cap = buf.count(b"\n", start) + 1
+    data = np.frombuffer(buf, dtype=np.uint8)
+    out = np.empty((cap, 6))
+    lines = np.empty(cap, dtype=np.int64)
+    row_a = np.empty(cap, dtype=np.int64)
+    row_b = np.empty(cap, dtype=np.int64)
+    nlab = cap if ccol >= 0 else 1
+    lab_a = np.zeros(nlab, dtype=np.int64)
+    lab_b = np.zeros(nlab, dtype=np.int64)
+    slow = np.zeros(cap, dtype=np.bool_)
+    ok, n = _scan(data, start, start_no, colmap, ccol, out, lines, row_a, row_b, lab_a, lab_b, slow,
+                  *_tables())
+    if not ok or n == 0:
+        return None
+    arr = out[:n]
+    lines_a = lines[:n].copy()
+    # Numbers the compiled parser leaves to float(): their whole line, by the precise code.
+    for r in np.flatnonzero(slow[:n]):
+        try:
+            row, _ = _row_of(text[row_a[r]:row_b[r]], int(lines_a[r]), header, cols, ccol, path)
+        except InputError:
+            return None
+        arr[r] = row
     axis, normalized = check_axes(arr[:, 3:6], lines_a, path)
-    contour, names = contours_from_labels(labels, lines_a, path)
-    return CLData(arr[:, :3].copy(), axis, contour, names, lines_a, path, normalized)
+    if ccol >= 0:
+        starts = _label_runs(data, lab_a, lab_b, n)
+        names: dict[str, int] = {}
+        for r in starts:
+            lab = text[lab_a[r]:lab_b[r]]
+            if lab in names:
+                raise InputError(f"contour {lab!r} is not contiguous: its points must follow one another",
+                                 path=path, line=int(lines_a[r]))
+            names[lab] = len(names)
+        contour = np.repeat(np.arange(len(starts), dtype=np.int64), np.diff(np.append(starts, n)))
+        labels = list(names)
+    else:
+        contour = np.zeros(n, dtype=np.int64)
+        labels = ["0"]
+    return CLData(arr[:, :3].copy(), axis, contour, labels, lines_a, path, normalized)
 
 
 def read_cl_csv(path: str) -> CLData:

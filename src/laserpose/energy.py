@@ -2,14 +2,18 @@
 
 Vectorized numpy over segments. Lengths in m, angles in rad, speeds in m/s,
 energies in J. The compiled solver kernels (:mod:`laserpose.solver`) use the
-same formulas on scalars; tests hold the two to each other.
+same formulas on scalars; tests hold the two to each other. :func:`evaluate`
+runs as one compiled loop doing the numpy operations of
+:func:`evaluate_numpy` in the same order (so the same numbers).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 KINETIC_MODES = ("absolute", "positive", "signed")
 CUT, RAPID = 0, 1
@@ -137,6 +141,91 @@ def evaluate(kind, d2, feed, extra_time, B, C, dyn: Dynamics, mode: str = "absol
         eq 17 with rest at each contour's ends), plus ``Wf + kappa(E) +
         kappa(-E)`` of an arriving rapid move (SPEC 8).
     """
+    if mode not in KINETIC_MODES:
+        raise ValueError(f"unknown kinetic mode {mode!r}")
+    B = np.ascontiguousarray(B, dtype=float)
+    C = np.ascontiguousarray(C, dtype=float)
+    n = len(B)
+    kind = np.ascontiguousarray(kind)
+    d2 = np.ascontiguousarray(np.broadcast_to(np.asarray(d2, dtype=float), (n,)))
+    feed = np.ascontiguousarray(np.broadcast_to(np.asarray(feed, dtype=float), (n,)))
+    extra_time = np.ascontiguousarray(np.broadcast_to(np.asarray(extra_time, dtype=float), (n,)))
+    out = _evaluate_kernel(kind == CUT, d2, feed, extra_time, B, C, dyn.k_dl ** 2, 0.5 * dyn.j_b,
+                           0.5 * dyn.j_c, dyn.m_b, dyn.m_c, dyn.k_eb, dyn.k_ec, KINETIC_MODES.index(mode))
+    energy, friction, kinetic, time, wb, wc, db, dc, rapid, rapid_energy, feasible = out
+    return Evaluation(energy=energy, friction=friction, kinetic=kinetic, time=time, wb=wb, wc=wc, db=db,
+                      dc=dc, rapid=rapid, rapid_energy=rapid_energy, feasible=feasible)
+
+
+@njit(cache=True, inline="always")
+def _kappa1(x, mode):
+    if mode == 0:
+        return abs(x)
+    if mode == 1:
+        return x if (x >= 0.0 or math.isnan(x)) else 0.0     # as np.maximum(x, 0.0)
+    return x
+
+
+@njit(cache=True)
+def _evaluate_kernel(is_cut, d2, feed, extra_time, B, C, kdl2, hjb, hjc, mb, mc, keb, kec, mode):
+    """One pass of :func:`evaluate_numpy` (same operations, same order)."""
+    n = B.shape[0]
+    db = np.zeros(n)
+    dc = np.zeros(n)
+    for i in range(1, n):
+        db[i] = B[i] - B[i - 1]
+        dc[i] = C[i] - C[i - 1]
+    E = np.empty(n)
+    energy = np.zeros(n)
+    friction = np.zeros(n)
+    kinetic = np.zeros(n)
+    time = np.zeros(n)
+    wb_o = np.zeros(n)
+    wc_o = np.zeros(n)
+    rapid = np.zeros(n, np.bool_)
+    rapid_energy = np.zeros(n)
+    feasible = np.ones(n, np.bool_)
+    e_in = np.zeros(n)
+    for i in range(n):
+        L = math.sqrt(d2[i] + kdl2 * (db[i] * db[i] + dc[i] * dc[i]))
+        if L > 0:
+            t = L / feed[i]
+            wb = feed[i] * db[i] / L
+            wc = feed[i] * dc[i] / L
+        else:
+            t = 0.0
+            wb = 0.0
+            wc = 0.0
+        e = hjb * wb * wb + hjc * wc * wc
+        tb = mb - keb * abs(wb)
+        tc = mc - kec * abs(wc)
+        wf = tb * abs(db[i]) + tc * abs(dc[i])
+        E[i] = e
+        if i == 0:
+            continue
+        feasible[i] = (tb >= 0) and (tc >= 0)
+        friction[i] = wf
+        wb_o[i] = wb
+        wc_o[i] = wc
+        if is_cut[i]:
+            e_in[i] = e
+            time[i] = t + 0.0
+        else:
+            rapid[i] = True
+            rk = _kappa1(e, mode) + _kappa1(-e, mode)
+            kinetic[i] = rk         # the kappa(dE) term of point i is added below
+            rapid_energy[i] = wf + rk
+            time[i] = t + extra_time[i]
+    for i in range(n):
+        e_out = e_in[i + 1] if i + 1 < n else 0.0
+        kin = _kappa1(e_out - e_in[i], mode)
+        kinetic[i] = kin + kinetic[i]
+        energy[i] = friction[i] + kinetic[i]
+    return energy, friction, kinetic, time, wb_o, wc_o, db, dc, rapid, rapid_energy, feasible
+
+
+def evaluate_numpy(kind, d2, feed, extra_time, B, C, dyn: Dynamics, mode: str = "absolute") -> Evaluation:
+    """:func:`evaluate` in whole-array numpy (the reference of the compiled loop)."""
     n = len(B)
     kind = np.asarray(kind)
     db = np.zeros(n)

@@ -7,7 +7,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
+from numba import njit
 
 from laserpose.errors import PointError
 
@@ -152,6 +155,196 @@ def inverse(xyz, axis, group, l1: float, l2: float, x_lim, y_lim, z_lim, b_lim, 
     PointError
         For the first point no pose reaches, naming the limit in the way.
     """
+    xyz = np.ascontiguousarray(np.asarray(xyz, dtype=float).reshape(-1, 3))
+    axis = np.asarray(axis, dtype=float).reshape(-1, 3)
+    group = np.asarray(group).reshape(-1)
+    n = len(xyz)
+    i, j, k = axis[:, 0], axis[:, 1], axis[:, 2]
+    beta = np.arctan2(np.hypot(i, j), k)
+    singular = beta <= singular_tol
+    c0p = np.arctan2(j, i)
+    c0m = np.arctan2(-j, -i)
+    lim = np.array([*x_lim, *y_lim, *z_lim], dtype=float)
+    roff, rb, rc, rx, ry, rz, ok = _regular_kernel(xyz, beta, c0p, c0m, singular, float(l1), float(l2), lim,
+                                                   float(b_lim[0]), float(b_lim[1]), float(c_lim[0]),
+                                                   float(c_lim[1]))
+    args = (xyz, axis, group, l1, l2, x_lim, y_lim, z_lim, b_lim, c_lim, singular_tol)
+    if not ok:
+        return _inverse_numpy(*args)      # a point no pose reaches: the numpy path words the error
+    if not singular.any():
+        return Candidates(roff, rb, rc, rx, ry, rz, singular)
+    if not _in(0.0, b_lim[0], b_lim[1], ANGLE_TOL):
+        return _inverse_numpy(*args)
+
+    # Singular points: B = 0, C from the nearest regular neighbours of the same run (as in
+    # _inverse_numpy, with the neighbours' kept C values taken from the compact arrays).
+    sp = np.flatnonzero(singular)
+    idx = np.arange(n)
+    run_start = np.r_[True, group[1:] != group[:-1]]
+    run_id = np.cumsum(run_start) - 1
+    prev = np.where(~singular, idx, -1)
+    prev = np.maximum.accumulate(prev)
+    nxt = np.where(~singular, idx, n)
+    nxt = np.minimum.accumulate(nxt[::-1])[::-1]
+    prev_s = prev[sp]
+    next_s = nxt[sp]
+    has_prev = (prev_s >= 0) & (run_id[np.maximum(prev_s, 0)] == run_id[sp])
+    has_next = (next_s < n) & (run_id[np.minimum(next_s, n - 1)] == run_id[sp])
+    pool = _neighbour_pool(roff, rc, prev_s, has_prev, next_s, has_next)
+    alone = ~has_prev & ~has_next
+    pool[alone, 0] = min(max(0.0, c_lim[0]), c_lim[1])
+    pool.sort(axis=1)                                  # NaN last
+    dup = np.zeros_like(pool, dtype=bool)
+    dup[:, 1:] = np.abs(np.diff(pool, axis=1)) <= ANGLE_TOL
+    pool[dup] = np.nan
+    pool.sort(axis=1)
+    sx, sy, sz = np.broadcast_arrays(*pivot(xyz[sp][:, None, :], 0.0, np.nan_to_num(pool), l1, l2))
+    sok = ~np.isnan(pool) & _travel_ok(sx, sy, sz, (x_lim, y_lim, z_lim))
+    if not sok.any(axis=1).all():
+        return _inverse_numpy(*args)
+    return Candidates(*_merge_singular(roff, rb, rc, rx, ry, rz, sp, np.ascontiguousarray(pool),
+                                       np.ascontiguousarray(sx), np.ascontiguousarray(sy),
+                                       np.ascontiguousarray(sz), np.ascontiguousarray(sok)), singular)
+
+
+@njit(cache=True)
+def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo, c_hi):
+    """Candidates of the regular points, compact and in canonical order (singular ones get none).
+
+    The same operations, in the same order, as :func:`_inverse_numpy` (so the same numbers).
+    Returns ``(offsets, b, c, x, y, z, ok)``; ``ok`` is False if a regular point has none.
+    """
+    n = xyz.shape[0]
+    cap = 0
+    for p in range(n):
+        if singular[p]:
+            continue
+        for s in range(2):
+            bb = beta[p] if s == 0 else -beta[p]
+            if not (bb >= b_lo - ANGLE_TOL and bb <= b_hi + ANGLE_TOL):
+                continue
+            c0 = c0p[p] if s == 0 else c0m[p]
+            m_lo = math.ceil((c_lo - ANGLE_TOL - c0) / TWO_PI)
+            m_hi = math.floor((c_hi + ANGLE_TOL - c0) / TWO_PI)
+            if m_hi >= m_lo:
+                cap += int(m_hi - m_lo) + 1
+    ob = np.empty(cap)
+    oc = np.empty(cap)
+    ox = np.empty(cap)
+    oy = np.empty(cap)
+    oz = np.empty(cap)
+    offsets = np.zeros(n + 1, np.int64)
+    x0, x1, y0, y1, z0, z1 = lim[0], lim[1], lim[2], lim[3], lim[4], lim[5]
+    q = 0
+    ok = True
+    for p in range(n):
+        if not singular[p]:
+            x = xyz[p, 0]
+            y = xyz[p, 1]
+            z = xyz[p, 2]
+            for s in range(2):
+                bb = beta[p] if s == 0 else -beta[p]
+                if not (bb >= b_lo - ANGLE_TOL and bb <= b_hi + ANGLE_TOL):
+                    continue
+                c0 = c0p[p] if s == 0 else c0m[p]
+                m_lo = math.ceil((c_lo - ANGLE_TOL - c0) / TWO_PI)
+                m_hi = math.floor((c_hi + ANGLE_TOL - c0) / TWO_PI)
+                sb = math.sin(bb)
+                cb = math.cos(bb)
+                m = m_lo
+                while m <= m_hi:
+                    c = c0 + TWO_PI * m
+                    m += 1.0
+                    if not (c >= c_lo - ANGLE_TOL and c <= c_hi + ANGLE_TOL):
+                        continue
+                    sc = math.sin(c)
+                    cc = math.cos(c)
+                    X = x + l2 * sb * cc + l1 * sc
+                    Y = y + l2 * sb * sc - l1 * cc
+                    Z = z + l2 * cb
+                    if not (X >= x0 - TRAVEL_TOL and X <= x1 + TRAVEL_TOL and Y >= y0 - TRAVEL_TOL
+                            and Y <= y1 + TRAVEL_TOL and Z >= z0 - TRAVEL_TOL and Z <= z1 + TRAVEL_TOL):
+                        continue
+                    ob[q] = bb
+                    oc[q] = c
+                    ox[q] = X
+                    oy[q] = Y
+                    oz[q] = Z
+                    q += 1
+            if q == offsets[p]:
+                ok = False
+        offsets[p + 1] = q
+    return offsets, ob[:q], oc[:q], ox[:q], oy[:q], oz[:q], ok
+
+
+@njit(cache=True)
+def _neighbour_pool(roff, rc, prev_s, has_prev, next_s, has_next):
+    """Per singular point: the kept C values of its regular neighbours, NaN-padded."""
+    m = prev_s.shape[0]
+    width = 1
+    for p in range(roff.shape[0] - 1):
+        width = max(width, roff[p + 1] - roff[p])
+    pool = np.full((m, 2 * width), np.nan)
+    for t in range(m):
+        if has_prev[t]:
+            r = prev_s[t]
+            for u in range(roff[r], roff[r + 1]):
+                pool[t, u - roff[r]] = rc[u]
+        if has_next[t]:
+            r = next_s[t]
+            for u in range(roff[r], roff[r + 1]):
+                pool[t, width + u - roff[r]] = rc[u]
+    return pool
+
+
+@njit(cache=True)
+def _merge_singular(roff, rb, rc, rx, ry, rz, sp, pool, sx, sy, sz, sok):
+    """The regular candidates with the singular points' (B = 0) put in their places."""
+    n = roff.shape[0] - 1
+    counts = np.empty(n, np.int64)
+    for p in range(n):
+        counts[p] = roff[p + 1] - roff[p]
+    for t in range(sp.shape[0]):
+        k = 0
+        for u in range(pool.shape[1]):
+            if sok[t, u]:
+                k += 1
+        counts[sp[t]] = k
+    offsets = np.zeros(n + 1, np.int64)
+    for p in range(n):
+        offsets[p + 1] = offsets[p] + counts[p]
+    total = offsets[n]
+    ob = np.empty(total)
+    oc = np.empty(total)
+    ox = np.empty(total)
+    oy = np.empty(total)
+    oz = np.empty(total)
+    for p in range(n):
+        o = offsets[p]
+        for u in range(roff[p], roff[p + 1]):
+            ob[o] = rb[u]
+            oc[o] = rc[u]
+            ox[o] = rx[u]
+            oy[o] = ry[u]
+            oz[o] = rz[u]
+            o += 1
+    for t in range(sp.shape[0]):
+        o = offsets[sp[t]]
+        for u in range(pool.shape[1]):
+            if sok[t, u]:
+                ob[o] = 0.0
+                oc[o] = pool[t, u]
+                ox[o] = sx[t, u]
+                oy[o] = sy[t, u]
+                oz[o] = sz[t, u]
+                o += 1
+    return offsets, ob, oc, ox, oy, oz
+
+
+def _inverse_numpy(xyz, axis, group, l1: float, l2: float, x_lim, y_lim, z_lim, b_lim, c_lim,
+            singular_tol: float) -> Candidates:
+    """:func:`inverse` in whole-array numpy: the reference of the compiled path, and the one
+    that words the errors (the compiled path hands every failing input to it)."""
     xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
     axis = np.asarray(axis, dtype=float).reshape(-1, 3)
     group = np.asarray(group).reshape(-1)

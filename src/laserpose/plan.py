@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from laserpose.energy import CUT, RAPID, Dynamics, Evaluation, evaluate
 from laserpose.errors import InfeasibleError, InputError, PointError
@@ -51,6 +52,23 @@ class Plan:
         return len(self.first_point)
 
 
+@njit(cache=True)
+def _repeats(xyz, axis, contour):
+    """Points equal to the previous one in all six values, in the same contour."""
+    n = xyz.shape[0]
+    same = np.zeros(n, np.bool_)
+    for p in range(1, n):
+        if contour[p] != contour[p - 1]:
+            continue
+        eq = True
+        for q in range(3):
+            if xyz[p, q] != xyz[p - 1, q] or axis[p, q] != axis[p - 1, q]:
+                eq = False
+                break
+        same[p] = eq
+    return same
+
+
 def _line_error(cl: CLData, point: int, message: str) -> InputError:
     return InputError(message, path=cl.path, line=int(cl.lines[point]))
 
@@ -66,16 +84,21 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
     n = cl.n
     if n == 0:
         raise InputError("no CL points", path=cl.path)
-    pts = np.concatenate([cl.xyz, cl.axis], axis=1)
-    same = np.zeros(n, dtype=bool)
-    if n > 1:
-        same[1:] = np.all(pts[1:] == pts[:-1], axis=1) & (cl.contour[1:] == cl.contour[:-1])
-    new = ~same
-    node_of_point = np.cumsum(new) - 1
-    first_point = np.flatnonzero(new)
-    xyz = cl.xyz[first_point]
-    axis = cl.axis[first_point]
-    contour = cl.contour[first_point]
+    same = _repeats(np.ascontiguousarray(cl.xyz, dtype=float), np.ascontiguousarray(cl.axis, dtype=float),
+                    np.ascontiguousarray(cl.contour, dtype=np.int64))
+    if same.any():
+        new = ~same
+        node_of_point = np.cumsum(new) - 1
+        first_point = np.flatnonzero(new)
+        xyz = cl.xyz[first_point]
+        axis = cl.axis[first_point]
+        contour = cl.contour[first_point]
+    else:                             # no repeated point: one node a point
+        node_of_point = np.arange(n, dtype=np.int64)
+        first_point = node_of_point.copy()
+        xyz = cl.xyz.copy()
+        axis = cl.axis.copy()
+        contour = cl.contour.copy()
     m = len(first_point)
 
     # Group for the singular-point rule: the contour, or a run of via points.
@@ -190,17 +213,24 @@ def result_of(cl: CLData, plan: Plan, machine: Machine, choice: np.ndarray, meth
     repeat = np.ones(cl.n, dtype=bool)
     repeat[plan.first_point] = False
 
+    any_repeat = plan.n_nodes < cl.n
+
     def per_point(a):
-        out = a[nop].copy()
-        out[repeat] = 0.0
+        out = a[nop] if any_repeat else a.copy()
+        if any_repeat:
+            out[repeat] = 0.0
         return out
 
     return Result(
         method=method, mode=mode, machine=machine, cl=cl, plan=plan, choice=choice,
-        X=plan.cands.x[idx][nop], Y=plan.cands.y[idx][nop], Z=plan.cands.z[idx][nop],
-        B=np.degrees(cb)[nop], C=np.degrees(cc)[nop],
+        X=plan.cands.x[idx][nop] if any_repeat else plan.cands.x[idx],
+        Y=plan.cands.y[idx][nop] if any_repeat else plan.cands.y[idx],
+        Z=plan.cands.z[idx][nop] if any_repeat else plan.cands.z[idx],
+        B=np.degrees(cb)[nop] if any_repeat else np.degrees(cb),
+        C=np.degrees(cc)[nop] if any_repeat else np.degrees(cc),
         energy=per_point(ev.energy), friction=per_point(ev.friction), kinetic=per_point(ev.kinetic),
-        time=per_point(ev.time), rapid=ev.rapid[nop] & ~repeat, repeat=repeat,
+        time=per_point(ev.time), rapid=(ev.rapid[nop] & ~repeat) if any_repeat else ev.rapid.copy(),
+        repeat=repeat,
         rapid_energy=per_point(ev.rapid_energy), wb=per_point(ev.wb), wc=per_point(ev.wc),
         db=per_point(np.degrees(ev.db)), dc=per_point(np.degrees(ev.dc)), evaluation=ev)
 
