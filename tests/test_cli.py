@@ -335,7 +335,7 @@ def test_demo_writes_its_files(tmp_path, capsys, esamo):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out)]) == 0
     names = sorted(os.listdir(out))
-    assert names == sorted(["demo-loop.csv"] + [f"{m}{s}" for m in ("global", "local")
+    assert names == sorted(["demo-loop.csv", "report.html"] + [f"{m}{s}" for m in ("global", "local")
                                                 for s in (".ngc", "-axes.csv", "-summary.json")])
     for method in ("global", "local"):
         check_outputs(out / "demo-loop.csv", out / f"{method}.ngc", out / f"{method}-axes.csv",

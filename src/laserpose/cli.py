@@ -315,9 +315,20 @@ COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo}
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 1 internal, 2 input/usage, 3 verify)."""
-    args = _parser().parse_args(argv)
+    from laserpose.io_util import install_signal_handlers, interrupted
+    restore = install_signal_handlers()
     try:
-        return COMMANDS[args.command](args)
+        return _run(_parser().parse_args(argv), interrupted)
+    finally:
+        restore()
+
+
+def _run(args, interrupted) -> int:
+    try:
+        code = COMMANDS[args.command](args)
+        if interrupted():
+            raise KeyboardInterrupt
+        return code
     except InputError as exc:
         print(f"laserpose: error: {exc}", file=sys.stderr)
         return 2

@@ -105,23 +105,46 @@ class AtomicOutputs:
         self._pending.clear()
 
 
+_interrupted: list[int] = []
+
+
+def interrupted() -> bool:
+    """True once SIGINT or SIGTERM arrived (even where the KeyboardInterrupt was swallowed)."""
+    return bool(_interrupted)
+
+
+def _on_signal(signum, frame):
+    # The flag survives where the exception does not: a signal delivered inside a ctypes
+    # callback (numba loading a cached kernel) is printed and swallowed there.
+    _interrupted.append(signum)
+    raise KeyboardInterrupt
+
+
+def install_signal_handlers():
+    """SIGINT and SIGTERM end the run cleanly: no output is moved into place after either.
+
+    Returns a function that restores the previous handlers.
+    """
+    try:
+        old = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread
+        return lambda: None
+
+    def restore():
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    return restore
+
+
 @contextmanager
 def atomic_outputs():
-    """Context giving an :class:`AtomicOutputs`; SIGTERM is turned into a clean exit."""
+    """Context giving an :class:`AtomicOutputs`: all outputs are moved into place at its end,
+    unless an error or a signal (SIGINT, SIGTERM) came first; then none is."""
     outs = AtomicOutputs()
-    old = signal.getsignal(signal.SIGTERM)
-
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-
-    try:
-        signal.signal(signal.SIGTERM, on_term)
-    except ValueError:  # not the main thread
-        old = None
     try:
         yield outs
+        if interrupted():
+            raise KeyboardInterrupt
         outs.commit()
     finally:
         outs.discard()
-        if old is not None:
-            signal.signal(signal.SIGTERM, old)
