@@ -285,9 +285,6 @@ def test_local_infeasible_is_refused(capsys, tmp_path, outs):
 
 # --- known bugs in the CSV reader ---------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason="clcsv.parse_number accepts '1e400' (float() overflows to inf): "
-                   "SPEC 7 refuses non-finite numbers; with a machine without travel limits the run "
-                   "then ends in an internal error (exit 1)")
 def test_csv_overflowing_number_is_refused(capsys, tmp_path, outs):
     m = tmp_path / "free.toml"
     m.write_text(toml_without("x_mm"))
@@ -298,9 +295,6 @@ def test_csv_overflowing_number_is_refused(capsys, tmp_path, outs):
     outs.assert_untouched()
 
 
-@pytest.mark.xfail(strict=True, reason="clcsv.check_axes squares the components (np.sum(axis*axis)): "
-                   "a tool axis like (1e200, 1e200, 1e200) overflows and numpy prints a RuntimeWarning "
-                   "(two extra lines) on stderr before the error line")
 def test_csv_huge_axis_gives_one_line(capsys, tmp_path, outs):
     cl = tmp_path / "part.csv"
     cl.write_text(f"{P0}\n2010,1200,100,1e200,1e200,1e200\n")
@@ -309,10 +303,6 @@ def test_csv_huge_axis_gives_one_line(capsys, tmp_path, outs):
     outs.assert_untouched()
 
 
-@pytest.mark.xfail(strict=True, reason="huge coordinates: plan.build_plan computes d2 = sum((delta/1000)**2) "
-                   "before the limits are checked, without np.errstate, so numpy prints 'RuntimeWarning: "
-                   "overflow encountered in square' (2 lines) on stderr before the error; without travel "
-                   "limits textfmt.fixed_lines then raises ValueError (>= 2**63): exit 1, internal error")
 @pytest.mark.parametrize("machine", ["esamo-2545", "no-travel-limits"])
 def test_huge_coordinates(tmp_path, machine):
     """x = 1e160 mm: refused naming the line (exit 2, one line on stderr), or handled (exit 0)."""
@@ -332,10 +322,6 @@ def test_huge_coordinates(tmp_path, machine):
         assert r.stderr == ""
 
 
-@pytest.mark.xfail(strict=True, reason="clcsv.parse_cl_csv splits lines with str.splitlines(), which also "
-                   "breaks at \\x0c, \\x1c-\\x1e, \\x85, \\u2028, \\u2029: a comment holding a form feed is "
-                   "cut in two and its tail read as a data line (and later line numbers shift). "
-                   "Fix: split on '\\n' only (strip a trailing '\\r')")
 def test_csv_form_feed_in_comment(capsys, tmp_path, outs):
     cl = tmp_path / "part.csv"
     cl.write_text(f"# made by CAM\x0c page 2\n{P0}\n{P1}\n")
@@ -343,9 +329,6 @@ def test_csv_form_feed_in_comment(capsys, tmp_path, outs):
     assert code == 0, err
 
 
-@pytest.mark.xfail(strict=True, reason="clcsv.parse_cl_csv counts lines with str.splitlines(): after a "
-                   "U+2028 inside a comment the reported line is one too high (decode_utf8 and every "
-                   "editor count '\\n')")
 def test_csv_line_numbers_count_newlines_only(capsys, tmp_path, outs):
     cl = tmp_path / "part.csv"
     cl.write_text(f"# note\u2028# more\n{P0}\n2010,1200,1o0,0.1,0,0.995\n", encoding="utf-8")
@@ -353,9 +336,6 @@ def test_csv_line_numbers_count_newlines_only(capsys, tmp_path, outs):
     assert_refused(code, err, where(cl, 3, 3), "not a number")
 
 
-@pytest.mark.xfail(strict=True, reason="clcsv.parse_cl_csv builds 'N values, but the {what} 6' with "
-                   "what = 'a line without header needs': the message reads 'but the a line without header "
-                   "needs 6'. Fix: what = 'line without a header needs'")
 def test_csv_message_wording(capsys, tmp_path):
     """The column-count message is one clear sentence."""
     cl = tmp_path / "part.csv"

@@ -176,8 +176,6 @@ def test_csv_mutations(base, ops):
         check_cl(cl)
 
 
-@pytest.mark.xfail(strict=True, reason="clcsv.parse_number returns float('1e400') = inf: overflowing "
-                   "literals are accepted as infinite coordinates (SPEC 7 refuses non-finite numbers)")
 @FUZZ
 @given(base=st.sampled_from([VALID_CSV, VALID_CSV_PLAIN]), ops=edits(HUGE))
 def test_csv_mutations_huge_numbers(base, ops):

@@ -15,7 +15,7 @@ import re
 
 import numpy as np
 
-from laserpose.clcsv import check_axes, parse_number
+from laserpose.clcsv import check_axes, check_points, parse_number, split_lines
 from laserpose.errors import InputError
 from laserpose.model import CLData
 
@@ -28,7 +28,7 @@ def _statements(text: str, path: str):
     """(first line, statement text) pairs, continuations joined, comments dropped."""
     buf: list[str] = []
     start = 0
-    for no, raw in enumerate(text.splitlines(), start=1):
+    for no, raw in enumerate(split_lines(text), start=1):
         s = raw
         cut = s.find("$$")
         if cut >= 0:
@@ -134,6 +134,8 @@ def parse_apt(text: str, path: str) -> CLData:
         raise InputError("no GOTO points in the file", path=path)
     n = len(xyz)
     lines_a = np.array(lines, dtype=np.int64)
+    xyz_a = np.array(xyz, dtype=float)
+    check_points(xyz_a, lines_a, path)
     axis_a, normalized = check_axes(np.array(axes, dtype=float), lines_a, path)
     # Contours: a rapid target starts a new contour unless another RAPID follows (a via point).
     contour = np.empty(n, dtype=np.int64)
@@ -153,5 +155,5 @@ def parse_apt(text: str, path: str) -> CLData:
         contour[p] = k
     labels = [str(q) for q in range(k + 1)]
     info = {"cl_feed_mm_min": feeds} if feeds else {}
-    return CLData(np.array(xyz, dtype=float), axis_a, contour, labels, lines_a, path, normalized,
+    return CLData(xyz_a, axis_a, contour, labels, lines_a, path, normalized,
                   info=info, warnings=warnings)

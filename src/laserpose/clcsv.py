@@ -27,6 +27,8 @@ from laserpose.model import CLData
 
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
 _NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
+MAX_COORD_MM = 1e9
+MAX_COORD_MM = 1e9
 AXIS_TOL = 1e-3      # refuse tool axes whose length differs from 1 by more
 NORMALIZED_TOL = 1e-9
 REQUIRED = ("x", "y", "z", "i", "j", "k")
@@ -39,6 +41,14 @@ def _fields(line: str) -> list[str]:
     return line.split()
 
 
+def split_lines(text: str) -> list[str]:
+    """Lines as every editor counts them: split at LF only, a trailing CR dropped."""
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
+
+
 def _is_number(text: str) -> bool:
     return bool(_NUMBER.match(text)) or bool(_NONFINITE.match(text))
 
@@ -46,7 +56,10 @@ def _is_number(text: str) -> bool:
 def parse_number(text: str, path: str, line: int, col: int, name: str) -> float:
     """A finite float, or an InputError naming file, line and column."""
     if _NUMBER.match(text):
-        return float(text)
+        v = float(text)
+        if math.isfinite(v):
+            return v
+        raise InputError(f"{name} is {text!r}: not a finite number (too large)", path=path, line=line, column=col)
     if _NONFINITE.match(text):
         raise InputError(f"{name} is {text!r}: not a finite number", path=path, line=line, column=col)
     if text == "":
@@ -59,7 +72,10 @@ def check_axes(axis: np.ndarray, lines, path: str) -> tuple[np.ndarray, int]:
 
     Returns the unit axes and how many were normalised (off by more than 1e-9).
     """
-    norm = np.sqrt(np.sum(axis * axis, axis=1))
+    # Scaled so that huge components cannot overflow (a clear message, not a numpy warning).
+    big = np.max(np.abs(axis), axis=1)
+    safe = np.where(big > 0, big, 1.0)
+    norm = big * np.sqrt(np.sum((axis / safe[:, None]) ** 2, axis=1))
     bad = np.flatnonzero(~(np.abs(norm - 1.0) <= AXIS_TOL))
     if bad.size:
         p = int(bad[0])
@@ -68,6 +84,16 @@ def check_axes(axis: np.ndarray, lines, path: str) -> tuple[np.ndarray, int]:
         raise InputError(f"tool axis length {norm[p]:.6g} differs from 1 by more than {AXIS_TOL:g}",
                          path=path, line=int(lines[p]))
     return axis / norm[:, None], int(np.sum(np.abs(norm - 1.0) > NORMALIZED_TOL))
+
+
+def check_points(xyz: np.ndarray, lines, path: str) -> None:
+    """Refuse coordinates beyond +/-1e9 mm (1000 km): no machine, and squares would overflow."""
+    bad = np.flatnonzero(~np.all(np.abs(xyz) <= MAX_COORD_MM, axis=1))
+    if bad.size:
+        p = int(bad[0])
+        q = int(np.flatnonzero(~(np.abs(xyz[p]) <= MAX_COORD_MM))[0])
+        raise InputError(f"{'xyz'[q]} = {xyz[p, q]:.6g} mm is out of range (|value| > {MAX_COORD_MM:g} mm)",
+                         path=path, line=int(lines[p]))
 
 
 def contours_from_labels(labels_per_point: list[str], lines, path: str):
@@ -110,7 +136,7 @@ def _row_of(s: str, no: int, header, cols, ccol, path: str):
     f = _fields(s)
     width = len(header) if header is not None else 6
     if len(f) != width:
-        what = "header has" if header is not None else "a line without header needs"
+        what = "header has" if header is not None else "line without a header needs"
         raise InputError(f"{len(f)} values, but the {what} {width} "
                          f"({'too many' if len(f) > width else 'too few'} columns)",
                          path=path, line=no)
@@ -119,6 +145,7 @@ def _row_of(s: str, no: int, header, cols, ccol, path: str):
 
 
 def _finish(arr: np.ndarray, lines_a: np.ndarray, labels, path: str) -> CLData:
+    check_points(arr[:, :3], lines_a, path)
     axis, normalized = check_axes(arr[:, 3:6], lines_a, path)
     contour, names = contours_from_labels(labels, lines_a, path)
     return CLData(arr[:, :3].copy(), axis, contour, names, lines_a, path, normalized)
@@ -162,7 +189,7 @@ def parse_cl_csv_precise(text: str, path: str) -> CLData:
     rows: list[list[float]] = []
     labels: list[str] = []
     lines: list[int] = []
-    for no, raw in enumerate(text.splitlines(), start=1):
+    for no, raw in enumerate(split_lines(text), start=1):
         s = raw.strip()
         if not s or s.startswith("#"):
             continue
@@ -551,6 +578,7 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
         except InputError:
             return None
         arr[r] = row
+    check_points(arr[:, :3], lines_a, path)
     axis, normalized = check_axes(arr[:, 3:6], lines_a, path)
     if ccol >= 0:
         starts = _label_runs(data, lab_a, lab_b, n)
