@@ -5,7 +5,7 @@ from __future__ import annotations
 from laserpose.errors import VerifyError
 
 
-def check_written_program(data: bytes, res, out_path: str) -> None:
+def check_written_program(data: bytes, res, out_path: str, dialect: str) -> None:
     """Parse the program text and replay forward kinematics against the CL data.
 
     Raises
@@ -14,12 +14,11 @@ def check_written_program(data: bytes, res, out_path: str) -> None:
         If the program does not reproduce the CL points within the verifier's
         default tolerances (an internal fault: nothing is written).
     """
-    try:
-        from laserpose.ncparse import parse_nc
-        from laserpose.verify import verify_program
-    except ImportError:  # pragma: no cover - until the verifier lands
-        return
-    prog = parse_nc(data.decode("utf-8"), out_path)
-    rep = verify_program(prog, res.cl, res.machine)
+    from laserpose.ncparse import parse_nc
+    from laserpose.verify import verify_program
+    m = res.machine
+    prog = parse_nc(data.decode("utf-8"), out_path, dialect=dialect, laser_on=m.nc.laser_on,
+                    laser_off=m.nc.laser_off)
+    rep = verify_program(prog, res.cl, m, tol_deg=max(0.001, m.singular_tol_deg))
     if not rep.ok:
         raise VerifyError(f"{out_path}: the written program fails verification: " + "; ".join(rep.problems[:3]))

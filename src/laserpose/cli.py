@@ -54,6 +54,16 @@ def _parser() -> argparse.ArgumentParser:
     _common(c)
     _report_options(c)
 
+    v = sub.add_parser("verify", help="replay an NC program against its CL data (exit 3 when out of tolerance)")
+    v.add_argument("program")
+    v.add_argument("cl_file")
+    _common(v, kinetic=False)
+    v.add_argument("--tol-mm", type=float, default=0.001, help="tip tolerance, mm (default 0.001)")
+    v.add_argument("--tol-deg", type=float, default=None,
+                   help="tool-axis tolerance, degrees (default 0.001, at least the machine's singular_tol_deg)")
+    v.add_argument("--dialect", choices=("auto", "linuxcnc", "iso", "sinumerik"), default=None,
+                   help="how to read dwell words (default: the machine file's [nc] dialect)")
+
     d = sub.add_parser("demo", help="the paper-like demo loop: comparison and all outputs")
     d.add_argument("--out", default="laserpose-demo", metavar="DIR")
     d.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH")
@@ -94,20 +104,23 @@ def _short_summary(s: dict) -> str:
             f"C {s['max_step_c_deg']:.3f} deg, swings {s['swings']}")
 
 
+def _dialect_name(args, machine) -> str:
+    return getattr(args, "dialect", None) or machine.nc.dialect
+
+
 def _nc_bytes(res, args, machine) -> bytes:
     from laserpose.post import DIALECTS, NCOptions, write_program
     nc = machine.nc
-    dialect = DIALECTS[getattr(args, "dialect", None) or nc.dialect]
     opts = NCOptions(rapid=getattr(args, "rapid", "g1"), block_numbers=getattr(args, "block_numbers", False),
                      laser_on=nc.laser_on, laser_off=nc.laser_off, pierce_dwell_s=nc.pierce_dwell_s,
                      retract_mm=nc.retract_mm)
-    return write_program(res, dialect, opts)
+    return write_program(res, DIALECTS[_dialect_name(args, machine)], opts)
 
 
-def _check_nc(data: bytes, res, out_path: str) -> None:
+def _check_nc(data: bytes, res, out_path: str, args) -> None:
     """Replay the program just written against its CL data before it is moved into place."""
     from laserpose.checks import check_written_program
-    check_written_program(data, res, out_path)
+    check_written_program(data, res, out_path, _dialect_name(args, res.machine))
 
 
 def cmd_optimize(args) -> int:
@@ -145,7 +158,7 @@ def cmd_optimize(args) -> int:
         if args.nc:
             with stage("writing and verifying the NC program"):
                 data = _nc_bytes(res, args, machine)
-                _check_nc(data, res, args.nc)
+                _check_nc(data, res, args.nc, args)
                 ao.write(args.nc, data)
         if args.axes_csv:
             with stage("writing the axes CSV"):
@@ -292,7 +305,7 @@ def cmd_demo(args) -> int:
             sums[method] = s
             data = _nc_bytes(res, args, machine)
             nc_path = os.path.join(out, f"{method}.ngc")
-            _check_nc(data, res, nc_path)
+            _check_nc(data, res, nc_path, args)
             ao.write(nc_path, data)
             ao.write(os.path.join(out, f"{method}-axes.csv"), axes_csv_bytes(res))
             ao.write(os.path.join(out, f"{method}-summary.json"), summary_json_bytes(s))
@@ -310,7 +323,21 @@ def cmd_demo(args) -> int:
     return 0
 
 
-COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo}
+def cmd_verify(args) -> int:
+    from laserpose.readers import read_cl
+    from laserpose.verify import verify_file
+    machine = _machine(args.machine)
+    cl = read_cl(args.cl_file, args.format, machine)
+    for w in cl.warnings:
+        print(f"laserpose: warning: {w}", file=sys.stderr)
+    tol_deg = args.tol_deg if args.tol_deg is not None else max(0.001, machine.singular_tol_deg)
+    rep = verify_file(args.program, cl, machine, args.tol_mm, tol_deg, dialect=args.dialect)
+    print(rep.format())
+    rep.check()
+    return 0
+
+
+COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo, "verify": cmd_verify}
 
 
 def main(argv: list[str] | None = None) -> int:
