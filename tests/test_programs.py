@@ -1,0 +1,217 @@
+"""Programs of several contours: APT CLDATA in, via points and retract checked by hand (SPEC 8)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from laserpose.apt import parse_apt
+from laserpose.cli import main
+from laserpose.energy import Dynamics, segment_terms
+from laserpose.machine import load_machine
+from laserpose.model import CLData
+from laserpose.ncparse import parse_nc
+from laserpose.plan import optimize
+from laserpose.post import DIALECTS, NCOptions, write_program
+from laserpose.verify import verify_program
+from laserpose.writers import read_axes_csv
+
+ESAMO = load_machine()
+S = math.sin(math.radians(5.0))
+K = math.cos(math.radians(5.0))
+
+APT = f"""PARTNO/BRACKET $$ from the CAM system
+MACHIN/LASER,1
+UNITS/MM
+CUTTER/0.2
+FEDRAT/12000.0,MMPM
+TLAXIS/{S},0,{K}
+GOTO/2000,1200,100
+GOTO/2010,1200,100
+GOTO/2020,$
+1205,100
+SPINDL/ON
+RAPID
+GOTO/2100,1300,150,0,0,1
+RAPID
+GOTO/2200,1300,100,0,{S},$
+{K}
+GOTO/2200,1310,100
+FROB/1
+FROB/2
+WIBBLE/3
+END
+FINI
+"""
+
+
+def test_apt_contours_continuations_three_value_gotos_and_warnings():
+    cl = parse_apt(APT, "part.apt")
+    np.testing.assert_array_equal(cl.contour, [0, 0, 0, -1, 1, 1])
+    np.testing.assert_allclose(cl.xyz[2], [2020, 1205, 100])
+    np.testing.assert_allclose(cl.xyz[3], [2100, 1300, 150])
+    # three-value GOTOs keep the last tool axis
+    np.testing.assert_allclose(cl.axis[1], [S, 0, K], atol=1e-15)
+    np.testing.assert_allclose(cl.axis[5], [0, S, K], atol=1e-15)
+    np.testing.assert_array_equal(cl.lines, [7, 8, 9, 13, 15, 17])
+    assert cl.info["cl_feed_mm_min"] == [12000.0]
+    kinds = [w.split(": ")[1].split()[0] for w in cl.warnings]
+    assert kinds == ["FROB", "WIBBLE"]          # one warning per kind, silent statements silent
+    assert cl.warnings[0].startswith("part.apt:18:")
+
+
+def test_apt_inches_are_converted():
+    cl = parse_apt("UNITS/INCHES\nGOTO/1,2,3,0,0,1\nFEDRAT/100,IPM\n", "i.apt")
+    np.testing.assert_allclose(cl.xyz[0], [25.4, 50.8, 76.2])
+    assert cl.info["cl_feed_mm_min"] == [2540.0]
+
+
+def test_cli_reads_apt_and_warns_about_the_feed(tmp_path, capsys):
+    p = tmp_path / "part.apt"
+    p.write_text(APT)
+    out = tmp_path / "s.json"
+    assert main(["optimize", str(p), "--summary-json", str(out), "--nc", str(tmp_path / "p.ngc")]) == 0
+    err = capsys.readouterr().err
+    assert "12000 mm/min differ" in err and "FROB statements are skipped" in err
+    s = json.loads(out.read_text())
+    assert s["cl_feed_mm_min"] == [12000.0]
+    assert [c["points"] for c in s["contours"]] == [3, 2]
+    assert math.isclose(s["total_energy_j"], sum(c["total_energy_j"] for c in s["contours"]) + s["rapid_energy_j"],
+                        rel_tol=1e-12)
+
+
+def small_program():
+    """Two contours of two points each and a via point between them, all hand-sized."""
+    ax = [S, 0.0, K]
+    xyz = [[2000, 1200, 100], [2010, 1200, 100], [2100, 1300, 150], [2200, 1300, 100], [2200, 1310, 100]]
+    axis = [ax, ax, [0, 0, 1], ax, ax]
+    return CLData.from_arrays(xyz, axis, contour=[0, 0, -1, 1, 1], labels=["a", "b"], path="small")
+
+
+def test_via_point_and_retract_by_hand():
+    r = 10.0
+    m = ESAMO.with_changes(rapid_mm_min=30000.0, nc=ESAMO.nc.__class__(retract_mm=r))
+    res = optimize(small_program(), m, "global")
+    cl = res.cl
+    # One tool axis on both contours: the optimum keeps B and C fixed on them.
+    assert np.ptp(res.B[[0, 1, 3, 4]]) == 0 and np.ptp(res.C[[0, 1, 3, 4]]) == 0
+    # The via point is vertical and alone in its run: B = 0, C nearest 0 (SPEC 2).
+    assert res.B[2] == 0.0 and res.C[2] == 0.0
+    # The rapid segments, by hand.
+    f_cut = m.feed_mm_min / 60.0     # mm/s
+    f_rap = m.rapid_mm_min / 60.0
+    dyn = Dynamics.of(m)
+    # segment 0->1: 10 mm at the cutting feed, no rotation
+    assert math.isclose(res.time[1], 10.0 / f_cut, rel_tol=1e-12)
+    # segment 1->2 (rapid): from the retracted tip of point 1 to the via point
+    tip_from = cl.xyz[1] + r * cl.axis[1]
+    d_mm = np.linalg.norm(cl.xyz[2] - tip_from)
+    db = math.radians(res.B[2] - res.B[1])
+    dc = math.radians(res.C[2] - res.C[1])
+    seg = segment_terms((d_mm / 1000) ** 2, db, dc, f_rap / 1000.0, dyn)
+    assert math.isclose(res.time[2], float(seg["t"]) + r / f_rap, rel_tol=1e-12)
+    e = float(seg["E"])
+    assert math.isclose(res.energy[2], float(seg["Wf"]) + 2 * e, rel_tol=1e-12)
+    # segment 2->3 (rapid): from the via point to the point r above contour b's start
+    tip_to = cl.xyz[3] + r * cl.axis[3]
+    d_mm = np.linalg.norm(tip_to - cl.xyz[2])
+    seg = segment_terms((d_mm / 1000) ** 2, math.radians(res.B[3] - res.B[2]),
+                        math.radians(res.C[3] - res.C[2]), f_rap / 1000.0, dyn)
+    assert math.isclose(res.time[3], float(seg["t"]) + r / f_rap, rel_tol=1e-12)
+
+    # The NC program: retract, rapid to the via point, rapid to the approach start, approach.
+    text = write_program(res, DIALECTS["linuxcnc"], NCOptions(retract_mm=r)).decode()
+    blocks = [ln for ln in text.splitlines() if ln.startswith(("G0 ", "G1 "))]
+    assert len(blocks) == 7      # G0, cut, retract, via, approach start, approach, cut
+
+    def pose(line):
+        return [float(w[1:]) for w in line.split("(")[0].split()[1:6]]
+    up = np.r_[cl.xyz[1] + r * cl.axis[1] - cl.xyz[1] + [res.X[1], res.Y[1], res.Z[1]], res.B[1], res.C[1]]
+    np.testing.assert_allclose(pose(blocks[2]), up, atol=5e-5)
+    assert "(retract)" in blocks[2]
+    np.testing.assert_allclose(pose(blocks[3])[:3], [res.X[2], res.Y[2], res.Z[2]], atol=5e-5)
+    above = np.r_[np.array([res.X[3], res.Y[3], res.Z[3]]) + r * cl.axis[3], res.B[3], res.C[3]]
+    np.testing.assert_allclose(pose(blocks[4]), above, atol=5e-5)
+    assert "approach" in blocks[4]
+    np.testing.assert_allclose(pose(blocks[5]), [res.X[3], res.Y[3], res.Z[3], res.B[3], res.C[3]], atol=5e-5)
+    # F of the retract and approach blocks: r at the rapid feed
+    f_of = lambda line: float(line.split(" F")[1].split()[0])
+    assert math.isclose(f_of(blocks[2]), 60.0 / (r / f_rap), rel_tol=1e-6)
+    assert math.isclose(f_of(blocks[5]), 60.0 / (r / f_rap), rel_tol=1e-6)
+    # Laser: off before the retract, on after the approach.
+    lines = text.splitlines()
+    i_ret = lines.index(blocks[2])
+    i_app = lines.index(blocks[5])
+    assert lines[i_ret - 1] == "M5" and "M3" in lines[i_app + 1:i_app + 3]
+
+    # The verifier reads it back: every CL point matched, the times equal t_s.
+    rep = verify_program(parse_nc(text, "small.ngc"), cl, m)
+    assert rep.ok, rep.problems
+    assert math.isclose(rep.total_time_s, float(res.time.sum()), rel_tol=1e-4)
+
+
+@pytest.mark.parametrize("dialect", ["linuxcnc", "iso", "sinumerik"])
+def test_every_dialect_reads_back_with_times_equal_to_the_model(dialect, tmp_path):
+    from laserpose.demo import demo_loop
+    a = demo_loop(20)
+    b = a.copy()
+    b[:, 1] += 500.0
+    pts = np.vstack([a, b])
+    cl = CLData.from_arrays(pts[:, :3], pts[:, 3:], contour=np.r_[np.zeros(len(a)), np.ones(len(b))])
+    m = ESAMO.with_changes(nc=ESAMO.nc.__class__(dialect=dialect, pierce_dwell_s=0.5, retract_mm=5.0))
+    res = optimize(cl, m, "global")
+    text = write_program(res, DIALECTS[dialect], NCOptions(pierce_dwell_s=0.5, retract_mm=5.0,
+                                                           block_numbers=True)).decode()
+    if dialect == "iso":
+        assert text.startswith("%\nO1000\n") and "G04 P500" in text and text.rstrip().endswith("M30\n%")
+    if dialect == "sinumerik":
+        assert text.startswith("; laserpose") and "G4 F0.500" in text and "M30" in text
+    prog = parse_nc(text, "p", dialect=dialect)
+    rep = verify_program(prog, cl, m)
+    assert rep.ok, rep.problems
+    # Block times equal t_s (cut blocks) and the program time equals the model's cycle time.
+    assert math.isclose(rep.total_time_s, float(res.time.sum()), rel_tol=1e-4)
+    assert math.isclose(prog.dwell_time_s, 1.0, rel_tol=1e-9)
+    cut = (res.plan.kind[res.plan.node_of_point] == 0) & ~res.repeat
+    cut[0] = False
+    matched = rep.match >= 0
+    bt = rep.block_times[matched]
+    pts_of = rep.match[matched]
+    sel = cut[pts_of]
+    np.testing.assert_allclose(bt[sel], res.time[pts_of[sel]], rtol=1e-4)
+
+
+def test_verifier_catches_one_pose_altered(tmp_path, capsys):
+    from laserpose.demo import demo_csv_text
+    cl_path = tmp_path / "loop.csv"
+    cl_path.write_text(demo_csv_text(40))
+    nc = tmp_path / "loop.ngc"
+    assert main(["optimize", str(cl_path), "--nc", str(nc)]) == 0
+    assert main(["verify", str(nc), str(cl_path)]) == 0
+    good = nc.read_text().splitlines()
+    k = next(i for i, ln in enumerate(good) if ln.startswith("G1 X")) + 7
+    for word, delta in (("X", 0.01), ("C", 0.01)):
+        lines = list(good)
+        parts = lines[k].split()
+        q = next(i for i, w in enumerate(parts) if w.startswith(word))
+        dec = 4 if word == "X" else 5
+        parts[q] = f"{word}{float(parts[q][1:]) + delta:.{dec}f}"
+        lines[k] = " ".join(parts)
+        bad = tmp_path / f"bad-{word}.ngc"
+        bad.write_text("\n".join(lines) + "\n")
+        capsys.readouterr()
+        assert main(["verify", str(bad), str(cl_path)]) == 3
+        out, err = capsys.readouterr()
+        assert f"line {k + 1}" in out and len(err.strip().splitlines()) == 1
+
+
+def test_axes_csv_marks_via_points(tmp_path):
+    p = tmp_path / "part.apt"
+    p.write_text(APT)
+    ax = tmp_path / "ax.csv"
+    assert main(["optimize", str(p), "--axes-csv", str(ax)]) == 0
+    cols = read_axes_csv(str(ax))
+    np.testing.assert_array_equal(cols["contour"], [0, 0, 0, -1, 1, 1])
