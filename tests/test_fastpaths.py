@@ -415,6 +415,27 @@ def test_fast_csv_equals_precise(form):
         assert_same_cl(clcsv.parse_cl_csv(text, "p.csv"), fast)
 
 
+@pytest.mark.parametrize("parts", [2, 5, 64])
+def test_fast_csv_on_several_threads(monkeypatch, parts):
+    """The text cut in chunks at line ends, tokenized on threads: the same result."""
+    monkeypatch.setattr(clcsv, "_threads", lambda nbytes: parts)
+    rng = random.Random(300 + parts)
+    for form in FORMS:
+        text = _csv_text(rng, 400, **form)
+        fast = clcsv.parse_cl_csv_fast(text, "p.csv")
+        assert fast is not None
+        assert_same_cl(fast, clcsv.parse_cl_csv_precise(text, "p.csv"))
+    for edit in EDITS:
+        _errors_alike(edit(BASE))
+    # slow numbers and skipped lines in every chunk
+    lines = BASE.split("\n")
+    text = "\n".join(ln if k % 97 else "# c\n\n " + ln.replace(",0.1,", ",0.1000000000000000000001,")
+                     for k, ln in enumerate(lines))
+    fast = clcsv.parse_cl_csv_fast(text, "p.csv")
+    assert fast is not None
+    assert_same_cl(fast, clcsv.parse_cl_csv_precise(text, "p.csv"))
+
+
 def _errors_alike(text):
     """parse_cl_csv (fast path tried) and the precise parser agree: same data or same message."""
     def run(f):
@@ -441,7 +462,7 @@ BASE = "x,y,z,i,j,k\n" + "".join(f"{2000 + p},{1200 + p % 7},{p % 3},0.1,0.2,0.9
                                   for p in range(4000))
 
 
-@pytest.mark.parametrize("edit", [
+EDITS = [
     lambda t: t.replace("2010,", "2010;", 1),                 # malformed number
     lambda t: t.replace("2011,", "nan,", 1),
     lambda t: t.replace("2012,", "inf,", 1),
@@ -469,7 +490,10 @@ BASE = "x,y,z,i,j,k\n" + "".join(f"{2000 + p},{1200 + p % 7},{p % 3},0.1,0.2,0.9
     lambda t: "x y z i j k\n" + t.split("\n", 1)[1].replace(",", " ").replace(" ", ", ", 2),
     lambda t: "",
     lambda t: "\n\n# nothing\n",
-])
+]
+
+
+@pytest.mark.parametrize("edit", EDITS)
 def test_fast_csv_errors_and_doubts_are_the_precise_parsers(edit):
     text = edit(BASE)
     _errors_alike(text)

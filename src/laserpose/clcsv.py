@@ -17,7 +17,9 @@ Python's ``float`` (correctly rounded: the Eisel-Lemire algorithm, and
 from __future__ import annotations
 
 import math
+import os
 import re
+import threading
 
 import numpy as np
 from numba import njit
@@ -27,7 +29,6 @@ from laserpose.model import CLData
 
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
 _NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
-MAX_COORD_MM = 1e9
 MAX_COORD_MM = 1e9
 AXIS_TOL = 1e-3      # refuse tool axes whose length differs from 1 by more
 NORMALIZED_TOL = 1e-9
@@ -399,17 +400,22 @@ def _number(buf, a, b, p5hi, p5lo, p10, p2):
     return 0, (-v if neg else v)
 
 
-@njit(cache=True)
-def _scan(buf, pos, line_no, colmap, ccol, out, lines, row_a, row_b, lab_a, lab_b, slow, p5hi, p5lo, p10, p2):
-    """Data rows from ``buf[pos:]`` (``pos`` at the start of line ``line_no``).
+@njit(cache=True, nogil=True)
+def _scan(buf, pos, end, line_no, colmap, ccol, xyz, ax, lines, row_a, row_b, lab_a, lab_b, slow, p5hi, p5lo,
+          p10, p2):
+    """Data rows from ``buf[pos:end]`` (``pos`` at the start of line ``line_no``, ``end`` at the
+    end of a line).
 
-    ``colmap[f]`` is the output column (0-5) of field f, or -1 for an ignored
-    field; ``ccol`` the contour field or -1. Fills, per row, the numbers, the
-    line, the span of the stripped line, the span of the contour label and
-    whether a number is left to ``float()``. Returns ``(ok, rows)``; not ok
-    means: in doubt, let the precise parser read the file.
+    ``colmap[f]`` is the output column (0-5: x y z in ``xyz``, i j k in ``ax``)
+    of field f, or -1 for an ignored field; ``ccol`` the contour field or -1.
+    Fills, per row, the numbers, the line, the span of the stripped line, the
+    span of the contour label and
+    whether a number is left to ``float()``. Returns ``(ok, rows, line_no)``
+    (the line number after the last line); not ok means: in doubt, let the
+    precise parser read the file.
     """
-    n = buf.shape[0]
+    n = end
+    cap = xyz.shape[0]
     width = colmap.shape[0]
     r = 0
     while pos < n:
@@ -423,7 +429,7 @@ def _scan(buf, pos, line_no, colmap, ccol, out, lines, row_a, row_b, lab_a, lab_
                     e += 1
                     continue
                 if c != 9:
-                    return False, r
+                    return False, r, line_no
             e += 1
         le = e
         if le > pos and buf[le - 1] == 13:
@@ -439,6 +445,8 @@ def _scan(buf, pos, line_no, colmap, ccol, out, lines, row_a, row_b, lab_a, lab_
         line_no += 1
         if a == b or buf[a] == 35:
             continue
+        if r >= cap:
+            return False, r, line_no
         comma = False
         for t in range(a, b):
             if buf[t] == 44:
@@ -462,15 +470,18 @@ def _scan(buf, pos, line_no, colmap, ccol, out, lines, row_a, row_b, lab_a, lab_
                     t += 1
                 fb = t
             if f >= width:
-                return False, r
+                return False, r, line_no
             q = colmap[f]
             if q >= 0:
                 st, v = _number(buf, fa, fb, p5hi, p5lo, p10, p2)
                 if st == 2:
-                    return False, r
+                    return False, r, line_no
                 if st == 1:
                     slow[r] = True
-                out[r, q] = v
+                if q < 3:
+                    xyz[r, q] = v
+                else:
+                    ax[r, q - 3] = v
             if f == ccol:
                 lab_a[r] = fa
                 lab_b[r] = fb
@@ -483,12 +494,55 @@ def _scan(buf, pos, line_no, colmap, ccol, out, lines, row_a, row_b, lab_a, lab_
                 while t < b and (buf[t] == 32 or buf[t] == 9):
                     t += 1
         if f != width:
-            return False, r
+            return False, r, line_no
         lines[r] = no
         row_a[r] = a
         row_b[r] = b
         r += 1
-    return True, r
+    return True, r, line_no
+
+
+@njit(cache=True, nogil=True)
+def _count_newlines(buf, a, b):
+    k = 0
+    for t in range(a, b):
+        if buf[t] == 10:
+            k += 1
+    return k
+
+
+@njit(cache=True, nogil=True)
+def _unit_axes(xyz, ax, max_coord, axis_tol, norm_tol):
+    """:func:`check_points` and :func:`check_axes` of points and raw axes in one pass (the
+    same operations in the same order). Returns ``(axes, normalized, ok)``; not ok where a
+    check fails or a value is not finite: then the numpy functions decide (and word the error).
+    """
+    n = xyz.shape[0]
+    axis = np.empty((n, 3))
+    normalized = 0
+    for p in range(n):
+        if not (abs(xyz[p, 0]) <= max_coord and abs(xyz[p, 1]) <= max_coord and abs(xyz[p, 2]) <= max_coord):
+            return axis, 0, False
+        a0 = ax[p, 0]
+        a1 = ax[p, 1]
+        a2 = ax[p, 2]
+        big = max(abs(a0), abs(a1), abs(a2))
+        if not math.isfinite(big):
+            return axis, 0, False
+        safe = big if big > 0 else 1.0
+        q0 = a0 / safe
+        q1 = a1 / safe
+        q2 = a2 / safe
+        norm = big * math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        d = abs(norm - 1.0)
+        if not (d <= axis_tol):
+            return axis, 0, False
+        if d > norm_tol:
+            normalized += 1
+        axis[p, 0] = a0 / norm
+        axis[p, 1] = a1 / norm
+        axis[p, 2] = a2 / norm
+    return axis, normalized, True
 
 
 @njit(cache=True)
@@ -513,6 +567,44 @@ def _label_runs(buf, lab_a, lab_b, n):
             starts[k] = r
             k += 1
     return starts[:k]
+
+
+THREAD_MIN_BYTES = 1 << 22   # texts at least this long are tokenized on several threads
+
+
+def _threads(nbytes: int) -> int:
+    if nbytes < THREAD_MIN_BYTES:
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, 8, nbytes // THREAD_MIN_BYTES))
+
+
+def _on_threads(m: int, fn) -> None:
+    """``fn(k)`` for k in range(m): k >= 1 on threads, k = 0 on this one."""
+    threads = [threading.Thread(target=fn, args=(k,)) for k in range(1, m)]
+    for t in threads:
+        t.start()
+    try:
+        fn(0)
+    finally:
+        for t in threads:
+            t.join()
+
+
+def _chunks(buf: bytes, start: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` byte ranges of ``buf[start:]`` that begin and end at line boundaries."""
+    bounds = [start]
+    size = len(buf) - start
+    for k in range(1, parts):
+        nl = buf.find(b"\n", max(start + size * k // parts, bounds[-1]))
+        if nl < 0:
+            break
+        bounds.append(nl + 1)
+    bounds.append(len(buf))
+    return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a] or [(start, start)]
 
 
 def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
@@ -555,31 +647,61 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     colmap = np.full(width, -1, dtype=np.int64)
     for q, c in enumerate(cols):
         colmap[c] = q
-    cap = buf.count(b"\n", start) + 1
     data = np.frombuffer(buf, dtype=np.uint8)
-    out = np.empty((cap, 6))
-    lines = np.empty(cap, dtype=np.int64)
-    row_a = np.empty(cap, dtype=np.int64)
-    row_b = np.empty(cap, dtype=np.int64)
-    nlab = cap if ccol >= 0 else 1
-    lab_a = np.zeros(nlab, dtype=np.int64)
-    lab_b = np.zeros(nlab, dtype=np.int64)
-    slow = np.zeros(cap, dtype=np.bool_)
-    ok, n = _scan(data, start, start_no, colmap, ccol, out, lines, row_a, row_b, lab_a, lab_b, slow,
-                  *_tables())
-    if not ok or n == 0:
+    parts = _chunks(buf, start, _threads(len(buf) - start))
+    m = len(parts)
+    counts = [0] * m
+    _on_threads(m, lambda k: counts.__setitem__(k, _count_newlines(data, *parts[k])))
+    # Rows of chunk k go to [base[k], base[k] + caps[k]): at most one a line (the last chunk
+    # may end without a newline); line numbers follow from the newline counts.
+    caps = [c + (k == m - 1) for k, c in enumerate(counts)]
+    base = np.concatenate([[0], np.cumsum(caps)]).astype(np.int64)
+    first = start_no + np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    total = int(base[-1])
+    xyz = np.empty((total, 3))
+    ax = np.empty((total, 3))
+    lines = np.empty(total, dtype=np.int64)
+    row_a = np.empty(total, dtype=np.int64)
+    row_b = np.empty(total, dtype=np.int64)
+    slow = np.zeros(total, dtype=np.bool_)
+    lab_a = np.zeros(total if ccol >= 0 else m, dtype=np.int64)
+    lab_b = np.zeros(total if ccol >= 0 else m, dtype=np.int64)
+    tables = _tables()
+    res: list = [None] * m
+
+    def work(k):
+        sl = slice(base[k], base[k + 1]) if ccol >= 0 else slice(k, k + 1)
+        rs = slice(base[k], base[k + 1])
+        res[k] = _scan(data, parts[k][0], parts[k][1], first[k], colmap, ccol, xyz[rs], ax[rs], lines[rs],
+                       row_a[rs], row_b[rs], lab_a[sl], lab_b[sl], slow[rs], *tables)
+
+    _on_threads(m, work)
+    if not all(r[0] for r in res):
         return None
-    arr = out[:n]
-    lines_a = lines[:n].copy()
+    # Close the gaps that skipped lines (comments, blank lines) left between the chunks.
+    n = res[0][1]
+    for k in range(1, m):
+        rows = res[k][1]
+        if base[k] != n and rows:
+            src, dst = slice(base[k], base[k] + rows), slice(n, n + rows)
+            for arr in (xyz, ax, lines, row_a, row_b, slow) + ((lab_a, lab_b) if ccol >= 0 else ()):
+                arr[dst] = arr[src]
+        n += rows
+    if n == 0:
+        return None
+    xyz, ax, lines_a, slow = xyz[:n], ax[:n], lines[:n], slow[:n]
     # Numbers the compiled parser leaves to float(): their whole line, by the precise code.
-    for r in np.flatnonzero(slow[:n]):
+    for r in np.flatnonzero(slow):
         try:
             row, _ = _row_of(text[row_a[r]:row_b[r]], int(lines_a[r]), header, cols, ccol, path)
         except InputError:
             return None
-        arr[r] = row
-    check_points(arr[:, :3], lines_a, path)
-    axis, normalized = check_axes(arr[:, 3:6], lines_a, path)
+        xyz[r] = row[:3]
+        ax[r] = row[3:]
+    axis, normalized, ok = _unit_axes(xyz, ax, MAX_COORD_MM, AXIS_TOL, NORMALIZED_TOL)
+    if not ok:                      # the numpy checks raise the error (or, in doubt, decide)
+        check_points(xyz, lines_a, path)
+        axis, normalized = check_axes(ax, lines_a, path)
     if ccol >= 0:
         starts = _label_runs(data, lab_a, lab_b, n)
         names: dict[str, int] = {}
@@ -594,7 +716,7 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     else:
         contour = np.zeros(n, dtype=np.int64)
         labels = ["0"]
-    return CLData(arr[:, :3].copy(), axis, contour, labels, lines_a, path, normalized)
+    return CLData(xyz, axis, contour, labels, lines_a, path, normalized)
 
 
 def read_cl_csv(path: str) -> CLData:
