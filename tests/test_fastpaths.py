@@ -604,3 +604,24 @@ def test_compiled_evaluate_is_the_numpy_evaluate(mode):
                   "feasible"):
             a, b = getattr(want, f), getattr(got, f)
             assert a.dtype == b.dtype and np.array_equal(a.view(np.uint8), b.view(np.uint8)), f
+
+
+def test_compiled_step_lengths_are_numpy_s():
+    from laserpose.plan import _step_d2
+    rng = np.random.default_rng(29)
+    for n in (1, 2, 3, 1000):
+        xyz = rng.uniform(-5000, 5000, (n, 3)) * rng.choice([1.0, 1e-6, 1e3], (n, 1))
+        delta = np.zeros_like(xyz)
+        delta[1:] = np.diff(xyz, axis=0)
+        want = np.sum((delta / 1000.0) ** 2, axis=1)
+        want[0] = 0.0
+        assert np.array_equal(want.view(np.uint8), _step_d2(xyz).view(np.uint8))
+
+
+def test_newline_count_is_str_count():
+    rng = random.Random(31)
+    for _ in range(400):
+        text = "".join(rng.choice("ab\n\n\t,\r") for _ in range(rng.randint(0, 120)))
+        a = rng.randint(0, len(text))
+        b = rng.randint(a, len(text))
+        assert clcsv._count_newlines(text, a, b) == text.count("\n", a, b)

@@ -22,7 +22,7 @@ import re
 import threading
 
 import numpy as np
-from numba import njit
+from numba import carray, njit
 
 from laserpose.errors import InputError
 from laserpose.model import CLData
@@ -213,7 +213,7 @@ def parse_cl_csv_precise(text: str, path: str) -> CLData:
 # ---------------------------------------------------------------------------------------------
 # The fast parser.
 
-_BAD_BYTES = re.compile(rb"[\x00-\x08\x0a-\x1f\x7f]")   # after one trailing CR is dropped
+_BAD_CHARS = re.compile(r"[\x00-\x08\x0a-\x1f\x7f]")   # after one trailing CR is dropped
 
 
 def _pow5_tables():
@@ -502,13 +502,50 @@ def _scan(buf, pos, end, line_no, colmap, ccol, xyz, ax, lines, row_a, row_b, la
     return True, r, line_no
 
 
+@njit(cache=True, inline="always")
+def _ascii_bytes(text):
+    """The characters of a 1-byte-kind str as a uint8 array over its own memory (no copy;
+    valid while ``text`` lives). The caller has checked that the text is ASCII."""
+    return carray(text._data, (len(text),), np.uint8)
+
+
+_NL8 = np.uint64(0x0A0A0A0A0A0A0A0A)
+_LOW7 = np.uint64(0x7F7F7F7F7F7F7F7F)
+_ONES8 = np.uint64(0x0101010101010101)
+_U7 = np.uint64(7)
+_U56 = np.uint64(56)
+
+
 @njit(cache=True, nogil=True)
-def _count_newlines(buf, a, b):
+def _count_newlines(text, a, b):
+    """Newlines in ``text[a:b]``, eight characters a step where the memory is aligned."""
+    buf = _ascii_bytes(text)
     k = 0
-    for t in range(a, b):
-        if buf[t] == 10:
-            k += 1
+    t = a
+    addr = buf.ctypes.data
+    while t < b and (addr + t) % 8 != 0:
+        k += buf[t] == 10
+        t += 1
+    nw = (b - t) // 8
+    if nw > 0:
+        words = buf[t:t + 8 * nw].view(np.uint64)
+        for q in range(nw):
+            y = words[q] ^ _NL8
+            z = ~(((y & _LOW7) + _LOW7) | y | _LOW7)      # the top bit of every zero byte
+            k += np.int64(((z >> _U7) * _ONES8) >> _U56)
+        t += 8 * nw
+    while t < b:
+        k += buf[t] == 10
+        t += 1
     return k
+
+
+@njit(cache=True, nogil=True)
+def _scan_text(text, pos, end, line_no, colmap, ccol, xyz, ax, lines, row_a, row_b, lab_a, lab_b, slow, p5hi,
+               p5lo, p10, p2):
+    """:func:`_scan` over the characters of an ASCII str."""
+    return _scan(_ascii_bytes(text), pos, end, line_no, colmap, ccol, xyz, ax, lines, row_a, row_b, lab_a, lab_b,
+                 slow, p5hi, p5lo, p10, p2)
 
 
 @njit(cache=True, nogil=True)
@@ -546,8 +583,9 @@ def _unit_axes(xyz, ax, max_coord, axis_tol, norm_tol):
 
 
 @njit(cache=True)
-def _label_runs(buf, lab_a, lab_b, n):
+def _label_runs(text, lab_a, lab_b, n):
     """Rows where the contour label differs from the previous row's."""
+    buf = _ascii_bytes(text)
     starts = np.empty(n, np.int64)
     k = 0
     for r in range(n):
@@ -594,16 +632,16 @@ def _on_threads(m: int, fn) -> None:
             t.join()
 
 
-def _chunks(buf: bytes, start: int, parts: int) -> list[tuple[int, int]]:
-    """``parts`` byte ranges of ``buf[start:]`` that begin and end at line boundaries."""
+def _chunks(text: str, start: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` ranges of ``text[start:]`` that begin and end at line boundaries."""
     bounds = [start]
-    size = len(buf) - start
+    size = len(text) - start
     for k in range(1, parts):
-        nl = buf.find(b"\n", max(start + size * k // parts, bounds[-1]))
+        nl = text.find("\n", max(start + size * k // parts, bounds[-1]))
         if nl < 0:
             break
         bounds.append(nl + 1)
-    bounds.append(len(buf))
+    bounds.append(len(text))
     return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a] or [(start, start)]
 
 
@@ -613,21 +651,20 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     It raises only where the precise parser raises the same error: a tool
     axis refused by :func:`check_axes`, a contour that is not contiguous.
     """
-    if not text.isascii():
+    if not text.isascii():          # also: a str of one byte a character, read in place
         return None
-    buf = text.encode("ascii")
     # The first content line (header or data), read as the precise parser does.
     pos = 0
     no = 1
     while True:
-        nl = buf.find(b"\n", pos)
-        end = len(buf) if nl < 0 else nl
-        raw = buf[pos:end]
-        if raw.endswith(b"\r"):
+        nl = text.find("\n", pos)
+        end = len(text) if nl < 0 else nl
+        raw = text[pos:end]
+        if raw.endswith("\r"):
             raw = raw[:-1]
-        if _BAD_BYTES.search(raw):
+        if _BAD_CHARS.search(raw):
             return None
-        s = raw.decode("ascii").strip()
+        s = raw.strip()
         if s and not s.startswith("#"):
             break
         if nl < 0:
@@ -647,11 +684,10 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     colmap = np.full(width, -1, dtype=np.int64)
     for q, c in enumerate(cols):
         colmap[c] = q
-    data = np.frombuffer(buf, dtype=np.uint8)
-    parts = _chunks(buf, start, _threads(len(buf) - start))
+    parts = _chunks(text, start, _threads(len(text) - start))
     m = len(parts)
     counts = [0] * m
-    _on_threads(m, lambda k: counts.__setitem__(k, _count_newlines(data, *parts[k])))
+    _on_threads(m, lambda k: counts.__setitem__(k, _count_newlines(text, *parts[k])))
     # Rows of chunk k go to [base[k], base[k] + caps[k]): at most one a line (the last chunk
     # may end without a newline); line numbers follow from the newline counts.
     caps = [c + (k == m - 1) for k, c in enumerate(counts)]
@@ -672,8 +708,8 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     def work(k):
         sl = slice(base[k], base[k + 1]) if ccol >= 0 else slice(k, k + 1)
         rs = slice(base[k], base[k + 1])
-        res[k] = _scan(data, parts[k][0], parts[k][1], first[k], colmap, ccol, xyz[rs], ax[rs], lines[rs],
-                       row_a[rs], row_b[rs], lab_a[sl], lab_b[sl], slow[rs], *tables)
+        res[k] = _scan_text(text, parts[k][0], parts[k][1], first[k], colmap, ccol, xyz[rs], ax[rs], lines[rs],
+                            row_a[rs], row_b[rs], lab_a[sl], lab_b[sl], slow[rs], *tables)
 
     _on_threads(m, work)
     if not all(r[0] for r in res):
@@ -703,7 +739,7 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
         check_points(xyz, lines_a, path)
         axis, normalized = check_axes(ax, lines_a, path)
     if ccol >= 0:
-        starts = _label_runs(data, lab_a, lab_b, n)
+        starts = _label_runs(text, lab_a, lab_b, n)
         names: dict[str, int] = {}
         for r in starts:
             lab = text[lab_a[r]:lab_b[r]]

@@ -69,6 +69,20 @@ def _repeats(xyz, axis, contour):
     return same
 
 
+@njit(cache=True)
+def _step_d2(xyz):
+    """Squared tip-path length (m^2) of each step, 0 for point 0: the numpy
+    ``np.sum((np.diff(xyz, axis=0) / 1000.0) ** 2, axis=1)`` in one pass."""
+    n = xyz.shape[0]
+    d2 = np.zeros(n)
+    for p in range(1, n):
+        dx = (xyz[p, 0] - xyz[p - 1, 0]) / 1000.0
+        dy = (xyz[p, 1] - xyz[p - 1, 1]) / 1000.0
+        dz = (xyz[p, 2] - xyz[p - 1, 2]) / 1000.0
+        d2[p] = dx * dx + dy * dy + dz * dz
+    return d2
+
+
 def _line_error(cl: CLData, point: int, message: str) -> InputError:
     return InputError(message, path=cl.path, line=int(cl.lines[point]))
 
@@ -93,12 +107,12 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
         xyz = cl.xyz[first_point]
         axis = cl.axis[first_point]
         contour = cl.contour[first_point]
-    else:                             # no repeated point: one node a point
+    else:                             # no repeated point: one node a point (arrays only read)
         node_of_point = np.arange(n, dtype=np.int64)
-        first_point = node_of_point.copy()
-        xyz = cl.xyz.copy()
-        axis = cl.axis.copy()
-        contour = cl.contour.copy()
+        first_point = np.arange(n, dtype=np.int64)
+        xyz = cl.xyz
+        axis = cl.axis
+        contour = cl.contour
     m = len(first_point)
 
     # Group for the singular-point rule: the contour, or a run of via points.
@@ -113,7 +127,6 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
         kind[1:] = np.where((contour[1:] == contour[:-1]) & (contour[1:] >= 0), CUT, RAPID)
     kind[0] = RAPID
     r = machine.nc.retract_mm
-    tip = xyz.copy()
     extra = np.zeros(m)
     if m > 1 and r > 0:
         rapid_in = np.zeros(m, dtype=bool)
@@ -127,11 +140,10 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
         delta[1:] = tip_to[1:] - tip_from[:-1]
         t_one = r / machine.rapid_mm_min * 60.0
         extra[1:] = t_one * (leave[:-1].astype(float) + arrive[1:].astype(float))
+        d2 = np.sum((delta / 1000.0) ** 2, axis=1)
+        d2[0] = 0.0
     else:
-        delta = np.zeros((m, 3))
-        delta[1:] = np.diff(tip, axis=0)
-    d2 = np.sum((delta / 1000.0) ** 2, axis=1)
-    d2[0] = 0.0
+        d2 = _step_d2(np.ascontiguousarray(xyz, dtype=float))
     feed = np.where(kind == CUT, machine.feed_si, machine.rapid_si)
 
     rad = np.radians
@@ -216,9 +228,10 @@ def result_of(cl: CLData, plan: Plan, machine: Machine, choice: np.ndarray, meth
     any_repeat = plan.n_nodes < cl.n
 
     def per_point(a):
-        out = a[nop] if any_repeat else a.copy()
-        if any_repeat:
-            out[repeat] = 0.0
+        if not any_repeat:            # one node a point: the evaluation's own array
+            return a
+        out = a[nop]
+        out[repeat] = 0.0
         return out
 
     return Result(
@@ -229,7 +242,7 @@ def result_of(cl: CLData, plan: Plan, machine: Machine, choice: np.ndarray, meth
         B=np.degrees(cb)[nop] if any_repeat else np.degrees(cb),
         C=np.degrees(cc)[nop] if any_repeat else np.degrees(cc),
         energy=per_point(ev.energy), friction=per_point(ev.friction), kinetic=per_point(ev.kinetic),
-        time=per_point(ev.time), rapid=(ev.rapid[nop] & ~repeat) if any_repeat else ev.rapid.copy(),
+        time=per_point(ev.time), rapid=(ev.rapid[nop] & ~repeat) if any_repeat else ev.rapid,
         repeat=repeat,
         rapid_energy=per_point(ev.rapid_energy), wb=per_point(ev.wb), wc=per_point(ev.wc),
         db=per_point(np.degrees(ev.db)), dc=per_point(np.degrees(ev.dc)), evaluation=ev)
