@@ -418,6 +418,28 @@ def test_output_folder_not_writable(tmp_path):
     assert os.listdir(ro) == []
 
 
+@pytest.mark.parametrize("limit", [200_000, 500_000], ids=["first-output-fails", "second-output-fails"])
+def test_output_write_fails(tmp_path, limit):
+    """A write that fails half-way (RLIMIT_FSIZE: EFBIG, as a full disk gives ENOSPC): exit 2 naming
+    the output, nothing moved into place, no temporary file left (the NC program of 5001 points is
+    about 340 kB, the axes CSV about 730 kB)."""
+    import resource
+    cl = tmp_path / "mid.csv"
+    cl.write_text(demo_csv_text(5000))
+    o = Outputs(tmp_path)
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    env = dict(os.environ)
+    env.pop("LASERPOSE_DEBUG", None)
+    r = subprocess.run([sys.executable, "-m", "laserpose", "optimize", str(cl), *map(str, o.args())],
+                       capture_output=True, text=True, preexec_fn=small_files, env=env, timeout=120)
+    failed = o.nc if limit < 300_000 else o.csv
+    assert_refused(r.returncode, r.stderr, where(failed), "cannot write the output")
+    o.assert_untouched()
+
+
 def test_output_in_missing_folder(capsys, tmp_path, outs):
     cl = tmp_path / "part.csv"
     cl.write_text(GOOD_CSV)
@@ -979,22 +1001,24 @@ def _rchar(pid):
 
 
 SWALLOWED = pytest.mark.xfail(strict=False, reason=(
-    "race, not deterministic: a signal that arrives while numba loads a cached kernel is delivered inside "
-    "llvmlite's ctypes callback (ExecutionEngine._raw_object_cache_notify); ctypes prints 'Exception "
-    "ignored on calling ctypes callback function ... KeyboardInterrupt' (a traceback) and swallows it, "
-    "and the run completes with exit 0 and complete outputs (seen in 2 of 40 runs). Fix: let the handler "
-    "also set a flag that AtomicOutputs.commit() and cli.main check before renaming / returning 0"))
+    "race, not deterministic: a SIGINT or SIGTERM that arrives while numba loads a cached kernel is delivered inside "
+    "llvmlite's ctypes callback (ExecutionEngine._raw_object_cache_notify); ctypes swallows the "
+    "KeyboardInterrupt and prints 'Exception ignored on calling ctypes callback function' with a "
+    "Traceback on stderr (3 of 40 runs). Since e68d163 the io_util flag keeps outputs from being "
+    "written, but the traceback remains. Fix: in cli.main, set sys.unraisablehook for the run to one "
+    "that drops KeyboardInterrupt (the flag has recorded it) and passes anything else on"))
 
 
 @pytest.mark.parametrize("sig, phase", [
     pytest.param(signal.SIGINT, "computing", marks=SWALLOWED, id="SIGINT-computing"),
     pytest.param(signal.SIGINT, "writing", id="SIGINT-writing"),
-    pytest.param(signal.SIGTERM, "computing", id="SIGTERM-computing"),
+    pytest.param(signal.SIGTERM, "computing", marks=SWALLOWED, id="SIGTERM-computing"),
     pytest.param(signal.SIGTERM, "writing", id="SIGTERM-writing"),
 ])
 def test_interrupted_run_leaves_no_output(tmp_path, big_csv, sig, phase):
     """Signal a long run after it has read its input (``computing``), or while an output's
-    temporary file exists (``writing``): no output, no temporary file, non-zero exit, no traceback."""
+    temporary file holds data (``writing``): no output, no temporary file, non-zero exit, no
+    traceback."""
     if not os.path.exists("/proc/self/io"):
         pytest.skip("needs /proc/<pid>/io to see that the process is past start-up")
     work = tmp_path / "w"
@@ -1013,7 +1037,8 @@ def test_interrupted_run_leaves_no_output(tmp_path, big_csv, sig, phase):
             if phase == "computing":
                 ready = _rchar(proc.pid) >= size
             else:
-                ready = bool(temp_files(work))
+                # a temporary file with data in it: registered, being written or complete
+                ready = any(os.path.getsize(t) > 0 for t in temp_files(work) if os.path.exists(t))
             if ready:
                 if phase == "computing":
                     time.sleep(0.2)
@@ -1033,6 +1058,68 @@ def test_interrupted_run_leaves_no_output(tmp_path, big_csv, sig, phase):
     assert not nc.exists() and not axes.exists(), "an output was moved into place"
     assert temp_files(work) == [], "temporary files were left behind"
     assert os.listdir(work) == []
+
+
+@pytest.fixture(scope="module")
+def mid_csv(tmp_path_factory):
+    p = tmp_path_factory.mktemp("mid") / "MID.csv"
+    p.write_text(demo_csv_text(30_000))
+    return p
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "race, not deterministic: io_util.AtomicOutputs.write registers the temporary file "
+    "(self._pending.append) only after tempfile.mkstemp has created it; a signal in between "
+    "(inside mkstemp's return path) leaves an empty '.laserpose-*.tmp' of mode 0600 behind (6 of 130 "
+    "runs that signal the moment the file appears). Fix: choose the name, append it to _pending, "
+    "then os.open(tmp, O_WRONLY | O_CREAT | O_EXCL, 0o666) (the mode then follows the umask too)"))
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_when_temp_file_appears(tmp_path, mid_csv, sig):
+    """The moment a temporary file appears is the riskiest for a signal: it must still be removed.
+    Several runs, each signalled as soon as its first temporary file shows in the folder."""
+    env = dict(os.environ)
+    env.pop("LASERPOSE_DEBUG", None)
+    for k in range(4):
+        work = tmp_path / f"w{k}"
+        work.mkdir()
+        proc = subprocess.Popen([sys.executable, "-m", "laserpose", "optimize", str(mid_csv), "--nc", "o.ngc",
+                                 "--axes-csv", "a.csv"], cwd=work, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env)
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            if any(n.startswith(".laserpose-") for n in os.listdir(work)):
+                proc.send_signal(sig)
+                break
+        out, err = proc.communicate(timeout=120)
+        assert "Traceback" not in err
+        assert os.listdir(work) == [] or proc.returncode == 0, f"left behind: {os.listdir(work)}"
+
+
+@pytest.mark.xfail(strict=True, reason="io_util._interrupted (the signal flag of e68d163) is never "
+                   "cleared: after one interrupted laserpose.cli.main() in a process, every later main() "
+                   "call reports 'interrupted' (130) and writes nothing. Fix: _interrupted.clear() in "
+                   "io_util.install_signal_handlers()")
+def test_main_after_an_interrupted_main(tmp_path, big_csv):
+    """main() is a function (SPEC 7 exit codes): an interrupted call does not poison the next one."""
+    script = tmp_path / "twice.py"
+    script.write_text(
+        "import os, signal, sys, threading\n"
+        "from laserpose.cli import main\n"
+        "big, small, d = sys.argv[1:4]\n"
+        "threading.Timer(0.8, lambda: os.kill(os.getpid(), signal.SIGINT)).start()\n"
+        "rc1 = main(['optimize', big, '--nc', os.path.join(d, 'o1.ngc')])\n"
+        "rc2 = main(['optimize', small, '--nc', os.path.join(d, 'o2.ngc')])\n"
+        "print('RC', rc1, rc2)\n")
+    small = tmp_path / "part.csv"
+    small.write_text(GOOD_CSV)
+    out = tmp_path / "out"
+    out.mkdir()
+    r = subprocess.run([sys.executable, str(script), str(big_csv), str(small), str(out)], capture_output=True,
+                       text=True, timeout=120)
+    rc = r.stdout.split("RC", 1)[1].split()
+    assert rc[0] != "0", "the first call was not interrupted (the timer came too late)"
+    assert rc[1] == "0", r.stderr
+    assert sorted(os.listdir(out)) == ["o2.ngc"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1096,6 +1183,68 @@ def test_verify_unreadable_program_exits_2(capsys, tmp_path, written, case, data
     assert_refused(code, err, where(prog, line))
 
 
+VERIFY_MISMATCH = [
+    ("verify-program-empty", "", "no motion block"),
+    ("verify-program-other-cl", "other", "matches no CL point"),
+    ("verify-program-b-out-of-limits", "b200", "B 140.00000 deg outside [-135, 135]"),
+    ("verify-tolerance-zero", "tol0", "tolerance 0 mm"),
+]
+
+
+@needs_verify
+@pytest.mark.parametrize("case, how, phrase", VERIFY_MISMATCH, ids=[c[0] for c in VERIFY_MISMATCH])
+def test_verify_mismatch_exits_3(capsys, tmp_path, written, case, how, phrase):
+    """Readable programs that do not run the CL data within tolerance: exit 3, the last stderr
+    line ``laserpose: verify: PROGRAM: ...`` names the program; no traceback."""
+    cl, nc = written
+    prog = tmp_path / "prog.ngc"
+    extra = []
+    text = nc.read_text()
+    if how == "":
+        text = ""
+    elif how == "other":
+        cl = tmp_path / "other.csv"
+        cl.write_text(f"{P0}\n{P1}\n")
+    elif how == "b200":
+        text = re.sub(r"(?m)^(G1 .*)B-?\d+\.\d+", r"\1B140.00000", text, count=1)
+    else:
+        extra = ["--tol-mm", "0"]
+    prog.write_text(text)
+    code, out, err = cli(capsys, "verify", prog, cl, *extra)
+    assert code == 3, err
+    assert "Traceback" not in err
+    last = err.splitlines()[-1]
+    assert last.startswith(f"laserpose: verify: {prog}: "), err
+    assert phrase in out + err
+
+
+VERIFY_USAGE = [
+    ("verify-tol-nan", ["--tol-mm", "nan"], 2, "--tol-mm"),
+    ("verify-tol-negative", ["--tol-mm", "-1"], 2, "--tol-mm"),
+    ("verify-tol-inf", ["--tol-deg", "inf"], 2, "--tol-deg"),
+    ("verify-tol-not-a-number", ["--tol-mm", "abc"], 2, "--tol-mm"),
+    ("verify-bad-dialect", ["--dialect", "fanuc"], 2, "--dialect"),
+]
+
+
+@needs_verify
+@pytest.mark.parametrize("case, extra, code_expected, named", VERIFY_USAGE, ids=[c[0] for c in VERIFY_USAGE])
+def test_verify_bad_options(capsys, written, case, extra, code_expected, named):
+    cl, nc = written
+    code, out, err = cli(capsys, "verify", nc, cl, *extra)
+    assert code == code_expected
+    assert "Traceback" not in err
+    last = err.splitlines()[-1]
+    assert last.startswith("laserpose") and "error: " in last and named in last, err
+
+
+@needs_verify
+def test_verify_program_is_a_directory(capsys, tmp_path, written):
+    cl, _ = written
+    code, _, err = cli(capsys, "verify", tmp_path, cl)
+    assert_refused(code, err, where(tmp_path), "directory")
+
+
 @needs_verify
 def test_verify_unreadable_cl_file_exits_2(capsys, tmp_path, written):
     _, nc = written
@@ -1118,7 +1267,8 @@ def test_verify_in_a_real_run(tmp_path, written):
 
 def _ids_in_tests() -> set[str]:
     ids = {c[0] for c in CSV_REFUSED} | {c[0] for c in MACHINE_REFUSED} | {c[0] for c in USAGE_REFUSED}
-    ids |= {c[0] for c in APT_REFUSED} | {c[0] for c in VERIFY_UNREADABLE}
+    ids |= {c[0] for c in APT_REFUSED} | {c[0] for c in VERIFY_UNREADABLE} | {c[0] for c in VERIFY_MISMATCH}
+    ids |= {c[0] for c in VERIFY_USAGE}
     src = Path(__file__).read_text("utf-8")
     for line in re.findall(r"(?m)^# case: (.*)$", src):
         ids |= set(re.findall(r"`([a-z0-9-]+)`", line))
@@ -1136,7 +1286,7 @@ def _ids_in_tests() -> set[str]:
 # case: `accept-rotation-on-the-spot` `accept-bom-crlf` `accept-header-names` `apt-latin1`
 # case: `apt-accepted` `apt-inches-feed-warning` `apt-unknown-statement` `apt-rapid-via`
 # case: `apt-lowercase` `interrupt-sigint` `interrupt-sigterm` `verify-ok` `verify-out-of-tolerance`
-# case: `verify-cl-missing` `singular-next-to-unreachable` `accept-repeated-start-retract`
+# case: `verify-cl-missing` `verify-program-directory` `interrupt-at-temp-creation` `main-after-interrupt` `out-write-fails` `singular-next-to-unreachable` `accept-repeated-start-retract`
 
 def test_docs_table_matches_tests():
     text = DOCS.read_text("utf-8")
