@@ -263,6 +263,48 @@ def test_csv_fast_parser_matches_precise(text):
     assert a.labels == b.labels and a.normalized_axes == b.normalized_axes
 
 
+MIDDLE_INSERTS = ["\n", "\n\n", "\n# comment\n", "#", "\r\n", "\r", " ", ",", "x", "nan", "\n1,2,3\n",
+                  "\n2000,1200,100,0,0,1\n", "\n2000,1200,100,0,0,1,extra\n", "1e400", "0,0,0", "\t"]
+
+
+@st.composite
+def texts_cut_near_chunk_bounds(draw):
+    """A large text with edits near the places where the threaded tokenizer splits it."""
+    base = draw(st.sampled_from([BIG, BIG_PLAIN]))
+    text = base
+    for _ in range(draw(st.integers(1, 3))):
+        frac = draw(st.sampled_from([k / 8 for k in range(1, 8)] + [1 / 3, 2 / 3]))
+        pos = int(len(text) * frac) + draw(st.integers(-300, 300))
+        pos = min(max(pos, 0), len(text))
+        if draw(st.booleans()):
+            text = text[:pos] + draw(st.sampled_from(MIDDLE_INSERTS)) + text[pos:]
+        else:
+            text = text[:pos] + text[pos + draw(st.integers(1, 40)):]
+    return text
+
+
+@pytest.mark.skipif(not hasattr(clcsv, "THREAD_MIN_BYTES"), reason="no threaded CSV tokenizer (yet)")
+@settings(FUZZ, max_examples=100)
+@given(text=texts_cut_near_chunk_bounds())
+def test_csv_threaded_tokenizer_matches_precise(monkeypatch, text):
+    """The threaded tokenizer (texts of 4 MiB and more) on small texts: its threshold lowered and
+    eight CPUs pretended, so that a 100 kB text is cut into eight chunks."""
+    monkeypatch.setattr(clcsv, "THREAD_MIN_BYTES", 1 << 13)
+    monkeypatch.setattr(clcsv.os, "sched_getaffinity", lambda pid: set(range(8)))
+    fast = _outcome(clcsv.parse_cl_csv, text)
+    precise = _outcome(clcsv.parse_cl_csv_precise, text)
+    assert fast[0] == precise[0], (fast, precise)
+    if fast[0] == "error":
+        assert fast[1] == precise[1]
+        return
+    a, b = fast[1], precise[1]
+    np.testing.assert_array_equal(a.xyz, b.xyz)
+    np.testing.assert_array_equal(a.axis, b.axis)
+    np.testing.assert_array_equal(a.contour, b.contour)
+    np.testing.assert_array_equal(a.lines, b.lines)
+    assert a.labels == b.labels and a.normalized_axes == b.normalized_axes
+
+
 @pytest.mark.skipif(not hasattr(clcsv, "parse_cl_csv_fast"), reason="no fast CSV parser (yet)")
 @settings(FUZZ, max_examples=100)
 @given(number=VALID_NUMBERS)
