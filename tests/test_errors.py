@@ -283,6 +283,43 @@ def test_local_infeasible_is_refused(capsys, tmp_path, outs):
     outs.assert_untouched()
 
 
+MACHINE_C_SLOW = toml_with(torque_c_max_nm="2.5")   # M_Cmax/k_EC = 1.39 rad/s: no 360 deg swing on a short step
+
+
+def test_local_stuck_where_global_is_not(capsys, tmp_path, outs):
+    """SPEC 4: on the demo loop the local baseline runs into the C limit and needs a swing that is
+    infeasible here; ``compare`` shows local as infeasible and goes on (exit 0), ``--method local``
+    is refused naming the line, ``global`` succeeds."""
+    cl = tmp_path / "demo.csv"
+    cl.write_text(demo_csv_text())
+    m = tmp_path / "machine.toml"
+    m.write_text(MACHINE_C_SLOW)
+    code, out, err = cli(capsys, "compare", cl, "--machine", m)
+    assert code == 0, err
+    assert re.search(r"infeasible at line \d+", out), out
+    line = int(re.search(r"infeasible at line (\d+)", out).group(1))
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local", *outs.args())
+    assert_refused(code, err, where(cl, line), "local")
+    outs.assert_untouched()
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "global")
+    assert code == 0, err
+
+
+@pytest.mark.xfail(strict=True, reason="plan.node_error words every InfeasibleError alike: for --method "
+                   "local it says 'every pose sequence needs a segment whose torque ... is below zero', "
+                   "which is false when only the greedy baseline is stuck (global finds a sequence). "
+                   "Fix: for exc.method == 'local' say that no feasible step follows the pose chosen at "
+                   "the last line reached")
+def test_local_stuck_message_is_true(capsys, tmp_path):
+    cl = tmp_path / "demo.csv"
+    cl.write_text(demo_csv_text())
+    m = tmp_path / "machine.toml"
+    m.write_text(MACHINE_C_SLOW)
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local")
+    assert code == 2
+    assert "every pose sequence" not in err, err
+
+
 # --- known bugs in the CSV reader ---------------------------------------------------------------
 
 def test_csv_overflowing_number_is_refused(capsys, tmp_path, outs):
@@ -1286,7 +1323,7 @@ def _ids_in_tests() -> set[str]:
 # case: `accept-rotation-on-the-spot` `accept-bom-crlf` `accept-header-names` `apt-latin1`
 # case: `apt-accepted` `apt-inches-feed-warning` `apt-unknown-statement` `apt-rapid-via`
 # case: `apt-lowercase` `interrupt-sigint` `interrupt-sigterm` `verify-ok` `verify-out-of-tolerance`
-# case: `verify-cl-missing` `verify-program-directory` `interrupt-at-temp-creation` `main-after-interrupt` `out-write-fails` `singular-next-to-unreachable` `accept-repeated-start-retract`
+# case: `local-stuck-compare` `local-stuck-message` `verify-cl-missing` `verify-program-directory` `interrupt-at-temp-creation` `main-after-interrupt` `out-write-fails` `singular-next-to-unreachable` `accept-repeated-start-retract`
 
 def test_docs_table_matches_tests():
     text = DOCS.read_text("utf-8")
