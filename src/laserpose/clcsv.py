@@ -27,7 +27,7 @@ from numba import carray, njit
 from laserpose.errors import InputError
 from laserpose.model import CLData
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")  # ASCII digits only
 _NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
 MAX_COORD_MM = 1e9
 AXIS_TOL = 1e-3      # refuse tool axes whose length differs from 1 by more

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import os
+import secrets
 import signal
-import tempfile
+import sys
 from contextlib import contextmanager
 
 from laserpose.errors import InputError
@@ -72,15 +73,19 @@ class AtomicOutputs:
     def write(self, path: str, data: bytes) -> str:
         """Write ``data`` to a temporary file beside ``path``; returns the temporary path."""
         folder = os.path.dirname(os.path.abspath(path)) or "."
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=".laserpose-", suffix=".tmp", dir=folder)
-        except OSError as exc:
-            raise InputError(f"cannot write the output: {exc.strerror}", path=path) from None
-        self._pending.append((tmp, path))
-        # mkstemp makes the file 0600; an output should follow the umask like any new file.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
+        # The name is recorded before the file exists, so that a signal in between leaves nothing;
+        # mode 0o666 lets the umask decide, as for any new file.
+        while True:
+            tmp = os.path.join(folder, f".laserpose-{secrets.token_hex(6)}.tmp")
+            self._pending.append((tmp, path))
+            try:
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+                break
+            except FileExistsError:
+                self._pending.pop()
+            except OSError as exc:
+                self._pending.pop()
+                raise InputError(f"cannot write the output: {exc.strerror}", path=path) from None
         try:
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
@@ -125,14 +130,25 @@ def install_signal_handlers():
 
     Returns a function that restores the previous handlers.
     """
+    _interrupted.clear()
     try:
         old = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread
         return lambda: None
+    old_hook = sys.unraisablehook
+
+    def hook(unraisable):
+        # A signal inside a ctypes callback (numba loading a cached kernel) surfaces here;
+        # the flag already records it, so no traceback is printed for it.
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            return
+        old_hook(unraisable)
+    sys.unraisablehook = hook
 
     def restore():
         for sig, handler in old.items():
             signal.signal(sig, handler)
+        sys.unraisablehook = old_hook
     return restore
 
 

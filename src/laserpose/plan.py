@@ -199,10 +199,15 @@ def node_error(cl: CLData, plan: Plan, exc: InfeasibleError) -> InputError:
     where = f"contour {cl.labels[k]!r}" if k >= 0 else "a rapid move"
     if plan.kind[node] == RAPID and k >= 0:
         where = f"the rapid move into contour {cl.labels[k]!r}"
-    return InputError(
-        f"{exc.method}: no feasible candidate sequence in {where}: every pose sequence needs a "
-        f"segment whose torque M_max - k_E*|w| is below zero (last CL line reached: {cl.lines[reached]}, "
-        f"stuck at line {cl.lines[p]})", path=cl.path, line=int(cl.lines[p]))
+    if exc.method == "local":
+        what = (f"local: no feasible step in {where}: from the pose the baseline chose at the last line "
+                f"reached, every candidate of this point needs a segment whose torque M_max - k_E*|w| is "
+                f"below zero (the global method may still find a sequence)")
+    else:
+        what = (f"global: no feasible candidate sequence in {where}: every pose sequence needs a "
+                f"segment whose torque M_max - k_E*|w| is below zero")
+    return InputError(f"{what} (last CL line reached: {cl.lines[reached]}, stuck at line {cl.lines[p]})",
+                      path=cl.path, line=int(cl.lines[p]))
 
 
 def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "absolute") -> np.ndarray:
