@@ -305,11 +305,6 @@ def test_local_stuck_where_global_is_not(capsys, tmp_path, outs):
     assert code == 0, err
 
 
-@pytest.mark.xfail(strict=True, reason="plan.node_error words every InfeasibleError alike: for --method "
-                   "local it says 'every pose sequence needs a segment whose torque ... is below zero', "
-                   "which is false when only the greedy baseline is stuck (global finds a sequence). "
-                   "Fix: for exc.method == 'local' say that no feasible step follows the pose chosen at "
-                   "the last line reached")
 def test_local_stuck_message_is_true(capsys, tmp_path):
     cl = tmp_path / "demo.csv"
     cl.write_text(demo_csv_text())
@@ -1037,19 +1032,10 @@ def _rchar(pid):
     return -1
 
 
-SWALLOWED = pytest.mark.xfail(strict=False, reason=(
-    "race, not deterministic: a SIGINT or SIGTERM that arrives while numba loads a cached kernel is delivered inside "
-    "llvmlite's ctypes callback (ExecutionEngine._raw_object_cache_notify); ctypes swallows the "
-    "KeyboardInterrupt and prints 'Exception ignored on calling ctypes callback function' with a "
-    "Traceback on stderr (3 of 40 runs). Since e68d163 the io_util flag keeps outputs from being "
-    "written, but the traceback remains. Fix: in cli.main, set sys.unraisablehook for the run to one "
-    "that drops KeyboardInterrupt (the flag has recorded it) and passes anything else on"))
-
-
 @pytest.mark.parametrize("sig, phase", [
-    pytest.param(signal.SIGINT, "computing", marks=SWALLOWED, id="SIGINT-computing"),
+    pytest.param(signal.SIGINT, "computing", id="SIGINT-computing"),
     pytest.param(signal.SIGINT, "writing", id="SIGINT-writing"),
-    pytest.param(signal.SIGTERM, "computing", marks=SWALLOWED, id="SIGTERM-computing"),
+    pytest.param(signal.SIGTERM, "computing", id="SIGTERM-computing"),
     pytest.param(signal.SIGTERM, "writing", id="SIGTERM-writing"),
 ])
 def test_interrupted_run_leaves_no_output(tmp_path, big_csv, sig, phase):
@@ -1104,12 +1090,6 @@ def mid_csv(tmp_path_factory):
     return p
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "race, not deterministic: io_util.AtomicOutputs.write registers the temporary file "
-    "(self._pending.append) only after tempfile.mkstemp has created it; a signal in between "
-    "(inside mkstemp's return path) leaves an empty '.laserpose-*.tmp' of mode 0600 behind (6 of 130 "
-    "runs that signal the moment the file appears). Fix: choose the name, append it to _pending, "
-    "then os.open(tmp, O_WRONLY | O_CREAT | O_EXCL, 0o666) (the mode then follows the umask too)"))
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_when_temp_file_appears(tmp_path, mid_csv, sig):
     """The moment a temporary file appears is the riskiest for a signal: it must still be removed.
@@ -1132,18 +1112,22 @@ def test_signal_when_temp_file_appears(tmp_path, mid_csv, sig):
         assert os.listdir(work) == [] or proc.returncode == 0, f"left behind: {os.listdir(work)}"
 
 
-@pytest.mark.xfail(strict=True, reason="io_util._interrupted (the signal flag of e68d163) is never "
-                   "cleared: after one interrupted laserpose.cli.main() in a process, every later main() "
-                   "call reports 'interrupted' (130) and writes nothing. Fix: _interrupted.clear() in "
-                   "io_util.install_signal_handlers()")
 def test_main_after_an_interrupted_main(tmp_path, big_csv):
     """main() is a function (SPEC 7 exit codes): an interrupted call does not poison the next one."""
     script = tmp_path / "twice.py"
     script.write_text(
-        "import os, signal, sys, threading\n"
+        "import os, signal, sys\n"
+        "import laserpose.plan\n"
         "from laserpose.cli import main\n"
         "big, small, d = sys.argv[1:4]\n"
-        "threading.Timer(0.8, lambda: os.kill(os.getpid(), signal.SIGINT)).start()\n"
+        "orig, calls = laserpose.plan.optimize, []\n"
+        "def first_interrupted(*a, **k):\n"
+        "    # a SIGINT in the middle of the first run, whatever the machine's speed\n"
+        "    if not calls:\n"
+        "        calls.append(1)\n"
+        "        os.kill(os.getpid(), signal.SIGINT)\n"
+        "    return orig(*a, **k)\n"
+        "laserpose.plan.optimize = first_interrupted\n"
         "rc1 = main(['optimize', big, '--nc', os.path.join(d, 'o1.ngc')])\n"
         "rc2 = main(['optimize', small, '--nc', os.path.join(d, 'o2.ngc')])\n"
         "print('RC', rc1, rc2)\n")
@@ -1154,7 +1138,7 @@ def test_main_after_an_interrupted_main(tmp_path, big_csv):
     r = subprocess.run([sys.executable, str(script), str(big_csv), str(small), str(out)], capture_output=True,
                        text=True, timeout=120)
     rc = r.stdout.split("RC", 1)[1].split()
-    assert rc[0] != "0", "the first call was not interrupted (the timer came too late)"
+    assert rc[0] == "130", r.stderr
     assert rc[1] == "0", r.stderr
     assert sorted(os.listdir(out)) == ["o2.ngc"]
 
