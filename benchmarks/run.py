@@ -1,0 +1,467 @@
+#!/usr/bin/env python
+"""Speed of laserpose on this machine: a table per path kind and size, and the targets.
+
+Usage (from the repository root, after ``pip install -e '.[test]'``)::
+
+    python benchmarks/run.py                      # N = 1e3, 1e4, 1e5, 1e6; about 3-5 minutes
+    python benchmarks/run.py --sizes 1e3,1e4      # a quick look
+    python benchmarks/run.py --json out.json      # also the numbers as JSON
+
+For every synthetic path kind and size N it writes a CL CSV (not timed), then times, in this
+process and after a warm-up that loads the compiled kernels, each stage of ``laserpose
+optimize`` (best of ``--repeat`` runs): reading the CSV, building the plan (inverse kinematics
+and the nodes), the global solve, the local solve, evaluating the chosen poses, writing the NC
+program, verifying it (re-parse and replay), writing the axes CSV. Then it runs the whole
+command ``laserpose optimize CL --nc OUT --axes-csv OUT`` as a subprocess (wall clock from
+start-up, best of ``--repeat``; peak resident memory of that process from ``os.wait4``).
+
+Path kinds:
+  demo     the demo loop sampled finer (``laserpose.demo.demo_loop``), one closed contour
+  trim     a long wavy trim line across the table, the tool axis tilting and turning 4 times
+  program  many closed contours (holes, 200 points each) with a text ``contour`` column
+
+Last, on the pair-state problem of the demo loop at N = 2e4 (built from the SPEC 3-4 formulas
+here, independently of the solver), it times networkx's and scipy's Dijkstra and the solver,
+and checks that all three optima agree (1e-9 relative).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+SIZES = (1_000, 10_000, 100_000, 1_000_000)
+KINDS = ("demo", "trim", "program")
+STAGES = ("read", "plan_ik", "global", "local", "evaluate", "write_nc", "verify", "axes_csv")
+
+# ---------------------------------------------------------------------------------------------
+# Synthetic CL data
+
+
+def demo_points(n: int) -> np.ndarray:
+    from laserpose.demo import demo_loop
+    return demo_loop(n - 1)          # n - 1 distinct points and the first repeated: n rows
+
+
+def trim_points(n: int) -> np.ndarray:
+    """A wavy trim line from x = 900 to 3600 mm; tilt 10-35 deg, azimuth turning 4 times."""
+    s = np.linspace(0.0, 1.0, n)
+    x = 900.0 + 2700.0 * s
+    y = 1250.0 + 350.0 * np.sin(2 * np.pi * 3.0 * s)
+    z = 150.0 + 40.0 * np.sin(2 * np.pi * 7.0 * s)
+    beta = np.radians(22.5 + 12.5 * np.sin(2 * np.pi * 5.0 * s))
+    phi = 2 * np.pi * 4.0 * s + 0.3 * np.sin(2 * np.pi * 11.0 * s)
+    return np.column_stack([x, y, z, np.sin(beta) * np.cos(phi), np.sin(beta) * np.sin(phi), np.cos(beta)])
+
+
+PER_CONTOUR = 200
+
+
+def program_points(n: int):
+    """Closed holes of 200 points (the last repeats the first), on a grid; axis tilted outwards.
+
+    Returns the points and one label per point (``hole-<k>``)."""
+    m = max(1, n // PER_CONTOUR)
+    rng = np.random.default_rng(12345)
+    cols = int(math.ceil(math.sqrt(m * 2.7)))
+    rows_ = int(math.ceil(m / cols))
+    pts, labels = [], []
+    left = n
+    for k in range(m):
+        cnt = PER_CONTOUR if k < m - 1 else left
+        left -= cnt
+        cx = 900.0 + 2700.0 * ((k % cols) + 0.5) / cols
+        cy = 900.0 + 700.0 * ((k // cols) + 0.5) / max(rows_, 1)
+        r = rng.uniform(5.0, 12.0)
+        t = rng.uniform(-np.pi, np.pi) + np.linspace(0.0, 2 * np.pi, cnt)
+        beta = np.radians(rng.uniform(8.0, 30.0))
+        p = np.column_stack([cx + r * np.cos(t), cy + r * np.sin(t), np.full(cnt, 120.0),
+                             np.sin(beta) * np.cos(t), np.sin(beta) * np.sin(t), np.full(cnt, np.cos(beta))])
+        p[-1] = p[0]
+        pts.append(p)
+        labels.append(np.full(cnt, f"hole-{k}", dtype=object))
+    return np.vstack(pts), np.concatenate(labels)
+
+
+def write_cl_csv(path: str, kind: str, n: int) -> None:
+    """The CL CSV of ``n`` points of a path kind, floats written to round-trip (repr)."""
+    labels = None
+    if kind == "program":
+        pts, labels = program_points(n)
+    elif kind == "demo":
+        pts = demo_points(n)
+    elif kind == "trim":
+        pts = trim_points(n)
+    else:
+        raise ValueError(kind)
+    with open(path, "w", newline="\n") as fh:
+        fh.write("x,y,z,i,j,k\n" if labels is None else "contour,x,y,z,i,j,k\n")
+        rows = pts.tolist()
+        for a in range(0, len(rows), 50_000):
+            chunk = rows[a:a + 50_000]
+            if labels is None:
+                fh.write("".join(f"{x!r},{y!r},{z!r},{i!r},{j!r},{k!r}\n" for x, y, z, i, j, k in chunk))
+            else:
+                fh.write("".join(f"{lab},{x!r},{y!r},{z!r},{i!r},{j!r},{k!r}\n"
+                                 for lab, (x, y, z, i, j, k) in zip(labels[a:a + 50_000], chunk)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Timing
+
+
+def best_of(fn, repeat: int):
+    best, out = math.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def stages(path: str, machine, repeat: int) -> dict:
+    """Seconds of each stage of ``optimize`` (best of ``repeat``), in this process."""
+    import argparse as ap
+
+    from laserpose import cli
+    from laserpose.plan import build_plan, choose, result_of
+    from laserpose.readers import read_cl
+    from laserpose.writers import axes_csv_bytes
+
+    t = {}
+    t["read"], cl = best_of(lambda: read_cl(path, None, machine), repeat)
+    t["plan_ik"], plan = best_of(lambda: build_plan(cl, machine), repeat)
+    t["global"], choice = best_of(lambda: choose(plan, machine, "global", "absolute"), repeat)
+    t["local"], _ = best_of(lambda: choose(plan, machine, "local", "absolute"), repeat)
+    t["evaluate"], res = best_of(lambda: result_of(cl, plan, machine, choice, "global", "absolute"), repeat)
+    # What cmd_optimize does for --nc (its private helpers, with the default options).
+    args = ap.Namespace(dialect=None, rapid="g1", block_numbers=False)
+    t["write_nc"], data = best_of(lambda: cli._nc_bytes(res, args, machine), repeat)
+    t["verify"], _ = best_of(lambda: cli._check_nc(data, res, path + ".ngc", args), repeat)
+    t["axes_csv"], _ = best_of(lambda: axes_csv_bytes(res), repeat)
+    t["points"] = cl.n
+    t["nodes"] = plan.n_nodes
+    t["candidates"] = int(plan.cands.offsets[-1])
+    t["contours"] = len(cl.labels)
+    t["energy_j"] = float(res.energy.sum())
+    return t
+
+
+# Runs one command and prints its wall time and rusage. It is started as a small fresh process, so
+# that the peak RSS it reports is the command's own: a child forked straight from this (large)
+# process would inherit its high-water mark in ru_maxrss.
+_RUNNER = r"""
+import json, os, subprocess, sys, time
+cmd, out, err = json.loads(sys.argv[1])
+with open(out, "wb") as so, open(err, "wb") as se:
+    t = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=so, stderr=se)
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t
+print(json.dumps({"wall": wall, "code": os.waitstatus_to_exitcode(status), "cpu": ru.ru_utime + ru.ru_stime,
+                  "user": ru.ru_utime, "sys": ru.ru_stime, "maxrss_kb": ru.ru_maxrss}))
+"""
+
+
+def run_cli(path: str, out_dir: str, repeat: int) -> dict:
+    """Wall clock from start-up, CPU and peak RSS of ``laserpose optimize`` (best of ``repeat``)."""
+    nc = os.path.join(out_dir, "out.ngc")
+    axes = os.path.join(out_dir, "out-axes.csv")
+    cmd = [sys.executable, "-m", "laserpose", "optimize", path, "--nc", nc, "--axes-csv", axes]
+    so, se = os.path.join(out_dir, "stdout"), os.path.join(out_dir, "stderr")
+    runs = []
+    for _ in range(repeat):
+        r = subprocess.run([sys.executable, "-c", _RUNNER, json.dumps([cmd, so, se])], capture_output=True,
+                           text=True, check=True)
+        rec = json.loads(r.stdout)
+        if rec["code"] != 0:
+            with open(se) as fh:
+                raise RuntimeError(f"{' '.join(cmd)} exited {rec['code']}: {fh.read()}")
+        runs.append(rec)
+    best = min(runs, key=lambda x: x["wall"])
+    return {"cli_wall_s": best["wall"], "cli_walls_s": [x["wall"] for x in runs],
+            "cli_cpu_s": min(x["cpu"] for x in runs), "cli_user_s": best["user"], "cli_sys_s": best["sys"],
+            "cli_peak_rss_bytes": max(x["maxrss_kb"] for x in runs) * 1024}
+
+
+# ---------------------------------------------------------------------------------------------
+# Dijkstra over the pair-state graph (SPEC 4), built from the SPEC 3 formulas
+
+
+def pair_state_graph(cl, plan, machine, mode="absolute"):
+    """Edges (u, v, w) of the exact pair-state shortest-path problem.
+
+    State (k, a, b): node k-1 took candidate a, node k took b (node 0: a = -1). The edge
+    (k-1, z, a) -> (k, a, b) carries the arrival energy of node k (Wf, plus kappa(E) + kappa(-E)
+    of a rapid move) and kappa(dE_{k-1}) of node k-1, which needs both segments; the edge into
+    the sink carries node N-1's kappa(0 - E_in). Sources: the states of node 0 (weight 0).
+    """
+    assert mode == "absolute"
+    F = plan.feed
+    k_dl, j_b, j_c, m_b, m_c, k_eb, k_ec = machine.dynamics_vector()
+    off = plan.cands.offsets
+    B, C = plan.cands.b, plan.cands.c
+    n = plan.n_nodes
+    K = np.diff(off)
+    # state ids
+    base = np.zeros(n + 1, dtype=np.int64)
+    base[1] = K[0]
+    for k in range(1, n):
+        base[k + 1] = base[k] + K[k - 1] * K[k]
+    sink = int(base[n])
+    us, vs, ws = [], [], []
+    e_prev = np.zeros((1, K[0]))            # E_in at node k-1 per state (z, a); node 0: at rest
+    for k in range(1, n):
+        a_b = B[off[k - 1]:off[k]][:, None]
+        a_c = C[off[k - 1]:off[k]][:, None]
+        dB = B[off[k]:off[k + 1]][None, :] - a_b
+        dC = C[off[k]:off[k + 1]][None, :] - a_c
+        L = np.sqrt(plan.d2[k] + k_dl ** 2 * (dB * dB + dC * dC))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            wb = np.where(L > 0, F[k] * dB / L, 0.0)
+            wc = np.where(L > 0, F[k] * dC / L, 0.0)
+        E = 0.5 * j_b * wb * wb + 0.5 * j_c * wc * wc
+        tb = m_b - k_eb * np.abs(wb)
+        tc = m_c - k_ec * np.abs(wc)
+        Wf = tb * np.abs(dB) + tc * np.abs(dC)
+        ok = (tb >= 0) & (tc >= 0)
+        cut = plan.kind[k] == 0
+        arrival = Wf if cut else Wf + 2 * np.abs(E)
+        e_in = E if cut else np.zeros_like(E)            # (a, b)
+        kz = e_prev.shape[0]
+        ka, kb = E.shape
+        # weight[z, a, b] = arrival[a, b] + |e_in[a, b] - e_prev[z, a]|
+        w = arrival[None, :, :] + np.abs(e_in[None, :, :] - e_prev[:, :, None])
+        z_i, a_i, b_i = np.meshgrid(np.arange(kz), np.arange(ka), np.arange(kb), indexing="ij")
+        sel = np.broadcast_to(ok[None, :, :], w.shape)
+        if k == 1:
+            u = base[0] + a_i
+        else:
+            u = base[k - 1] + z_i * ka + a_i
+        v = base[k] + a_i * kb + b_i
+        us.append(u[sel])
+        vs.append(v[sel])
+        ws.append(w[sel])
+        e_prev = e_in
+    last = np.arange(base[n - 1], base[n]) if n > 1 else np.arange(base[0], base[1])
+    us.append(last)
+    vs.append(np.full(len(last), sink))
+    ws.append(np.abs(e_prev).reshape(-1) if n > 1 else np.zeros(len(last)))
+    u = np.concatenate(us)
+    v = np.concatenate(vs)
+    w = np.concatenate(ws)
+    sources = np.arange(base[0], base[1])
+    return u, v, w, sources, sink, sink + 1
+
+
+def dijkstra_comparison(n: int, machine, repeat: int) -> dict:
+    import networkx as nx
+    import scipy
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra
+
+    from laserpose.demo import demo_loop
+    from laserpose.energy import Dynamics
+    from laserpose.model import CLData
+    from laserpose.plan import build_plan
+    from laserpose.solver import solve_global
+
+    pts = demo_loop(n - 1)
+    cl = CLData.from_arrays(pts[:, :3], pts[:, 3:], labels=["loop"])
+    plan = build_plan(cl, machine)
+    dyn = Dynamics.of(machine)
+    t_ours, (choice, ours) = best_of(lambda: solve_global(plan.cands, plan.kind, plan.d2, plan.feed, dyn,
+                                                          "absolute"), max(repeat, 5))
+    t_build, (u, v, w, sources, sink, size) = best_of(lambda: pair_state_graph(cl, plan, machine), 1)
+
+    csr = sp.csr_matrix((w, (u, v)), shape=(size, size))
+    t_scipy, dist = best_of(lambda: dijkstra(csr, directed=True, indices=sources, min_only=True), repeat)
+    opt_scipy = float(dist[sink])
+
+    t_nxb = time.perf_counter()
+    g = nx.DiGraph()
+    g.add_node("s")
+    g.add_weighted_edges_from(zip(u.tolist(), v.tolist(), w.tolist()))
+    g.add_weighted_edges_from(("s", int(s), 0.0) for s in sources)
+    t_nxb = time.perf_counter() - t_nxb
+    t_nx, opt_nx = best_of(lambda: nx.dijkstra_path_length(g, "s", sink), 1)
+
+    def rel(a, b):
+        return abs(a - b) / max(abs(a), abs(b))
+    return {"n": n, "candidates": int(plan.cands.offsets[-1]), "states": int(size), "edges": int(len(w)),
+            "ours_s": t_ours, "ours_j": ours, "scipy_s": t_scipy, "scipy_j": opt_scipy,
+            "networkx_s": t_nx, "networkx_j": float(opt_nx), "graph_build_s": t_build,
+            "networkx_graph_build_s": t_nxb, "ratio_networkx": t_nx / t_ours, "ratio_scipy": t_scipy / t_ours,
+            "rel_diff_scipy": rel(ours, opt_scipy), "rel_diff_networkx": rel(ours, float(opt_nx)),
+            "scipy_version": scipy.__version__, "networkx_version": nx.__version__}
+
+
+# ---------------------------------------------------------------------------------------------
+# Report
+
+
+def fmt_s(x: float) -> str:
+    return f"{x:.3f}" if x >= 0.01 else f"{x * 1000:.2f}ms"
+
+
+def machine_info() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            model = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), "?")
+    except OSError:
+        model = platform.processor() or "?"
+    try:
+        load = os.getloadavg()
+        load = f", load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at start"
+    except OSError:
+        load = ""
+    import numba
+    return (f"{model}, {os.cpu_count()} logical CPUs{load}; Python {platform.python_version()}, "
+            f"numpy {np.__version__}, numba {numba.__version__}")
+
+
+def print_table(rows: list[dict]) -> None:
+    head = ["path", "N", "read", "plan+IK", "global", "local", "evaluate", "write NC", "verify", "axes CSV",
+            "CLI wall", "CLI cpu", "CLI peak MB", "CLI us/pt"]
+    out = [head]
+    for r in rows:
+        out.append([r["kind"], f"{r['points']:,}", *(fmt_s(r[s]) for s in STAGES), fmt_s(r["cli_wall_s"]),
+                    fmt_s(r["cli_cpu_s"]), f"{r['cli_peak_rss_bytes'] / 2**20:.0f}", f"{r['cli_wall_s'] / r['points'] * 1e6:.2f}"])
+    widths = [max(len(row[q]) for row in out) for q in range(len(head))]
+    lines = ["| " + " | ".join(c.ljust(widths[q]) if q == 0 else c.rjust(widths[q]) for q, c in enumerate(row))
+             + " |" for row in out]
+    lines.insert(1, "|" + "|".join("-" * (w + 2) if q == 0 else "-" * (w + 1) + ":" for q, w in enumerate(widths))
+                 + "|")
+    print("\n".join(lines))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", default=",".join(str(s) for s in SIZES),
+                    help="comma-separated N (1e3 notation allowed); default 1e3,1e4,1e5,1e6")
+    ap.add_argument("--kinds", default=",".join(KINDS), help=f"path kinds (default {','.join(KINDS)})")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per measurement; the best is kept (default 3)")
+    ap.add_argument("--dijkstra-n", type=float, default=2e4, help="N of the Dijkstra comparison (0: skip)")
+    ap.add_argument("--json", metavar="OUT", help="also write the numbers as JSON")
+    ap.add_argument("--keep", metavar="DIR", help="write the CL files into DIR and keep them")
+    args = ap.parse_args(argv)
+    sizes = [int(float(s)) for s in args.sizes.split(",") if s]
+    kinds = [k for k in args.kinds.split(",") if k]
+
+    from laserpose.machine import load_machine
+    machine = load_machine("esamo-2545")
+    print(f"# laserpose benchmarks\n\n{machine_info()}\n")
+    tmp = tempfile.TemporaryDirectory(prefix="laserpose-bench-")
+    work = args.keep or tmp.name
+    os.makedirs(work, exist_ok=True)
+
+    # Warm-up: compile (first run ever) or load the cached kernels, in this process and on disk.
+    warm = os.path.join(work, "warm.csv")
+    write_cl_csv(warm, "program", 2_000)
+    t_cold = time.perf_counter()
+    stages(warm, machine, 1)
+    t_cold = time.perf_counter() - t_cold
+    run_cli(warm, work, 1)
+
+    rows = []
+    small = os.path.join(work, "demo-100.csv")
+    write_cl_csv(small, "demo", 100)
+    hundred = run_cli(small, work, max(args.repeat, 3))
+    for kind in kinds:
+        for n in sizes:
+            path = os.path.join(work, f"{kind}-{n}.csv")
+            if not os.path.exists(path):
+                write_cl_csv(path, kind, n)
+            r = {"kind": kind, "file_bytes": os.path.getsize(path)}
+            r.update(stages(path, machine, args.repeat))
+            r.update(run_cli(path, work, args.repeat))
+            rows.append(r)
+            print(f"  {kind:8s} N={n:>9,}: CLI {r['cli_wall_s']:.2f} s, "
+                  f"{r['cli_peak_rss_bytes'] / 2**20:.0f} MB", file=sys.stderr, flush=True)
+
+    print("Seconds, best of", args.repeat, "(in-process stages after warm-up; CLI = whole `laserpose optimize"
+          " CL --nc OUT --axes-csv OUT` subprocess from start-up: wall clock, and user + system CPU).\n")
+    print_table(rows)
+    print(f"\n100-point demo file, whole CLI from start-up: {hundred['cli_wall_s']:.3f} s "
+          f"(peak {hundred['cli_peak_rss_bytes'] / 2**20:.0f} MB)")
+    print(f"first optimize in this process (kernels loaded from the cache, or compiled): {t_cold:.2f} s")
+
+    # Linear growth: seconds per point and ratio between the two largest sizes.
+    if len(sizes) >= 2:
+        a, b = sorted(sizes)[-2:]
+        print(f"\nGrowth from N = {a:,} to {b:,} (x{b / a:g}); 1.0 is linear:")
+        for kind in kinds:
+            ra = next(r for r in rows if r["kind"] == kind and r["points"] == a)
+            rb = next(r for r in rows if r["kind"] == kind and r["points"] == b)
+            parts = [f"{s} {(rb[s] / ra[s]) / (b / a):.2f}" for s in ("read", "plan_ik", "global", "write_nc",
+                                                                       "verify")]
+            parts.append(f"CLI {(rb['cli_wall_s'] / ra['cli_wall_s']) / (b / a):.2f}")
+            print(f"  {kind:8s} " + ", ".join(parts))
+
+    dj = None
+    if args.dijkstra_n > 0:
+        dj = dijkstra_comparison(int(args.dijkstra_n), machine, args.repeat)
+        print(f"\nPair-state problem of the demo loop, N = {dj['n']:,} ({dj['candidates']:,} candidates, "
+              f"{dj['states']:,} states, {dj['edges']:,} edges; building the graph {dj['graph_build_s']:.2f} s "
+              f"with numpy, networkx graph {dj['networkx_graph_build_s']:.2f} s, not counted):\n")
+        print("| method | seconds | optimum [J] | ours faster by |")
+        print("|---|---:|---:|---:|")
+        print(f"| laserpose global kernel | {dj['ours_s']:.4f} | {dj['ours_j']:.9f} | |")
+        print(f"| scipy.sparse.csgraph.dijkstra {dj['scipy_version']} | {dj['scipy_s']:.4f} | {dj['scipy_j']:.9f} "
+              f"| {dj['ratio_scipy']:.0f}x |")
+        print(f"| networkx.dijkstra_path_length {dj['networkx_version']} | {dj['networkx_s']:.4f} | "
+              f"{dj['networkx_j']:.9f} | {dj['ratio_networkx']:.0f}x |")
+        print(f"\nrelative differences of the optima: scipy {dj['rel_diff_scipy']:.1e}, "
+              f"networkx {dj['rel_diff_networkx']:.1e}")
+
+    # Targets
+    print("\n## Targets\n")
+    checks = []
+    big = [r for r in rows if r["points"] >= 1_000_000]
+    for r in big:
+        checks.append((f"global solve, {r['kind']} N={r['points']:,} ({r['candidates'] / r['nodes']:.1f} "
+                       f"candidates/point) <= 0.5 s", r["global"], r["global"] <= 0.5))
+        checks.append((f"local solve faster than global, {r['kind']}", r["local"], r["local"] < r["global"]))
+        checks.append((f"whole CLI, {r['kind']} N={r['points']:,} <= 5 s wall", r["cli_wall_s"],
+                       r["cli_wall_s"] <= 5.0))
+        checks.append((f"peak memory of that run <= 1.5 GB, {r['kind']}", r["cli_peak_rss_bytes"] / 2**30,
+                       r["cli_peak_rss_bytes"] <= 1.5 * 2**30))
+    checks.append(("100-point file, whole CLI <= 1.5 s wall", hundred["cli_wall_s"], hundred["cli_wall_s"] <= 1.5))
+    if dj:
+        checks.append((f">= 100x faster than networkx Dijkstra at N={dj['n']:,}", dj["ratio_networkx"],
+                       dj["ratio_networkx"] >= 100 and dj["rel_diff_networkx"] <= 1e-9))
+        checks.append((f">= 10x faster than scipy dijkstra at N={dj['n']:,}", dj["ratio_scipy"],
+                       dj["ratio_scipy"] >= 10 and dj["rel_diff_scipy"] <= 1e-9))
+    if len(sizes) >= 2:
+        a, b = sorted(sizes)[-2:]
+        for kind in kinds:
+            ra = next(r for r in rows if r["kind"] == kind and r["points"] == a)
+            rb = next(r for r in rows if r["kind"] == kind and r["points"] == b)
+            work_a = sum(ra[s] for s in STAGES if s != "local")
+            work_b = sum(rb[s] for s in STAGES if s != "local")
+            g = (work_b / work_a) / (b / a)
+            checks.append((f"linear growth {a:,} -> {b:,}, {kind}: (t_b/t_a)/(N_b/N_a) of the stages in 0.7-1.4",
+                           g, 0.7 <= g <= 1.4))
+    for name, val, ok in checks:
+        print(f"- {'met' if ok else 'NOT met'}: {name} (measured {val:.3g})")
+
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"machine": machine_info(), "rows": rows, "hundred": hundred, "dijkstra": dj,
+                       "targets": [{"target": n_, "measured": v, "met": bool(o)} for n_, v, o in checks]},
+                      fh, indent=2)
+    tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
