@@ -22,6 +22,7 @@ import pytest
 from laserpose import clcsv
 from laserpose.energy import CUT, RAPID, Dynamics, evaluate, evaluate_numpy
 from laserpose.errors import InputError, PointError
+from laserpose.io_util import decode_utf8
 from laserpose.kinematics import _inverse_numpy, inverse
 from laserpose.solver import global_kernel, local_kernel
 
@@ -413,6 +414,8 @@ def test_fast_csv_equals_precise(form):
         assert fast is not None, "the fast parser must read the common forms itself"
         assert_same_cl(fast, clcsv.parse_cl_csv_precise(text, "p.csv"))
         assert_same_cl(clcsv.parse_cl_csv(text, "p.csv"), fast)
+        assert_same_cl(clcsv.parse_cl_csv_fast(text.encode("ascii"), "p.csv"), fast)
+        assert_same_cl(clcsv.parse_cl_csv_bytes(text.encode("ascii"), "p.csv"), fast)
 
 
 @pytest.mark.parametrize("parts", [2, 5, 64])
@@ -425,6 +428,7 @@ def test_fast_csv_on_several_threads(monkeypatch, parts):
         fast = clcsv.parse_cl_csv_fast(text, "p.csv")
         assert fast is not None
         assert_same_cl(fast, clcsv.parse_cl_csv_precise(text, "p.csv"))
+        assert_same_cl(clcsv.parse_cl_csv_fast(text.encode("ascii"), "p.csv"), fast)
     for edit in EDITS:
         _errors_alike(edit(BASE))
     # slow numbers and skipped lines in every chunk
@@ -455,6 +459,19 @@ def _errors_alike(text):
     assert err == perr
     if full is not None:
         assert_same_cl(full, precise)
+    # From the file's bytes: as the text decoded by io_util.decode_utf8 (which drops a BOM).
+    data = text.encode("utf-8", "surrogatepass")
+
+    def from_bytes(_, path):
+        return clcsv.parse_cl_csv_bytes(data, path)
+
+    def decoded(_, path):
+        return clcsv.parse_cl_csv_precise(decode_utf8(data, path), path)
+    got, gerr = run(from_bytes)
+    want, werr = run(decoded)
+    assert gerr == werr
+    if want is not None:
+        assert_same_cl(got, want)
     return fast, ferr, perr
 
 
@@ -510,6 +527,24 @@ def test_contour_labels_contiguity_message():
     assert ferr == perr
     fast, ferr, _ = _errors_alike("\n".join(lines[:2001]) + "\n")
     assert fast is not None and fast.labels == ["A", "B"]
+
+
+@pytest.mark.parametrize("junk", [b"\xff", b"\xc3", b"\xef\xbb\xbf", b"\xc3\xa9"])
+def test_bytes_that_are_not_ascii_are_decoded_first(junk):
+    data = BASE.encode("ascii")
+    for where in (0, 15, len(data) // 2):
+        bad = data[:where] + junk + data[where:]
+        try:
+            want, werr = clcsv.parse_cl_csv_precise(decode_utf8(bad, "p.csv"), "p.csv"), None
+        except InputError as exc:
+            want, werr = None, str(exc)
+        try:
+            got, gerr = clcsv.parse_cl_csv_bytes(bad, "p.csv"), None
+        except InputError as exc:
+            got, gerr = None, str(exc)
+        assert gerr == werr
+        if want is not None:
+            assert_same_cl(got, want)
 
 
 def test_random_texts_fast_or_same():

@@ -182,6 +182,24 @@ def parse_cl_csv(text: str, path: str) -> CLData:
     return parse_cl_csv_precise(text, path)
 
 
+def parse_cl_csv_bytes(data: bytes, path: str) -> CLData:
+    """Parse a CL CSV file from its bytes: as :func:`parse_cl_csv` of the decoded text.
+
+    For a reader that has the file's bytes: plain ASCII files go through the
+    fast parser without being decoded (no copy of the file as text); anything
+    else, and anything the fast parser is in doubt about, is decoded
+    (:func:`~laserpose.io_util.decode_utf8`: BOM, encoding errors) and parsed
+    as text.
+    """
+    from laserpose.io_util import decode_utf8
+    if len(data) >= FAST_MIN_CHARS and data.isascii():
+        cl = parse_cl_csv_fast(data, path)
+        if cl is not None:
+            return cl
+        return parse_cl_csv_precise(decode_utf8(data, path), path)
+    return parse_cl_csv(decode_utf8(data, path), path)
+
+
 def parse_cl_csv_precise(text: str, path: str) -> CLData:
     """The precise parser: a Python loop over lines (arguments as :func:`parse_cl_csv`)."""
     header: list[str] | None = None
@@ -517,9 +535,8 @@ _U56 = np.uint64(56)
 
 
 @njit(cache=True, nogil=True)
-def _count_newlines(text, a, b):
-    """Newlines in ``text[a:b]``, eight characters a step where the memory is aligned."""
-    buf = _ascii_bytes(text)
+def _count_nl(buf, a, b):
+    """Newlines in ``buf[a:b]``, eight bytes a step where the memory is aligned."""
     k = 0
     t = a
     addr = buf.ctypes.data
@@ -538,6 +555,12 @@ def _count_newlines(text, a, b):
         k += buf[t] == 10
         t += 1
     return k
+
+
+@njit(cache=True, nogil=True)
+def _count_newlines(text, a, b):
+    """:func:`_count_nl` over the characters of an ASCII str."""
+    return _count_nl(_ascii_bytes(text), a, b)
 
 
 @njit(cache=True, nogil=True)
@@ -583,9 +606,14 @@ def _unit_axes(xyz, ax, max_coord, axis_tol, norm_tol):
 
 
 @njit(cache=True)
-def _label_runs(text, lab_a, lab_b, n):
+def _label_runs_text(text, lab_a, lab_b, n):
+    """:func:`_label_runs` over the characters of an ASCII str."""
+    return _label_runs(_ascii_bytes(text), lab_a, lab_b, n)
+
+
+@njit(cache=True)
+def _label_runs(buf, lab_a, lab_b, n):
     """Rows where the contour label differs from the previous row's."""
-    buf = _ascii_bytes(text)
     starts = np.empty(n, np.int64)
     k = 0
     for r in range(n):
@@ -632,12 +660,12 @@ def _on_threads(m: int, fn) -> None:
             t.join()
 
 
-def _chunks(text: str, start: int, parts: int) -> list[tuple[int, int]]:
-    """``parts`` ranges of ``text[start:]`` that begin and end at line boundaries."""
+def _chunks(text, nl_char, start: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` ranges of ``text[start:]`` (str or bytes) that begin and end at line boundaries."""
     bounds = [start]
     size = len(text) - start
     for k in range(1, parts):
-        nl = text.find("\n", max(start + size * k // parts, bounds[-1]))
+        nl = text.find(nl_char, max(start + size * k // parts, bounds[-1]))
         if nl < 0:
             break
         bounds.append(nl + 1)
@@ -645,21 +673,35 @@ def _chunks(text: str, start: int, parts: int) -> list[tuple[int, int]]:
     return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a] or [(start, start)]
 
 
-def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
+def parse_cl_csv_fast(text: str | bytes, path: str) -> CLData | None:
     """The fast parser: CLData, or None where it is in doubt (then use the precise one).
 
-    It raises only where the precise parser raises the same error: a tool
-    axis refused by :func:`check_axes`, a contour that is not contiguous.
+    ``text`` is the file's text, or its bytes (then only plain ASCII is read
+    here). It raises only where the precise parser raises the same error: a
+    coordinate or tool axis refused by :func:`check_points` or
+    :func:`check_axes`, a contour that is not contiguous.
     """
     if not text.isascii():          # also: a str of one byte a character, read in place
         return None
+    if isinstance(text, str):
+        nl_char = "\n"
+        count, scan, runs, src = _count_newlines, _scan_text, _label_runs_text, text
+
+        def chars(a, b):
+            return text[a:b]
+    else:
+        nl_char = b"\n"
+        count, scan, runs, src = _count_nl, _scan, _label_runs, np.frombuffer(text, dtype=np.uint8)
+
+        def chars(a, b):
+            return text[a:b].decode("ascii")
     # The first content line (header or data), read as the precise parser does.
     pos = 0
     no = 1
     while True:
-        nl = text.find("\n", pos)
+        nl = text.find(nl_char, pos)
         end = len(text) if nl < 0 else nl
-        raw = text[pos:end]
+        raw = chars(pos, end)
         if raw.endswith("\r"):
             raw = raw[:-1]
         if _BAD_CHARS.search(raw):
@@ -684,10 +726,10 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     colmap = np.full(width, -1, dtype=np.int64)
     for q, c in enumerate(cols):
         colmap[c] = q
-    parts = _chunks(text, start, _threads(len(text) - start))
+    parts = _chunks(text, nl_char, start, _threads(len(text) - start))
     m = len(parts)
     counts = [0] * m
-    _on_threads(m, lambda k: counts.__setitem__(k, _count_newlines(text, *parts[k])))
+    _on_threads(m, lambda k: counts.__setitem__(k, count(src, *parts[k])))
     # Rows of chunk k go to [base[k], base[k] + caps[k]): at most one a line (the last chunk
     # may end without a newline); line numbers follow from the newline counts.
     caps = [c + (k == m - 1) for k, c in enumerate(counts)]
@@ -708,8 +750,8 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     def work(k):
         sl = slice(base[k], base[k + 1]) if ccol >= 0 else slice(k, k + 1)
         rs = slice(base[k], base[k + 1])
-        res[k] = _scan_text(text, parts[k][0], parts[k][1], first[k], colmap, ccol, xyz[rs], ax[rs], lines[rs],
-                            row_a[rs], row_b[rs], lab_a[sl], lab_b[sl], slow[rs], *tables)
+        res[k] = scan(src, parts[k][0], parts[k][1], first[k], colmap, ccol, xyz[rs], ax[rs], lines[rs],
+                      row_a[rs], row_b[rs], lab_a[sl], lab_b[sl], slow[rs], *tables)
 
     _on_threads(m, work)
     if not all(r[0] for r in res):
@@ -719,9 +761,9 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     for k in range(1, m):
         rows = res[k][1]
         if base[k] != n and rows:
-            src, dst = slice(base[k], base[k] + rows), slice(n, n + rows)
+            frm, dst = slice(base[k], base[k] + rows), slice(n, n + rows)
             for arr in (xyz, ax, lines, row_a, row_b, slow) + ((lab_a, lab_b) if ccol >= 0 else ()):
-                arr[dst] = arr[src]
+                arr[dst] = arr[frm]
         n += rows
     if n == 0:
         return None
@@ -729,7 +771,7 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     # Numbers the compiled parser leaves to float(): their whole line, by the precise code.
     for r in np.flatnonzero(slow):
         try:
-            row, _ = _row_of(text[row_a[r]:row_b[r]], int(lines_a[r]), header, cols, ccol, path)
+            row, _ = _row_of(chars(row_a[r], row_b[r]), int(lines_a[r]), header, cols, ccol, path)
         except InputError:
             return None
         xyz[r] = row[:3]
@@ -739,10 +781,10 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
         check_points(xyz, lines_a, path)
         axis, normalized = check_axes(ax, lines_a, path)
     if ccol >= 0:
-        starts = _label_runs(text, lab_a, lab_b, n)
+        starts = runs(src, lab_a, lab_b, n)
         names: dict[str, int] = {}
         for r in starts:
-            lab = text[lab_a[r]:lab_b[r]]
+            lab = chars(lab_a[r], lab_b[r])
             if lab in names:
                 raise InputError(f"contour {lab!r} is not contiguous: its points must follow one another",
                                  path=path, line=int(lines_a[r]))
