@@ -27,6 +27,35 @@ def _steps(res: Result, mask: np.ndarray) -> dict:
     }
 
 
+def _per_contour(res: Result, cut: np.ndarray) -> list[dict]:
+    """Contour totals in one pass over the points (a program may hold thousands of contours)."""
+    cl = res.cl
+    k = len(cl.labels)
+    inside = cl.contour >= 0
+    idx = cl.contour[inside]
+    c_cut = cut[inside]
+
+    def total(values, where=None):
+        w = values[inside] if where is None else np.where(where, values[inside], 0.0)
+        return np.bincount(idx, weights=w, minlength=k)
+
+    def peak(values):
+        out = np.zeros(k)
+        np.maximum.at(out, idx, np.where(c_cut, np.abs(values[inside]), 0.0))
+        return out
+
+    points = np.bincount(idx, minlength=k)
+    energy = total(res.energy - res.rapid_energy)
+    time = total(res.time, c_cut)
+    swings = np.bincount(idx, weights=(c_cut & (np.abs(res.dc[inside]) > SWING_DEG)).astype(float),
+                         minlength=k)
+    max_b, max_c = peak(res.db), peak(res.dc)
+    return [{"index": q, "label": label, "points": int(points[q]), "total_energy_j": float(energy[q]),
+             "cycle_time_s": float(time[q]), "max_step_b_deg": float(max_b[q]),
+             "max_step_c_deg": float(max_c[q]), "swings": int(swings[q])}
+            for q, label in enumerate(cl.labels)]
+
+
 def summarize(res: Result) -> dict:
     """The summary JSON of SPEC 6 and 8 as a dict.
 
@@ -36,17 +65,7 @@ def summarize(res: Result) -> dict:
     cl = res.cl
     cut = cutting_mask(res)
     rapid_e = float(res.rapid_energy.sum())
-    contours = []
-    for k, label in enumerate(cl.labels):
-        sel = cl.contour == k
-        contours.append({
-            "index": k,
-            "label": label,
-            "points": int(sel.sum()),
-            "total_energy_j": float((res.energy[sel] - res.rapid_energy[sel]).sum()),
-            "cycle_time_s": float(res.time[sel & cut].sum()),
-            **_steps(res, sel & cut),
-        })
+    contours = _per_contour(res, cut)
     dwell = res.machine.nc.pierce_dwell_s * len(cl.labels)
     out = {
         "laserpose_version": __version__,
