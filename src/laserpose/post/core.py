@@ -49,19 +49,63 @@ class NCOptions:
     header: tuple[str, ...] = field(default_factory=tuple)
 
 
-def _fmt_rows(prefix: str, values: np.ndarray, decimals, suffix: str = "") -> list[str]:
-    from laserpose.textfmt import fixed_lines
-    if len(values) == 0:
-        return []
-    names = [" X", " Y", " Z", " B", " C", " F"][: values.shape[1]]
-    prefixes = [(prefix + names[0]).encode()] + [nm.encode() for nm in names[1:]]
-    text = fixed_lines(prefixes, np.ascontiguousarray(values, dtype=float), list(decimals),
-                       (suffix + "\n").encode())
-    return text.decode("ascii").splitlines()
-
-
 POSE_DECIMALS = (4, 4, 4, 5, 5)
 FEED_DECIMALS = 4
+_PREFIXES = [b"G", b" X", b" Y", b" Z", b" B", b" C", b" F"]
+_DECIMALS = [0, *POSE_DECIMALS, FEED_DECIMALS]
+
+
+class _Blocks:
+    """Motion blocks collected in chunks and formatted in one bulk call at the end.
+
+    ``items`` holds the program in order: text lines, ``(start, stop)`` ranges of
+    motion rows, and ``(row, note)`` for a single row with a trailing comment.
+    """
+
+    def __init__(self):
+        self.items: list = []
+        self._chunks: list[np.ndarray] = []
+        self._n = 0
+
+    def line(self, text: str) -> None:
+        self.items.append(text)
+
+    def rows(self, g: int, pose: np.ndarray, feed) -> None:
+        """Rows ``G<g> X Y Z B C [F]`` (``feed`` NaN: no F word)."""
+        k = len(pose)
+        if k == 0:
+            return
+        chunk = np.empty((k, 7))
+        chunk[:, 0] = g
+        chunk[:, 1:6] = pose
+        chunk[:, 6] = feed
+        self._chunks.append(chunk)
+        self.items.append((self._n, self._n + k))
+        self._n += k
+
+    def row(self, g: int, pose, feed: float, note: str | None) -> None:
+        self.rows(g, np.asarray(pose, dtype=float).reshape(1, 5), feed)
+        if note:
+            start, _ = self.items.pop()
+            self.items.append((start, note))
+
+    def lines(self) -> list[bytes]:
+        from laserpose.textfmt import fixed_lines_masked
+        rows: list[bytes] = []
+        if self._chunks:
+            values = np.concatenate(self._chunks)
+            present = np.ones(values.shape, dtype=bool)
+            present[:, 6] = ~np.isnan(values[:, 6])
+            rows = fixed_lines_masked(_PREFIXES, values, _DECIMALS, present).split(b"\n")
+        out: list[bytes] = []
+        for item in self.items:
+            if isinstance(item, str):
+                out.append(item.encode("utf-8"))
+            elif isinstance(item[1], str):
+                out.append(rows[item[0]] + b" " + item[1].encode("utf-8"))
+            else:
+                out.extend(rows[item[0]:item[1]])
+        return out
 
 
 def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
@@ -71,20 +115,23 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     ``G1 X Y Z B C F`` block per later point with ``F = 60 / t_s`` (block time
     t_s in s, SPEC 6), repeated points without a block; between contours:
     laser off, retract, rapid blocks through the via points, approach, laser
-    on (SPEC 8). X, Y, Z with 4 decimals, B and C with 5, F with 4.
+    on (SPEC 8). X, Y, Z with 4 decimals, B and C with 5, F with 4. All
+    motion blocks are formatted in one bulk call.
     """
     cl = res.cl
     m = res.machine
-    out: list[str] = list(dialect.start)
     c = dialect.comment
-    out.append(c(f"laserpose {__version__}: machine {m.name}, method {res.method}, "
-                 f"kinetic {res.mode}"))
-    out.append(c(f"CL data {cl.path}: {cl.n} points, {len(cl.labels)} contours"))
-    out.append(c(f"total energy {res.energy.sum():.6f} J, cycle time {res.time.sum():.6f} s, "
-                 f"feed {m.feed_mm_min:g} mm/min, G93 inverse time"))
+    out = _Blocks()
+    for text in dialect.start:
+        out.line(text)
+    out.line(c(f"laserpose {__version__}: machine {m.name}, method {res.method}, kinetic {res.mode}"))
+    out.line(c(f"CL data {cl.path}: {cl.n} points, {len(cl.labels)} contours"))
+    out.line(c(f"total energy {res.energy.sum():.6f} J, cycle time {res.time.sum():.6f} s, "
+               f"feed {m.feed_mm_min:g} mm/min, G93 inverse time"))
     for h in opts.header:
-        out.append(c(h))
-    out.extend(dialect.preamble)
+        out.line(c(h))
+    for text in dialect.preamble:
+        out.line(text)
 
     pose = np.column_stack([res.X, res.Y, res.Z, res.B, res.C])
     nop = res.plan.node_of_point
@@ -95,82 +142,75 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     r = opts.retract_mm
     rapid_s = m.rapid_mm_min / 60.0   # mm/s
     axis = cl.axis
+    g_rapid = 0 if opts.rapid == "g0" else 1
 
-    def rapid_prefix():
-        return "G0" if opts.rapid == "g0" else "G1"
+    def rapid_block(p_pose, t, note):
+        out.row(g_rapid, p_pose, np.nan if g_rapid == 0 else 60.0 / t, c(note) if note else None)
 
-    def rapid_block(p_xyz, b, cc, t, note):
-        vals = np.array([[*p_xyz, b, cc] + ([] if opts.rapid == "g0" else [60.0 / t])])
-        dec = POSE_DECIMALS + (() if opts.rapid == "g0" else (FEED_DECIMALS,))
-        return _fmt_rows(rapid_prefix(), vals, dec, f" {c(note)}" if note else "")
-
-    out.append(c(f"start: point 0, contour {cl.labels[cl.contour[0]]!r}" if cl.contour[0] >= 0
-                 else "start: via point"))
-    out.extend(_fmt_rows("G0", pose[:1], POSE_DECIMALS))
-    laser = False
-    g93 = False
-    n = cl.n
-    p = 1
-    if cl.contour[0] >= 0:
-        out.append(opts.laser_on)
-        laser = True
+    def laser_on():
+        out.line(opts.laser_on)
         if opts.pierce_dwell_s > 0:
-            out.append(dialect.dwell(opts.pierce_dwell_s))
-    while p < n:
-        if not g93:
-            out.append("G93")
-            g93 = True
-        if kind[p] == CUT:
-            q = p
-            while q < n and kind[q] == CUT:
-                q += 1
-            sel = np.flatnonzero(keep[p:q]) + p
-            vals = np.column_stack([pose[sel], 60.0 / res.time[sel]])
-            out.extend(_fmt_rows("G1", vals, POSE_DECIMALS + (FEED_DECIMALS,)))
-            p = q
-            continue
-        # A rapid move into point p (laser off; retract / approach around contours).
-        if laser:
-            out.append(opts.laser_off)
-            laser = False
-        prev = p - 1
-        if r > 0 and cl.contour[prev] >= 0:
-            out.extend(rapid_block(pose[prev, :3] + r * axis[prev], pose[prev, 3], pose[prev, 4],
-                                   r / rapid_s, "retract"))
-        if keep[p]:
-            t = res.time[p] - (res.plan.extra_time[nop[p]] if r > 0 else 0.0)
-            if t > 0:
-                if r > 0 and cl.contour[p] >= 0:
-                    target = pose[p, :3] + r * axis[p]
-                    out.extend(rapid_block(target, pose[p, 3], pose[p, 4], t, "approach start"))
-                else:
-                    out.extend(rapid_block(pose[p, :3], pose[p, 3], pose[p, 4], t, ""))
-        if r > 0 and cl.contour[p] >= 0:
-            out.extend(rapid_block(pose[p, :3], pose[p, 3], pose[p, 4], r / rapid_s, ""))
-        if cl.contour[p] >= 0:
-            out.append(c(f"contour {cl.labels[cl.contour[p]]!r}"))
-            out.append(opts.laser_on)
-            laser = True
-            if opts.pierce_dwell_s > 0:
-                out.append(dialect.dwell(opts.pierce_dwell_s))
-        p += 1
+            out.line(dialect.dwell(opts.pierce_dwell_s))
+
+    out.line(c(f"start: point 0, contour {cl.labels[cl.contour[0]]!r}" if cl.contour[0] >= 0
+               else "start: via point"))
+    out.rows(0, pose[:1], np.nan)
+    laser = cl.contour[0] >= 0
     if laser:
-        out.append(opts.laser_off)
-    out.extend(dialect.postamble)
-    out.extend(dialect.end)
+        laser_on()
+    out.line("G93")
+    n = cl.n
+    # Runs of cutting segments, and the rapid moves between them.
+    starts = np.flatnonzero(kind[1:] != CUT) + 1
+    p = 1
+    for q in list(starts) + [n]:
+        if q > p:   # cutting blocks p .. q-1
+            sel = np.flatnonzero(keep[p:q]) + p
+            out.rows(1, pose[sel], 60.0 / res.time[sel])
+        if q == n:
+            break
+        # A rapid move into point q (laser off; retract / approach around contours).
+        if laser:
+            out.line(opts.laser_off)
+            laser = False
+        prev = q - 1
+        if r > 0 and cl.contour[prev] >= 0:
+            rapid_block(np.r_[pose[prev, :3] + r * axis[prev], pose[prev, 3:]], r / rapid_s, "retract")
+        t = res.time[q] - (res.plan.extra_time[nop[q]] if r > 0 else 0.0)
+        approach = r > 0 and cl.contour[q] >= 0
+        if t > 0:
+            if approach:
+                rapid_block(np.r_[pose[q, :3] + r * axis[q], pose[q, 3:]], t, "approach start")
+            else:
+                rapid_block(pose[q], t, "")
+        if approach:
+            rapid_block(pose[q], r / rapid_s, "")
+        if cl.contour[q] >= 0:
+            out.line(c(f"contour {cl.labels[cl.contour[q]]!r}"))
+            laser_on()
+            laser = True
+        p = q + 1
+    if laser:
+        out.line(opts.laser_off)
+    for text in (*dialect.postamble, *dialect.end):
+        out.line(text)
+    lines = out.lines()
     if opts.block_numbers:
-        out = _number(out, dialect)
-    return ("\n".join(out) + "\n").encode("utf-8")
+        lines = _number(lines, dialect)
+    return b"\n".join(lines) + b"\n"
 
 
-def _number(lines: list[str], dialect: Dialect) -> list[str]:
+def _number(lines: list[bytes], dialect: Dialect) -> list[bytes]:
+    """``N10``, ``N20``, ... before every line but comments and the start/end lines."""
+    skip = {t.encode() for t in (*dialect.start, *dialect.end)}
+    opener = dialect.comment_open.encode()
     numbered = []
     k = 10
     for line in lines:
-        if line in dialect.start or line in dialect.end or line.startswith(dialect.comment_open):
+        if line in skip or line.startswith(opener):
             numbered.append(line)
         else:
-            numbered.append(f"N{k} {line}")
+            numbered.append(b"N%d %s" % (k, line))
             k += 10
     return numbered
 
