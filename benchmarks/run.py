@@ -284,7 +284,7 @@ def dijkstra_comparison(n: int, machine, repeat: int) -> dict:
     t_build, (u, v, w, sources, sink, size) = best_of(lambda: pair_state_graph(cl, plan, machine), 1)
 
     csr = sp.csr_matrix((w, (u, v)), shape=(size, size))
-    t_scipy, dist = best_of(lambda: dijkstra(csr, directed=True, indices=sources, min_only=True), repeat)
+    t_scipy, dist = best_of(lambda: dijkstra(csr, directed=True, indices=sources, min_only=True), max(repeat, 5))
     opt_scipy = float(dist[sink])
 
     t_nxb = time.perf_counter()
@@ -293,7 +293,7 @@ def dijkstra_comparison(n: int, machine, repeat: int) -> dict:
     g.add_weighted_edges_from(zip(u.tolist(), v.tolist(), w.tolist()))
     g.add_weighted_edges_from(("s", int(s), 0.0) for s in sources)
     t_nxb = time.perf_counter() - t_nxb
-    t_nx, opt_nx = best_of(lambda: nx.dijkstra_path_length(g, "s", sink), 1)
+    t_nx, opt_nx = best_of(lambda: nx.dijkstra_path_length(g, "s", sink), repeat)
 
     def rel(a, b):
         return abs(a - b) / max(abs(a), abs(b))

@@ -120,9 +120,12 @@ def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode):
             ka = K[i - 2] if pair else 1
             for b in range(kp):
                 for c in range(kc):
-                    e, wf, ok = _seg(d2[i], cb[oc + c] - cb[op + b], cc[oc + c] - cc[op + b], feed[i],
+                    # (unsigned indices: no negative-index wraparound code in the hot loop)
+                    uc = np.uint64(oc + c)
+                    ub = np.uint64(op + b)
+                    e, wf, ok = _seg(d2[i], cb[uc] - cb[ub], cc[uc] - cc[ub], feed[i],
                                      kdl, jb, jc, mb, mc, keb, kec)
-                    q = b * kc + c
+                    q = np.uint64(b * kc + c)
                     E2[q] = e
                     if not ok:
                         D2[q] = inf
@@ -132,7 +135,7 @@ def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode):
                         best = inf
                         arg = -1
                         for a in range(ka):
-                            r = a * kp + b
+                            r = np.uint64(a * kp + b)
                             v = D[r] + _kap(e - Ep[r], mode) + wf
                             if _better(v, best):
                                 best = v
