@@ -89,23 +89,27 @@ class _Blocks:
             start, _ = self.items.pop()
             self.items.append((start, note))
 
-    def lines(self) -> list[bytes]:
+    def text(self) -> bytes:
+        """The whole program: one bulk format, then slices of it between the other lines."""
         from laserpose.textfmt import fixed_lines_masked
-        rows: list[bytes] = []
+        body = b""
+        ends = np.zeros(1, dtype=np.int64)
         if self._chunks:
             values = np.concatenate(self._chunks)
             present = np.ones(values.shape, dtype=bool)
             present[:, 6] = ~np.isnan(values[:, 6])
-            rows = fixed_lines_masked(_PREFIXES, values, _DECIMALS, present).split(b"\n")
-        out: list[bytes] = []
+            body = fixed_lines_masked(_PREFIXES, values, _DECIMALS, present)
+            # ends[k]: byte offset where row k starts (row k-1 ends, its newline included)
+            ends = np.r_[0, np.flatnonzero(np.frombuffer(body, dtype=np.uint8) == 10) + 1]
+        pieces: list[bytes] = []
         for item in self.items:
             if isinstance(item, str):
-                out.append(item.encode("utf-8"))
+                pieces.append(item.encode("utf-8") + b"\n")
             elif isinstance(item[1], str):
-                out.append(rows[item[0]] + b" " + item[1].encode("utf-8"))
+                pieces.append(body[ends[item[0]]:ends[item[0] + 1] - 1] + b" " + item[1].encode("utf-8") + b"\n")
             else:
-                out.extend(rows[item[0]:item[1]])
-        return out
+                pieces.append(body[ends[item[0]]:ends[item[1]]])
+        return b"".join(pieces)
 
 
 def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
@@ -194,10 +198,10 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
         out.line(opts.laser_off)
     for text in (*dialect.postamble, *dialect.end):
         out.line(text)
-    lines = out.lines()
+    text = out.text()
     if opts.block_numbers:
-        lines = _number(lines, dialect)
-    return b"\n".join(lines) + b"\n"
+        text = b"\n".join(_number(text[:-1].split(b"\n"), dialect)) + b"\n"
+    return text
 
 
 def _number(lines: list[bytes], dialect: Dialect) -> list[bytes]:
