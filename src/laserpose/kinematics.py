@@ -113,6 +113,35 @@ def _travel_ok(x, y, z, lim):
     return _in(x, x0, x1, TRAVEL_TOL) & _in(y, y0, y1, TRAVEL_TOL) & _in(z, z0, z1, TRAVEL_TOL)
 
 
+def _singular_neighbours(singular, group):
+    """For each singular point: the nearest regular points before and after it in its run.
+
+    Returns ``(sp, prev, has_prev, nxt, has_next)``: the singular points' indices, the
+    indices of the neighbours, and whether each lies in the same run of ``group`` (SPEC 2).
+    """
+    n = len(singular)
+    sp = np.flatnonzero(singular)
+    idx = np.arange(n)
+    run_id = np.cumsum(np.r_[True, group[1:] != group[:-1]]) - 1
+    prev = np.maximum.accumulate(np.where(~singular, idx, -1))[sp]
+    nxt = np.minimum.accumulate(np.where(~singular, idx, n)[::-1])[::-1][sp]
+    has_prev = (prev >= 0) & (run_id[np.maximum(prev, 0)] == run_id[sp])
+    has_next = (nxt < n) & (run_id[np.minimum(nxt, n - 1)] == run_id[sp])
+    return sp, prev, has_prev, nxt, has_next
+
+
+def _finish_pool(pool, alone, c_lim):
+    """The singular points' C values: neighbours' union, sorted, duplicates within 1e-9 rad merged;
+    a point with no regular neighbour in its run takes the in-range C nearest 0. NaN pads."""
+    pool[alone, 0] = min(max(0.0, c_lim[0]), c_lim[1])
+    pool.sort(axis=1)                                  # NaN last
+    dup = np.zeros_like(pool, dtype=bool)
+    dup[:, 1:] = np.abs(np.diff(pool, axis=1)) <= ANGLE_TOL
+    pool[dup] = np.nan
+    pool.sort(axis=1)
+    return pool
+
+
 def _travel_reason(xs, ys, zs, lim) -> str:
     names = ("X", "Y", "Z")
     for name, v, (lo, hi) in zip(names, (xs, ys, zs), lim):
@@ -178,26 +207,9 @@ def inverse(xyz, axis, group, l1: float, l2: float, x_lim, y_lim, z_lim, b_lim, 
 
     # Singular points: B = 0, C from the nearest regular neighbours of the same run (as in
     # _inverse_numpy, with the neighbours' kept C values taken from the compact arrays).
-    sp = np.flatnonzero(singular)
-    idx = np.arange(n)
-    run_start = np.r_[True, group[1:] != group[:-1]]
-    run_id = np.cumsum(run_start) - 1
-    prev = np.where(~singular, idx, -1)
-    prev = np.maximum.accumulate(prev)
-    nxt = np.where(~singular, idx, n)
-    nxt = np.minimum.accumulate(nxt[::-1])[::-1]
-    prev_s = prev[sp]
-    next_s = nxt[sp]
-    has_prev = (prev_s >= 0) & (run_id[np.maximum(prev_s, 0)] == run_id[sp])
-    has_next = (next_s < n) & (run_id[np.minimum(next_s, n - 1)] == run_id[sp])
-    pool = _neighbour_pool(roff, rc, prev_s, has_prev, next_s, has_next)
-    alone = ~has_prev & ~has_next
-    pool[alone, 0] = min(max(0.0, c_lim[0]), c_lim[1])
-    pool.sort(axis=1)                                  # NaN last
-    dup = np.zeros_like(pool, dtype=bool)
-    dup[:, 1:] = np.abs(np.diff(pool, axis=1)) <= ANGLE_TOL
-    pool[dup] = np.nan
-    pool.sort(axis=1)
+    sp, prev_s, has_prev, next_s, has_next = _singular_neighbours(singular, group)
+    pool = _finish_pool(_neighbour_pool(roff, rc, prev_s, has_prev, next_s, has_next),
+                        ~has_prev & ~has_next, c_lim)
     sx, sy, sz = np.broadcast_arrays(*pivot(xyz[sp][:, None, :], 0.0, np.nan_to_num(pool), l1, l2))
     sok = ~np.isnan(pool) & _travel_ok(sx, sy, sz, (x_lim, y_lim, z_lim))
     if not sok.any(axis=1).all():
@@ -400,29 +412,13 @@ def _inverse_numpy(xyz, axis, group, l1: float, l2: float, x_lim, y_lim, z_lim, 
                 first_bad = p
                 reason = (f"B limits [{np.degrees(b_lim[0]):g}, {np.degrees(b_lim[1]):g}] deg are in the way "
                           "(a vertical tool axis needs B = 0)")
-        idx = np.arange(n)
-        run_start = np.r_[True, group[1:] != group[:-1]]
-        run_id = np.cumsum(run_start) - 1
-        prev = np.where(~singular, idx, -1)
-        prev = np.maximum.accumulate(prev)
-        nxt = np.where(~singular, idx, n)
-        nxt = np.minimum.accumulate(nxt[::-1])[::-1]
-        prev_s = prev[sp]
-        next_s = nxt[sp]
-        has_prev = (prev_s >= 0) & (run_id[np.maximum(prev_s, 0)] == run_id[sp])
-        has_next = (next_s < n) & (run_id[np.minimum(next_s, n - 1)] == run_id[sp])
+        _, prev_s, has_prev, next_s, has_next = _singular_neighbours(singular, group)
         pool = np.full((len(sp), 4 * M), np.nan)
         kp = np.where(keep2[np.maximum(prev_s, 0)], reg_c[np.maximum(prev_s, 0)], np.nan)
         kn = np.where(keep2[np.minimum(next_s, n - 1)], reg_c[np.minimum(next_s, n - 1)], np.nan)
         pool[:, :2 * M] = np.where(has_prev[:, None], kp, np.nan)
         pool[:, 2 * M:] = np.where(has_next[:, None], kn, np.nan)
-        alone = ~has_prev & ~has_next
-        pool[alone, 0] = min(max(0.0, c_lim[0]), c_lim[1])
-        pool.sort(axis=1)                                  # NaN last
-        dup = np.zeros_like(pool, dtype=bool)
-        dup[:, 1:] = np.abs(np.diff(pool, axis=1)) <= ANGLE_TOL
-        pool[dup] = np.nan
-        pool.sort(axis=1)
+        pool = _finish_pool(pool, ~has_prev & ~has_next, c_lim)
         sx, sy, sz = np.broadcast_arrays(*pivot(xyz[sp][:, None, :], 0.0, np.nan_to_num(pool), l1, l2))
         sok = ~np.isnan(pool) & _travel_ok(sx, sy, sz, lim)
         scount = sok.sum(axis=1)
