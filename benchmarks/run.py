@@ -279,12 +279,21 @@ def dijkstra_comparison(n: int, machine, repeat: int) -> dict:
     cl = CLData.from_arrays(pts[:, :3], pts[:, 3:], labels=["loop"])
     plan = build_plan(cl, machine)
     dyn = Dynamics.of(machine)
-    t_ours, (choice, ours) = best_of(lambda: solve_global(plan.cands, plan.kind, plan.d2, plan.feed, dyn,
-                                                          "absolute"), max(repeat, 5))
     t_build, (u, v, w, sources, sink, size) = best_of(lambda: pair_state_graph(cl, plan, machine), 1)
-
     csr = sp.csr_matrix((w, (u, v)), shape=(size, size))
-    t_scipy, dist = best_of(lambda: dijkstra(csr, directed=True, indices=sources, min_only=True), max(repeat, 5))
+
+    def ours_run():
+        return solve_global(plan.cands, plan.kind, plan.d2, plan.feed, dyn, "absolute")
+
+    def scipy_run():
+        return dijkstra(csr, directed=True, indices=sources, min_only=True)
+    # Interleaved, best of each: a burst of other load on the machine hits both alike.
+    t_ours = t_scipy = math.inf
+    for _ in range(max(3 * repeat, 9)):
+        t, (choice, ours) = best_of(ours_run, 1)
+        t_ours = min(t_ours, t)
+        t, dist = best_of(scipy_run, 1)
+        t_scipy = min(t_scipy, t)
     opt_scipy = float(dist[sink])
 
     t_nxb = time.perf_counter()
