@@ -23,6 +23,17 @@ def _machine(spec: str):
     return load_machine(spec)
 
 
+def _load_inputs(args):
+    """The machine and the CL data of a command; the reader's warnings go to stderr."""
+    from laserpose.readers import read_cl
+    machine = _machine(args.machine)
+    with stage("reading CL file"):
+        cl = read_cl(args.cl_file, args.format, machine)
+    for w in cl.warnings:
+        print(f"laserpose: warning: {w}", file=sys.stderr)
+    return machine, cl
+
+
 def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
     p.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH",
                    help="machine preset or TOML file (default: esamo-2545)")
@@ -126,7 +137,6 @@ def _check_nc(data: bytes, res, out_path: str, args) -> None:
 def cmd_optimize(args) -> int:
     from laserpose.io_util import atomic_outputs, check_output_path
     from laserpose.plan import optimize
-    from laserpose.readers import read_cl
     from laserpose.summary import summarize
     from laserpose.writers import axes_csv_bytes, summary_json_bytes
 
@@ -139,11 +149,7 @@ def cmd_optimize(args) -> int:
     if len(set(map(os.path.abspath, outs))) != len(outs):
         raise InputError("two outputs name the same file")
     _check_plots_dir(args)
-    machine = _machine(args.machine)
-    with stage("reading CL file"):
-        cl = read_cl(args.cl_file, args.format, machine)
-    for w in cl.warnings:
-        print(f"laserpose: warning: {w}", file=sys.stderr)
+    machine, cl = _load_inputs(args)
     results = None
     with stage(f"choosing poses ({args.method})"):
         if args.report or args.plots:
@@ -231,17 +237,12 @@ def run_both(cl, machine, mode):
 
 
 def cmd_compare(args) -> int:
-    from laserpose.readers import read_cl
-    from laserpose.summary import summarize
     from laserpose.io_util import atomic_outputs, check_output_path
+    from laserpose.summary import summarize
     if args.report:
         check_output_path(args.report, [args.cl_file, args.machine])
     _check_plots_dir(args)
-    machine = _machine(args.machine)
-    with stage("reading CL file"):
-        cl = read_cl(args.cl_file, args.format, machine)
-    for w in cl.warnings:
-        print(f"laserpose: warning: {w}", file=sys.stderr)
+    machine, cl = _load_inputs(args)
     with stage("choosing poses (global and local)"):
         results = run_both(cl, machine, args.kinetic)
     sums = {k: (summarize(v) if not isinstance(v, str) else v) for k, v in results.items()}
@@ -324,12 +325,8 @@ def cmd_demo(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    from laserpose.readers import read_cl
     from laserpose.verify import verify_file
-    machine = _machine(args.machine)
-    cl = read_cl(args.cl_file, args.format, machine)
-    for w in cl.warnings:
-        print(f"laserpose: warning: {w}", file=sys.stderr)
+    machine, cl = _load_inputs(args)
     tol_deg = args.tol_deg if args.tol_deg is not None else max(0.001, machine.singular_tol_deg)
     rep = verify_file(args.program, cl, machine, args.tol_mm, tol_deg, dialect=args.dialect)
     print(rep.format())

@@ -187,7 +187,6 @@ def inverse(xyz, axis, group, l1: float, l2: float, x_lim, y_lim, z_lim, b_lim, 
     xyz = np.ascontiguousarray(np.asarray(xyz, dtype=float).reshape(-1, 3))
     axis = np.asarray(axis, dtype=float).reshape(-1, 3)
     group = np.asarray(group).reshape(-1)
-    n = len(xyz)
     i, j, k = axis[:, 0], axis[:, 1], axis[:, 2]
     beta = np.arctan2(np.hypot(i, j), k)
     singular = beta <= singular_tol

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from laserpose.energy import CUT, KINETIC_MODES, Dynamics
+from laserpose.energy import KINETIC_MODES, Dynamics
 from laserpose.errors import InfeasibleError
 from laserpose.kinematics import Candidates
 
