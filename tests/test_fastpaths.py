@@ -660,3 +660,14 @@ def test_newline_count_is_str_count():
         a = rng.randint(0, len(text))
         b = rng.randint(a, len(text))
         assert clcsv._count_newlines(text, a, b) == text.count("\n", a, b)
+
+
+def test_str_kernels_unavailable_falls_back_to_bytes(monkeypatch):
+    """Should a numba release not compile the in-place str view, the parser reads a copy."""
+    text = _csv_text(random.Random(41), 300, contour=True)
+    want = clcsv.parse_cl_csv_precise(text, "p.csv")
+
+    def broken(*a):
+        raise TypeError("no str view")
+    monkeypatch.setattr(clcsv, "_count_newlines", broken)
+    assert_same_cl(clcsv.parse_cl_csv_fast(text, "p.csv"), want)

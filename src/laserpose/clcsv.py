@@ -684,6 +684,10 @@ def parse_cl_csv_fast(text: str | bytes, path: str) -> CLData | None:
     if not text.isascii():          # also: a str of one byte a character, read in place
         return None
     if isinstance(text, str):
+        try:
+            _count_newlines(text, 0, 0)     # the str kernels compile (numba internals as expected)
+        except Exception:                   # pragma: no cover - another numba: read an encoded copy
+            return parse_cl_csv_fast(text.encode("ascii"), path)
         nl_char = "\n"
         count, scan, runs, src = _count_newlines, _scan_text, _label_runs_text, text
 
