@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from laserpose import __version__
+from laserpose.summary import SWING_DEG, cutting_mask
 
 #: Colours used for each method in every figure (HTML and PNG).
 METHOD_COLORS = {"local": "#e8710a", "global": "#1f6fb4"}
@@ -35,7 +36,6 @@ VIA_COLOR = "#9a9a9a"
 CONTOUR_COLORS = ("#2a9d8f", "#6a4c93", "#7cb518", "#264653", "#d4a017", "#8d6e63",
                   "#b5838d", "#00838f", "#9c27b0", "#558b2f", "#5d4037", "#607d8b")
 
-SWING_DEG = 90.0
 #: Type of the arrays drawn where 7 significant digits are plenty (angles, speeds, point energies).
 F32 = np.float32
 #: Most points drawn per line series (min/max per bucket above that).
@@ -113,11 +113,8 @@ def decimate(y: np.ndarray, max_points: int, keep: np.ndarray | None = None) -> 
 
 
 def cutting_points(res) -> np.ndarray:
-    """Mask of points arrived at by a cutting segment (not rapid, not a repeat, not point 0)."""
-    mask = ~res.rapid & ~res.repeat
-    if len(mask):
-        mask[0] = False
-    return mask
+    """Mask of points arrived at by a cutting segment: the summary's own definition."""
+    return cutting_mask(res)
 
 
 def swing_points(res) -> np.ndarray:
