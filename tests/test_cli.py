@@ -363,3 +363,14 @@ def test_python_dash_m_end_to_end(tmp_path, demo_file, esamo):
                        capture_output=True, text=True, timeout=120, env=env)
     assert p.returncode == 2 and f"{bad}:3" in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "b.ngc").exists()
+
+
+@pytest.mark.parametrize("user_value, expect", [(None, "0 False"), ("1", "1 True")])
+def test_cli_turns_numpy_huge_pages_off_unless_the_user_set_them(user_value, expect):
+    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    if user_value is not None:
+        env["NUMPY_MADVISE_HUGEPAGE"] = user_value
+    code = ("import laserpose.cli, numpy, os; print(os.environ['NUMPY_MADVISE_HUGEPAGE'], "
+            "numpy._core.multiarray._get_madvise_hugepage())")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split("\n")[0] == expect

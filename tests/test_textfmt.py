@@ -303,6 +303,27 @@ def test_masked_engines_agree_and_all_true_equals_unmasked():
     )
 
 
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("suffix", [b"\n", b"", b";\r\n"])
+def test_masked_buffer_rows_are_the_text_cut_at_the_offsets(engine, suffix):
+    rng = np.random.default_rng(5)
+    v = random_values(13, 900).reshape(-1, 3)
+    present = rng.random(v.shape) < 0.7
+    pre = [b"G1 X", b" Y", b" F"]
+    text = fixed_lines_masked(pre, v, [4, 5, 0], present, suffix, engine=engine)
+    buf, offs = fixed_lines_masked(pre, v, [4, 5, 0], present, suffix, engine=engine, buffer=True)
+    assert buf.dtype == np.uint8 and buf.tobytes() == text
+    assert offs.shape == (len(v) + 1,) and offs[0] == 0 and offs[-1] == len(text)
+    for r in (0, 1, 150, len(v) - 1):
+        want = "".join(pre[c].decode() + ref_fix(v[r, c], [4, 5, 0][c]) for c in range(3) if present[r, c])
+        assert buf[offs[r]:offs[r + 1]].tobytes() == want.encode() + suffix
+
+
+def test_masked_buffer_of_no_rows():
+    buf, offs = fixed_lines_masked([b"X"], np.empty((0, 1)), [3], np.empty((0, 1), bool), buffer=True)
+    assert buf.size == 0 and offs.tolist() == [0]
+
+
 # ---------------------------------------------------------------------------
 # round-trip CSV
 # ---------------------------------------------------------------------------

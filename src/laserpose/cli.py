@@ -11,11 +11,17 @@ import argparse
 import os
 import sys
 
-from laserpose import __version__
-from laserpose.energy import KINETIC_MODES
-from laserpose.errors import InputError, VerifyError
-from laserpose.plan import METHODS
-from laserpose.progress import stage
+# Before numpy is imported: no transparent huge pages for numpy's big arrays. With the usual
+# kernel setting (THP "madvise", defrag "madvise") every 2 MiB fault may compact memory first;
+# on a 1e6-point run that cost 0.5-0.7 s more than small pages (benchmarks/README.md). A value
+# the user has set is kept.
+os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+
+from laserpose import __version__  # noqa: E402
+from laserpose.energy import KINETIC_MODES  # noqa: E402
+from laserpose.errors import InputError, VerifyError  # noqa: E402
+from laserpose.plan import METHODS  # noqa: E402
+from laserpose.progress import stage  # noqa: E402
 
 
 def _machine(spec: str):

@@ -225,7 +225,7 @@ def _get_kernel():
                     d = dec[c]
                     code, neg, ip, q = _nb_round_fixed(bits[r, c], d, pow10[d])
                     if code != 0:
-                        return np.empty(0, np.uint8), r, c, code
+                        return np.empty(0, np.uint8), offs, r, c, code
             tot += ln
             offs[r + 1] = tot
         buf = np.empty(tot, np.uint8)
@@ -277,7 +277,7 @@ def _get_kernel():
             for k in range(ns):
                 buf[pos] = suffix[k]
                 pos += 1
-        return buf, -1, -1, 0
+        return buf, offs, -1, -1, 0
 
     _KERNEL = _fixed_kernel
     return _KERNEL
@@ -333,9 +333,10 @@ def _clear_minus_zeros(values, decimals, present):
     return out
 
 
-def _fixed_lines_py(prefixes, values, decimals, present, suffix):
-    """Python engine: one ``str.format`` template per row (per mask pattern
-    in the masked case), with columns passed by position."""
+def _fixed_rows_py(prefixes, values, decimals, present, suffix):
+    """Python engine: the rows as a list of str (latin-1), one ``str.format``
+    template per row (per mask pattern in the masked case), with columns
+    passed by position."""
     with np.errstate(invalid="ignore"):
         bad = ~(np.abs(values) < _FIX_MAX)  # NaN, inf or too large
     if present is not None:
@@ -349,7 +350,7 @@ def _fixed_lines_py(prefixes, values, decimals, present, suffix):
         raise ValueError(f"fixed_lines: value at row {r}, column {c} is not finite")
     n, m = values.shape
     if n == 0:
-        return b""
+        return []
     values = _clear_minus_zeros(values, decimals, present)
 
     def esc(b):
@@ -361,20 +362,14 @@ def _fixed_lines_py(prefixes, values, decimals, present, suffix):
     def template(cols):
         return "".join(f"{pre[c]}{{{c}:.{decimals[c]}f}}" for c in cols) + suf
 
-    columns = values.T.tolist()
+    if m == 0:
+        return [suffix.decode("latin-1")] * n
     if present is None:
-        text = "".join(map(template(range(m)).format, *columns)) if m else suf * n
-    else:
-        # one template per distinct pattern of present columns
-        patterns, which = np.unique(present, axis=0, return_inverse=True)
-        fmts = [template(np.flatnonzero(p).tolist()).format for p in patterns]
-        if m:
-            text = "".join(
-                [fmts[k](*row) for k, row in zip(which.ravel().tolist(), values.tolist())]
-            )
-        else:
-            text = suf * n
-    return text.encode("latin-1")
+        return list(map(template(range(m)).format, *values.T.tolist()))
+    # one template per distinct pattern of present columns
+    patterns, which = np.unique(present, axis=0, return_inverse=True)
+    fmts = [template(np.flatnonzero(p).tolist()).format for p in patterns]
+    return [fmts[k](*row) for k, row in zip(which.ravel().tolist(), values.tolist())]
 
 
 _POW10 = np.array([10**k for k in range(10)], dtype=np.int64)
@@ -382,7 +377,8 @@ _POW10_19 = np.array([10**k for k in range(19)], dtype=np.int64)
 _DIG2 = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode(), dtype=np.uint8).copy()
 
 
-def _fixed_lines_impl(prefixes, values, decimals, present, suffix, engine):
+def _fixed_lines_impl(prefixes, values, decimals, present, suffix, engine, buffer=False):
+    """The text of :func:`fixed_lines`; with ``buffer``, ``(uint8 array, row offsets)`` instead."""
     n, m = values.shape
     if engine == "auto":
         if _KERNEL is not None:
@@ -393,7 +389,13 @@ def _fixed_lines_impl(prefixes, values, decimals, present, suffix, engine):
             limit = FIXED_KERNEL_MIN_VALUES
         engine = "numba" if n * m >= limit else "python"
     if engine == "python":
-        return _fixed_lines_py(prefixes, values, decimals, present, suffix)
+        rows = _fixed_rows_py(prefixes, values, decimals, present, suffix)
+        text = "".join(rows).encode("latin-1")
+        if not buffer:
+            return text
+        offs = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.fromiter(map(len, rows), dtype=np.int64, count=n), out=offs[1:])
+        return np.frombuffer(text, dtype=np.uint8), offs
     if engine != "numba":
         raise ValueError(f"engine must be 'auto', 'numba' or 'python', got {engine!r}")
     kernel = _get_kernel()
@@ -408,7 +410,7 @@ def _fixed_lines_impl(prefixes, values, decimals, present, suffix, engine):
     else:
         mask = present
         use_mask = True
-    buf, r, c, code = kernel(
+    buf, offs, r, c, code = kernel(
         values.view(np.int64), dec, _POW10, pbuf, poff, sbuf, mask, use_mask, _DIG2
     )
     if code == 1:
@@ -417,7 +419,7 @@ def _fixed_lines_impl(prefixes, values, decimals, present, suffix, engine):
         raise ValueError(
             f"fixed_lines: |value| at row {r}, column {c} is too large (>= 2**63)"
         )
-    return buf.tobytes()
+    return (buf, offs) if buffer else buf.tobytes()
 
 
 def fixed_lines(
@@ -486,7 +488,8 @@ def fixed_lines_masked(
     suffix: bytes = b"\n",
     *,
     engine: str = "auto",
-) -> bytes:
+    buffer: bool = False,
+):
     """Like :func:`fixed_lines`, but leave out the columns not present.
 
     A column ``c`` with ``present[r, c] == False`` is omitted from row ``r``
@@ -509,10 +512,15 @@ def fixed_lines_masked(
         (default ``b"\\n"``).
     engine : {"auto", "numba", "python"}, optional
         As in :func:`fixed_lines`.
+    buffer : bool, optional
+        Return ``(text, offsets)`` instead of bytes: ``text`` a uint8 array
+        of the same bytes (no copy into a bytes object), ``offsets`` int64 of
+        shape (n + 1,), row ``r`` being ``text[offsets[r]:offsets[r + 1]]``.
+        For callers that cut the text into pieces (default False).
 
     Returns
     -------
-    bytes
+    bytes, or (ndarray of uint8, ndarray of int64) with ``buffer``
         The concatenated rows.
 
     Raises
@@ -538,7 +546,7 @@ def fixed_lines_masked(
         raise ValueError(
             f"present has shape {present.shape}, values has {values.shape}"
         )
-    return _fixed_lines_impl(prefixes, values, decimals, present, suffix, engine)
+    return _fixed_lines_impl(prefixes, values, decimals, present, suffix, engine, buffer)
 
 
 # ---------------------------------------------------------------------------

@@ -56,57 +56,88 @@ _DECIMALS = [0, *POSE_DECIMALS, FEED_DECIMALS]
 
 
 class _Blocks:
-    """Motion blocks collected in chunks and formatted in one bulk call at the end.
+    """Motion blocks collected as index runs and formatted in one bulk call at the end.
 
     ``items`` holds the program in order: text lines, ``(start, stop)`` ranges of
     motion rows, and ``(row, note)`` for a single row with a trailing comment.
+    ``pose`` (n_points, 5) and ``time`` (n_points,) are the result's per-point
+    columns; rows of CL points are gathered from them only in :meth:`text`, into
+    the one array that is formatted (a million rows: no intermediate copies).
     """
 
-    def __init__(self):
+    def __init__(self, pose: tuple, time: np.ndarray):
         self.items: list = []
-        self._chunks: list[np.ndarray] = []
+        self._pose = pose
+        self._time = time
+        self._parts: list[tuple] = []   # (g, points or (k, 5) poses, feed: None = 60 / time, or values)
         self._n = 0
 
     def line(self, text: str) -> None:
         self.items.append(text)
 
-    def rows(self, g: int, pose: np.ndarray, feed) -> None:
-        """Rows ``G<g> X Y Z B C [F]`` (``feed`` NaN: no F word)."""
-        k = len(pose)
-        if k == 0:
-            return
-        chunk = np.empty((k, 7))
-        chunk[:, 0] = g
-        chunk[:, 1:6] = pose
-        chunk[:, 6] = feed
-        self._chunks.append(chunk)
-        self.items.append((self._n, self._n + k))
-        self._n += k
+    def points(self, g: int, sel: np.ndarray, feed=None) -> None:
+        """Rows ``G<g> X Y Z B C [F]`` of the CL points ``sel``; ``feed`` None: ``F = 60 / time``
+        (G93), NaN: no F word."""
+        self._add(g, np.asarray(sel, dtype=np.int64), feed, len(sel))
 
     def row(self, g: int, pose, feed: float, note: str | None) -> None:
-        self.rows(g, np.asarray(pose, dtype=float).reshape(1, 5), feed)
+        """One row of an explicit pose (5 values), with an optional trailing comment."""
+        self._add(g, np.asarray(pose, dtype=float).reshape(1, 5), feed, 1)
         if note:
             start, _ = self.items.pop()
             self.items.append((start, note))
 
+    def _add(self, g, src, feed, k) -> None:
+        if k == 0:
+            return
+        self._parts.append((g, src, feed))
+        self.items.append((self._n, self._n + k))
+        self._n += k
+
+    def _values(self) -> np.ndarray:
+        """The (n_rows, 7) array ``G X Y Z B C F`` (F NaN: none)."""
+        values = np.empty((self._n, 7))
+        tmp = np.empty(max((len(src) for _, src, _ in self._parts), default=0))
+        r = 0
+        for g, src, feed in self._parts:
+            k = len(src)
+            block = values[r:r + k]
+            block[:, 0] = g
+            if src.ndim == 2:
+                block[:, 1:6] = src
+            else:
+                t = tmp[:k]
+                for a, col in enumerate(self._pose):
+                    np.take(col, src, out=t)
+                    block[:, a + 1] = t
+            if feed is None:
+                np.take(self._time, src, out=tmp[:k])
+                np.divide(60.0, tmp[:k], out=block[:, 6])
+            else:
+                block[:, 6] = feed
+            r += k
+        return values
+
     def text(self) -> bytes:
-        """The whole program: one bulk format, then slices of it between the other lines."""
+        """The whole program: one bulk format, then views of it between the other lines."""
         from laserpose.textfmt import fixed_lines_masked
-        body = b""
+        body = memoryview(b"")
         ends = np.zeros(1, dtype=np.int64)
-        if self._chunks:
-            values = np.concatenate(self._chunks)
+        if self._n:
+            values = self._values()
             present = np.ones(values.shape, dtype=bool)
+            # (not np.isnan(..., out=present[:, 6]): numpy 2.4 gives wrong values into a strided bool out)
             present[:, 6] = ~np.isnan(values[:, 6])
-            body = fixed_lines_masked(_PREFIXES, values, _DECIMALS, present)
-            # ends[k]: byte offset where row k starts (row k-1 ends, its newline included)
-            ends = np.r_[0, np.flatnonzero(np.frombuffer(body, dtype=np.uint8) == 10) + 1]
-        pieces: list[bytes] = []
+            buf, ends = fixed_lines_masked(_PREFIXES, values, _DECIMALS, present, buffer=True)
+            del values, present
+            body = memoryview(buf)   # slices of a memoryview copy nothing; join copies once
+        pieces: list = []
         for item in self.items:
             if isinstance(item, str):
                 pieces.append(item.encode("utf-8") + b"\n")
             elif isinstance(item[1], str):
-                pieces.append(body[ends[item[0]]:ends[item[0] + 1] - 1] + b" " + item[1].encode("utf-8") + b"\n")
+                pieces.append(bytes(body[ends[item[0]]:ends[item[0] + 1] - 1]) + b" "
+                              + item[1].encode("utf-8") + b"\n")
             else:
                 pieces.append(body[ends[item[0]]:ends[item[1]]])
         return b"".join(pieces)
@@ -125,7 +156,7 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     cl = res.cl
     m = res.machine
     c = dialect.comment
-    out = _Blocks()
+    out = _Blocks((res.X, res.Y, res.Z, res.B, res.C), res.time)
     for text in dialect.start:
         out.line(text)
     out.line(c(f"laserpose {__version__}: machine {m.name}, method {res.method}, kinetic {res.mode}"))
@@ -137,7 +168,6 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     for text in dialect.preamble:
         out.line(text)
 
-    pose = np.column_stack([res.X, res.Y, res.Z, res.B, res.C])
     nop = res.plan.node_of_point
     # A repeat of a contour's first point shares that node's arriving kind but is no rapid move.
     kind = np.where(res.repeat, CUT, res.plan.kind[nop])
@@ -147,6 +177,9 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     rapid_s = m.rapid_mm_min / 60.0   # mm/s
     axis = cl.axis
     g_rapid = 0 if opts.rapid == "g0" else 1
+
+    def pose(p):
+        return np.array([res.X[p], res.Y[p], res.Z[p], res.B[p], res.C[p]])
 
     def rapid_block(p_pose, t, note):
         out.row(g_rapid, p_pose, np.nan if g_rapid == 0 else 60.0 / t, c(note) if note else None)
@@ -158,7 +191,7 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
 
     out.line(c(f"start: point 0, contour {cl.labels[cl.contour[0]]!r}" if cl.contour[0] >= 0
                else "start: via point"))
-    out.rows(0, pose[:1], np.nan)
+    out.points(0, np.zeros(1, dtype=np.int64), np.nan)
     laser = cl.contour[0] >= 0
     if laser:
         laser_on()
@@ -169,8 +202,7 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     p = 1
     for q in list(starts) + [n]:
         if q > p:   # cutting blocks p .. q-1
-            sel = np.flatnonzero(keep[p:q]) + p
-            out.rows(1, pose[sel], 60.0 / res.time[sel])
+            out.points(1, np.flatnonzero(keep[p:q]) + p)
         if q == n:
             break
         # A rapid move into point q (laser off; retract / approach around contours).
@@ -179,16 +211,16 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
             laser = False
         prev = q - 1
         if r > 0 and cl.contour[prev] >= 0:
-            rapid_block(np.r_[pose[prev, :3] + r * axis[prev], pose[prev, 3:]], r / rapid_s, "retract")
+            rapid_block(_shifted(pose(prev), r * axis[prev]), r / rapid_s, "retract")
         t = res.time[q] - (res.plan.extra_time[nop[q]] if r > 0 else 0.0)
         approach = r > 0 and cl.contour[q] >= 0
         if t > 0:
             if approach:
-                rapid_block(np.r_[pose[q, :3] + r * axis[q], pose[q, 3:]], t, "approach start")
+                rapid_block(_shifted(pose(q), r * axis[q]), t, "approach start")
             else:
-                rapid_block(pose[q], t, "")
+                rapid_block(pose(q), t, "")
         if approach:
-            rapid_block(pose[q], r / rapid_s, "")
+            rapid_block(pose(q), r / rapid_s, "")
         if cl.contour[q] >= 0:
             out.line(c(f"contour {cl.labels[cl.contour[q]]!r}"))
             laser_on()
@@ -202,6 +234,13 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     if opts.block_numbers:
         text = b"\n".join(_number(text[:-1].split(b"\n"), dialect)) + b"\n"
     return text
+
+
+def _shifted(p_pose: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The pose with its X, Y, Z moved by ``d`` (mm), B and C kept."""
+    out = p_pose.copy()
+    out[:3] += d
+    return out
 
 
 def _number(lines: list[bytes], dialect: Dialect) -> list[bytes]:
