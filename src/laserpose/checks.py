@@ -8,6 +8,18 @@ from laserpose.errors import VerifyError
 def check_written_program(data: bytes, res, out_path: str, dialect: str) -> None:
     """Parse the program text and replay forward kinematics against the CL data.
 
+    Parameters
+    ----------
+    data : bytes
+        The program as it will be written (UTF-8); parsed as bytes, without a
+        decoded copy.
+    res : laserpose.plan.Result
+        The optimisation result: CL data and machine.
+    out_path : str
+        Where the program goes, for messages.
+    dialect : str
+        The program's dialect (``linuxcnc``, ``iso``, ``sinumerik``).
+
     Raises
     ------
     VerifyError
@@ -17,7 +29,7 @@ def check_written_program(data: bytes, res, out_path: str, dialect: str) -> None
     from laserpose.ncparse import parse_nc
     from laserpose.verify import verify_program
     m = res.machine
-    prog = parse_nc(data.decode("utf-8"), out_path, dialect=dialect, laser_on=m.nc.laser_on,
+    prog = parse_nc(bytes(data), out_path, dialect=dialect, laser_on=m.nc.laser_on,
                     laser_off=m.nc.laser_off)
     rep = verify_program(prog, res.cl, m, tol_deg=max(0.001, m.singular_tol_deg))
     if not rep.ok:

@@ -58,9 +58,11 @@ Implementation
 --------------
 A numba kernel tokenises the UTF-8 bytes into flat arrays (line, value and
 position in the line of every word, grouped by letter, each group in text
-order; comment markers and word counts per line); numpy then derives the
-modal state (last setting at or before each block, forward fill of the
-axes), vectorized. When the kernel or a check flags a
+order; comment markers and word counts per line); numpy checks the words,
+vectorized, and small kernels derive the per-block state in merge passes
+over the ascending block lines (last setting at or before each block,
+forward fill of the axes), writing straight into the result arrays. When
+the kernel or a check flags a
 line, the plain-Python line scanner :func:`scan_line` re-reads that line to
 build the precise message. Numbers with more than 15-16 significant digits or
 more than 22 decimals leave the kernel's exact fast path and are converted by
@@ -155,16 +157,16 @@ def _lex_kernel(buf, pow10, mant_max):
     n = buf.shape[0]
     # Capacity per letter: every token starts with a letter, so the arrays never
     # grow inside the loop (growing them there made the loop five times slower).
-    cap = np.zeros(129, np.int64)
-    n_lines = 1
+    # A byte histogram first: a branch-free pass, twice as fast as testing each byte.
+    hist = np.zeros(256, np.int64)
     for i in range(n):
-        c = buf[i]
-        if c == 10:
-            n_lines += 1
-        else:
-            u = c & 223
-            if 65 <= u <= 90:
-                cap[u + 1] += 1
+        hist[buf[i]] += 1
+    n_lines = 1 + hist[10]
+    cap = np.zeros(129, np.int64)
+    for c in range(256):
+        u = c & 223
+        if c != 10 and 65 <= u <= 90:
+            cap[u + 1] += hist[c]
     for c in range(1, 129):
         cap[c] += cap[c - 1]
     total = cap[128]
@@ -545,31 +547,130 @@ def m_code_number(code: str, what: str = "laser") -> int:
 def _laser_state(m_line0, m_code, on, off, query0):
     """Laser state at 0-based lines ``query0`` from M events (on/off act on their own line)."""
     ev = (m_code == on) | (m_code == off)
-    return _modal_at(m_line0[ev], m_code[ev] == on, query0, False)
+    return _modal_at(m_line0[ev], m_code[ev] == on, query0, False, np.bool_)
 
 
-def _modal_at(set_lines, set_vals, query, initial):
+@njit(cache=True)
+def _modal_fill(set_lines, set_vals, query, out):
+    """``out[i]`` = the last ``set_vals[k]`` with ``set_lines[k] <= query[i]``, else left as it is.
+
+    One merge pass; ``query`` must be ascending: returns False (``out``
+    unfinished) at the first query below the one before.
+    """
+    k = 0
+    ns = set_lines.shape[0]
+    for i in range(query.shape[0]):
+        q = query[i]
+        if i and q < query[i - 1]:
+            return False
+        while k < ns and set_lines[k] <= q:
+            k += 1
+        if k:
+            out[i] = set_vals[k - 1]
+    return True
+
+
+def _modal_at(set_lines, set_vals, query, initial, dtype=None):
     """Value of a modal state at each query line: the last setting at or before it.
 
-    ``set_lines`` ascending (ties: the later one wins); ``query`` any lines.
+    Parameters
+    ----------
+    set_lines : ndarray of int
+        Lines of the settings, ascending (ties: the later one wins).
+    set_vals : array_like
+        The value set on each.
+    query : ndarray of int
+        Lines asked for; a merge pass when ascending (the blocks), else a binary search.
+    initial : scalar
+        The value before the first setting.
+    dtype : numpy dtype, optional
+        Of the result (default: of ``set_vals`` and ``initial`` together).
+
+    Returns
+    -------
+    ndarray, shape (len(query),)
     """
     vals = np.asarray(set_vals)
-    if len(vals) == 0:
-        return np.full(len(query), initial, dtype=np.result_type(vals.dtype, np.asarray(initial).dtype))
-    if len(set_lines) == len(query) and np.array_equal(set_lines, query):
-        return vals.copy()        # set on every query line (e.g. "G1" on every block)
+    if dtype is None:
+        dtype = np.result_type(vals.dtype, np.asarray(initial).dtype)
+    query = np.asarray(query)
+    out = np.full(len(query), initial, dtype=dtype)
+    if len(vals) == 0 or len(query) == 0:
+        return out
+    lines = np.ascontiguousarray(set_lines, np.int64 if np.asarray(set_lines).dtype != np.int32 else np.int32)
+    if _modal_fill(lines, np.ascontiguousarray(vals.astype(dtype, copy=False)), query, out):
+        return out
     k = np.searchsorted(set_lines, query, side="right") - 1
-    return np.where(k >= 0, vals[np.maximum(k, 0)], initial)
+    return np.where(k >= 0, vals[np.maximum(k, 0)], initial).astype(dtype, copy=False)
 
 
-def _ffill(v):
-    """Forward-fill NaN along axis 0 (leading NaN stay NaN)."""
-    n = len(v)
-    if n == 0:
-        return v
-    idx = np.where(~np.isnan(v), np.arange(n), 0)
-    np.maximum.accumulate(idx, out=idx)
-    return v[idx]
+@njit(cache=True)
+def _feed_fill(reset_lines, f_lines, f_vals, query, feed, f_here):
+    """Modal F at the block lines ``query`` (ascending), and whether the block's line has an F.
+
+    A G93/G94 (``reset_lines``) sets the F to 0 (LinuxCNC); an F word sets its
+    value, and wins over a reset on its line; NaN before either.
+    """
+    i = 0
+    j = 0
+    nr = reset_lines.shape[0]
+    nf = f_lines.shape[0]
+    cur = np.nan
+    for b in range(query.shape[0]):
+        q = query[b]
+        while True:
+            r = reset_lines[i] if i < nr else q + 1
+            f = f_lines[j] if j < nf else q + 1
+            if r > q and f > q:
+                break
+            if r <= f:        # a reset first, so that the F of its line wins
+                cur = 0.0
+                i += 1
+            else:
+                cur = f_vals[j]
+                j += 1
+        feed[b] = cur
+        f_here[b] = j > 0 and f_lines[j - 1] == q
+
+
+@njit(cache=True)
+def _block_lines(n_lines, ax_lines):
+    """Ascending 0-based lines holding an axis word (the motion blocks), from the five axes' lines."""
+    has = np.zeros(n_lines, np.bool_)
+    for lines in ax_lines:
+        for k in range(lines.shape[0]):
+            has[lines[k]] = True
+    m = 0
+    for i in range(n_lines):
+        m += has[i]
+    out = np.empty(m, np.int64)
+    m = 0
+    for i in range(n_lines):
+        if has[i]:
+            out[m] = i
+            m += 1
+    return out
+
+
+@njit(cache=True)
+def _fill_pose(bl, ax_lines, ax_vals, inch, pose):
+    """The end pose of every block: each axis' last word at or before it (NaN before the first).
+
+    ``ax_lines``/``ax_vals``: per axis X Y Z B C, the 0-based lines (ascending,
+    each a line of ``bl``) and values of its words; X, Y, Z words under G20
+    (``inch`` of their block) are converted to mm.
+    """
+    m = bl.shape[0]
+    for c in range(5):
+        lines = ax_lines[c]
+        vals = ax_vals[c]
+        k = 0
+        cur = np.nan
+        for b in range(m):
+            if k < lines.shape[0] and lines[k] == bl[b]:
+                cur = vals[k] * INCH_MM if (c < 3 and inch[b]) else vals[k]
+                k += 1
+            pose[b, c] = cur
 
 
 # G-code table: code*10 -> category, modal group.
@@ -656,7 +757,23 @@ class _Errors:
                      None if values is None else values(k))
 
 
-def _line_text(text: str, line0: int) -> str:
+class _Lines:
+    """ASCII program bytes standing in for their text: only single lines are decoded (for messages)."""
+
+    def __init__(self, raw: bytes):
+        self.raw = raw
+
+
+def _line_text(text, line0: int) -> str:
+    if isinstance(text, _Lines):
+        raw = text.raw
+        start = 0
+        for _ in range(line0):
+            start = raw.find(b"\n", start) + 1
+            if start == 0:
+                return ""
+        end = raw.find(b"\n", start)
+        return (raw[start:] if end < 0 else raw[start:end]).decode("ascii")
     start = 0
     for _ in range(line0):
         start = text.find("\n", start) + 1
@@ -697,14 +814,16 @@ def _raise_at(text: str, path: str, line0: int, message: str, letter=None, value
     _raise_first(text, path, [(line0, 0, message, letter, value)])
 
 
-def parse_nc(text: str, path: str, *, dialect: str = "auto", laser_on: str = "M3",
+def parse_nc(text: str | bytes, path: str, *, dialect: str = "auto", laser_on: str = "M3",
              laser_off: str = "M5") -> NCProgram:
     """Parse an NC program into its motion blocks.
 
     Parameters
     ----------
-    text : str
-        The program.
+    text : str or bytes
+        The program; bytes are UTF-8 (what laserpose writes: read as they
+        are, without a decoded copy; non-ASCII bytes are decoded once to check
+        them, raising ``UnicodeDecodeError`` if they are no UTF-8).
     path : str
         File name for messages.
     dialect : {"auto", "linuxcnc", "iso", "sinumerik"}, optional
@@ -736,7 +855,13 @@ def parse_nc(text: str, path: str, *, dialect: str = "auto", laser_on: str = "M3
     off_code = m_code_number(laser_off, "laser-off")
     if on_code == off_code:
         raise InputError(f"laser-on and laser-off codes are the same ({laser_on!r})", key="nc.laser_off")
-    buf = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
+    if isinstance(text, (bytes, bytearray)):
+        # The kernel reads the bytes as they are; decoding is only needed to
+        # check UTF-8 (non-ASCII text) and, on an error, for the message.
+        buf = np.frombuffer(text, dtype=np.uint8)
+        text = text.decode("utf-8") if not text.isascii() else _Lines(text)
+    else:
+        buf = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
     lex = lex_bytes(buf)
     err_line, err_code = int(lex[-2]), int(lex[-1])
     if err_code != ERR_NONE:
@@ -962,27 +1087,23 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     ax_v = {ch: val[ch] for ch in _AXES}
     if x_dwell.any():
         ax_l["X"], ax_v["X"] = xl[~x_dwell], val["X"][~x_dwell]
-    has_axis = np.zeros(nl, bool)
-    for ch in _AXES:
-        has_axis[ax_l[ch]] = True
-    bl = np.flatnonzero(has_axis)
+    ax_lines = tuple(np.ascontiguousarray(ax_l[ch], np.int32) for ch in _AXES)
+    bl = _block_lines(nl, ax_lines)
     m = len(bl)
 
-    motion = _modal_at(mot_l, mot_v, bl, -2).astype(np.int8)
+    motion = _modal_at(mot_l, mot_v, bl, -2, np.int8)
     errs.first_of(motion == -2, bl, lambda k: "axis words with no motion mode: write G0 or G1 first",
                   lambda k: _ANY_AXIS)
     errs.first_of(motion == -1, bl, lambda k: "axis words after G80 (motion cancelled): write G0 or G1",
                   lambda k: _ANY_AXIS)
-    feed_mode = _modal_at(fm_l, fm_v, bl, 94).astype(np.int16)
-    inch = _modal_at(un_l, un_v, bl, False).astype(bool)
+    feed_mode = _modal_at(fm_l, fm_v, bl, 94, np.int16)
+    inch = _modal_at(un_l, un_v, bl, False, np.bool_)
 
     # Modal F: each G93/G94 resets it to 0 (LinuxCNC); an F on the same line wins.
-    f_line = np.full(nl, np.nan)
-    f_line[fm_l] = 0.0
-    f_line[f_l] = f_v
-    f_set = np.flatnonzero(~np.isnan(f_line))
-    feed = _modal_at(f_set, f_line[f_set], bl, np.nan)
-    f_here = _line_mask(nl, f_l)[bl]
+    feed = np.empty(m)
+    f_here = np.empty(m, np.bool_)
+    _feed_fill(np.ascontiguousarray(fm_l, np.int32), np.ascontiguousarray(f_l, np.int32),
+               np.ascontiguousarray(f_v, np.float64), bl, feed, f_here)
     g1 = motion == 1
     inv = feed_mode == 93
     errs.first_of(g1 & inv & ~f_here, bl,
@@ -998,27 +1119,14 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
         _raise_first(text, path, errs.items)
 
     # Poses: modal per axis (forward fill over blocks); inches converted to mm.
-    if any(len(ax_l[ch]) != m for ch in _AXES):
-        blk_of_line = np.empty(nl, np.int64)
-        blk_of_line[bl] = np.arange(m)
     pose = np.empty((m, 5))
-    any_inch = bool(inch.any())
-    for c, ch in enumerate(_AXES):
-        if len(ax_l[ch]) == m:
-            v = ax_v[ch]          # the word on every block: nothing to fill
-            if c < 3 and any_inch:
-                v = np.where(inch, v * INCH_MM, v)
-        else:
-            v = np.full(m, np.nan)
-            k = blk_of_line[ax_l[ch]]
-            v[k] = ax_v[ch] * np.where(inch[k], INCH_MM, 1.0) if (c < 3 and any_inch) else ax_v[ch]
-            v = _ffill(v)
-        pose[:, c] = v
+    _fill_pose(bl, ax_lines, tuple(np.ascontiguousarray(ax_v[ch], np.float64) for ch in _AXES), inch,
+               pose)
 
     laser = _laser_state(ml_, mcode, on_code, off_code, bl)
     return NCProgram(
-        path=path, line=bl.astype(np.int64) + 1, motion=motion, feed_mode=feed_mode, feed=feed,
-        pose=pose, laser=np.asarray(laser, bool), marker=marker[bl].astype(bool), inch=inch,
+        path=path, line=bl + 1, motion=motion, feed_mode=feed_mode, feed=feed,
+        pose=pose, laser=np.asarray(laser, bool), marker=marker[bl].view(np.bool_), inch=inch,
         dwell_line=dwell_line, dwell_letter=dwell_letter, dwell_value=np.asarray(dwell_value, float),
         dwell_s=np.asarray(dwell_s, float), m_line=ml_.astype(np.int64) + 1, m_code=mcode,
         n_lines=nl, end_line=nl if ended else 0, dialect=dialect, laser_on=laser_on,

@@ -50,7 +50,7 @@ import numpy as np
 from numba import njit
 
 from laserpose.errors import InputError, VerifyError
-from laserpose.kinematics import ANGLE_TOL, TRAVEL_TOL, forward
+from laserpose.kinematics import ANGLE_TOL, TRAVEL_TOL
 from laserpose.machine import Machine
 from laserpose.model import CLData
 from laserpose.ncparse import NCProgram, read_nc
@@ -186,14 +186,24 @@ class VerifyReport:
         return self
 
 
-@njit(cache=True)
-def _dev(tip, ax, b, xyz, caxis, p):
-    """Tip distance (mm) and axis angle (deg) of block b against CL point p."""
-    dx = tip[b, 0] - xyz[p, 0]
-    dy = tip[b, 1] - xyz[p, 1]
-    dz = tip[b, 2] - xyz[p, 2]
+# Flag bits of a block (``_replay_kernel``): unknown axis a is bit a, axis a
+# outside its limit bit 5 + a; then out of tolerance, laser off while
+# cutting, laser on while not cutting.
+_UNKNOWN = 0x1F
+_LIMIT_SHIFT = 5
+_LIMIT = 0x1F << _LIMIT_SHIFT
+_OFF = 1 << 10
+_CUT_OFF = 1 << 11
+_MOVE_ON = 1 << 12
+
+
+@njit(cache=True, error_model="numpy")
+def _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p):
+    """Tip distance (mm) and axis angle (deg, atan2(|a x c|, a . c)) of a block against CL point p."""
+    dx = tx - xyz[p, 0]
+    dy = ty - xyz[p, 1]
+    dz = tz - xyz[p, 2]
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
-    a0, a1, a2 = ax[b, 0], ax[b, 1], ax[b, 2]
     c0, c1, c2 = caxis[p, 0], caxis[p, 1], caxis[p, 2]
     x0 = a1 * c2 - a2 * c1
     x1 = a2 * c0 - a0 * c2
@@ -202,37 +212,170 @@ def _dev(tip, ax, b, xyz, caxis, p):
     return d, ang
 
 
-@njit(cache=True)
-def _match_kernel(tip, ax, marker, xyz, caxis, repeat, tol_mm, tol_deg):
-    """CL point of every block (see the module notes); returns ``(match, next_point)``."""
-    m = tip.shape[0]
+@njit(cache=True, error_model="numpy")
+def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxis, contour, l1, l2,
+                   lim, tol_mm, tol_deg, k_dl, rapid):
+    """One pass over the blocks: kinematics, matching, deviations, limits, laser and times.
+
+    Parameters
+    ----------
+    pose : ndarray, shape (m, 5)
+        End poses X, Y, Z (mm), B, C (deg).
+    motion, feed_mode, feed, inch, marker, laser : ndarray, shape (m,)
+        As :class:`laserpose.ncparse.NCProgram` (laser for the machine's codes).
+    xyz, caxis : ndarray, shape (n, 3)
+        CL tips (mm) and unit axes.
+    contour : ndarray of int64, shape (n,)
+    l1, l2 : float
+        Head offsets, mm (eq 5, 6).
+    lim : ndarray, shape (5, 2)
+        Lowest and highest allowed value per axis, tolerance included: mm for
+        X, Y, Z, rad for B, C.
+    tol_mm, tol_deg : float
+        Tolerances, ``SLACK`` included.
+    k_dl, rapid : float
+        Eq-12 rotary length factor (m/rad) and rapid feed (m/s).
+
+    Returns
+    -------
+    match : ndarray of int64, shape (m,)
+    tip_dev, axis_dev : ndarray, shape (m,)
+        mm and deg; NaN for blocks without a CL point.
+    times : ndarray, shape (m,)
+        s.
+    flags : ndarray of uint16, shape (m,)
+        ``_UNKNOWN``, ``_LIMIT``, ``_OFF``, ``_CUT_OFF``, ``_MOVE_ON`` bits.
+    repeat : ndarray of bool, shape (n,)
+        CL points equal (all six values) to the one before.
+    p_end : int
+        First CL point no block reached.
+    any_flags : int
+        OR of all flags.
+    max_tip, max_axis : float
+        Largest finite deviations of the matched blocks (0 if none).
+    n_marker, n_extra, first_extra : int
+        Retract/approach blocks, blocks left over and the first of them (-1).
+    """
+    m = pose.shape[0]
     n = xyz.shape[0]
+    repeat = np.zeros(n, np.bool_)
+    for q in range(1, n):
+        repeat[q] = (xyz[q, 0] == xyz[q - 1, 0] and xyz[q, 1] == xyz[q - 1, 1] and xyz[q, 2] == xyz[q - 1, 2]
+                     and caxis[q, 0] == caxis[q - 1, 0] and caxis[q, 1] == caxis[q - 1, 1]
+                     and caxis[q, 2] == caxis[q - 1, 2])
     match = np.empty(m, np.int64)
+    tip_dev = np.empty(m)
+    axis_dev = np.empty(m)
+    times = np.empty(m)
+    flags = np.zeros(m, np.uint16)
+    any_flags = 0
+    max_tip = 0.0
+    max_axis = 0.0
+    n_marker = 0
+    n_extra = 0
+    first_extra = -1
+    kk = k_dl * k_dl
     p = 0
+    # previous pose and tip (for the block times)
+    px = py = pz = pb = pc = 0.0
+    ptx = pty = ptz = 0.0
     for b in range(m):
+        x, y, z, bd, cd = pose[b, 0], pose[b, 1], pose[b, 2], pose[b, 3], pose[b, 4]
+        br = math.radians(bd)
+        cr = math.radians(cd)
+        # eq 5, 6 in the operation order of kinematics.forward
+        sb, cb, sc, cc = math.sin(br), math.cos(br), math.sin(cr), math.cos(cr)
+        tx = x - l2 * sb * cc - l1 * sc
+        ty = y - l2 * sb * sc + l1 * cc
+        tz = z - l2 * cb
+        a0, a1, a2 = sb * cc, sb * sc, cb
+        f = 0
+        for a in range(5):
+            if math.isnan(pose[b, a]):
+                f |= 1 << a
+        v = (x, y, z, br, cr)
+        for a in range(5):
+            if v[a] < lim[a, 0] or v[a] > lim[a, 1]:
+                f |= 1 << (_LIMIT_SHIFT + a)
+
+        # matching (see the module notes)
         if marker[b]:
-            match[b] = -1
-            continue
-        if p >= n:
-            match[b] = -2
-            continue
-        if repeat[p]:
-            d, ang = _dev(tip, ax, b, xyz, caxis, p)
-            if not (d <= tol_mm and ang <= tol_deg):
-                q = p
-                while q < n and repeat[q]:
-                    q += 1
-                if q < n:
-                    p = q
-        match[b] = p
-        p += 1
-    return match, p
+            mb = -1
+            n_marker += 1
+        elif p >= n:
+            mb = -2
+            n_extra += 1
+            if first_extra < 0:
+                first_extra = b
+        else:
+            if repeat[p]:
+                d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p)
+                if not (d <= tol_mm and ang <= tol_deg):
+                    q = p
+                    while q < n and repeat[q]:
+                        q += 1
+                    if q < n:
+                        p = q
+            mb = p
+            p += 1
+        match[b] = mb
+        cutting = False
+        if mb >= 0:
+            d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, mb)
+            tip_dev[b] = d
+            axis_dev[b] = ang
+            if math.isfinite(d) and d > max_tip:
+                max_tip = d
+            if math.isfinite(ang) and ang > max_axis:
+                max_axis = ang
+            if (f & _UNKNOWN) == 0 and not (d <= tol_mm and ang <= tol_deg):
+                f |= _OFF
+            k = contour[mb]
+            cutting = mb > 0 and contour[mb - 1] == k and k >= 0
+        else:
+            tip_dev[b] = np.nan
+            axis_dev[b] = np.nan
+        if mb != -2:
+            if cutting and not laser[b]:
+                f |= _CUT_OFF
+            elif not cutting and laser[b]:
+                f |= _MOVE_ON
+        flags[b] = f
+        any_flags |= f
 
-
-def _angle_deg(a, b):
-    """Angle between unit vectors row by row, degrees: atan2(|a x b|, a . b)."""
-    cross = np.cross(a, b)
-    return np.degrees(np.arctan2(np.linalg.norm(cross, axis=1), np.einsum("ij,ij->i", a, b)))
+        # block time (module notes); the first block has no move before it
+        if b == 0:
+            dx = dy = dz = db = dc = 0.0
+            dtip = 0.0
+        else:
+            dx, dy, dz, db, dc = x - px, y - py, z - pz, bd - pb, cd - pc
+            qx = (tx - ptx) / 1000.0
+            qy = (ty - pty) / 1000.0
+            qz = (tz - ptz) / 1000.0
+            dtip = qx * qx + qy * qy + qz * qz
+        dxyz = math.sqrt(dx * dx + dy * dy + dz * dz)
+        drot = math.hypot(db, dc)
+        g1 = motion[b] == 1
+        inv = feed_mode[b] == 93
+        if g1 and inv:
+            t = 60.0 / feed[b]
+        elif g1:
+            if dxyz == 0 and drot == 0:
+                t = 0.0
+            elif dx != 0 or dy != 0 or dz != 0:
+                t = 60.0 * dxyz / (feed[b] * (25.4 if inch[b] else 1.0))
+            else:
+                t = 60.0 * drot / feed[b]
+        else:
+            r = math.radians(drot)
+            t = math.sqrt(dtip + kk * (r * r)) / rapid
+        if (b == 0 and not (g1 and inv)) or not math.isfinite(t):
+            t = 0.0
+        times[b] = t
+        px, py, pz, pb, pc = x, y, z, bd, cd
+        ptx, pty, ptz = tx, ty, tz
+    return (match, tip_dev, axis_dev, times, flags, repeat, p, any_flags, max_tip, max_axis, n_marker,
+            n_extra, first_extra)
 
 
 def _check_tolerances(tol_mm, tol_deg, machine: Machine):
@@ -304,59 +447,49 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     tol_mm, tol_deg = float(tol_mm), float(tol_deg)
     m = nc.n_blocks
     n = cl.n
-    pose = np.asarray(nc.pose, float).reshape(m, 5)
+    pose = np.ascontiguousarray(np.asarray(nc.pose, float).reshape(m, 5))
     line = np.asarray(nc.line, np.int64)
     probs = _Problems()
     cl_where = lambda p: f"CL point {p} ({cl.path}:{int(cl.lines[p])})"  # noqa: E731
 
-    # Forward kinematics of every end pose.
-    brad, crad = np.radians(pose[:, 3]), np.radians(pose[:, 4])
-    tip, ax = forward(pose[:, 0], pose[:, 1], pose[:, 2], brad, crad, machine.l1_mm, machine.l2_mm)
-    tip = tip.reshape(m, 3)
-    ax = ax.reshape(m, 3)
+    # Machine limits (inclusive; 1e-6 mm, 1e-9 rad).
+    limits = (machine.x_mm, machine.y_mm, machine.z_mm)
+    all_lims = limits + (machine.b_deg, machine.c_deg)
+    lim = np.array([(lo - TRAVEL_TOL, hi + TRAVEL_TOL) for lo, hi in limits]
+                   + [(math.radians(lo) - ANGLE_TOL, math.radians(hi) + ANGLE_TOL)
+                      for lo, hi in (machine.b_deg, machine.c_deg)], float)
+    laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
+    contour = np.asarray(cl.contour, np.int64)
+    (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
+     n_extra, first_extra) = _replay_kernel(
+        pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
+        np.asarray(nc.feed, float), np.asarray(nc.inch, bool), np.asarray(nc.marker, bool), laser,
+        np.ascontiguousarray(np.asarray(cl.xyz, float).reshape(n, 3)),
+        np.ascontiguousarray(np.asarray(cl.axis, float).reshape(n, 3)), contour,
+        float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK,
+        float(machine.k_dl_si), float(machine.rapid_si))
 
-    unknown = np.isnan(pose)
-    unk_blocks = np.flatnonzero(unknown.any(axis=1))
+    def blocks(mask):
+        # only offending programs pay for a search of the flags
+        return np.flatnonzero(flags & mask) if any_flags & mask else np.zeros(0, np.int64)
+
+    unk_blocks = blocks(_UNKNOWN)
     probs.add_many(line[unk_blocks], lambda k: (
         f"line {line[unk_blocks[k]]}: "
-        + ", ".join("XYZBC"[a] for a in np.flatnonzero(unknown[unk_blocks[k]]))
+        + ", ".join("XYZBC"[a] for a in range(5) if flags[unk_blocks[k]] >> a & 1)
         + " not known yet (no word for it before this block)"), "blocks with an unknown axis")
 
-    # Matching.
-    xyz = np.asarray(cl.xyz, float).reshape(n, 3)
-    caxis = np.asarray(cl.axis, float).reshape(n, 3)
-    repeat = np.zeros(n, bool)
-    if n > 1:
-        pts = np.concatenate([xyz, caxis], axis=1)
-        repeat[1:] = np.all(pts[1:] == pts[:-1], axis=1)
-    marker = np.asarray(nc.marker, bool)
-    match, p_end = _match_kernel(np.ascontiguousarray(tip), np.ascontiguousarray(ax), marker,
-                                 np.ascontiguousarray(xyz), np.ascontiguousarray(caxis), repeat,
-                                 tol_mm + SLACK, tol_deg + SLACK)
-    matched = np.flatnonzero(match >= 0)
-    mp = match[matched]
-    tip_dev = np.full(m, np.nan)
-    axis_dev = np.full(m, np.nan)
-    tip_dev[matched] = np.linalg.norm(tip[matched] - xyz[mp], axis=1)
-    axis_dev[matched] = _angle_deg(ax[matched], caxis[mp])
-    finite_t = tip_dev[matched][np.isfinite(tip_dev[matched])]
-    finite_a = axis_dev[matched][np.isfinite(axis_dev[matched])]
-    max_tip = float(finite_t.max()) if finite_t.size else 0.0
-    max_axis = float(finite_a.max()) if finite_a.size else 0.0
-    known = ~unknown.any(axis=1)
-    within = (tip_dev[matched] <= tol_mm + SLACK) & (axis_dev[matched] <= tol_deg + SLACK)
-    off = matched[known[matched] & ~within]
+    off = blocks(_OFF)
     probs.add_many(line[off], lambda k: (
         f"line {line[off[k]]}: tip {tip_dev[off[k]]:.6f} mm and tool axis {axis_dev[off[k]]:.6f} deg "
         f"from {cl_where(int(match[off[k]]))} (tolerance {tol_mm:g} mm, {tol_deg:g} deg)"),
         "blocks out of tolerance")
 
     # Block count.
-    extra = np.flatnonzero(match == EXTRA)
-    if extra.size:
-        k = extra.size
-        probs.add(line[extra[0]], f"line {line[extra[0]]}: {k} motion block{'s' if k != 1 else ''} from "
-                  f"here on {'match' if k != 1 else 'matches'} no CL point (the CL data has {n} points)")
+    if n_extra:
+        k = n_extra
+        probs.add(line[first_extra], f"line {line[first_extra]}: {k} motion block{'s' if k != 1 else ''} "
+                  f"from here on {'match' if k != 1 else 'matches'} no CL point (the CL data has {n} points)")
     missing = np.flatnonzero(~repeat[p_end:]) + p_end if p_end < n else np.zeros(0, np.int64)
     if missing.size:
         last = int(line[-1]) if m else 0
@@ -364,42 +497,26 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         k = missing.size
         probs.add(last, f"{where}: {k} CL point{'s have' if k != 1 else ' has'} no motion block "
                         f"(the first: {cl_where(int(missing[0]))})")
-    n_needed = int(n - repeat.sum() + marker.sum())
+    n_needed = int(n - int(np.count_nonzero(repeat)) + n_marker)
 
-    # Machine limits (inclusive; 1e-6 mm, 1e-9 rad).
-    lim_bad = np.zeros((m, 5), bool)
-    limits = (machine.x_mm, machine.y_mm, machine.z_mm)
-    for a, (lo, hi) in enumerate(limits):
-        v = pose[:, a]
-        lim_bad[:, a] = (v < lo - TRAVEL_TOL) | (v > hi + TRAVEL_TOL)
-    for a, (lo, hi), v in ((3, machine.b_deg, brad), (4, machine.c_deg, crad)):
-        lim_bad[:, a] = (v < math.radians(lo) - ANGLE_TOL) | (v > math.radians(hi) + ANGLE_TOL)
-    out_blocks = np.flatnonzero(lim_bad.any(axis=1))
-    all_lims = limits + (machine.b_deg, machine.c_deg)
+    out_blocks = blocks(_LIMIT)
 
     def lim_text(k):
         b = out_blocks[k]
         parts = []
-        for a in np.flatnonzero(lim_bad[b]):
-            unit, dec = ("mm", 4) if a < 3 else ("deg", 5)
-            lo, hi = all_lims[a]
-            parts.append(f"{'XYZBC'[a]} {pose[b, a]:.{dec}f} {unit} outside [{lo:g}, {hi:g}]")
+        for a in range(5):
+            if flags[b] >> (_LIMIT_SHIFT + a) & 1:
+                unit, dec = ("mm", 4) if a < 3 else ("deg", 5)
+                lo, hi = all_lims[a]
+                parts.append(f"{'XYZBC'[a]} {pose[b, a]:.{dec}f} {unit} outside [{lo:g}, {hi:g}]")
         return f"line {line[b]}: " + ", ".join(parts)
 
     probs.add_many(line[out_blocks], lim_text, "blocks outside a machine limit")
 
     # Laser state per contour.
-    laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
-    contour = np.asarray(cl.contour, np.int64)
-    cutting = np.zeros(m, bool)
-    checked = match != EXTRA
-    if matched.size:
-        pm = match[matched]
-        prev_c = np.where(pm > 0, contour[np.maximum(pm - 1, 0)], -1)
-        cutting[matched] = (pm > 0) & (prev_c == contour[pm]) & (contour[pm] >= 0)
-    cut_off = np.flatnonzero(checked & cutting & ~laser)
-    move_on = np.flatnonzero(checked & ~cutting & laser)
-    laser_wrong = np.union1d(cut_off, move_on)
+    cut_off = blocks(_CUT_OFF)
+    move_on = blocks(_MOVE_ON)
+    laser_wrong = blocks(_CUT_OFF | _MOVE_ON)
     if cut_off.size:
         k_of = contour[match[cut_off]]
         for k in np.unique(k_of):
@@ -423,49 +540,14 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
 
     probs.add_many(line[move_on], on_text, "moves with the laser on")
 
-    # Block times.
-    times = _block_times(nc, pose, tip, machine)
     problems = probs.sorted()
     return VerifyReport(
-        ok=not problems, problems=problems, max_tip_mm=max_tip, max_axis_deg=max_axis,
+        ok=not problems, problems=problems, max_tip_mm=float(max_tip), max_axis_deg=float(max_axis),
         block_times=times, total_time_s=float(times.sum()), n_blocks=m, n_points=n,
         n_needed=n_needed, match=match, tip_mm=tip_dev, axis_deg=axis_dev,
         out_of_limits=out_blocks.astype(np.int64), laser_wrong=laser_wrong.astype(np.int64),
         dwell_time_s=nc.dwell_time_s, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
         cl_path=cl.path, machine=machine.name)
-
-
-def _block_times(nc: NCProgram, pose, tip, machine: Machine) -> np.ndarray:
-    """Time of every block, s (see the module notes); unknown or untimed blocks 0."""
-    m = len(pose)
-    t = np.zeros(m)
-    if m == 0:
-        return t
-    feed = np.asarray(nc.feed, float)
-    g1 = np.asarray(nc.motion) == 1
-    inv = np.asarray(nc.feed_mode) == 93
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sel = g1 & inv
-        t[sel] = 60.0 / feed[sel]
-        d = np.zeros((m, 5))
-        d[1:] = np.diff(pose, axis=0)
-        dxyz = np.linalg.norm(d[:, :3], axis=1)
-        drot = np.hypot(d[:, 3], d[:, 4])
-        scale = np.where(np.asarray(nc.inch, bool), 25.4, 1.0)   # G20: F in inch/min
-        upm = g1 & ~inv
-        moves_xyz = np.any(d[:, :3] != 0, axis=1)
-        t_upm = np.where(moves_xyz, 60.0 * dxyz / (feed * scale), 60.0 * drot / feed)
-        t[upm] = np.where((dxyz[upm] == 0) & (drot[upm] == 0), 0.0, t_upm[upm])
-        g0 = ~g1
-        dtip = np.zeros(m)
-        dtip[1:] = np.sum(((tip[1:] - tip[:-1]) / 1000.0) ** 2, axis=1)
-        k = machine.k_dl_si
-        L = np.sqrt(dtip + k * k * np.radians(drot) ** 2)
-        t[g0] = L[g0] / machine.rapid_si
-    if not (g1[0] and inv[0]):
-        t[0] = 0.0      # the first block starts from an unknown position
-    t[~np.isfinite(t)] = 0.0
-    return t
 
 
 def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float = 0.001,
