@@ -905,7 +905,10 @@ APT_REFUSED = [
     ("apt-malformed-number", "GOTO/2000,1200,100,0,0,1\nGOTO/2010,12o0,100,0,0,1\n", 2, 2, ["y", "not a number"]),
     ("apt-nan", "GOTO/2000,1200,100,0,0,1\nGOTO/2010,1200,NAN,0,0,1\n", 2, 3, ["z", "finite"]),
     ("apt-inf-axis", "TLAXIS/0,0,inf\n", 1, 3, ["k", "finite"]),
-    ("apt-zero-axis", "TLAXIS/0,0,0\nGOTO/2000,1200,100\n", 2, None, ["zero tool axis"]),
+    # a bad TLAXIS is named at its own line, not at the GOTO that uses it
+    ("apt-zero-axis", "TLAXIS/0,0,0\nGOTO/2000,1200,100\n", 1, None, ["zero tool axis"]),
+    ("apt-tlaxis-too-long", "GOTO/2000,1200,100,0,0,1\n$$ tilt\nTLAXIS/0,0,1.01\nGOTO/2010,1200,100\n"
+     "GOTO/2020,1200,100\n", 3, None, ["tool axis length 1.01"]),
     ("apt-axis-too-long", "GOTO/2000,1200,100,0,0,1.01\n", 1, None, ["tool axis length"]),
     ("apt-unfinished-continuation", "GOTO/2000,1200,100,0,0,1\nGOTO/2010,1200,$\n", 2, None, ["'$'"]),
     ("apt-unknown-units", "UNITS/FEET\nGOTO/2000,1200,100,0,0,1\n", 1, None, ["UNITS"]),

@@ -99,6 +99,7 @@ def parse_apt(text: str, path: str) -> CLData:
             if len(vals) != 3:
                 raise InputError(f"TLAXIS needs 3 values, got {len(vals)}", path=path, line=line)
             axis = tuple(parse_number(v, path, line, q + 1, "ijk"[q]) for q, v in enumerate(vals))
+            check_axes(np.array([axis]), [line], path)   # a bad axis is named at its own line
         elif word == "RAPID":
             if rapid_target and not pending_rapid and rapid_target[-1]:
                 rapid_follows[-1] = True
