@@ -20,7 +20,7 @@ from laserpose.errors import InfeasibleError, InputError
 from laserpose.kinematics import forward
 from laserpose.model import CLData
 from laserpose.plan import build_plan, optimize
-from laserpose.solver import solve_global, solve_local
+from laserpose.solver import global_kernel, solve_global, solve_local
 
 MODES = ("absolute", "positive", "signed")
 
@@ -329,6 +329,184 @@ def test_bellman_ford_agrees_in_signed_mode(esamo):
     want = nx.bellman_ford_path_length(g, "s", "t")
     _, total = run_global(esamo, plan, "signed")
     assert rel_close(total, want)
+
+
+# ----------------------------------------------------------------------------------------------
+# The compiled kernel against plain Python on raw node arrays: ragged candidate lists (1..8),
+# infeasible segments, rapid segments (contour changes, via points), zero-length segments and
+# exact ties, in every kinetic mode
+
+def random_nodes(rng, n, kmax, four=False):
+    """A made-up program for :class:`reference.SegmentTables`: xyz (mm), contour labels (via
+    points -1) and ragged (B, C) candidate lists of 1..kmax. Some candidates repeat an earlier
+    one of their point exactly (exact ties); some points repeat the previous point and its
+    candidates (zero-length segments). With ``four``, most points have the 4 candidates of
+    real kinematics, (B, C), (B, C + 2 pi), (-B, C +- pi), whose sequences tie to rounding."""
+    xyz, contour, cands = [], [], []
+    p = np.array([1500.0, 1200.0, 0.0])
+    b, c = rng.uniform(-1.0, 1.0), rng.uniform(-3.0, 3.0)
+    label = 0
+    for k in range(n):
+        r = rng.random()
+        if k and r < 0.06:
+            contour.append(-1)
+        else:
+            label += k > 0 and r < 0.12
+            contour.append(label)
+        if k and contour[k] == contour[k - 1] and contour[k] >= 0 and rng.random() < 0.08:
+            xyz.append(xyz[-1])
+            cands.append(list(cands[-1]))
+            continue
+        p = p + rng.normal(0.0, rng.choice([0.05, 1.0, 20.0]), 3)
+        xyz.append(tuple(p))
+        b += rng.normal(0.0, 0.05)
+        c += rng.normal(0.0, 0.3)
+        own = [(b + rng.choice([0.0, 0.0, 0.02, -0.4, 0.8]),
+                c + rng.choice([0.0, 0.05, -2 * math.pi, 2 * math.pi, math.pi, 0.3]))
+               for _ in range(int(rng.integers(1, kmax + 1)))]
+        if four and rng.random() < 0.9:
+            own = [(b, c), (b, c + 2 * math.pi), (-b, c - math.pi), (-b, c + math.pi)]
+            if rng.random() < 0.5:
+                # a near copy of an earlier candidate: sequences through it cost within
+                # 1e-12 relative (the earlier wins) or lower by more (the later wins)
+                q = own[int(rng.integers(0, 3))]
+                own[3] = (q[0], q[1] + rng.choice([-1e-7, -1e-9, -1e-14, 1e-14, 1e-9]))
+        elif len(own) < kmax and rng.random() < 0.3:
+            own.insert(int(rng.integers(1, len(own) + 1)), own[int(rng.integers(0, len(own)))])
+        cands.append(own)
+    return xyz, contour, cands
+
+
+def kernel_arrays(t, xyz, machine):
+    """The arrays global_kernel takes, with the reference's own d2, feeds and dynamics."""
+    d = ref.Dyn(machine)
+    offsets = np.concatenate([[0], np.cumsum([len(c) for c in t.cands])]).astype(np.int64)
+    cb = np.array([q[0] for c in t.cands for q in c])
+    cc = np.array([q[1] for c in t.cands for q in c])
+    kind = np.array([0 if cut else 1 for cut in t.cut], np.int8)
+    d2 = np.array([0.0] + [ref._d2(xyz[k - 1], xyz[k]) for k in range(1, t.n)])
+    feed = np.array([d.F if cut else d.F_rapid for cut in t.cut])
+    return offsets, cb, cc, kind, d2, feed, np.array([d.k_dl, d.j_b, d.j_c, d.m_b, d.m_c, d.k_eb, d.k_ec])
+
+
+def tie_rule_dp(t, mode):
+    """SPEC 4 ``global`` in plain Python over the reference's segment terms.
+
+    A dynamic programme over pair states along a contour and single states after a rapid
+    move, with the tie rule: over candidates in canonical order, a later one replaces the best
+    so far only if lower by more than 1e-12 relative. Its sums are formed in the order the
+    kernel forms them, so the two give the same choice. Returns ``(choice, total, fail)`` as
+    the kernel does (``fail`` -1, or the first node that no feasible sequence reaches).
+    """
+    inf = math.inf
+
+    def kap(x):
+        return ref.kappa(x, mode)
+
+    def argbest(pairs):
+        best, arg = inf, None
+        for key, v in pairs:
+            if v < (best - 1e-12 * abs(best) if best < inf else inf):
+                best, arg = v, key
+        return best, arg
+
+    n, K, E = t.n, [len(c) for c in t.cands], t.E
+    single = [0.0] * K[0]       # rest: cost by candidate of the last node
+    pair = None                 # along a contour: cost by (candidate of k-1, candidate of k)
+    back = [None] * n
+    for k in range(1, n):
+        if t.cut[k]:
+            new, arg = {}, {}
+            for b in range(K[k - 1]):
+                for c in range(K[k]):
+                    e, wf = E[k][b][c], t.Wf[k][b][c]
+                    if not t.ok[k][b][c]:
+                        new[b, c] = inf
+                    elif pair is None:
+                        new[b, c] = single[b] + kap(e) + wf
+                    else:
+                        new[b, c], arg[b, c] = argbest((a, pair[a, b] + kap(e - E[k - 1][a][b]) + wf)
+                                                       for a in range(K[k - 2]))
+            pair, back[k] = new, arg
+            alive = min(new.values()) < inf
+        else:
+            close = None
+            if pair is not None:    # the head comes to rest at node k-1
+                close = [argbest((a, pair[a, b] + kap(-E[k - 1][a][b])) for a in range(K[k - 2]))
+                         for b in range(K[k - 1])]
+                single = [v for v, _ in close]
+            new = [argbest((b, single[b] + t.Wf[k][b][c] + kap(E[k][b][c]) + kap(-E[k][b][c]))
+                           for b in range(K[k - 1]) if single[b] < inf and t.ok[k][b][c])
+                   for c in range(K[k])]
+            single, pair = [v for v, _ in new], None
+            back[k] = ([a for _, a in new], close and [a for _, a in close])
+            alive = min(single) < inf
+        if not alive:
+            return None, inf, k
+    choice = [0] * n
+    if pair is not None:
+        total, (choice[n - 2], choice[n - 1]) = argbest(((b, c), pair[b, c] + kap(-E[n - 1][b][c]))
+                                                         for b in range(K[n - 2]) for c in range(K[n - 1]))
+    else:
+        total, choice[n - 1] = argbest(enumerate(single))
+    for k in range(n - 1, 0, -1):
+        if t.cut[k]:
+            if k >= 2 and t.cut[k - 1]:
+                choice[k - 2] = back[k][choice[k - 1], choice[k]]
+        else:
+            from_b, close = back[k]
+            choice[k - 1] = from_b[choice[k]]
+            if close is not None:
+                choice[k - 2] = close[choice[k - 1]]
+    return choice, total, -1
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_global_kernel_equals_plain_python(esamo, heavy, weak, mode):
+    """global_kernel gives the plain-Python DP's choice (tie rule included), total and failing
+    node; its optimum is the brute force's (short programs) or networkx's (long ones)."""
+    rng = np.random.default_rng(70 + MODES.index(mode))
+    machines = (esamo, heavy.with_changes(rapid_mm_min=30000.0), weak)
+    for m in machines:
+        d = ref.Dyn(m)
+        assert d.k_dl ** 2 == d.k_dl * d.k_dl     # the reference's terms are the kernel's, bit for bit
+    seen = {"infeasible": 0, "rapid": 0, "tie": 0, "zero": 0, "long": 0, "four": 0, "four, infeasible": 0}
+    for trial in range(100):
+        m = machines[trial % 3 if trial % 5 else (trial // 5) % 3]
+        long = trial % 5 == 0
+        n = int(rng.integers(40, 80)) if long else int(rng.integers(1, 6))
+        xyz, contour, cands = random_nodes(rng, n, kmax=int(rng.choice([4, 6, 8])) if long else 8,
+                                           four=long and trial % 10 == 0)
+        t = ref.SegmentTables(xyz, contour, cands, m)
+        args = kernel_arrays(t, xyz, m)
+        choice, total, fail = global_kernel(*args, MODES.index(mode))
+        want_choice, want_total, want_fail = tie_rule_dp(t, mode)
+        assert fail == want_fail, (trial, fail, want_fail)
+        if long:
+            seen["long"] += 1
+            try:
+                best = networkx_optimum(t, mode)
+            except nx.NetworkXNoPath:
+                best = None
+        else:
+            best, _ = ref.brute_force_np(t, mode)
+        assert (best is None) == (fail >= 0), (trial, best, fail)
+        four = sum(len(c) == 4 for c in cands) > 0.8 * n > 30
+        if fail >= 0:
+            seen["infeasible"] += 1
+            seen["four, infeasible"] += four
+            continue
+        assert list(choice) == want_choice, trial
+        assert rel_close(total, want_total, 1e-12)
+        assert rel_close(total, best) and rel_close(t.total(list(choice), mode), best), (trial, total, best)
+        # exact duplicates tie exactly: the earlier one is taken
+        for k, q in enumerate(choice):
+            assert cands[k].index(cands[k][q]) == q, (trial, k)
+        seen["rapid"] += not all(t.cut[1:])
+        seen["tie"] += any(len(set(c)) < len(c) for c in cands)
+        seen["zero"] += any(xyz[k] == xyz[k - 1] for k in range(1, n))
+        seen["four"] += four
+    assert min(seen.values()) >= 3, seen
 
 
 # ----------------------------------------------------------------------------------------------
