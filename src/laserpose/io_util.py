@@ -6,6 +6,7 @@ import os
 import secrets
 import signal
 import sys
+import threading
 from contextlib import contextmanager
 
 from laserpose.errors import InputError
@@ -63,15 +64,24 @@ def check_output_path(path: str, inputs: list[str]) -> None:
 class AtomicOutputs:
     """Collects outputs and moves them into place only when all are complete.
 
-    Each output is written to a temporary file in its own folder; ``commit``
-    renames them all; anything else (an error, SIGINT, SIGTERM) removes them.
+    Each output is written to a temporary file in its own folder, on a thread
+    of its own (file writes release the GIL: a 100 MB file goes to disk while
+    the next output is computed); ``commit`` waits for every write, then
+    renames them all; anything else (an error, SIGINT, SIGTERM) waits for the
+    writes and removes the temporary files.
     """
 
     def __init__(self):
         self._pending: list[tuple[str, str]] = []
+        self._writers: list[threading.Thread] = []
+        self._errors: list[InputError] = []
 
     def write(self, path: str, data: bytes) -> str:
-        """Write ``data`` to a temporary file beside ``path``; returns the temporary path."""
+        """Start writing ``data`` to a temporary file beside ``path``; returns the temporary path.
+
+        A write that fails raises :class:`InputError` at the next ``write`` or at ``commit``.
+        """
+        self._raise_failed()
         folder = os.path.dirname(os.path.abspath(path)) or "."
         # The name is recorded before the file exists, so that a signal in between leaves nothing;
         # mode 0o666 lets the umask decide, as for any new file.
@@ -86,14 +96,35 @@ class AtomicOutputs:
             except OSError as exc:
                 self._pending.pop()
                 raise InputError(f"cannot write the output: {exc.strerror}", path=path) from None
+        writer = threading.Thread(target=self._write_fd, args=(fd, data, path), daemon=True)
+        try:
+            writer.start()
+        finally:
+            self._writers.append(writer)
+        return tmp
+
+    def _write_fd(self, fd: int, data: bytes, path: str) -> None:
         try:
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
         except OSError as exc:
-            raise InputError(f"cannot write the output: {exc.strerror}", path=path) from None
-        return tmp
+            self._errors.append(InputError(f"cannot write the output: {exc.strerror}", path=path))
+
+    def _wait(self) -> None:
+        while self._writers:
+            try:
+                self._writers[0].join()
+            except RuntimeError:   # a signal inside start(): it never ran, or writes a file about to go
+                pass
+            self._writers.pop(0)
+
+    def _raise_failed(self) -> None:
+        if self._errors:
+            raise self._errors[0]
 
     def commit(self) -> None:
+        self._wait()
+        self._raise_failed()
         for tmp, path in self._pending:
             try:
                 os.replace(tmp, path)
@@ -102,6 +133,14 @@ class AtomicOutputs:
         self._pending.clear()
 
     def discard(self) -> None:
+        # Wait for the writes still running, so that every file is closed before it is removed;
+        # a second signal while waiting must not stop the removal.
+        while True:
+            try:
+                self._wait()
+                break
+            except KeyboardInterrupt:
+                continue
         for tmp, _ in self._pending:
             try:
                 os.unlink(tmp)
