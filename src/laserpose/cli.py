@@ -165,16 +165,19 @@ def cmd_optimize(args) -> int:
                 res = optimize(cl, machine, args.method, args.kinetic)
         else:
             res = optimize(cl, machine, args.method, args.kinetic)
-    s = summarize(res)
-    with atomic_outputs() as ao:
+    from concurrent.futures import ThreadPoolExecutor
+    # The axes CSV (polars, outside the GIL) is formatted while the NC program is written and verified.
+    with ThreadPoolExecutor(max_workers=1) as pool, atomic_outputs() as ao:
+        axes = pool.submit(axes_csv_bytes, res) if args.axes_csv else None
+        s = summarize(res)
         if args.nc:
             with stage("writing and verifying the NC program"):
                 data = _nc_bytes(res, args, machine)
                 _check_nc(data, res, args.nc, args)
                 ao.write(args.nc, data)
-        if args.axes_csv:
+        if axes is not None:
             with stage("writing the axes CSV"):
-                ao.write(args.axes_csv, axes_csv_bytes(res))
+                ao.write(args.axes_csv, axes.result())
         if args.summary_json:
             ao.write(args.summary_json, summary_json_bytes(s))
         if results is not None:
