@@ -141,6 +141,8 @@ def _check_nc(data: bytes, res, out_path: str, args) -> None:
 
 
 def cmd_optimize(args) -> int:
+    from concurrent.futures import ThreadPoolExecutor
+
     from laserpose.io_util import atomic_outputs, check_output_path
     from laserpose.plan import optimize
     from laserpose.summary import summarize
@@ -165,11 +167,11 @@ def cmd_optimize(args) -> int:
                 res = optimize(cl, machine, args.method, args.kinetic)
         else:
             res = optimize(cl, machine, args.method, args.kinetic)
-    from concurrent.futures import ThreadPoolExecutor
-    # The axes CSV (polars, outside the GIL) is formatted while the NC program is written and verified.
-    with ThreadPoolExecutor(max_workers=1) as pool, atomic_outputs() as ao:
+    # The axes CSV (polars, outside the GIL) and the summary (numpy) are made while the NC program
+    # is written and verified.
+    with ThreadPoolExecutor(max_workers=2) as pool, atomic_outputs() as ao:
         axes = pool.submit(axes_csv_bytes, res) if args.axes_csv else None
-        s = summarize(res)
+        summary = pool.submit(summarize, res)
         if args.nc:
             with stage("writing and verifying the NC program"):
                 data = _nc_bytes(res, args, machine)
@@ -178,6 +180,7 @@ def cmd_optimize(args) -> int:
         if axes is not None:
             with stage("writing the axes CSV"):
                 ao.write(args.axes_csv, axes.result())
+        s = summary.result()
         if args.summary_json:
             ao.write(args.summary_json, summary_json_bytes(s))
         if results is not None:
