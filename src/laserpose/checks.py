@@ -29,7 +29,7 @@ def check_written_program(data: bytes, res, out_path: str, dialect: str) -> None
     from laserpose.ncparse import parse_nc
     from laserpose.verify import verify_program
     m = res.machine
-    prog = parse_nc(bytes(data), out_path, dialect=dialect, laser_on=m.nc.laser_on,
+    prog = parse_nc(data, out_path, dialect=dialect, laser_on=m.nc.laser_on,
                     laser_off=m.nc.laser_off)
     rep = verify_program(prog, res.cl, m, tol_deg=max(0.001, m.singular_tol_deg))
     if not rep.ok:

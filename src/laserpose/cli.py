@@ -13,7 +13,7 @@ import sys
 
 # Before numpy is imported: no transparent huge pages for numpy's big arrays. With the usual
 # kernel setting (THP "madvise", defrag "madvise") every 2 MiB fault may compact memory first;
-# on a 1e6-point run that cost 0.5-0.7 s more than small pages (benchmarks/README.md). A value
+# on a 1e6-point run that cost 0.5-1.0 s more than small pages (benchmarks/README.md). A value
 # the user has set is kept.
 os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 

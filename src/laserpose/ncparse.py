@@ -757,30 +757,18 @@ class _Errors:
                      None if values is None else values(k))
 
 
-class _Lines:
-    """ASCII program bytes standing in for their text: only single lines are decoded (for messages)."""
-
-    def __init__(self, raw: bytes):
-        self.raw = raw
-
-
-def _line_text(text, line0: int) -> str:
-    if isinstance(text, _Lines):
-        raw = text.raw
-        start = 0
-        for _ in range(line0):
-            start = raw.find(b"\n", start) + 1
-            if start == 0:
-                return ""
-        end = raw.find(b"\n", start)
-        return (raw[start:] if end < 0 else raw[start:end]).decode("ascii")
+def _line_text(text: str | bytes, line0: int) -> str:
+    """Line ``line0`` (0-based) of the program; ``text`` may be its ASCII bytes (only this line is
+    decoded)."""
+    nl = b"\n" if isinstance(text, bytes) else "\n"
     start = 0
     for _ in range(line0):
-        start = text.find("\n", start) + 1
+        start = text.find(nl, start) + 1
         if start == 0:
             return ""
-    end = text.find("\n", start)
-    return text[start:] if end < 0 else text[start:end]
+    end = text.find(nl, start)
+    line = text[start:] if end < 0 else text[start:end]
+    return line.decode("ascii") if isinstance(line, bytes) else line
 
 
 def _column(tokens, letter, value):
@@ -796,7 +784,7 @@ def _column(tokens, letter, value):
     return None
 
 
-def _raise_first(text: str, path: str, items) -> None:
+def _raise_first(text: str | bytes, path: str, items) -> None:
     """Raise the InputError of the earliest line; on that line the leftmost word's."""
     line0 = min(it[0] for it in items)
     try:
@@ -809,7 +797,7 @@ def _raise_first(text: str, path: str, items) -> None:
     raise InputError(here[best][2], path=path, line=line0 + 1, column=cols[best])
 
 
-def _raise_at(text: str, path: str, line0: int, message: str, letter=None, value=None):
+def _raise_at(text: str | bytes, path: str, line0: int, message: str, letter=None, value=None):
     """Raise the InputError for line ``line0``, with the column of the word."""
     _raise_first(text, path, [(line0, 0, message, letter, value)])
 
@@ -858,8 +846,10 @@ def parse_nc(text: str | bytes, path: str, *, dialect: str = "auto", laser_on: s
     if isinstance(text, (bytes, bytearray)):
         # The kernel reads the bytes as they are; decoding is only needed to
         # check UTF-8 (non-ASCII text) and, on an error, for the message.
+        text = bytes(text)
         buf = np.frombuffer(text, dtype=np.uint8)
-        text = text.decode("utf-8") if not text.isascii() else _Lines(text)
+        if not text.isascii():
+            text = text.decode("utf-8")
     else:
         buf = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
     lex = lex_bytes(buf)

@@ -178,8 +178,12 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     axis = cl.axis
     g_rapid = 0 if opts.rapid == "g0" else 1
 
-    def pose(p):
-        return np.array([res.X[p], res.Y[p], res.Z[p], res.B[p], res.C[p]])
+    def pose(p, lift=0.0):
+        """The pose of point p, X/Y/Z moved ``lift`` mm along its tool axis (retract, approach)."""
+        v = np.array([res.X[p], res.Y[p], res.Z[p], res.B[p], res.C[p]])
+        if lift:
+            v[:3] += lift * axis[p]
+        return v
 
     def rapid_block(p_pose, t, note):
         out.row(g_rapid, p_pose, np.nan if g_rapid == 0 else 60.0 / t, c(note) if note else None)
@@ -211,12 +215,12 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
             laser = False
         prev = q - 1
         if r > 0 and cl.contour[prev] >= 0:
-            rapid_block(_shifted(pose(prev), r * axis[prev]), r / rapid_s, "retract")
+            rapid_block(pose(prev, r), r / rapid_s, "retract")
         t = res.time[q] - (res.plan.extra_time[nop[q]] if r > 0 else 0.0)
         approach = r > 0 and cl.contour[q] >= 0
         if t > 0:
             if approach:
-                rapid_block(_shifted(pose(q), r * axis[q]), t, "approach start")
+                rapid_block(pose(q, r), t, "approach start")
             else:
                 rapid_block(pose(q), t, "")
         if approach:
@@ -234,13 +238,6 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     if opts.block_numbers:
         text = b"\n".join(_number(text[:-1].split(b"\n"), dialect)) + b"\n"
     return text
-
-
-def _shifted(p_pose: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """The pose with its X, Y, Z moved by ``d`` (mm), B and C kept."""
-    out = p_pose.copy()
-    out[:3] += d
-    return out
 
 
 def _number(lines: list[bytes], dialect: Dialect) -> list[bytes]:
