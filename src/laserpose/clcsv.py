@@ -341,6 +341,19 @@ def _decimal_to_float(w, q, p5hi, p5lo, p2):
 
 
 @njit(cache=True, inline="always")
+def _digits(buf, pos, b, w):
+    """Read decimal digits from ``buf[pos:b]`` into ``w`` (uint64, wrapping past 19 digits);
+    returns ``(position after them, w)``."""
+    while pos < b:
+        d = np.uint64(buf[pos]) - _U48
+        if d > _U9:
+            break
+        w = w * _U10 + d
+        pos += 1
+    return pos, w
+
+
+@njit(cache=True, inline="always")
 def _number(buf, a, b, p5hi, p5lo, p10, p2):
     """Parse ``buf[a:b]`` by the grammar of ``_NUMBER``.
 
@@ -352,25 +365,13 @@ def _number(buf, a, b, p5hi, p5lo, p10, p2):
     if pos < b and (buf[pos] == 43 or buf[pos] == 45):
         neg = buf[pos] == 45
         pos += 1
-    w = np.uint64(0)                 # all digits; exact while there are at most 19
     i0 = pos
-    while pos < b:
-        d = np.uint64(buf[pos]) - _U48
-        if d > _U9:
-            break
-        w = w * _U10 + d
-        pos += 1
+    pos, w = _digits(buf, pos, b, np.uint64(0))     # all digits; exact while there are at most 19
     i1 = pos
     nf = 0
     if pos < b and buf[pos] == 46:
-        pos += 1
-        f0 = pos
-        while pos < b:
-            d = np.uint64(buf[pos]) - _U48
-            if d > _U9:
-                break
-            w = w * _U10 + d
-            pos += 1
+        f0 = pos + 1
+        pos, w = _digits(buf, f0, b, w)
         nf = pos - f0
     if i1 == i0 and nf == 0:
         return 2, 0.0

@@ -218,6 +218,19 @@ def inverse(xyz, axis, group, l1: float, l2: float, x_lim, y_lim, z_lim, b_lim, 
                                        np.ascontiguousarray(sz), np.ascontiguousarray(sok)), singular)
 
 
+@njit(cache=True, inline="always")
+def _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi):
+    """Branch s (0: +beta, 1: -beta) of regular point p (eq 9-10): ``(ok, B, C0, m_lo, m_hi)``,
+    ok if B is inside its limits; C = C0 + 2 pi m for m_lo <= m <= m_hi may be inside C's."""
+    bb = beta[p] if s == 0 else -beta[p]
+    if not (bb >= b_lo - ANGLE_TOL and bb <= b_hi + ANGLE_TOL):
+        return False, bb, 0.0, 0, -1
+    c0 = c0p[p] if s == 0 else c0m[p]
+    m_lo = math.ceil((c_lo - ANGLE_TOL - c0) / TWO_PI)
+    m_hi = math.floor((c_hi + ANGLE_TOL - c0) / TWO_PI)
+    return True, bb, c0, m_lo, m_hi
+
+
 @njit(cache=True)
 def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo, c_hi):
     """Candidates of the regular points, compact and in canonical order (singular ones get none).
@@ -231,13 +244,8 @@ def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo
         if singular[p]:
             continue
         for s in range(2):
-            bb = beta[p] if s == 0 else -beta[p]
-            if not (bb >= b_lo - ANGLE_TOL and bb <= b_hi + ANGLE_TOL):
-                continue
-            c0 = c0p[p] if s == 0 else c0m[p]
-            m_lo = math.ceil((c_lo - ANGLE_TOL - c0) / TWO_PI)
-            m_hi = math.floor((c_hi + ANGLE_TOL - c0) / TWO_PI)
-            if m_hi >= m_lo:
+            in_b, bb, c0, m_lo, m_hi = _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi)
+            if in_b and m_hi >= m_lo:
                 cap += int(m_hi - m_lo) + 1
     ob = np.empty(cap)
     oc = np.empty(cap)
@@ -254,12 +262,9 @@ def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo
             y = xyz[p, 1]
             z = xyz[p, 2]
             for s in range(2):
-                bb = beta[p] if s == 0 else -beta[p]
-                if not (bb >= b_lo - ANGLE_TOL and bb <= b_hi + ANGLE_TOL):
+                in_b, bb, c0, m_lo, m_hi = _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi)
+                if not in_b:
                     continue
-                c0 = c0p[p] if s == 0 else c0m[p]
-                m_lo = math.ceil((c_lo - ANGLE_TOL - c0) / TWO_PI)
-                m_hi = math.floor((c_hi + ANGLE_TOL - c0) / TWO_PI)
                 sb = math.sin(bb)
                 cb = math.cos(bb)
                 m = m_lo
