@@ -180,6 +180,13 @@ class Dyn:
         self.k_eb = machine.k_e_b_nms
         self.k_ec = machine.k_e_c_nms
 
+    @classmethod
+    def of_si(cls, k_dl, j_b, j_c, m_b, m_c, k_eb, k_ec):
+        """The segment numbers alone (no feeds), in the order of the kernels' ``dyn`` array."""
+        dyn = cls.__new__(cls)
+        dyn.k_dl, dyn.j_b, dyn.j_c, dyn.m_b, dyn.m_c, dyn.k_eb, dyn.k_ec = k_dl, j_b, j_c, m_b, m_c, k_eb, k_ec
+        return dyn
+
 
 def segment(d2_m2, dB, dC, feed, dyn: Dyn):
     """eq 12-20 for one segment: dict of L (m), t (s), wb, wc (rad/s), E, Wf (J), feasible."""
@@ -278,7 +285,26 @@ def program_energy(xyz, axis, contour, B, C, machine, mode="absolute"):
 # ----------------------------------------------------------------------------------------------
 # Oracles over candidate sequences (SPEC 4)
 
-class SegmentTables:
+class SequenceCost:
+    """W_total (eq 22) of candidate sequences, from the per-segment terms of a subclass:
+    ``n``, ``feasible(k, a, b)``, ``e_in(k, a, b)`` and ``arrival(k, a, b, mode)``."""
+
+    def total(self, seq, mode):
+        """W_total of a sequence of candidate indices, or None if a segment is infeasible."""
+        n = self.n
+        if any(not self.feasible(k, seq[k - 1], seq[k]) for k in range(1, n)):
+            return None
+        tot = 0.0
+        for k in range(n):
+            e_in = self.e_in(k, seq[k - 1], seq[k]) if k > 0 else 0.0
+            e_out = self.e_in(k + 1, seq[k], seq[k + 1]) if k + 1 < n else 0.0
+            tot += kappa(e_out - e_in, mode)
+            if k > 0:
+                tot += self.arrival(k, seq[k - 1], seq[k], mode)
+        return tot
+
+
+class SegmentTables(SequenceCost):
     """For a program of distinct nodes with candidate lists, the terms of every segment and
     every pair of candidates: ``E[k][a][b]``, ``Wf[k][a][b]``, ``ok[k][a][b]`` for the segment
     arriving at node k from candidate a of node k-1 to candidate b of node k; ``cut[k]``.
@@ -319,20 +345,8 @@ class SegmentTables:
             w += kappa(e, mode) + kappa(-e, mode)
         return w
 
-    def total(self, seq, mode):
-        """W_total of a sequence of candidate indices, or None if a segment is infeasible."""
-        tot = 0.0
-        n = self.n
-        for k in range(1, n):
-            if not self.ok[k][seq[k - 1]][seq[k]]:
-                return None
-        for k in range(n):
-            e_in = self.e_in(k, seq[k - 1], seq[k]) if k > 0 else 0.0
-            e_out = self.e_in(k + 1, seq[k], seq[k + 1]) if k + 1 < n else 0.0
-            tot += kappa(e_out - e_in, mode)
-            if k > 0:
-                tot += self.arrival(k, seq[k - 1], seq[k], mode)
-        return tot
+    def feasible(self, k, a, b):
+        return self.ok[k][a][b]
 
 
 def brute_force(tables: SegmentTables, mode):

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from laserpose.cli import main
+from clirun import run_main as cli
 from laserpose.demo import demo_csv_text
 from laserpose.kinematics import forward
 from laserpose.machine import load_machine
@@ -50,16 +50,6 @@ GOOD_CSV = f"{P0}\n{P1}\n{P2}\n"
 
 # ----------------------------------------------------------------------------------------------
 # Helpers
-
-def cli(capsys, *argv):
-    """Run ``laserpose.cli.main``; returns (exit code, stdout, stderr). Usage errors exit via SystemExit."""
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
 
 def run_py(*argv, cwd=None, prefix=(), timeout=120):
     """``python -m laserpose ...`` in a subprocess (a real run: tracebacks would show)."""
@@ -782,10 +772,10 @@ def test_accept_one_point(capsys, tmp_path):
 
 
 def test_accept_axis_off_unit_length_within_tolerance(capsys, tmp_path):
-    text = (f"2000,1200,100,0.1,0,0.99498743710662\n"
-            f"2010,1200,100,0.1001,0,0.9959\n"             # length 1.0009
-            f"2020,1200,100,0,0,0.9991\n"                  # length 0.9991
-            f"2030,1200,100,0,0,1.001\n")                  # length 1.001: |1.001 - 1| <= 1e-3
+    text = ("2000,1200,100,0.1,0,0.99498743710662\n"
+            "2010,1200,100,0.1001,0,0.9959\n"             # length 1.0009
+            "2020,1200,100,0,0,0.9991\n"                  # length 0.9991
+            "2030,1200,100,0,0,1.001\n")                  # length 1.001: |1.001 - 1| <= 1e-3
     ax, nc, s, _ = optimize_files(capsys, tmp_path, text)
     assert s["normalized_axes"] == 3
     tip, axis = forward(ax["x_mm"], ax["y_mm"], ax["z_mm"], np.radians(ax["b_deg"]), np.radians(ax["c_deg"]),

@@ -19,6 +19,7 @@ import struct
 import numpy as np
 import pytest
 
+import reference as ref
 from laserpose import clcsv
 from laserpose.energy import CUT, RAPID, Dynamics, evaluate, evaluate_numpy
 from laserpose.errors import InputError, PointError
@@ -36,27 +37,19 @@ def rel_close(a, b, rel=1e-9):
 # ---------------------------------------------------------------------------------------------
 # A plain-Python reference of the optimisation problem over plain arrays (SPEC 3, 4, 8).
 
-def kappa(x, mode):
-    return abs(x) if mode == "absolute" else (max(x, 0.0) if mode == "positive" else x)
-
-
 def seg(d2, db, dc, feed, dyn):
-    """(E, Wf, feasible) of one segment, eq 12-20."""
-    k_dl, j_b, j_c, m_b, m_c, k_eb, k_ec = dyn
-    L = math.sqrt(d2 + k_dl ** 2 * (db * db + dc * dc))
-    if L == 0.0:
-        return 0.0, 0.0, True
-    wb, wc = feed * db / L, feed * dc / L
-    tb, tc = m_b - k_eb * abs(wb), m_c - k_ec * abs(wc)
-    return 0.5 * j_b * wb * wb + 0.5 * j_c * wc * wc, tb * abs(db) + tc * abs(dc), tb >= 0 and tc >= 0
+    """(E, Wf, feasible) of one segment, eq 12-20 (``dyn``: a :meth:`reference.Dyn.of_si`)."""
+    r = ref.segment(d2, db, dc, feed, dyn)
+    return r["E"], r["Wf"], r["feasible"]
 
 
-class Problem:
+class Problem(ref.SequenceCost):
     """Nodes with ragged candidate lists; segment i arrives at node i (CUT or RAPID)."""
 
     def __init__(self, cands, kind, d2, feed, dyn):
         self.cands, self.kind, self.d2, self.feed, self.dyn = cands, kind, d2, feed, dyn
         self.n = len(cands)
+        self._si = ref.Dyn.of_si(*dyn)
 
     def arrays(self):
         counts = [len(c) for c in self.cands]
@@ -70,7 +63,7 @@ class Problem:
 
     def terms(self, i, a, b):
         pa, pb = self.cands[i - 1][a], self.cands[i][b]
-        return seg(self.d2[i], pb[0] - pa[0], pb[1] - pa[1], self.feed[i], self.dyn)
+        return seg(self.d2[i], pb[0] - pa[0], pb[1] - pa[1], self.feed[i], self._si)
 
     def e_in(self, i, a, b):
         """Kinetic energy the head has arriving at node i (0 at rest: node 0, after a rapid)."""
@@ -80,21 +73,10 @@ class Problem:
 
     def arrival(self, i, a, b, mode):
         e, wf, _ = self.terms(i, a, b)
-        return wf + (kappa(e, mode) + kappa(-e, mode) if self.kind[i] == RAPID else 0.0)
+        return wf + (ref.kappa(e, mode) + ref.kappa(-e, mode) if self.kind[i] == RAPID else 0.0)
 
-    def total(self, seq, mode):
-        """W_total of a sequence, or None where it uses an infeasible segment."""
-        n = self.n
-        if any(not self.terms(i, seq[i - 1], seq[i])[2] for i in range(1, n)):
-            return None
-        tot = 0.0
-        for i in range(n):
-            e_here = self.e_in(i, seq[i - 1], seq[i]) if i > 0 else 0.0
-            e_next = self.e_in(i + 1, seq[i], seq[i + 1]) if i + 1 < n else 0.0
-            tot += kappa(e_next - e_here, mode)
-            if i > 0:
-                tot += self.arrival(i, seq[i - 1], seq[i], mode)
-        return tot
+    def feasible(self, i, a, b):
+        return self.terms(i, a, b)[2]
 
     def best(self, mode):
         """Least W_total by a pair-state dynamic programme (None: no feasible sequence)."""
@@ -106,7 +88,7 @@ class Problem:
         for a in range(len(self.cands[0])):
             for b in range(len(self.cands[1])):
                 if self.terms(1, a, b)[2]:
-                    V[(a, b)] = self.arrival(1, a, b, mode) + kappa(self.e_in(1, a, b), mode)
+                    V[(a, b)] = self.arrival(1, a, b, mode) + ref.kappa(self.e_in(1, a, b), mode)
         for i in range(2, n):
             W = {}
             for (z, a), v in V.items():
@@ -114,13 +96,13 @@ class Problem:
                 for b in range(len(self.cands[i])):
                     if not self.terms(i, a, b)[2]:
                         continue
-                    w = v + self.arrival(i, a, b, mode) + kappa(self.e_in(i, a, b) - e_prev, mode)
+                    w = v + self.arrival(i, a, b, mode) + ref.kappa(self.e_in(i, a, b) - e_prev, mode)
                     if w < W.get((a, b), math.inf):
                         W[(a, b)] = w
             V = W
         if not V:
             return None
-        return min(v + kappa(-self.e_in(n - 1, a, b), mode) for (a, b), v in V.items())
+        return min(v + ref.kappa(-self.e_in(n - 1, a, b), mode) for (a, b), v in V.items())
 
     def brute(self, mode):
         vals = [self.total(seq, mode) for seq in itertools.product(*[range(len(c)) for c in self.cands])]

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -25,9 +23,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from clirun import run_main
 from laserpose import clcsv
 from laserpose.apt import parse_apt
-from laserpose.cli import main
 from laserpose.demo import demo_csv_text
 from laserpose.errors import InputError
 from laserpose.machine import load_machine, parse_machine_text
@@ -469,15 +467,6 @@ def test_nc_mutations(base, ops):
 # ----------------------------------------------------------------------------------------------
 # The CLI: exit 0, or 2 with one line; never a traceback or an internal error
 
-def _run(capsys, argv):
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def check_cli(code, err, allowed=(0, 2)):
     assert code in allowed, f"exit {code}: {err!r}"
     assert "Traceback" not in err
@@ -505,7 +494,7 @@ def test_cli_fuzz_optimize(capsys, tmp_path, data, ext):
     d = Path(tempfile.mkdtemp(dir=tmp_path))
     cl = d / f"part{ext}"
     cl.write_bytes(data)
-    code, out, err = _run(capsys, ["optimize", cl, "--nc", d / "o.ngc", "--axes-csv", d / "a.csv"])
+    code, out, err = run_main(capsys, *["optimize", cl, "--nc", d / "o.ngc", "--axes-csv", d / "a.csv"])
     check_cli(code, err)
     produced = {p for p in ("o.ngc", "a.csv") if (d / p).exists()}
     assert produced == ({"o.ngc", "a.csv"} if code == 0 else set())
@@ -518,7 +507,7 @@ def test_cli_fuzz_machine(capsys, tmp_path, text):
     d = Path(tempfile.mkdtemp(dir=tmp_path))
     (d / "part.csv").write_text(VALID_CSV)
     (d / "m.toml").write_text(text)
-    code, out, err = _run(capsys, ["compare", d / "part.csv", "--machine", d / "m.toml"])
+    code, out, err = run_main(capsys, *["compare", d / "part.csv", "--machine", d / "m.toml"])
     check_cli(code, err)
 
 
@@ -535,5 +524,5 @@ def test_cli_fuzz_verify(capsys, tmp_path, ops):
     (d / "part.csv").write_text(VALID_CSV)
     prog = d / "part.ngc"
     prog.write_text(mutate(NC_BASES[0], ops))
-    code, out, err = _run(capsys, ["verify", prog, d / "part.csv"])
+    code, out, err = run_main(capsys, *["verify", prog, d / "part.csv"])
     check_cli(code, err, allowed=(0, 2, 3))

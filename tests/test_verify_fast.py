@@ -20,7 +20,7 @@ from numba import njit
 
 from laserpose.errors import InputError
 from laserpose.kinematics import ANGLE_TOL, TRAVEL_TOL, forward
-from laserpose.machine import Machine, NCSettings, load_machine
+from laserpose.machine import Machine, NCSettings
 from laserpose.model import CLData
 from laserpose.ncparse import NCProgram, parse_nc
 from laserpose.verify import EXTRA, MARKER, SLACK, VerifyReport, _check_tolerances, _Problems, verify_program
