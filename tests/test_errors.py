@@ -462,6 +462,30 @@ def test_output_write_fails(tmp_path, limit):
     o.assert_untouched()
 
 
+def test_written_program_failing_verification_moves_nothing(capsys, tmp_path, monkeypatch):
+    """An NC program that does not reproduce the CL data (an internal fault, simulated here by
+    moving one block's X by 0.01 mm) is refused with exit 3 naming its line; its temporary file,
+    already being written while it is verified, is removed; no output is moved into place."""
+    import laserpose.cli as lcli
+    cl = tmp_path / "part.csv"
+    cl.write_text(demo_csv_text(200))
+    o = Outputs(tmp_path)
+    good = lcli._nc_bytes
+
+    def nudged(res, args, machine):
+        lines = good(res, args, machine).split(b"\n")
+        k = next(i for i, t in enumerate(lines) if t.startswith(b"G1 X"))
+        x = float(lines[k].split(b" ")[1][1:])
+        lines[k] = lines[k].replace(b"X%.4f" % x, b"X%.4f" % (x + 0.01), 1)
+        return b"\n".join(lines)
+
+    monkeypatch.setattr(lcli, "_nc_bytes", nudged)
+    code, out, err = cli(capsys, "optimize", cl, *o.args())
+    assert code == 3, err
+    assert "fails verification" in err and "line" in err and "Traceback" not in err
+    o.assert_untouched()
+
+
 def test_output_in_missing_folder(capsys, tmp_path, outs):
     cl = tmp_path / "part.csv"
     cl.write_text(GOOD_CSV)
@@ -1300,7 +1324,7 @@ def _ids_in_tests() -> set[str]:
 # case: `accept-rotation-on-the-spot` `accept-bom-crlf` `accept-header-names` `apt-latin1`
 # case: `apt-accepted` `apt-inches-feed-warning` `apt-unknown-statement` `apt-rapid-via`
 # case: `apt-lowercase` `interrupt-sigint` `interrupt-sigterm` `verify-ok` `verify-out-of-tolerance`
-# case: `local-stuck-compare` `local-stuck-message` `verify-cl-missing` `verify-program-directory` `interrupt-at-temp-creation` `main-after-interrupt` `out-write-fails` `singular-next-to-unreachable` `accept-repeated-start-retract`
+# case: `local-stuck-compare` `local-stuck-message` `verify-cl-missing` `verify-program-directory` `interrupt-at-temp-creation` `main-after-interrupt` `out-write-fails` `written-program-fails-verify` `singular-next-to-unreachable` `accept-repeated-start-retract`
 
 def test_docs_table_matches_tests():
     text = DOCS.read_text("utf-8")

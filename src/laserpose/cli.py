@@ -175,8 +175,8 @@ def cmd_optimize(args) -> int:
         if args.nc:
             with stage("writing and verifying the NC program"):
                 data = _nc_bytes(res, args, machine)
+                ao.write(args.nc, data)   # to its temporary file while it is verified; moved only after
                 _check_nc(data, res, args.nc, args)
-                ao.write(args.nc, data)
         if axes is not None:
             with stage("writing the axes CSV"):
                 ao.write(args.axes_csv, axes.result())
