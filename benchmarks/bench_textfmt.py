@@ -1,4 +1,4 @@
-"""Benchmark laserpose.textfmt against naive Python formatting.
+"""Benchmark laserpose.io.textfmt against naive Python formatting.
 
 Usage::
 
@@ -15,7 +15,7 @@ Prints wall-clock seconds (best of ``--repeat`` runs) for n = 1e3 .. 1e6 rows:
 
 numba compile / cache-load time and polars' import are excluded: both are
 warmed up before timing.  (Those one-off costs are what ``engine="auto"``
-avoids for small inputs; see the constants in ``laserpose.textfmt``.)
+avoids for small inputs; see the constants in ``laserpose.io.textfmt``.)
 """
 
 from __future__ import annotations
@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 
 try:
-    from laserpose import textfmt as tf
+    from laserpose.io import textfmt as tf
 except ImportError:  # run from a checkout without installing
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
-    from laserpose import textfmt as tf
+    from laserpose.io import textfmt as tf
 
 PREFIXES = [b"G1 X", b" Y", b" Z", b" B", b" C", b" F"]
 DECIMALS = [4, 4, 4, 5, 5, 4]

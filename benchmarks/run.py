@@ -16,7 +16,7 @@ command ``laserpose optimize CL --nc OUT --axes-csv OUT`` as a subprocess (wall 
 start-up, best of ``--repeat``; peak resident memory of that process from ``os.wait4``).
 
 Path kinds:
-  demo     the demo loop sampled finer (``laserpose.demo.demo_loop``), one closed contour
+  demo     the demo loop sampled finer (``laserpose.core.demo.demo_loop``), one closed contour
   trim     a long wavy trim line across the table, the tool axis tilting and turning 4 times
   program  many closed contours (holes, 200 points each) with a text ``contour`` column
 
@@ -48,7 +48,7 @@ STAGES = ("read", "plan_ik", "global", "local", "evaluate", "write_nc", "verify"
 
 
 def demo_points(n: int) -> np.ndarray:
-    from laserpose.demo import demo_loop
+    from laserpose.core.demo import demo_loop
     return demo_loop(n - 1)          # n - 1 distinct points and the first repeated: n rows
 
 
@@ -132,10 +132,10 @@ def stages(path: str, machine, repeat: int) -> dict:
     """Seconds of each stage of ``optimize`` (best of ``repeat``), in this process."""
     import argparse as ap
 
-    from laserpose import cli
-    from laserpose.plan import build_plan, choose, result_of
-    from laserpose.readers import read_cl
-    from laserpose.writers import axes_csv_bytes
+    import laserpose.cli.commands as cli
+    from laserpose.core.program import build_plan, choose, result_of
+    from laserpose.io.readers import read_cl
+    from laserpose.io.writers import axes_csv_bytes
 
     t = {}
     t["read"], cl = best_of(lambda: read_cl(path, None, machine), repeat)
@@ -269,11 +269,11 @@ def dijkstra_comparison(n: int, machine, repeat: int) -> dict:
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 
-    from laserpose.demo import demo_loop
-    from laserpose.energy import Dynamics
-    from laserpose.model import CLData
-    from laserpose.plan import build_plan
-    from laserpose.solver import solve_global
+    from laserpose.core.demo import demo_loop
+    from laserpose.core.energy import Dynamics
+    from laserpose.core.model import CLData
+    from laserpose.core.program import build_plan
+    from laserpose.core.solver import solve_global
 
     pts = demo_loop(n - 1)
     cl = CLData.from_arrays(pts[:, :3], pts[:, 3:], labels=["loop"])

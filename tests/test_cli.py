@@ -11,11 +11,11 @@ import sys
 
 import numpy as np
 import pytest
-
 import reference as ref
+
 from laserpose.cli import main
-from laserpose.demo import demo_csv_text
-from laserpose.kinematics import forward
+from laserpose.core.demo import demo_csv_text
+from laserpose.core.kinematics import forward
 
 AXES_HEADER = ["index", "contour", "x_mm", "y_mm", "z_mm", "b_deg", "c_deg", "energy_j", "segment_time_s"]
 SUMMARY_KEYS = ["method", "machine", "points", "total_energy_j", "friction_energy_j", "kinetic_energy_j",
@@ -365,12 +365,16 @@ def test_python_dash_m_end_to_end(tmp_path, demo_file, esamo):
     assert not (tmp_path / "b.ngc").exists()
 
 
-@pytest.mark.parametrize("user_value, expect", [(None, "0 False"), ("1", "1 True")])
+@pytest.mark.parametrize("user_value, expect", [(None, "None 0 False"), ("1", "1 1 True")])
 def test_cli_turns_numpy_huge_pages_off_unless_the_user_set_them(user_value, expect):
+    """Importing laserpose.cli changes nothing; running its main() turns huge pages off before numpy loads."""
     env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
     if user_value is not None:
         env["NUMPY_MADVISE_HUGEPAGE"] = user_value
-    code = ("import laserpose.cli, numpy, os; print(os.environ['NUMPY_MADVISE_HUGEPAGE'], "
-            "numpy._core.multiarray._get_madvise_hugepage())")
+    code = ("import os, laserpose.cli\n"
+            "before = os.environ.get('NUMPY_MADVISE_HUGEPAGE')\n"
+            "try:\n    laserpose.cli.main(['--version'])\nexcept SystemExit:\n    pass\n"
+            "import numpy\n"
+            "print(before, os.environ['NUMPY_MADVISE_HUGEPAGE'], numpy._core.multiarray._get_madvise_hugepage())")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert out.stdout.split("\n")[0] == expect
+    assert out.stdout.strip().splitlines()[-1] == expect

@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
-
 import reference as ref
-from laserpose.demo import demo_cl, demo_csv_text, demo_loop
-from laserpose.kinematics import forward
-from laserpose.plan import build_plan, optimize
-from laserpose.summary import summarize
+
+from laserpose.core.demo import demo_cl, demo_csv_text, demo_loop
+from laserpose.core.kinematics import forward
+from laserpose.core.program import build_plan, optimize
+from laserpose.core.summary import summarize
 
 
 @pytest.fixture(scope="module")

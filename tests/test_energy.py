@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-
 import reference as ref
-from laserpose.energy import CUT, RAPID, Dynamics, evaluate, kappa, segment_terms
-from laserpose.model import CLData
-from laserpose.plan import build_plan, optimize, result_of
+
+from laserpose.core.energy import CUT, RAPID, Dynamics, evaluate, kappa, segment_terms
+from laserpose.core.model import CLData
+from laserpose.core.program import build_plan, optimize, result_of
 
 MODES = ("absolute", "positive", "signed")
 

@@ -29,15 +29,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from clirun import run_main as cli
-from laserpose.demo import demo_csv_text
-from laserpose.kinematics import forward
+
+from laserpose.core.demo import demo_csv_text
+from laserpose.core.kinematics import forward
 from laserpose.machine import load_machine
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "errors.md"
-PRESET_TOML = (ROOT / "src" / "laserpose" / "machines" / "esamo-2545.toml").read_text("utf-8")
+PRESET_TOML = (ROOT / "src" / "laserpose" / "machine" / "presets" / "esamo-2545.toml").read_text("utf-8")
 KEEP = b"KEEP: an earlier output that a refused run must not touch\n"
 ESAMO = load_machine("esamo-2545")
 
@@ -153,7 +153,7 @@ def as_unprivileged():
 
 
 def read_axes(path):
-    from laserpose.writers import read_axes_csv
+    from laserpose.io.writers import read_axes_csv
     return read_axes_csv(str(path))
 
 
@@ -466,7 +466,7 @@ def test_written_program_failing_verification_moves_nothing(capsys, tmp_path, mo
     """An NC program that does not reproduce the CL data (an internal fault, simulated here by
     moving one block's X by 0.01 mm) is refused with exit 3 naming its line; its temporary file,
     already being written while it is verified, is removed; no output is moved into place."""
-    import laserpose.cli as lcli
+    import laserpose.cli.commands as lcli
     cl = tmp_path / "part.csv"
     cl.write_text(demo_csv_text(200))
     o = Outputs(tmp_path)
@@ -1134,17 +1134,17 @@ def test_main_after_an_interrupted_main(tmp_path, big_csv):
     script = tmp_path / "twice.py"
     script.write_text(
         "import os, signal, sys\n"
-        "import laserpose.plan\n"
+        "import laserpose.core.program\n"
         "from laserpose.cli import main\n"
         "big, small, d = sys.argv[1:4]\n"
-        "orig, calls = laserpose.plan.optimize, []\n"
+        "orig, calls = laserpose.core.program.optimize, []\n"
         "def first_interrupted(*a, **k):\n"
         "    # a SIGINT in the middle of the first run, whatever the machine's speed\n"
         "    if not calls:\n"
         "        calls.append(1)\n"
         "        os.kill(os.getpid(), signal.SIGINT)\n"
         "    return orig(*a, **k)\n"
-        "laserpose.plan.optimize = first_interrupted\n"
+        "laserpose.core.program.optimize = first_interrupted\n"
         "rc1 = main(['optimize', big, '--nc', os.path.join(d, 'o1.ngc')])\n"
         "rc2 = main(['optimize', small, '--nc', os.path.join(d, 'o2.ngc')])\n"
         "print('RC', rc1, rc2)\n")
@@ -1164,7 +1164,7 @@ def test_main_after_an_interrupted_main(tmp_path, big_csv):
 # verify PROGRAM CL_FILE (exit 3 out of tolerance, 2 unreadable)
 
 def _has_verify() -> bool:
-    from laserpose import cli as cli_mod
+    import laserpose.cli.commands as cli_mod
     return "verify" in getattr(cli_mod, "COMMANDS", {})
 
 

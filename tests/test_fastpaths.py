@@ -18,14 +18,14 @@ import struct
 
 import numpy as np
 import pytest
-
 import reference as ref
-from laserpose import clcsv
-from laserpose.energy import CUT, RAPID, Dynamics, evaluate, evaluate_numpy
+
+from laserpose.core.energy import CUT, RAPID, Dynamics, evaluate, evaluate_numpy
+from laserpose.core.kinematics import _inverse_numpy, inverse
+from laserpose.core.solver import global_kernel, local_kernel
 from laserpose.errors import InputError, PointError
-from laserpose.io_util import decode_utf8
-from laserpose.kinematics import _inverse_numpy, inverse
-from laserpose.solver import global_kernel, local_kernel
+from laserpose.io import clcsv
+from laserpose.io.files import decode_utf8
 
 MODES = ("absolute", "positive", "signed")
 
@@ -624,7 +624,7 @@ def test_compiled_evaluate_is_the_numpy_evaluate(mode):
 
 
 def test_compiled_step_lengths_are_numpy_s():
-    from laserpose.plan import _step_d2
+    from laserpose.core.program import _step_d2
     rng = np.random.default_rng(29)
     for n in (1, 2, 3, 1000):
         xyz = rng.uniform(-5000, 5000, (n, 3)) * rng.choice([1.0, 1e-6, 1e3], (n, 1))

@@ -20,16 +20,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from clirun import run_main
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from clirun import run_main
-from laserpose import clcsv
-from laserpose.apt import parse_apt
-from laserpose.demo import demo_csv_text
+from laserpose.core.demo import demo_csv_text
+from laserpose.core.model import CLData
 from laserpose.errors import InputError
+from laserpose.io import clcsv
+from laserpose.io.apt import parse_apt
 from laserpose.machine import load_machine, parse_machine_text
-from laserpose.model import CLData
 
 FUZZ = settings(max_examples=200, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
@@ -37,7 +37,7 @@ FUZZ = settings(max_examples=200, deadline=None, derandomize=True, database=None
 FUZZ_CLI = settings(FUZZ, max_examples=150)
 
 ROOT = Path(__file__).resolve().parents[1]
-PRESET_TOML = (ROOT / "src" / "laserpose" / "machines" / "esamo-2545.toml").read_text("utf-8")
+PRESET_TOML = (ROOT / "src" / "laserpose" / "machine" / "presets" / "esamo-2545.toml").read_text("utf-8")
 
 VALID_CSV = ("# CL data\nx,y,z,i,j,k,contour\n"
              "2000,1200,100,0.1,0,0.99498743710662,a\n"
@@ -414,16 +414,16 @@ def test_machine_mutations(text):
 # NC programs
 
 try:
-    from laserpose.ncparse import parse_nc
+    from laserpose.nc.parser import parse_nc
 except ImportError:  # pragma: no cover - until the NC reader lands
     parse_nc = None
 
-needs_ncparse = pytest.mark.skipif(parse_nc is None, reason="laserpose.ncparse is not there yet")
+needs_ncparse = pytest.mark.skipif(parse_nc is None, reason="laserpose.nc.parser is not there yet")
 
 
 def _written_program(dialect="linuxcnc", block_numbers=False, retract=0.0):
-    from laserpose.plan import optimize
-    from laserpose.post import DIALECTS, NCOptions, write_program
+    from laserpose.core.program import optimize
+    from laserpose.nc.post import DIALECTS, NCOptions, write_program
     cl = clcsv.parse_cl_csv(VALID_CSV, "fuzz.csv")
     m = load_machine("esamo-2545")
     res = optimize(cl, m, "global")
@@ -512,7 +512,7 @@ def test_cli_fuzz_machine(capsys, tmp_path, text):
 
 
 def _has_verify() -> bool:
-    from laserpose import cli as cli_mod
+    import laserpose.cli.commands as cli_mod
     return "verify" in getattr(cli_mod, "COMMANDS", {})
 
 

@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+import reference as ref
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import reference as ref
+from laserpose.core.kinematics import forward, inverse, pivot
 from laserpose.errors import PointError
-from laserpose.kinematics import forward, inverse, pivot
 
 RAD = np.radians
 

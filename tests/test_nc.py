@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from laserpose.demo import demo_cl
-from laserpose.machine import load_machine
-from laserpose.model import CLData
-from laserpose.plan import optimize
-from laserpose.post import DIALECTS, NCOptions, write_program
 from rs274 import require_rs274, run_rs274, run_rs274_events
+
+from laserpose.core.demo import demo_cl
+from laserpose.core.model import CLData
+from laserpose.core.program import optimize
+from laserpose.machine import load_machine
+from laserpose.nc.post import DIALECTS, NCOptions, write_program
 
 MACHINE = load_machine()
 
@@ -23,7 +23,7 @@ def expected_moves(res):
 
 
 def two_contours(retract=0.0):
-    from laserpose.demo import demo_loop
+    from laserpose.core.demo import demo_loop
     a = demo_loop(24)
     b = a.copy()
     b[:, 0] += 700.0

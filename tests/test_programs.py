@@ -8,16 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from laserpose.apt import parse_apt
 from laserpose.cli import main
-from laserpose.energy import Dynamics, segment_terms
+from laserpose.core.energy import Dynamics, segment_terms
+from laserpose.core.model import CLData
+from laserpose.core.program import optimize
+from laserpose.io.apt import parse_apt
+from laserpose.io.writers import read_axes_csv
 from laserpose.machine import load_machine
-from laserpose.model import CLData
-from laserpose.ncparse import parse_nc
-from laserpose.plan import optimize
-from laserpose.post import DIALECTS, NCOptions, write_program
-from laserpose.verify import verify_program
-from laserpose.writers import read_axes_csv
+from laserpose.nc.parser import parse_nc
+from laserpose.nc.post import DIALECTS, NCOptions, write_program
+from laserpose.nc.verify import verify_program
 
 ESAMO = load_machine()
 S = math.sin(math.radians(5.0))
@@ -155,7 +155,7 @@ def test_via_point_and_retract_by_hand():
 
 @pytest.mark.parametrize("dialect", ["linuxcnc", "iso", "sinumerik"])
 def test_every_dialect_reads_back_with_times_equal_to_the_model(dialect, tmp_path):
-    from laserpose.demo import demo_loop
+    from laserpose.core.demo import demo_loop
     a = demo_loop(20)
     b = a.copy()
     b[:, 1] += 500.0
@@ -185,7 +185,7 @@ def test_every_dialect_reads_back_with_times_equal_to_the_model(dialect, tmp_pat
 
 
 def test_verifier_catches_one_pose_altered(tmp_path, capsys):
-    from laserpose.demo import demo_csv_text
+    from laserpose.core.demo import demo_csv_text
     cl_path = tmp_path / "loop.csv"
     cl_path.write_text(demo_csv_text(40))
     nc = tmp_path / "loop.ngc"

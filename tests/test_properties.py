@@ -10,7 +10,7 @@
 * the optimal energy does not depend on the order in which candidates are listed.
 
 The reference here (``ref_energy``) is written from the SPEC, vectorised over many candidate
-sequences, and shares no code with ``laserpose.energy``.
+sequences, and shares no code with ``laserpose.core.energy``.
 """
 
 from __future__ import annotations
@@ -23,14 +23,14 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from laserpose.energy import CUT, KINETIC_MODES, Dynamics, evaluate
+from laserpose.core.energy import CUT, KINETIC_MODES, Dynamics, evaluate
+from laserpose.core.kinematics import forward
+from laserpose.core.model import CLData
+from laserpose.core.program import build_plan, choose, optimize, result_of
+from laserpose.core.solver import global_kernel
+from laserpose.core.summary import summarize
 from laserpose.errors import InfeasibleError, InputError
-from laserpose.kinematics import forward
 from laserpose.machine import load_machine
-from laserpose.model import CLData
-from laserpose.plan import build_plan, choose, optimize, result_of
-from laserpose.solver import global_kernel
-from laserpose.summary import summarize
 
 ESAMO = load_machine("esamo-2545")
 MACHINES = {

@@ -17,17 +17,18 @@ import sys
 
 import numpy as np
 import pytest
-
 from browser import Browser, image_stats, require_chromium
-from laserpose.cli import compare_rows, run_both
-from laserpose.demo import demo_cl, demo_loop
+
+from laserpose.cli.progress import stage
+from laserpose.core.compare import compare_rows, run_both
+from laserpose.core.demo import demo_cl, demo_loop
+from laserpose.core.model import CLData
+from laserpose.core.summary import summarize
 from laserpose.machine import load_machine
-from laserpose.model import CLData
-from laserpose.plots import PLOT_FILES, write_plots
-from laserpose.progress import stage
-from laserpose.report import (METHOD_COLORS, METHOD_NAMES, decimate, split_line, swing_points,
-                              write_report)
-from laserpose.summary import summarize
+from laserpose.report.data import decimate, split_line, swing_points
+from laserpose.report.html import write_report
+from laserpose.report.png import PLOT_FILES, write_plots
+from laserpose.report.style import METHOD_COLORS, METHOD_NAMES
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 INFEASIBLE = "infeasible at line 7"
@@ -172,7 +173,7 @@ def test_split_line_breaks_at_rapid_moves():
 
 
 def test_modules_import_no_plotting_or_display_library():
-    code = ("import sys, laserpose.report, laserpose.plots, laserpose.progress; "
+    code = ("import sys, laserpose.report.html, laserpose.report.png, laserpose.cli.progress; "
             "print([m for m in ('plotly', 'matplotlib', 'rich') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -6,7 +6,6 @@ import math
 from pathlib import Path
 
 import pytest
-
 import rs274 as helper
 
 # LinuxCNC ships a Python package also called "rs274" (on Debian's system

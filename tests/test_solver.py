@@ -11,16 +11,16 @@ import math
 import networkx as nx
 import numpy as np
 import pytest
+import reference as ref
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import reference as ref
-from laserpose.energy import Dynamics, evaluate
+from laserpose.core.energy import Dynamics, evaluate
+from laserpose.core.kinematics import forward
+from laserpose.core.model import CLData
+from laserpose.core.program import build_plan, optimize
+from laserpose.core.solver import global_kernel, solve_global, solve_local
 from laserpose.errors import InfeasibleError, InputError
-from laserpose.kinematics import forward
-from laserpose.model import CLData
-from laserpose.plan import build_plan, optimize
-from laserpose.solver import global_kernel, solve_global, solve_local
 
 MODES = ("absolute", "positive", "signed")
 

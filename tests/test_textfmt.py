@@ -1,4 +1,4 @@
-"""Tests for laserpose.textfmt: fixed-point lines and round-trip CSV."""
+"""Tests for laserpose.io.textfmt: fixed-point lines and round-trip CSV."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from laserpose import textfmt as tf
-from laserpose.textfmt import (
+from laserpose.io import textfmt as tf
+from laserpose.io.textfmt import (
     fixed_lines,
     fixed_lines_masked,
     roundtrip_csv_bytes,

@@ -1,4 +1,4 @@
-"""Tests of laserpose.ncparse (G-code reader) and laserpose.verify (the verifier).
+"""Tests of laserpose.nc.parser (G-code reader) and laserpose.nc.verify (the verifier).
 
 Programs are built by hand: poses chosen, CL points computed from them by
 forward kinematics, G-code written with 4/5 decimals. The numba tokenizer is
@@ -18,13 +18,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from laserpose import ncparse
+from laserpose.core.kinematics import forward
+from laserpose.core.model import CLData
 from laserpose.errors import InputError, VerifyError
-from laserpose.kinematics import forward
 from laserpose.machine import NCSettings, load_machine
-from laserpose.model import CLData
-from laserpose.ncparse import LexError, parse_nc, read_nc, scan_line
-from laserpose.verify import MAX_LISTED, verify_file, verify_program
+from laserpose.nc import parser as ncparse
+from laserpose.nc.parser import LexError, parse_nc, read_nc, scan_line
+from laserpose.nc.verify import MAX_LISTED, verify_file, verify_program
 
 MACHINE = load_machine("esamo-2545")   # L1 300, L2 800, X [0,4500] Y [0,2500] Z [0,1000], B +-135, C +-360
 L1, L2 = MACHINE.l1_mm, MACHINE.l2_mm
@@ -473,7 +473,7 @@ def test_read_nc_missing_file(tmp_path):
 
 def test_parse_speed_one_million_blocks():
     """1e6 laserpose-style blocks parse well under 1 s on an idle machine (bound kept loose for CI)."""
-    from laserpose.textfmt import fixed_lines
+    from laserpose.io.textfmt import fixed_lines
     n = 1_000_000
     rng = np.random.default_rng(0)
     v = np.column_stack([rng.uniform(0, 4500, n), rng.uniform(0, 2500, n), rng.uniform(0, 1000, n),
@@ -546,7 +546,7 @@ def linuxcnc_programs(draw):
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(linuxcnc_programs())
 def test_parser_agrees_with_rs274(tmp_path_factory, prog):
-    import rs274   # tests/rs274.py, the helper that runs LinuxCNC's interpreter
+    import rs274  # tests/rs274.py, the helper that runs LinuxCNC's interpreter
     rs274.require_rs274()   # skips without rs274 (fails when CI=true)
     text, moves = prog
     path = tmp_path_factory.mktemp("rs") / "p.ngc"
@@ -822,8 +822,8 @@ def _two_contours():
 @pytest.mark.parametrize("dialect", ["linuxcnc", "iso", "sinumerik"])
 @pytest.mark.parametrize("retract", [0.0, 5.0])
 def test_programs_written_by_laserpose_verify(dialect, retract):
-    post = pytest.importorskip("laserpose.post")
-    from laserpose.plan import optimize
+    post = pytest.importorskip("laserpose.nc.post")
+    from laserpose.core.program import optimize
     m = MACHINE.with_changes(nc=NCSettings(dialect=dialect, retract_mm=retract, pierce_dwell_s=0.25))
     cl = _two_contours()
     res = optimize(cl, m)

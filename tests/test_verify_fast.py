@@ -1,8 +1,8 @@
 """The compiled verifier and the bytes reader against independent references.
 
 ``verify_program_numpy`` below is the verifier as it was before the single
-compiled pass (:func:`laserpose.verify._replay_kernel`): vectorized numpy,
-forward kinematics by :func:`laserpose.kinematics.forward`. It is kept here,
+compiled pass (:func:`laserpose.nc.verify._replay_kernel`): vectorized numpy,
+forward kinematics by :func:`laserpose.core.kinematics.forward`. It is kept here,
 frozen, as the reference: every report field of the fast path must equal it
 (floats to 1e-9 relative; NaN where it has NaN), on programs laserpose writes
 in the three dialects and on broken ones. ``parse_nc`` of the bytes must give
@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 from numba import njit
 
+from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, forward
+from laserpose.core.model import CLData
 from laserpose.errors import InputError
-from laserpose.kinematics import ANGLE_TOL, TRAVEL_TOL, forward
 from laserpose.machine import Machine, NCSettings
-from laserpose.model import CLData
-from laserpose.ncparse import NCProgram, parse_nc
-from laserpose.verify import EXTRA, MARKER, SLACK, VerifyReport, _check_tolerances, _Problems, verify_program
+from laserpose.nc.parser import NCProgram, parse_nc
+from laserpose.nc.verify import EXTRA, MARKER, SLACK, VerifyReport, _check_tolerances, _Problems, verify_program
 
 # ---------------------------------------------------------------------------
 # the reference: the numpy verifier (frozen copy)
@@ -323,8 +323,8 @@ def _loops(k=4, npts=40, seed=0):
 
 def _written(dialect, retract=0.0, block_numbers=False, rapid="g1", cl=None):
     """A program laserpose writes for ``cl``: (text, CL data, machine, plan result)."""
-    post = pytest.importorskip("laserpose.post")
-    from laserpose.plan import optimize
+    post = pytest.importorskip("laserpose.nc.post")
+    from laserpose.core.program import optimize
     m = MACHINE.with_changes(nc=NCSettings(dialect=dialect, retract_mm=retract, pierce_dwell_s=0.25))
     cl = _loops() if cl is None else cl
     res = optimize(cl, m)
@@ -454,7 +454,7 @@ def test_random_block_arrays_match_reference(seed):
     pose = np.column_stack([tips[:, 0] + 800 * np.sin(b), tips[:, 1], tips[:, 2] + 800 * np.cos(b),
                             np.degrees(b), np.degrees(c)])
     good = rng.random(m) < 0.5
-    from laserpose.kinematics import pivot
+    from laserpose.core.kinematics import pivot
     bb, cc = np.radians(pose[:, 3]), np.radians(pose[:, 4])
     piv = np.column_stack(pivot(tips, bb, cc, MACHINE.l1_mm, MACHINE.l2_mm))
     pose[good, :3] = piv[good]
@@ -505,8 +505,8 @@ def test_bytes_must_be_utf8():
 
 
 def test_check_written_program():
-    from laserpose.checks import check_written_program
     from laserpose.errors import VerifyError
+    from laserpose.nc.checks import check_written_program
     text, cl, m, res = _written("linuxcnc")
     check_written_program(text.encode(), res, "out.ngc", "linuxcnc")
     lines, mot = _motion_lines(text)

@@ -1,0 +1,324 @@
+"""The command line: ``laserpose optimize | compare | demo | verify``.
+
+Bad input exits 2 with one line naming file and line (SPEC 7); outputs are
+written to temporary files and moved into place only when complete and
+verified.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from laserpose import __version__
+from laserpose.cli.progress import stage
+from laserpose.core.energy import KINETIC_MODES
+from laserpose.core.program import METHODS
+from laserpose.errors import InputError, VerifyError
+
+
+def _machine(spec: str):
+    from laserpose.machine import load_machine
+    return load_machine(spec)
+
+
+def _load_inputs(args):
+    """The machine and the CL data of a command; the reader's warnings go to stderr."""
+    from laserpose.io.readers import read_cl
+    machine = _machine(args.machine)
+    with stage("reading CL file"):
+        cl = read_cl(args.cl_file, args.format, machine)
+    for w in cl.warnings:
+        print(f"laserpose: warning: {w}", file=sys.stderr)
+    return machine, cl
+
+
+def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
+    p.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH",
+                   help="machine preset or TOML file (default: esamo-2545)")
+    if kinetic:
+        p.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute",
+                       help="cost of kinetic-energy changes (default: absolute)")
+    p.add_argument("--format", choices=("csv", "apt"), default=None,
+                   help="CL input format (default: by extension: .apt/.cl/.cls are APT, others CSV)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="laserpose",
+                                 description="Minimum-energy B/C poses and NC programs for 5-axis laser cutting.")
+    ap.add_argument("--version", action="version", version=f"laserpose {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    o = sub.add_parser("optimize", help="poses, NC program, axes CSV and summary of a CL file")
+    o.add_argument("cl_file")
+    _common(o)
+    o.add_argument("--method", choices=METHODS, default="global")
+    o.add_argument("--nc", metavar="OUT", help="write the NC program")
+    o.add_argument("--axes-csv", metavar="OUT", help="write the axes CSV")
+    o.add_argument("--summary-json", metavar="OUT", help="write the summary JSON")
+    _nc_options(o)
+    _report_options(o)
+
+    c = sub.add_parser("compare", help="both methods side by side (the paper's table)")
+    c.add_argument("cl_file")
+    _common(c)
+    _report_options(c)
+
+    v = sub.add_parser("verify", help="replay an NC program against its CL data (exit 3 when out of tolerance)")
+    v.add_argument("program")
+    v.add_argument("cl_file")
+    _common(v, kinetic=False)
+    v.add_argument("--tol-mm", type=float, default=0.001, help="tip tolerance, mm (default 0.001)")
+    v.add_argument("--tol-deg", type=float, default=None,
+                   help="tool-axis tolerance, degrees (default 0.001, at least the machine's singular_tol_deg)")
+    v.add_argument("--dialect", choices=("auto", "linuxcnc", "iso", "sinumerik"), default=None,
+                   help="how to read dwell words (default: the machine file's [nc] dialect)")
+
+    d = sub.add_parser("demo", help="the paper-like demo loop: comparison and all outputs")
+    d.add_argument("--out", default="laserpose-demo", metavar="DIR")
+    d.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH")
+    d.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute")
+    _report_options(d, default_note=" (default: DIR/report.html)")
+    return ap
+
+
+def _report_options(p: argparse.ArgumentParser, default_note: str = "") -> None:
+    p.add_argument("--report", metavar="OUT.html",
+                   help="write an interactive HTML report of both methods" + default_note)
+    p.add_argument("--plots", metavar="DIR", help="write the report's figures as PNG files into DIR")
+
+
+def _nc_options(p: argparse.ArgumentParser) -> None:
+    from laserpose.machine import DIALECTS
+    p.add_argument("--dialect", choices=DIALECTS, default=None,
+                   help="controller dialect (default: the machine file's [nc] dialect, else linuxcnc)")
+    p.add_argument("--rapid", choices=("g1", "g0"), default="g1",
+                   help="rapid moves as G1 at the rapid feed (default) or G0")
+    p.add_argument("--block-numbers", action="store_true", help="number the blocks N10, N20, ...")
+
+
+def _fmt_table(rows: list[list[str]]) -> str:
+    widths = [max(len(r[q]) for r in rows) for q in range(len(rows[0]))]
+    out = []
+    for k, r in enumerate(rows):
+        out.append("  ".join(v.ljust(widths[0]) if q == 0 else v.rjust(widths[q]) for q, v in enumerate(r)))
+        if k == 0:
+            out.append("  ".join("-" * w for w in widths))
+    return "\n".join(out)
+
+
+def _short_summary(s: dict) -> str:
+    return (f"{s['method']}: {s['points']} points, energy {s['total_energy_j']:.3f} J "
+            f"(friction {s['friction_energy_j']:.3f}, kinetic {s['kinetic_energy_j']:.3f}), "
+            f"cycle time {s['cycle_time_s']:.3f} s, largest step B {s['max_step_b_deg']:.3f} deg, "
+            f"C {s['max_step_c_deg']:.3f} deg, swings {s['swings']}")
+
+
+def _dialect_name(args, machine) -> str:
+    return getattr(args, "dialect", None) or machine.nc.dialect
+
+
+def _nc_bytes(res, args, machine) -> bytes:
+    from laserpose.nc.post import DIALECTS, NCOptions, write_program
+    nc = machine.nc
+    opts = NCOptions(rapid=getattr(args, "rapid", "g1"), block_numbers=getattr(args, "block_numbers", False),
+                     laser_on=nc.laser_on, laser_off=nc.laser_off, pierce_dwell_s=nc.pierce_dwell_s,
+                     retract_mm=nc.retract_mm)
+    return write_program(res, DIALECTS[_dialect_name(args, machine)], opts)
+
+
+def _check_nc(data: bytes, res, out_path: str, args) -> None:
+    """Replay the program just written against its CL data before it is moved into place."""
+    from laserpose.nc.checks import check_written_program
+    check_written_program(data, res, out_path, _dialect_name(args, res.machine))
+
+
+def cmd_optimize(args) -> int:
+    from concurrent.futures import ThreadPoolExecutor
+
+    from laserpose.core.compare import run_both
+    from laserpose.core.program import optimize
+    from laserpose.core.summary import summarize
+    from laserpose.io.files import atomic_outputs, check_output_path
+    from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
+
+    outs = [p for p in (args.nc, args.axes_csv, args.summary_json) if p]
+    for p in outs:
+        check_output_path(p, [args.cl_file, args.machine])
+    if args.report:
+        check_output_path(args.report, [args.cl_file, args.machine])
+        outs.append(args.report)
+    if len(set(map(os.path.abspath, outs))) != len(outs):
+        raise InputError("two outputs name the same file")
+    _check_plots_dir(args)
+    machine, cl = _load_inputs(args)
+    results = None
+    with stage(f"choosing poses ({args.method})"):
+        if args.report or args.plots:
+            results = run_both(cl, machine, args.kinetic)
+            res = results[args.method]
+            if isinstance(res, str):   # local infeasible: the message of a plain run
+                res = optimize(cl, machine, args.method, args.kinetic)
+        else:
+            res = optimize(cl, machine, args.method, args.kinetic)
+    # The axes CSV (polars, outside the GIL) and the summary (numpy) are made while the NC program
+    # is written and verified.
+    with ThreadPoolExecutor(max_workers=2) as pool, atomic_outputs() as ao:
+        axes = pool.submit(axes_csv_bytes, res) if args.axes_csv else None
+        summary = pool.submit(summarize, res)
+        if args.nc:
+            with stage("writing and verifying the NC program"):
+                data = _nc_bytes(res, args, machine)
+                ao.write(args.nc, data)   # to its temporary file while it is verified; moved only after
+                _check_nc(data, res, args.nc, args)
+        if axes is not None:
+            with stage("writing the axes CSV"):
+                ao.write(args.axes_csv, axes.result())
+        s = summary.result()
+        if args.summary_json:
+            ao.write(args.summary_json, summary_json_bytes(s))
+        if results is not None:
+            _write_pictures(ao, results, machine, args.report, args.plots)
+    print(_short_summary(s))
+    return 0
+
+
+def _check_plots_dir(args) -> None:
+    if getattr(args, "plots", None):
+        parent = os.path.dirname(os.path.abspath(args.plots))
+        if os.path.exists(args.plots) and not os.path.isdir(args.plots):
+            raise InputError("plots path exists and is not a folder", path=args.plots)
+        if not os.path.isdir(parent):
+            raise InputError("the plots folder's parent does not exist", path=args.plots)
+
+
+def _write_pictures(ao, results, machine, report: str | None, plots: str | None) -> None:
+    """HTML report (into the same atomic batch) and PNG figures."""
+    if report:
+        from laserpose.report.html import write_report
+        with stage("writing the HTML report"):
+            ao.write(report, write_report(results, machine).encode("utf-8"))
+    if plots:
+        from laserpose.report.png import write_plots
+        os.makedirs(plots, exist_ok=True)
+        with stage("drawing the PNG figures"):
+            write_plots(results, machine, plots)
+
+
+def cmd_compare(args) -> int:
+    from laserpose.core.compare import compare_rows, contour_rows, run_both
+    from laserpose.core.summary import summarize
+    from laserpose.io.files import atomic_outputs, check_output_path
+    if args.report:
+        check_output_path(args.report, [args.cl_file, args.machine])
+    _check_plots_dir(args)
+    machine, cl = _load_inputs(args)
+    with stage("choosing poses (global and local)"):
+        results = run_both(cl, machine, args.kinetic)
+    sums = {k: (summarize(v) if not isinstance(v, str) else v) for k, v in results.items()}
+    if args.report or args.plots:
+        with atomic_outputs() as ao:
+            _write_pictures(ao, results, machine, args.report, args.plots)
+    print(f"{cl.path}: {cl.n} points, {len(cl.labels)} contour(s), machine {machine.name}, "
+          f"kinetic {args.kinetic}")
+    print(_fmt_table(compare_rows(sums)))
+    if len(cl.labels) > 1:
+        print()
+        print(_fmt_table(contour_rows(sums)))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from laserpose.core.compare import compare_rows, run_both
+    from laserpose.core.demo import demo_csv_text
+    from laserpose.core.summary import summarize
+    from laserpose.io.clcsv import parse_cl_csv
+    from laserpose.io.files import atomic_outputs
+    from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
+
+    machine = _machine(args.machine)
+    out = args.out
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise InputError("output path exists and is not a folder", path=out)
+    parent = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(parent):
+        raise InputError("output folder's parent does not exist", path=out)
+    os.makedirs(out, exist_ok=True)
+    text = demo_csv_text()
+    cl_path = os.path.join(out, "demo-loop.csv")
+    cl = parse_cl_csv(text, cl_path)
+    results = run_both(cl, machine, args.kinetic)
+    sums = {}
+    with atomic_outputs() as ao:
+        ao.write(cl_path, text.encode())
+        for method, res in results.items():
+            if isinstance(res, str):
+                continue
+            s = summarize(res)
+            sums[method] = s
+            data = _nc_bytes(res, args, machine)
+            nc_path = os.path.join(out, f"{method}.ngc")
+            _check_nc(data, res, nc_path, args)
+            ao.write(nc_path, data)
+            ao.write(os.path.join(out, f"{method}-axes.csv"), axes_csv_bytes(res))
+            ao.write(os.path.join(out, f"{method}-summary.json"), summary_json_bytes(s))
+        report = args.report or os.path.join(out, "report.html")
+        _check_plots_dir(args)
+        _write_pictures(ao, results, machine, report, args.plots)
+    for k, v in results.items():
+        if isinstance(v, str):
+            sums[k] = v
+    print(f"laserpose demo: a closed loop of {cl.n} CL points on a domed part "
+          f"(like Wu, Deng, Hu 2013, Fig. 4), machine {machine.name}")
+    print(_fmt_table(compare_rows(sums)))
+    print(f"wrote {out}/: demo-loop.csv, report.html, and for each method: METHOD.ngc, METHOD-axes.csv, "
+          "METHOD-summary.json" + (f"; figures in {args.plots}/" if args.plots else ""))
+    return 0
+
+
+def cmd_verify(args) -> int:
+    from laserpose.nc.verify import verify_file
+    machine, cl = _load_inputs(args)
+    tol_deg = args.tol_deg if args.tol_deg is not None else max(0.001, machine.singular_tol_deg)
+    rep = verify_file(args.program, cl, machine, args.tol_mm, tol_deg, dialect=args.dialect)
+    print(rep.format())
+    rep.check()
+    return 0
+
+
+COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo, "verify": cmd_verify}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 1 internal, 2 input/usage, 3 verify)."""
+    from laserpose.cli.signals import install_signal_handlers
+    from laserpose.io.files import interrupted
+    restore = install_signal_handlers()
+    try:
+        return _run(_parser().parse_args(argv), interrupted)
+    finally:
+        restore()
+
+
+def _run(args, interrupted) -> int:
+    try:
+        code = COMMANDS[args.command](args)
+        if interrupted():
+            raise KeyboardInterrupt
+        return code
+    except InputError as exc:
+        print(f"laserpose: error: {exc}", file=sys.stderr)
+        return 2
+    except VerifyError as exc:
+        print(f"laserpose: verify: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("laserpose: interrupted; no output written", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an internal failure, not the user's input
+        if os.environ.get("LASERPOSE_DEBUG"):
+            raise
+        print(f"laserpose: internal error: {type(exc).__name__}: {exc} "
+              f"(set LASERPOSE_DEBUG=1 for a traceback)", file=sys.stderr)
+        return 1

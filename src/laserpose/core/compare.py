@@ -1,0 +1,60 @@
+"""Both methods side by side: the paper's comparison table (section 5.2) and its per-contour rows."""
+
+from __future__ import annotations
+
+from laserpose.core.program import build_plan, choose, node_error, optimize, result_of
+from laserpose.errors import InfeasibleError
+
+
+def compare_rows(summaries: dict) -> list[list[str]]:
+    """The comparison table: local, global and the reduction (paper's section 5.2)."""
+    loc, glo = summaries.get("local"), summaries["global"]
+    rows = [["", "local", "global", "reduction"]]
+    spec = [("total energy [J]", "total_energy_j", "{:.3f}"), ("friction energy [J]", "friction_energy_j", "{:.3f}"),
+            ("kinetic energy [J]", "kinetic_energy_j", "{:.3f}"), ("cycle time [s]", "cycle_time_s", "{:.3f}"),
+            ("largest |dB| [deg]", "max_step_b_deg", "{:.3f}"), ("largest |dC| [deg]", "max_step_c_deg", "{:.3f}"),
+            ("swings (|dC| > 90 deg)", "swings", "{:d}")]
+    for label, key, fmt in spec:
+        g = glo[key]
+        if isinstance(loc, str):
+            rows.append([label, loc if key == "total_energy_j" else "-", fmt.format(g), "n/a"])
+            continue
+        lv = loc[key]
+        if isinstance(lv, float) and lv != 0:
+            red = f"{100.0 * (lv - g) / lv:.1f} %"
+        else:
+            red = "n/a" if key != "swings" else ""
+        rows.append([label, fmt.format(lv), fmt.format(g), red])
+    return rows
+
+
+def run_both(cl, machine, mode):
+    """Results of both methods; ``local`` may be a message when it is infeasible."""
+    plan = build_plan(cl, machine)
+    results = {"global": optimize(cl, machine, "global", mode, plan=plan)}
+    try:
+        choice = choose(plan, machine, "local", mode)
+        results["local"] = result_of(cl, plan, machine, choice, "local", mode)
+    except InfeasibleError as exc:
+        err = node_error(cl, plan, exc)
+        results["local"] = f"infeasible at line {err.line}"
+    return results
+
+
+def contour_rows(summaries: dict) -> list[list[str]]:
+    """Per-contour energies and swings of both methods, plus the rapid moves."""
+    loc, glo = summaries.get("local"), summaries["global"]
+    rows = [["contour", "points", "local [J]", "global [J]", "reduction", "swings local", "swings global"]]
+    for k, gc in enumerate(glo["contours"]):
+        if isinstance(loc, dict):
+            lc = loc["contours"][k]
+            red = (f"{100.0 * (lc['total_energy_j'] - gc['total_energy_j']) / lc['total_energy_j']:.1f} %"
+                   if lc["total_energy_j"] != 0 else "n/a")
+            rows.append([gc["label"], str(gc["points"]), f"{lc['total_energy_j']:.3f}",
+                         f"{gc['total_energy_j']:.3f}", red, str(lc["swings"]), str(gc["swings"])])
+        else:
+            rows.append([gc["label"], str(gc["points"]), "-", f"{gc['total_energy_j']:.3f}", "n/a", "-",
+                         str(gc["swings"])])
+    lr = f"{loc['rapid_energy_j']:.3f}" if isinstance(loc, dict) else "-"
+    rows.append(["rapid moves", "", lr, f"{glo['rapid_energy_j']:.3f}", "", "", ""])
+    return rows

@@ -1,0 +1,274 @@
+"""From CL data and a machine to the solver's nodes and back (SPEC 2, 3, 8).
+
+A *node* is one point for the optimisation: consecutive identical CL points
+of one contour (all six values equal) share a node. Node i carries its
+candidate poses and the segment arriving at it: CUT inside a contour, RAPID
+between contours and via points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+
+from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, evaluate
+from laserpose.core.kinematics import Candidates, inverse
+from laserpose.core.model import CLData
+from laserpose.core.solver import solve_global, solve_local
+from laserpose.errors import InfeasibleError, InputError, PointError
+
+if TYPE_CHECKING:  # the core takes any object with a Machine's attributes; it imports no edge
+    from laserpose.machine import Machine
+
+METHODS = ("global", "local")
+
+
+@dataclass
+class Plan:
+    """The optimisation problem of one program.
+
+    Attributes
+    ----------
+    node_of_point : ndarray, shape (n_points,)
+        Node of every CL point.
+    first_point : ndarray, shape (n_nodes,)
+        First CL point of every node.
+    kind, d2, feed, extra_time : ndarray, shape (n_nodes,)
+        Arriving segment: CUT/RAPID, squared tip-path length (m^2), feed (m/s),
+        retract and approach time (s).
+    cands : Candidates
+    """
+
+    node_of_point: np.ndarray
+    first_point: np.ndarray
+    kind: np.ndarray
+    d2: np.ndarray
+    feed: np.ndarray
+    extra_time: np.ndarray
+    cands: Candidates
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.first_point)
+
+
+@njit(cache=True)
+def _repeats(xyz, axis, contour):
+    """Points equal to the previous one in all six values, in the same contour."""
+    n = xyz.shape[0]
+    same = np.zeros(n, np.bool_)
+    for p in range(1, n):
+        if contour[p] != contour[p - 1]:
+            continue
+        eq = True
+        for q in range(3):
+            if xyz[p, q] != xyz[p - 1, q] or axis[p, q] != axis[p - 1, q]:
+                eq = False
+                break
+        same[p] = eq
+    return same
+
+
+@njit(cache=True)
+def _step_d2(xyz):
+    """Squared tip-path length (m^2) of each step, 0 for point 0: the numpy
+    ``np.sum((np.diff(xyz, axis=0) / 1000.0) ** 2, axis=1)`` in one pass."""
+    n = xyz.shape[0]
+    d2 = np.zeros(n)
+    for p in range(1, n):
+        dx = (xyz[p, 0] - xyz[p - 1, 0]) / 1000.0
+        dy = (xyz[p, 1] - xyz[p - 1, 1]) / 1000.0
+        dz = (xyz[p, 2] - xyz[p - 1, 2]) / 1000.0
+        d2[p] = dx * dx + dy * dy + dz * dz
+    return d2
+
+
+def _line_error(cl: CLData, point: int, message: str) -> InputError:
+    return InputError(message, path=cl.path, line=int(cl.lines[point]))
+
+
+def build_plan(cl: CLData, machine: Machine) -> Plan:
+    """Nodes, segments and candidates of a program (SPEC 2, 3 and 8).
+
+    Raises
+    ------
+    InputError
+        For a point no pose reaches, naming file, line and the limit in the way.
+    """
+    n = cl.n
+    if n == 0:
+        raise InputError("no CL points", path=cl.path)
+    same = _repeats(np.ascontiguousarray(cl.xyz, dtype=float), np.ascontiguousarray(cl.axis, dtype=float),
+                    np.ascontiguousarray(cl.contour, dtype=np.int64))
+    if same.any():
+        new = ~same
+        node_of_point = np.cumsum(new) - 1
+        first_point = np.flatnonzero(new)
+        xyz = cl.xyz[first_point]
+        axis = cl.axis[first_point]
+        contour = cl.contour[first_point]
+    else:                             # no repeated point: one node a point (arrays only read)
+        node_of_point = np.arange(n, dtype=np.int64)
+        first_point = np.arange(n, dtype=np.int64)
+        xyz = cl.xyz
+        axis = cl.axis
+        contour = cl.contour
+    m = len(first_point)
+
+    # Group for the singular-point rule: the contour, or a run of via points.
+    group = contour.copy()
+    via = contour < 0
+    if via.any():
+        run_start = via & np.r_[True, ~via[:-1] | (contour[1:] != contour[:-1])]
+        group[via] = -np.cumsum(run_start)[via]
+
+    kind = np.full(m, RAPID, dtype=np.int8)
+    if m > 1:
+        kind[1:] = np.where((contour[1:] == contour[:-1]) & (contour[1:] >= 0), CUT, RAPID)
+    kind[0] = RAPID
+    r = machine.nc.retract_mm
+    extra = np.zeros(m)
+    if m > 1 and r > 0:
+        rapid_in = np.zeros(m, dtype=bool)
+        rapid_in[1:] = kind[1:] == RAPID
+        rapid_out = np.r_[rapid_in[1:], False]
+        leave = rapid_out & ~via      # contour end leaving by a retract
+        arrive = rapid_in & ~via      # contour start reached by an approach
+        tip_from = xyz + np.where(leave[:, None], r * axis, 0.0)
+        tip_to = xyz + np.where(arrive[:, None], r * axis, 0.0)
+        delta = np.zeros((m, 3))
+        delta[1:] = tip_to[1:] - tip_from[:-1]
+        t_one = r / machine.rapid_mm_min * 60.0
+        extra[1:] = t_one * (leave[:-1].astype(float) + arrive[1:].astype(float))
+        d2 = np.sum((delta / 1000.0) ** 2, axis=1)
+        d2[0] = 0.0
+    else:
+        d2 = _step_d2(np.ascontiguousarray(xyz, dtype=float))
+    feed = np.where(kind == CUT, machine.feed_si, machine.rapid_si)
+
+    rad = np.radians
+    try:
+        cands = inverse(xyz, axis, group, machine.l1_mm, machine.l2_mm, machine.x_mm, machine.y_mm,
+                        machine.z_mm, tuple(rad(machine.b_deg)), tuple(rad(machine.c_deg)),
+                        rad(machine.singular_tol_deg))
+    except PointError as exc:
+        raise _line_error(cl, int(first_point[exc.index]), exc.message) from None
+    return Plan(node_of_point, first_point, kind, d2, feed, extra, cands)
+
+
+@dataclass
+class Result:
+    """Poses and energies of one program by one method, per CL point.
+
+    ``X, Y, Z`` in mm, ``B, C`` in degrees, energies in J, times in s; all
+    arrays in input order. ``rapid`` marks points arrived at by a rapid move,
+    ``repeat`` points that repeat the previous one (no NC block).
+    """
+
+    method: str
+    mode: str
+    machine: Machine
+    cl: CLData
+    plan: Plan
+    choice: np.ndarray
+    X: np.ndarray
+    Y: np.ndarray
+    Z: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    energy: np.ndarray
+    friction: np.ndarray
+    kinetic: np.ndarray
+    time: np.ndarray
+    rapid: np.ndarray
+    repeat: np.ndarray
+    rapid_energy: np.ndarray
+    wb: np.ndarray
+    wc: np.ndarray
+    db: np.ndarray
+    dc: np.ndarray
+    evaluation: Evaluation
+
+
+def node_error(cl: CLData, plan: Plan, exc: InfeasibleError) -> InputError:
+    """An InputError naming the contour and the last CL line reached."""
+    node = exc.index
+    p = int(plan.first_point[node])
+    reached = int(plan.first_point[node - 1]) if node > 0 else p
+    k = int(cl.contour[p])
+    where = f"contour {cl.labels[k]!r}" if k >= 0 else "a rapid move"
+    if plan.kind[node] == RAPID and k >= 0:
+        where = f"the rapid move into contour {cl.labels[k]!r}"
+    if exc.method == "local":
+        what = (f"local: no feasible step in {where}: from the pose the baseline chose at the last line "
+                f"reached, every candidate of this point needs a segment whose torque M_max - k_E*|w| is "
+                f"below zero (the global method may still find a sequence)")
+    else:
+        what = (f"global: no feasible candidate sequence in {where}: every pose sequence needs a "
+                f"segment whose torque M_max - k_E*|w| is below zero")
+    return InputError(f"{what} (last CL line reached: {cl.lines[reached]}, stuck at line {cl.lines[p]})",
+                      path=cl.path, line=int(cl.lines[p]))
+
+
+def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "absolute") -> np.ndarray:
+    """Chosen candidate index per node by ``method`` (raises InfeasibleError)."""
+    dyn = Dynamics.of(machine)
+    if method == "global":
+        return solve_global(plan.cands, plan.kind, plan.d2, plan.feed, dyn, mode)[0]
+    if method == "local":
+        return solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn)
+    raise ValueError(f"unknown method {method!r}")
+
+
+def result_of(cl: CLData, plan: Plan, machine: Machine, choice: np.ndarray, method: str,
+              mode: str) -> Result:
+    """Expand a node choice to per-point poses and energies."""
+    idx = plan.cands.offsets[:-1] + choice
+    cb, cc = plan.cands.b[idx], plan.cands.c[idx]
+    ev = evaluate(plan.kind, plan.d2, plan.feed, plan.extra_time, cb, cc, Dynamics.of(machine), mode)
+    nop = plan.node_of_point
+    repeat = np.ones(cl.n, dtype=bool)
+    repeat[plan.first_point] = False
+
+    any_repeat = plan.n_nodes < cl.n
+
+    def per_point(a):
+        if not any_repeat:            # one node a point: the evaluation's own array
+            return a
+        out = a[nop]
+        out[repeat] = 0.0
+        return out
+
+    return Result(
+        method=method, mode=mode, machine=machine, cl=cl, plan=plan, choice=choice,
+        X=plan.cands.x[idx][nop] if any_repeat else plan.cands.x[idx],
+        Y=plan.cands.y[idx][nop] if any_repeat else plan.cands.y[idx],
+        Z=plan.cands.z[idx][nop] if any_repeat else plan.cands.z[idx],
+        B=np.degrees(cb)[nop] if any_repeat else np.degrees(cb),
+        C=np.degrees(cc)[nop] if any_repeat else np.degrees(cc),
+        energy=per_point(ev.energy), friction=per_point(ev.friction), kinetic=per_point(ev.kinetic),
+        time=per_point(ev.time), rapid=(ev.rapid[nop] & ~repeat) if any_repeat else ev.rapid,
+        repeat=repeat,
+        rapid_energy=per_point(ev.rapid_energy), wb=per_point(ev.wb), wc=per_point(ev.wc),
+        db=per_point(np.degrees(ev.db)), dc=per_point(np.degrees(ev.dc)), evaluation=ev)
+
+
+def optimize(cl: CLData, machine: Machine, method: str = "global", mode: str = "absolute",
+             plan: Plan | None = None) -> Result:
+    """Poses for a whole program by ``method`` (SPEC 4 and 8).
+
+    Raises
+    ------
+    InputError
+        For unreachable points or a program with no feasible sequence.
+    """
+    if plan is None:
+        plan = build_plan(cl, machine)
+    try:
+        choice = choose(plan, machine, method, mode)
+    except InfeasibleError as exc:
+        raise node_error(cl, plan, exc) from None
+    return result_of(cl, plan, machine, choice, method, mode)

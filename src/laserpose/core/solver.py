@@ -1,0 +1,520 @@
+"""The two methods of SPEC section 4, as compiled kernels over plain arrays.
+
+``global``: the exact minimum of W_total (eq 22). Kinetic energy couples three
+consecutive points through dE (eq 17), so the dynamic programme keeps the pair
+(previous candidate, current candidate) as its state along a contour; rapid
+moves between contours run from rest to rest, which collapses the state to a
+single candidate there (SPEC 8).
+
+``local``: the baseline of the paper's refs 8-9: fixed start pose, then the
+feasible candidate with the least |dB| + |dC| at every step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from laserpose.core.energy import KINETIC_MODES, Dynamics
+from laserpose.core.kinematics import Candidates
+from laserpose.errors import InfeasibleError
+
+_REL_TIE = 1e-12
+
+
+@njit(cache=True, inline="always")
+def _seg(d2, db, dc, feed, kdl, jb, jc, mb, mc, keb, kec):
+    """E (eq 15-16), Wf (eq 18-20, magnitudes) and feasibility of one segment."""
+    L = math.sqrt(d2 + kdl * kdl * (db * db + dc * dc))
+    wb = feed * db / L
+    wc = feed * dc / L
+    e = 0.5 * jb * wb * wb + 0.5 * jc * wc * wc
+    tb = mb - keb * abs(wb)
+    tc = mc - kec * abs(wc)
+    wf = tb * abs(db) + tc * abs(dc)
+    # A zero-length segment costs nothing and is feasible. Selects, not an early return (nor
+    # ``and``): straight-line code, which LLVM vectorises over the 4 x 4 table of a node. The
+    # values are those of the early return, bit for bit. Every kernel that inlines this is
+    # compiled with error_model="numpy", so L = 0 divides (into NaN, then unused) without raising.
+    still = L <= 0.0
+    return 0.0 if still else e, 0.0 if still else wf, still | ((tb >= 0.0) & (tc >= 0.0))
+
+
+@njit(cache=True, inline="always")
+def _kap(x, mode):
+    # ``mode`` is a literal in each of the _global_* kernels, so LLVM folds this to one branch.
+    if mode == 0:
+        return abs(x)
+    if mode == 1:
+        return x if x > 0.0 else 0.0
+    return x
+
+
+@njit(cache=True, inline="always")
+def _thr(best):
+    """The value a later candidate must be below to replace ``best`` (SPEC 4 tie rule).
+
+    The earlier candidate wins unless a later one is lower by more than 1e-12 relative.
+    With nothing held yet (``best`` inf) any finite value wins (``inf - 1e-12 * inf`` would
+    be NaN, which nothing is below).
+    """
+    return best - _REL_TIE * abs(best) if best < np.inf else np.inf
+
+
+@njit(cache=True, inline="always")
+def _better(v, best):
+    return v < _thr(best)
+
+
+@njit(cache=True, inline="always")
+def _take(v, best, thr, arg, a):
+    """One step of a minimum under the tie rule, ``v < thr`` being ``_better(v, best)``.
+
+    Parameters
+    ----------
+    v : float
+        Value of candidate ``a``.
+    best, thr, arg : float, float, int
+        The best so far, ``_thr(best)`` and its candidate.
+    a : int
+
+    Returns
+    -------
+    best, thr, arg
+        Updated. A value taken is finite (``inf < thr`` never holds), so its threshold
+        needs no inf case; branch-free, LLVM turns this into selects.
+    """
+    if v < thr:
+        return v, v - _REL_TIE * abs(v), a
+    return best, thr, arg
+
+
+# The fast path: a CUT segment between nodes of 4 candidates, after one from a node of 4 (the
+# common case). Numba turns LLVM's SLP vectoriser off, so the work is laid out as loops over
+# the 16 pair states q = b * 4 + c, on contiguous arrays with affine indices, which the loop
+# vectoriser runs 4 lanes at a time. A lane needs D and E of the states (a, b), a = 0..3:
+# ``DX``, ``EX`` hold them expanded, ``DX[a * 16 + q] = D[a * 4 + (q >> 2)]``, written
+# alongside D and E (4 copies of each). Same sums in the same order as the general path, so
+# the same bits and the same choices.
+
+@njit(cache=True, inline="always")
+def _table4(op, oc, cb, cc, d2i, feedi, kdl, jb, jc, mb, mc, keb, kec, DB, DC, E2, EX2, W):
+    """E and Wf of the 4 x 4 segments into a node.
+
+    Parameters
+    ----------
+    op, oc : int
+        Offsets of the candidates of the previous and this node.
+    cb, cc, d2i, feedi, kdl ... kec
+        As in :func:`global_kernel`, ``d2i``, ``feedi`` those of this node.
+    DB, DC : float64[16]
+        Scratch: the angle steps, so that the segments are one loop over contiguous arrays.
+    E2, EX2, W : float64[16], float64[64], float64[16]
+        Out: E by ``q = b * 4 + c``, E expanded, and Wf, inf where infeasible. An inf Wf makes
+        every sum through the segment inf, so the minimum needs no feasibility branch and
+        still gets the D (inf) and pointer (-1) the general path gives such a segment.
+    """
+    for b in range(4):
+        ub = np.uint64(op + b)
+        bb = cb[ub]
+        bc = cc[ub]
+        for c in range(4):
+            uc = np.uint64(oc + c)
+            q = np.uint64(b * 4 + c)
+            DB[q] = cb[uc] - bb
+            DC[q] = cc[uc] - bc
+    for uq in range(16):
+        q = np.uint64(uq)
+        e, wf, ok = _seg(d2i, DB[q], DC[q], feedi, kdl, jb, jc, mb, mc, keb, kec)
+        E2[q] = e
+        W[q] = wf if ok else np.inf
+        for k in range(4):
+            EX2[q * np.uint64(4) + np.uint64(k)] = e
+
+
+# Not inlined: as a function of its own LLVM vectorises the loop (checking at run time that
+# the arrays do not overlap); inlined, the swapped buffers of the node loop defeat its alias
+# analysis and the loop stays scalar. A call per node costs far less than that.
+@njit(cache=True)
+def _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode):
+    """The pair-state step into a node, from the expanded D, E of the previous one.
+
+    Parameters
+    ----------
+    DX, EX : float64[64]
+        D and E of the states (a, b), expanded.
+    E2, W : float64[16]
+        From :func:`_table4`.
+    D2, DX2 : float64[16], float64[64]
+        Out: D of the states (b, c) (the sums and tie rule, a = 0..3 in order, of the
+        general path), and expanded.
+    ptr : int16[:]
+        Out: at ``base + q``, the a taken, -1 if none.
+    base : int
+    mode : int (literal)
+
+    Returns
+    -------
+    bool
+        Whether any state is reached.
+    """
+    inf = np.inf
+    ub = np.uint64(base)
+    reached = 0
+    for uq in range(16):
+        q = np.uint64(uq)
+        e = E2[q]
+        wf = W[q]
+        best = inf
+        thr = inf
+        arg = -1
+        for a in range(4):
+            r = np.uint64(a * 16) + q
+            best, thr, arg = _take(DX[r] + _kap(e - EX[r], mode) + wf, best, thr, arg, a)
+        D2[q] = best
+        for k in range(4):
+            DX2[q * np.uint64(4) + np.uint64(k)] = best
+        ptr[ub + q] = arg
+        # (a count, not a bool "or": an integer sum is a reduction LLVM vectorises)
+        reached += best < inf
+    return reached > 0
+
+
+@njit(cache=True, inline="always")
+def _expand(D, DX):
+    """``DX[a * 16 + b * 4 + c] = D[a * 4 + b]``, for a fast step after a general one."""
+    for r in range(16):
+        for k in range(4):
+            DX[r * 4 + k] = D[r]
+
+
+@njit(cache=True, inline="always")
+def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
+    """Body of :func:`global_kernel`, inlined into one kernel per kinetic mode (literal ``mode``)."""
+    n = offsets.shape[0] - 1
+    kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
+    K = np.empty(n, np.int64)
+    kmax = 4
+    for i in range(n):
+        K[i] = offsets[i + 1] - offsets[i]
+        if K[i] > kmax:
+            kmax = K[i]
+    pstart = np.zeros(n + 1, np.int64)
+    for i in range(1, n):
+        if kind[i] == 0:
+            pstart[i + 1] = pstart[i] + K[i - 1] * K[i]
+        else:
+            pstart[i + 1] = pstart[i] + K[i] + K[i - 1]
+    ptr = np.empty(pstart[n], np.int16)
+    choice = np.zeros(n, np.int64)
+
+    D = np.empty(kmax * kmax)
+    Ep = np.empty(kmax * kmax)
+    D2 = np.empty(kmax * kmax)
+    E2 = np.empty(kmax * kmax)
+    W = np.empty(16)
+    DB = np.empty(16)
+    DC = np.empty(16)
+    DX = np.empty(64)
+    EX = np.empty(64)
+    DX2 = np.empty(64)
+    EX2 = np.empty(64)
+    expanded = False        # (while ``pair``) DX, EX hold D, Ep expanded
+    S = np.zeros(kmax)
+    S2 = np.empty(kmax)
+    pair = False
+    inf = np.inf
+    for i in range(1, n):
+        kp = K[i - 1]
+        kc = K[i]
+        op = offsets[i - 1]
+        oc = offsets[i]
+        base = pstart[i]
+        alive = False
+        if kind[i] == 0:
+            ka = K[i - 2] if pair else 1
+            if kp == 4 and kc == 4 and (ka == 4 or not pair):
+                _table4(op, oc, cb, cc, d2[i], feed[i], kdl, jb, jc, mb, mc, keb, kec, DB, DC, E2, EX2, W)
+                if pair:
+                    if not expanded:
+                        _expand(D, DX)
+                        _expand(Ep, EX)
+                    alive = _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode)
+                else:
+                    for b in range(4):
+                        for c in range(4):
+                            q = b * 4 + c
+                            v = S[b] + _kap(E2[q], mode) + W[q]
+                            D2[q] = v
+                            ptr[base + q] = -1
+                            alive |= v < inf
+                    _expand(D2, DX2)
+                DX, DX2 = DX2, DX
+                EX, EX2 = EX2, EX
+                expanded = True
+            else:
+                for b in range(kp):
+                    for c in range(kc):
+                        # (unsigned indices: no negative-index wraparound code in the hot loop)
+                        uc = np.uint64(oc + c)
+                        ub = np.uint64(op + b)
+                        e, wf, ok = _seg(d2[i], cb[uc] - cb[ub], cc[uc] - cc[ub], feed[i],
+                                         kdl, jb, jc, mb, mc, keb, kec)
+                        q = np.uint64(b * kc + c)
+                        E2[q] = e
+                        if not ok:
+                            D2[q] = inf
+                            ptr[base + q] = -1
+                            continue
+                        if pair:
+                            best = inf
+                            arg = -1
+                            for a in range(ka):
+                                r = np.uint64(a * kp + b)
+                                v = D[r] + _kap(e - Ep[r], mode) + wf
+                                if _better(v, best):
+                                    best = v
+                                    arg = a
+                            D2[q] = best
+                            ptr[base + q] = arg
+                        else:
+                            D2[q] = S[b] + _kap(e, mode) + wf
+                            ptr[base + q] = -1
+                        if D2[q] < inf:
+                            alive = True
+                expanded = False
+            D, D2 = D2, D
+            Ep, E2 = E2, Ep
+            pair = True
+        else:
+            if pair:
+                ka = K[i - 2]
+                for b in range(kp):
+                    best = inf
+                    arg = 0
+                    for a in range(ka):
+                        r = a * kp + b
+                        v = D[r] + _kap(-Ep[r], mode)
+                        if _better(v, best):
+                            best = v
+                            arg = a
+                    S[b] = best
+                    ptr[base + kc + b] = arg
+            for c in range(kc):
+                best = inf
+                arg = 0
+                for b in range(kp):
+                    if S[b] == inf:
+                        continue
+                    e, wf, ok = _seg(d2[i], cb[oc + c] - cb[op + b], cc[oc + c] - cc[op + b], feed[i],
+                                     kdl, jb, jc, mb, mc, keb, kec)
+                    if not ok:
+                        continue
+                    v = S[b] + wf + _kap(e, mode) + _kap(-e, mode)
+                    if _better(v, best):
+                        best = v
+                        arg = b
+                S2[c] = best
+                ptr[base + c] = arg
+                if best < inf:
+                    alive = True
+            S, S2 = S2, S
+            pair = False
+        if not alive:
+            return choice, inf, i
+
+    # Close the last contour (the head ends at rest) and pick the best end state.
+    last = n - 1
+    best = inf
+    if pair:
+        kp = K[last - 1]
+        kc = K[last]
+        barg = 0
+        aarg = 0
+        for b in range(kp):
+            for c in range(kc):
+                q = b * kc + c
+                v = D[q] + _kap(-Ep[q], mode)
+                if _better(v, best):
+                    best = v
+                    barg = b
+                    aarg = c
+        # In the pair state (b at last-1, c at last): store both.
+        choice[last] = aarg
+        choice[last - 1] = barg
+    else:
+        arg = 0
+        for c in range(K[last]):
+            if _better(S[c], best):
+                best = S[c]
+                arg = c
+        choice[last] = arg
+
+    i = last
+    while i > 0:
+        if kind[i] == 0:
+            if i >= 2 and kind[i - 1] == 0:
+                choice[i - 2] = ptr[pstart[i] + choice[i - 1] * K[i] + choice[i]]
+        else:
+            b = ptr[pstart[i] + choice[i]]
+            choice[i - 1] = b
+            if i >= 2 and kind[i - 1] == 0:
+                choice[i - 2] = ptr[pstart[i] + K[i] + b]
+        i -= 1
+    return choice, best, -1
+
+
+# One compiled kernel per kinetic mode: with ``mode`` a literal, _kap has no branch left in
+# the inner loops. error_model="numpy": see _seg.
+@njit(cache=True, error_model="numpy")
+def _global_absolute(offsets, cb, cc, kind, d2, feed, dyn):
+    return _global(offsets, cb, cc, kind, d2, feed, dyn, 0)
+
+
+@njit(cache=True, error_model="numpy")
+def _global_positive(offsets, cb, cc, kind, d2, feed, dyn):
+    return _global(offsets, cb, cc, kind, d2, feed, dyn, 1)
+
+
+@njit(cache=True, error_model="numpy")
+def _global_signed(offsets, cb, cc, kind, d2, feed, dyn):
+    return _global(offsets, cb, cc, kind, d2, feed, dyn, 2)
+
+
+@njit(cache=True)
+def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode):
+    """Exact minimum of W_total over all candidate sequences.
+
+    Parameters
+    ----------
+    offsets : int64[n + 1]
+        Candidates of node i are ``offsets[i]:offsets[i + 1]`` in ``cb``, ``cc``.
+    cb, cc : float64[:]
+        Candidate angles B, C, rad.
+    kind : int8[n]
+        0 (CUT) or 1 (RAPID) for the segment arriving at node i.
+    d2, feed : float64[n]
+        Squared tip-path length (m^2) and feed (m/s) of that segment.
+    dyn : float64[7]
+        k_dl, J_B, J_Cz, M_Bmax, M_Cmax, k_EB, k_EC (SI).
+    mode : int
+        0 absolute, 1 positive, 2 signed.
+
+    Returns
+    -------
+    choice : int64[n]
+        Index of the chosen candidate within each node.
+    total : float
+        W_total of that sequence, J.
+    fail : int
+        -1, or the first node that no feasible sequence reaches.
+    """
+    if mode == 0:
+        return _global_absolute(offsets, cb, cc, kind, d2, feed, dyn)
+    if mode == 1:
+        return _global_positive(offsets, cb, cc, kind, d2, feed, dyn)
+    return _global_signed(offsets, cb, cc, kind, d2, feed, dyn)
+
+
+@njit(cache=True, error_model="numpy")
+def local_kernel(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn):
+    """The baseline (SPEC 4): start rule, then least |dB| + |dC| (degrees) per step.
+
+    Arguments as :func:`global_kernel`, plus ``bdeg``, ``cdeg``: the candidate
+    angles in degrees. Returns ``(choice, fail)``; ``fail`` is -1 or the first
+    node with no feasible candidate.
+    """
+    n = offsets.shape[0] - 1
+    kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
+    choice = np.zeros(n, np.int64)
+    o0 = offsets[0]
+    any_pos = False
+    for c in range(o0, offsets[1]):
+        if bdeg[c] >= 0.0:
+            any_pos = True
+    best = np.inf
+    arg = 0
+    for c in range(o0, offsets[1]):
+        if any_pos and bdeg[c] < 0.0:
+            continue
+        v = abs(cdeg[c])
+        if v < best:
+            best = v
+            arg = c - o0
+    choice[0] = arg
+    prev = o0 + arg
+    for i in range(1, n):
+        best = np.inf
+        arg = -1
+        for c in range(offsets[i], offsets[i + 1]):
+            e, wf, ok = _seg(d2[i], cb[c] - cb[prev], cc[c] - cc[prev], feed[i],
+                             kdl, jb, jc, mb, mc, keb, kec)
+            if not ok:
+                continue
+            v = abs(bdeg[c] - bdeg[prev]) + abs(cdeg[c] - cdeg[prev])
+            if v < best:
+                best = v
+                arg = c - offsets[i]
+        if arg < 0:
+            return choice, i
+        choice[i] = arg
+        prev = offsets[i] + arg
+    return choice, -1
+
+
+def _mode_code(mode: str) -> int:
+    if mode not in KINETIC_MODES:
+        raise ValueError(f"unknown kinetic mode {mode!r}")
+    return KINETIC_MODES.index(mode)
+
+
+def solve_global(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str = "absolute"):
+    """Exact minimum-energy candidate sequence (SPEC 4 ``global``, eq 22).
+
+    Parameters
+    ----------
+    cands : Candidates
+        Candidates of the n nodes.
+    kind, d2, feed : ndarray, shape (n,)
+        Arriving segment of each node: CUT/RAPID, squared tip-path length
+        (m^2), feed (m/s).
+    dyn : Dynamics
+    mode : str
+        Kinetic mode.
+
+    Returns
+    -------
+    choice : ndarray of int64, shape (n,)
+        Chosen candidate index within each node.
+    total : float
+        The minimum W_total, J.
+
+    Raises
+    ------
+    InfeasibleError
+        When every sequence needs an infeasible segment.
+    """
+    if int(np.max(np.diff(cands.offsets), initial=0)) > np.iinfo(np.int16).max:
+        raise ValueError("too many candidates per point")
+    choice, total, fail = global_kernel(cands.offsets, cands.b, cands.c, np.ascontiguousarray(kind, np.int8),
+                                        np.ascontiguousarray(d2, float), np.ascontiguousarray(feed, float),
+                                        dyn.vector(), _mode_code(mode))
+    if fail >= 0:
+        raise InfeasibleError(fail, "global")
+    return choice, float(total)
+
+
+def solve_local(cands: Candidates, kind, d2, feed, dyn: Dynamics):
+    """The baseline sequence (SPEC 4 ``local``); same arguments as :func:`solve_global`.
+
+    Returns the chosen candidate index within each node; raises
+    :class:`InfeasibleError` at the first node with no feasible step.
+    """
+    choice, fail = local_kernel(cands.offsets, cands.b, cands.c, np.degrees(cands.b), np.degrees(cands.c),
+                                np.ascontiguousarray(kind, np.int8), np.ascontiguousarray(d2, float),
+                                np.ascontiguousarray(feed, float), dyn.vector())
+    if fail >= 0:
+        raise InfeasibleError(fail, "local")
+    return choice

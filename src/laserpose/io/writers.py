@@ -1,0 +1,38 @@
+"""Axes CSV and summary JSON (SPEC section 6)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from laserpose.core.program import Result
+
+AXES_HEADER = ["index", "contour", "x_mm", "y_mm", "z_mm", "b_deg", "c_deg", "energy_j", "segment_time_s"]
+
+
+def axes_csv_bytes(res: Result) -> bytes:
+    """One row a CL point in input order; floats round-trip exactly."""
+    from laserpose.io.textfmt import roundtrip_csv_bytes
+    cols = [np.arange(res.cl.n, dtype=np.int64), res.cl.contour.astype(np.int64),
+            res.X, res.Y, res.Z, res.B, res.C, res.energy, res.time]
+    return roundtrip_csv_bytes(AXES_HEADER, cols)
+
+
+def summary_json_bytes(summary: dict) -> bytes:
+    """The summary as indented JSON (floats as Python's repr: they round-trip)."""
+    return (json.dumps(summary, indent=2, allow_nan=False) + "\n").encode("utf-8")
+
+
+def read_axes_csv(path: str) -> dict[str, np.ndarray]:
+    """Read an axes CSV back (tests, verification): column name -> array."""
+    import csv
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], rows[1:]
+    out = {}
+    for q, name in enumerate(header):
+        vals = [r[q] for r in body]
+        out[name] = np.array([int(v) for v in vals]) if name in ("index", "contour") else \
+            np.array([float(v) for v in vals])
+    return out

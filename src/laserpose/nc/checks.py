@@ -1,0 +1,36 @@
+"""Checks of what laserpose writes, run before a file is moved into place."""
+
+from __future__ import annotations
+
+from laserpose.errors import VerifyError
+
+
+def check_written_program(data: bytes, res, out_path: str, dialect: str) -> None:
+    """Parse the program text and replay forward kinematics against the CL data.
+
+    Parameters
+    ----------
+    data : bytes
+        The program as it will be written (UTF-8); parsed as bytes, without a
+        decoded copy.
+    res : laserpose.core.program.Result
+        The optimisation result: CL data and machine.
+    out_path : str
+        Where the program goes, for messages.
+    dialect : str
+        The program's dialect (``linuxcnc``, ``iso``, ``sinumerik``).
+
+    Raises
+    ------
+    VerifyError
+        If the program does not reproduce the CL points within the verifier's
+        default tolerances (an internal fault: nothing is written).
+    """
+    from laserpose.nc.parser import parse_nc
+    from laserpose.nc.verify import verify_program
+    m = res.machine
+    prog = parse_nc(data, out_path, dialect=dialect, laser_on=m.nc.laser_on,
+                    laser_off=m.nc.laser_off)
+    rep = verify_program(prog, res.cl, m, tol_deg=max(0.001, m.singular_tol_deg))
+    if not rep.ok:
+        raise VerifyError(f"{out_path}: the written program fails verification: " + "; ".join(rep.problems[:3]))

@@ -1,0 +1,1142 @@
+"""Reading NC programs (G-code) back for ``laserpose verify`` (SPEC 6, 8).
+
+:func:`parse_nc` reads the programs laserpose writes (all three dialects) and
+any program of straight ``G0``/``G1`` moves in ``X Y Z B C``, and returns one
+row per motion block: source line, motion, feed mode, feed, end pose, laser
+state and the retract/approach marker (:class:`NCProgram`).
+
+What is understood
+------------------
+* Words: ``G M X Y Z B C F N P S O Q``, upper or lower case; white space may
+  stand anywhere inside a word (``X 1.5``, ``X- 1 .5``, as LinuxCNC, which
+  strips white space). Numbers are ``[+-]digits[.digits]``; an exponent is
+  not G-code (``X1e5`` is refused: ``E`` is no word here).
+* Comments ``( ... )`` (not nested, closed on the same line) and ``;`` to the
+  end of the line. A comment containing ``retract`` or ``approach`` (any case)
+  marks the motion block of its line: laserpose writes these markers on its
+  retract and approach-start blocks, which match no CL point.
+* ``N`` block numbers (first word of the line), ``%`` lines (a ``%`` after
+  the program has begun, or a second one, ends it), ``O1000`` program-number
+  lines (alone on their line), ``M2``/``M30`` end the program: nothing after
+  the line of the end is read.
+* ``G0``, ``G1``: straight moves, modal; a line with an axis word is one
+  motion block. ``G80`` cancels the motion mode (axis words are then an
+  error). Each axis is modal: a word not given keeps its value; before the
+  first word of an axis its value is unknown (NaN), which
+  :func:`laserpose.nc.verify.verify_program` reports if a block is used.
+* ``G93`` (inverse time: every ``G1`` needs its own ``F``, the block takes
+  ``60/F`` s) and ``G94`` (units per minute, the default). As in LinuxCNC,
+  programming ``G93`` or ``G94`` resets the modal feed to 0, so a ``G94``
+  ``G1`` needs an ``F`` after it. ``F`` words are modal in ``G94``.
+* ``G20`` inches are **converted**: X, Y, Z are returned in mm; ``F`` is kept
+  as written and :attr:`NCProgram.inch` marks the blocks whose G94 feed is in
+  inch/min (the verifier scales it). ``G21`` mm is the default. Sinumerik's
+  ``G70``/``G71``/``G700``/``G710`` are the same (dialects ``sinumerik`` and
+  ``auto``).
+* ``G90`` absolute only: ``G91`` (incremental) is refused, naming the line.
+* ``G4``/``G04`` dwell, not a motion block: LinuxCNC ``G4 P<seconds>``,
+  ISO/Fanuc ``G04 P<milliseconds>`` or ``G04 X<seconds>``, Sinumerik
+  ``G4 F<seconds>`` (that F is no feed). The ``dialect`` argument chooses;
+  with ``"auto"`` (default) ``P`` counts as seconds and, without ``P``, ``F``
+  as Sinumerik seconds. The raw letter and value are kept as well.
+* Accepted and ignored: ``G17 G18 G19 G40 G49 G54 G61 G61.1 G64 (P Q)
+  G90.1 G91.1 G98 G99``; ISO adds ``G15 G50 G50.1 G67 G69``; Sinumerik
+  ``G9 G60 G500 G601 G602 G603 G641 G642 G643 G644 G645``. ``S`` (laser
+  power) is ignored.
+* ``M`` codes: any non-negative integer code is accepted; the laser-on and
+  laser-off codes (parameters, default ``M3``/``M5``) switch the laser state;
+  they act before the motion of their line (RS274 order of execution). All
+  M codes are kept (:attr:`NCProgram.m_line`, :attr:`NCProgram.m_code`) so the
+  laser state can be recomputed for other codes (:meth:`NCProgram.laser_for`).
+
+Anything else -- an unknown G code, arcs, a letter with no meaning here, two
+words of one letter or two G codes of one modal group in a block, ``P``
+without ``G4``/``G64``, a ``G1`` without a feed -- is an :class:`InputError`
+naming ``file:line:column`` and the word; a malformed number likewise.
+
+Implementation
+--------------
+A numba kernel tokenises the UTF-8 bytes into flat arrays (line, value and
+position in the line of every word, grouped by letter, each group in text
+order; comment markers and word counts per line); numpy checks the words,
+vectorized, and small kernels derive the per-block state in merge passes
+over the ascending block lines (last setting at or before each block,
+forward fill of the axes), writing straight into the result arrays. When
+the kernel or a check flags a
+line, the plain-Python line scanner :func:`scan_line` re-reads that line to
+build the precise message. Numbers with more than 15-16 significant digits or
+more than 22 decimals leave the kernel's exact fast path and are converted by
+``float()``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from laserpose.errors import InputError
+
+DIALECTS = ("auto", "linuxcnc", "iso", "sinumerik")
+INCH_MM = 25.4
+MARKERS = ("retract", "approach")
+
+# ---------------------------------------------------------------------------
+# the numba tokenizer
+# ---------------------------------------------------------------------------
+
+#: Kernel error codes (the Python scanner gives the message).
+ERR_NONE, ERR_UNCLOSED, ERR_NESTED, ERR_NUMBER, ERR_CHAR, ERR_PERCENT = 0, 1, 2, 3, 4, 5
+#: Flag in ``tok_pos`` of a number that left the kernel's exact fast path.
+SLOW = 128
+
+_POW10 = np.array([10.0 ** k for k in range(23)])   # exact doubles
+_MANT_MAX = (2 ** 53 - 10) // 10                     # mant*10 + 9 stays below 2**53
+
+
+@njit(cache=True)
+def _has_marker(buf, a, b):
+    """Whether buf[a:b] contains 'retract' or 'approach', in any case."""
+    for i in range(a, b):
+        c = buf[i] | 32
+        if c == 114 and i + 7 <= b:  # r e t r a c t
+            if ((buf[i + 1] | 32) == 101 and (buf[i + 2] | 32) == 116 and (buf[i + 3] | 32) == 114
+                    and (buf[i + 4] | 32) == 97 and (buf[i + 5] | 32) == 99
+                    and (buf[i + 6] | 32) == 116):
+                return True
+        elif c == 97 and i + 8 <= b:  # a p p r o a c h
+            if ((buf[i + 1] | 32) == 112 and (buf[i + 2] | 32) == 112 and (buf[i + 3] | 32) == 114
+                    and (buf[i + 4] | 32) == 111 and (buf[i + 5] | 32) == 97
+                    and (buf[i + 6] | 32) == 99 and (buf[i + 7] | 32) == 104):
+                return True
+    return False
+
+
+@njit(cache=True)
+def _lex_kernel(buf, pow10, mant_max):
+    """Tokenise G-code bytes into flat arrays, grouped by letter.
+
+    Parameters
+    ----------
+    buf : ndarray of uint8
+        The UTF-8 text.
+    pow10 : ndarray of float64
+        ``10.0**k`` for k = 0..22 (exact).
+    mant_max : int
+        Largest mantissa that may take one more digit below 2**53.
+
+    Returns
+    -------
+    tok_line : ndarray of int32
+        0-based line of each token.
+    tok_value : ndarray of float64
+        The number, correctly rounded (a mantissa below 2**53 divided by an
+        exact power of ten: one rounding); for a token flagged ``SLOW`` the
+        byte offset where its number starts, for ``float()``.
+    tok_pos : ndarray of uint8
+        Position of the token in its line (0 = first word, saturating at 127);
+        bit 7 (``SLOW``) flags a number with more than 15-16 significant digits
+        or 22 decimals.
+    starts, counts : ndarray of int64, shape (128,)
+        The tokens of letter ``c`` (upper-case ASCII code) are
+        ``starts[c]:starts[c] + counts[c]`` of the arrays above, in text order.
+    line_ntok : ndarray of uint8
+        Words per line (saturating at 255).
+    marker : ndarray of uint8
+        Per line: a comment holds ``retract`` or ``approach``.
+    lines_read : int
+        Lines looked at: reading stops after the line of ``M2``/``M30`` or of
+        an ending ``%``.
+    ended : bool
+        Whether such an end was found.
+    err_line, err_code : int
+        0-based line and code (``ERR_*``) of a lexical error, else -1 and 0;
+        reading stops there.
+    """
+    n = buf.shape[0]
+    # Capacity per letter: every token starts with a letter, so the arrays never
+    # grow inside the loop (growing them there made the loop five times slower).
+    # A byte histogram first: a branch-free pass, twice as fast as testing each byte.
+    hist = np.zeros(256, np.int64)
+    for i in range(n):
+        hist[buf[i]] += 1
+    n_lines = 1 + hist[10]
+    cap = np.zeros(129, np.int64)
+    for c in range(256):
+        u = c & 223
+        if c != 10 and 65 <= u <= 90:
+            cap[u + 1] += hist[c]
+    for c in range(1, 129):
+        cap[c] += cap[c - 1]
+    total = cap[128]
+    starts = cap[:128].copy()
+    wp = cap[:128].copy()
+    tl = np.empty(total, np.int32)
+    tval = np.empty(total, np.float64)
+    tpos = np.zeros(total, np.uint8)   # unused slots (letters in comments) stay 0
+    marker = np.zeros(n_lines, np.uint8)
+    line_ntok = np.zeros(n_lines, np.uint8)
+    line = 0
+    pos = 0
+    line_pct = False
+    seen_tok = False
+    n_pct = 0
+    ended = False
+    err_code = 0
+    i = 0
+    while i < n:
+        c = buf[i]
+        if c == 10:
+            line_ntok[line] = min(pos, 255)
+            if ended:
+                break
+            line += 1
+            pos = 0
+            line_pct = False
+            i += 1
+            continue
+        if c == 32 or c == 9 or c == 13:
+            i += 1
+            continue
+        if line_pct:
+            err_code = 5
+            break
+        if c == 40:  # (
+            j = i + 1
+            while j < n and buf[j] != 41 and buf[j] != 10 and buf[j] != 40:
+                j += 1
+            if j >= n or buf[j] == 10:
+                err_code = 1
+                break
+            if buf[j] == 40:
+                err_code = 2
+                break
+            if _has_marker(buf, i + 1, j):
+                marker[line] = 1
+            i = j + 1
+            continue
+        if c == 59:  # ;
+            j = i + 1
+            while j < n and buf[j] != 10:
+                j += 1
+            if _has_marker(buf, i + 1, j):
+                marker[line] = 1
+            i = j
+            continue
+        if c == 37:  # %
+            if pos > 0:
+                err_code = 5
+                break
+            line_pct = True
+            n_pct += 1
+            if seen_tok or n_pct >= 2:
+                ended = True
+            i += 1
+            continue
+        u = c & 223  # upper case
+        if u < 65 or u > 90:
+            err_code = 4
+            break
+        # the number: [sign] digits [. digits]; white space may stand anywhere
+        j = i + 1
+        while j < n and (buf[j] == 32 or buf[j] == 9):
+            j += 1
+        a = j
+        neg = False
+        if j < n and (buf[j] == 43 or buf[j] == 45):
+            neg = buf[j] == 45
+            j += 1
+        mant = 0
+        nd = 0
+        nfrac = 0
+        drop = 0
+        dot = False
+        big = False
+        bad = False
+        while j < n:
+            d = buf[j]
+            if 48 <= d <= 57:
+                if mant <= mant_max:
+                    mant = mant * 10 + (d - 48)
+                    if dot:
+                        nfrac += 1
+                else:
+                    big = True
+                    if not dot:
+                        drop += 1
+                nd += 1
+            elif d == 46:
+                if dot:
+                    bad = True
+                    break
+                dot = True
+            elif d != 32 and d != 9:
+                break
+            j += 1
+        if nd == 0 or bad:
+            err_code = 3
+            break
+        k = wp[u]
+        wp[u] = k + 1
+        p = min(pos, 127)
+        if big or nfrac > 22:
+            v = float(a)
+            p |= 128
+            # only to see an M2/M30 here (parse_nc checks the exact value)
+            approx = float(mant)
+            for _ in range(drop):
+                approx *= 10.0
+            for _ in range(nfrac):
+                approx /= 10.0
+        else:
+            v = mant / pow10[nfrac]
+            if neg:
+                v = -v
+            approx = v
+        tl[k] = line
+        tval[k] = v
+        tpos[k] = p
+        pos += 1
+        if u == 77 and not neg and (approx == 2.0 or approx == 30.0):
+            ended = True
+        seen_tok = True
+        i = j
+    if i >= n:
+        line_ntok[line] = min(pos, 255)
+    counts = wp - starts
+    return (tl, tval, tpos, starts, counts, line_ntok, marker, line + 1, ended,
+            line if err_code else -1, err_code)
+
+
+def _slow_number(raw: bytes, a: int) -> float:
+    """The value of the number starting at byte ``a`` (the kernel's slow path)."""
+    j = a
+    n = len(raw)
+    if j < n and raw[j] in b"+-":
+        j += 1
+    while j < n and raw[j] in b"0123456789. \t":
+        j += 1
+    return float(raw[a:j].replace(b" ", b"").replace(b"\t", b""))
+
+
+# ---------------------------------------------------------------------------
+# the plain-Python line scanner (messages, and the reference for one line)
+# ---------------------------------------------------------------------------
+
+
+class LexError(Exception):
+    """A lexical error on one line: ``column`` (1-based) and ``message``."""
+
+    def __init__(self, column: int, message: str):
+        super().__init__(message)
+        self.column = column
+        self.message = message
+
+
+def scan_line(s: str):
+    """Tokenise one line of G-code in plain Python.
+
+    Parameters
+    ----------
+    s : str
+        The line, without its ``\\n``.
+
+    Returns
+    -------
+    tokens : list of (str, float, int, str)
+        ``(letter, value, column, text)`` per word, letter upper-cased,
+        column 1-based, text the number as written.
+    marker : bool
+        Whether a comment holds ``retract`` or ``approach``.
+    percent : bool
+        Whether the line is a ``%`` line.
+
+    Raises
+    ------
+    LexError
+        On an unclosed or nested comment, a malformed number, a character
+        that starts no word, or a ``%`` that is not alone on its line.
+    """
+    tokens = []
+    marker = False
+    percent = False
+    i, n = 0, len(s)
+    while i < n:
+        ch = s[i]
+        if ch in " \t\r":
+            i += 1
+            continue
+        if percent:
+            raise LexError(i + 1, "'%' must stand alone on its line")
+        if ch == "(":
+            j = i + 1
+            while j < n and s[j] not in "()":
+                j += 1
+            if j >= n:
+                raise LexError(i + 1, "comment '(' is not closed on its line")
+            if s[j] == "(":
+                raise LexError(j + 1, "nested comment: '(' inside a comment")
+            marker |= any(m in s[i + 1:j].lower() for m in MARKERS)
+            i = j + 1
+            continue
+        if ch == ";":
+            marker |= any(m in s[i + 1:].lower() for m in MARKERS)
+            break
+        if ch == "%":
+            if tokens:
+                raise LexError(i + 1, "'%' must stand alone on its line")
+            percent = True
+            i += 1
+            continue
+        if not ("A" <= ch <= "Z" or "a" <= ch <= "z"):
+            raise LexError(i + 1, f"unexpected character {ch!r}: not the start of a word")
+        letter = ch.upper()
+        j = i + 1
+        text = []
+        while j < n and s[j] in " \t":
+            j += 1
+        if j < n and s[j] in "+-":
+            text.append(s[j])
+            j += 1
+        nd = 0
+        dot = False
+        while j < n:
+            c = s[j]
+            if "0" <= c <= "9":
+                nd += 1
+                text.append(c)
+            elif c == ".":
+                if dot:
+                    raise LexError(j + 1, f"malformed number after {letter}: a second decimal point "
+                                          f"after {''.join(text)!r}")
+                dot = True
+                text.append(c)
+            elif c not in " \t":
+                break
+            j += 1
+        if nd == 0:
+            got = "".join(text) or (s[j] if j < n else "end of line")
+            raise LexError(j + 1 if j < n else n + 1,
+                           f"malformed number after {letter}: expected digits, got {got!r}")
+        num = "".join(text)
+        tokens.append((letter, float(num), i + 1, num))
+        i = j
+    return tokens, marker, percent
+
+
+# ---------------------------------------------------------------------------
+# the program
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class NCProgram:
+    """The motion blocks of an NC program, in order (one row per block).
+
+    Attributes
+    ----------
+    path : str
+        Source file, for messages.
+    line : ndarray of int64, shape (m,)
+        1-based source line of each motion block.
+    motion : ndarray of int8, shape (m,)
+        0 for ``G0``, 1 for ``G1``.
+    feed_mode : ndarray of int16, shape (m,)
+        93 (inverse time) or 94 (units per minute).
+    feed : ndarray of float64, shape (m,)
+        The F in effect, as written: 1/min in G93 (the block's own F),
+        units/min in G94 (mm/min, inch/min where ``inch``; deg/min for a
+        rotary-only move). For G0 blocks the modal F, unused (NaN or 0 if
+        none).
+    pose : ndarray of float64, shape (m, 5)
+        End pose X, Y, Z (mm, inches converted), B, C (degrees); NaN where the
+        axis has had no value yet.
+    laser : ndarray of bool, shape (m,)
+        Laser on during the move (with the codes ``laser_on``/``laser_off``).
+    marker : ndarray of bool, shape (m,)
+        The block's line has a comment with ``retract`` or ``approach``.
+    inch : ndarray of bool, shape (m,)
+        G20 in effect (the G94 feed is in inch/min).
+    dwell_line : ndarray of int64
+        1-based line of each dwell (``G4``).
+    dwell_letter : list of str
+        The word that gave the dwell time (``P``, ``X`` or ``F``).
+    dwell_value : ndarray of float64
+        The dwell word's value as written.
+    dwell_s : ndarray of float64
+        The dwell in seconds, by the dialect.
+    m_line, m_code : ndarray of int64
+        Every M code (1-based line, code), in order.
+    n_lines : int
+        Lines read (up to the program end).
+    end_line : int
+        1-based line of ``M2``/``M30`` or the closing ``%``; 0 if none.
+    dialect : str
+    laser_on, laser_off : str
+        The codes the ``laser`` column was computed with.
+    """
+
+    path: str
+    line: np.ndarray
+    motion: np.ndarray
+    feed_mode: np.ndarray
+    feed: np.ndarray
+    pose: np.ndarray
+    laser: np.ndarray
+    marker: np.ndarray
+    inch: np.ndarray
+    dwell_line: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    dwell_letter: list = field(default_factory=list)
+    dwell_value: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    dwell_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    m_line: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    m_code: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    n_lines: int = 0
+    end_line: int = 0
+    dialect: str = "auto"
+    laser_on: str = "M3"
+    laser_off: str = "M5"
+
+    @property
+    def n_blocks(self) -> int:
+        """Number of motion blocks."""
+        return len(self.line)
+
+    @property
+    def dwell_time_s(self) -> float:
+        """Sum of all dwells, s."""
+        return float(np.sum(self.dwell_s))
+
+    def laser_for(self, laser_on: str, laser_off: str) -> np.ndarray:
+        """Laser state of every block for other laser codes.
+
+        Parameters
+        ----------
+        laser_on, laser_off : str
+            M codes such as ``"M3"`` and ``"M5"``.
+
+        Returns
+        -------
+        ndarray of bool, shape (m,)
+        """
+        on, off = m_code_number(laser_on, "laser-on"), m_code_number(laser_off, "laser-off")
+        if (laser_on, laser_off) == (self.laser_on, self.laser_off):
+            return self.laser
+        return _laser_state(self.m_line - 1, self.m_code, on, off, self.line - 1)
+
+
+def m_code_number(code: str, what: str = "laser") -> int:
+    """The number of an M code written as ``"M3"`` (the first M word of the text).
+
+    Raises
+    ------
+    InputError
+        If the text holds no M word with a non-negative integer number.
+    """
+    try:
+        tokens, _, _ = scan_line(str(code))
+    except LexError:
+        tokens = []
+    for letter, value, _, _ in tokens:
+        if letter == "M" and value >= 0 and value == int(value):
+            return int(value)
+    raise InputError(f"{what} code {code!r} is not an M code such as 'M3'", key=f"nc.{what.replace('-', '_')}")
+
+
+def _laser_state(m_line0, m_code, on, off, query0):
+    """Laser state at 0-based lines ``query0`` from M events (on/off act on their own line)."""
+    ev = (m_code == on) | (m_code == off)
+    return _modal_at(m_line0[ev], m_code[ev] == on, query0, False, np.bool_)
+
+
+@njit(cache=True)
+def _modal_fill(set_lines, set_vals, query, out):
+    """``out[i]`` = the last ``set_vals[k]`` with ``set_lines[k] <= query[i]``, else left as it is.
+
+    One merge pass; ``query`` must be ascending: returns False (``out``
+    unfinished) at the first query below the one before.
+    """
+    k = 0
+    ns = set_lines.shape[0]
+    for i in range(query.shape[0]):
+        q = query[i]
+        if i and q < query[i - 1]:
+            return False
+        while k < ns and set_lines[k] <= q:
+            k += 1
+        if k:
+            out[i] = set_vals[k - 1]
+    return True
+
+
+def _modal_at(set_lines, set_vals, query, initial, dtype=None):
+    """Value of a modal state at each query line: the last setting at or before it.
+
+    Parameters
+    ----------
+    set_lines : ndarray of int
+        Lines of the settings, ascending (ties: the later one wins).
+    set_vals : array_like
+        The value set on each.
+    query : ndarray of int
+        Lines asked for; a merge pass when ascending (the blocks), else a binary search.
+    initial : scalar
+        The value before the first setting.
+    dtype : numpy dtype, optional
+        Of the result (default: of ``set_vals`` and ``initial`` together).
+
+    Returns
+    -------
+    ndarray, shape (len(query),)
+    """
+    vals = np.asarray(set_vals)
+    if dtype is None:
+        dtype = np.result_type(vals.dtype, np.asarray(initial).dtype)
+    query = np.asarray(query)
+    out = np.full(len(query), initial, dtype=dtype)
+    if len(vals) == 0 or len(query) == 0:
+        return out
+    lines = np.ascontiguousarray(set_lines, np.int64 if np.asarray(set_lines).dtype != np.int32 else np.int32)
+    if _modal_fill(lines, np.ascontiguousarray(vals.astype(dtype, copy=False)), query, out):
+        return out
+    k = np.searchsorted(set_lines, query, side="right") - 1
+    return np.where(k >= 0, vals[np.maximum(k, 0)], initial).astype(dtype, copy=False)
+
+
+@njit(cache=True)
+def _feed_fill(reset_lines, f_lines, f_vals, query, feed, f_here):
+    """Modal F at the block lines ``query`` (ascending), and whether the block's line has an F.
+
+    A G93/G94 (``reset_lines``) sets the F to 0 (LinuxCNC); an F word sets its
+    value, and wins over a reset on its line; NaN before either.
+    """
+    i = 0
+    j = 0
+    nr = reset_lines.shape[0]
+    nf = f_lines.shape[0]
+    cur = np.nan
+    for b in range(query.shape[0]):
+        q = query[b]
+        while True:
+            r = reset_lines[i] if i < nr else q + 1
+            f = f_lines[j] if j < nf else q + 1
+            if r > q and f > q:
+                break
+            if r <= f:        # a reset first, so that the F of its line wins
+                cur = 0.0
+                i += 1
+            else:
+                cur = f_vals[j]
+                j += 1
+        feed[b] = cur
+        f_here[b] = j > 0 and f_lines[j - 1] == q
+
+
+@njit(cache=True)
+def _block_lines(n_lines, ax_lines):
+    """Ascending 0-based lines holding an axis word (the motion blocks), from the five axes' lines."""
+    has = np.zeros(n_lines, np.bool_)
+    for lines in ax_lines:
+        for k in range(lines.shape[0]):
+            has[lines[k]] = True
+    m = 0
+    for i in range(n_lines):
+        m += has[i]
+    out = np.empty(m, np.int64)
+    m = 0
+    for i in range(n_lines):
+        if has[i]:
+            out[m] = i
+            m += 1
+    return out
+
+
+@njit(cache=True)
+def _fill_pose(bl, ax_lines, ax_vals, inch, pose):
+    """The end pose of every block: each axis' last word at or before it (NaN before the first).
+
+    ``ax_lines``/``ax_vals``: per axis X Y Z B C, the 0-based lines (ascending,
+    each a line of ``bl``) and values of its words; X, Y, Z words under G20
+    (``inch`` of their block) are converted to mm.
+    """
+    m = bl.shape[0]
+    for c in range(5):
+        lines = ax_lines[c]
+        vals = ax_vals[c]
+        k = 0
+        cur = np.nan
+        for b in range(m):
+            if k < lines.shape[0] and lines[k] == bl[b]:
+                cur = vals[k] * INCH_MM if (c < 3 and inch[b]) else vals[k]
+                k += 1
+            pose[b, c] = cur
+
+
+# G-code table: code*10 -> category, modal group.
+(_G_UNKNOWN, _G0, _G1, _G80, _G4, _G_IN, _G_MM, _G90, _G91, _G93, _G94, _G_IGNORE, _G64,
+ _G_ARC, _G95) = range(15)
+_NG = 10000
+
+
+def _gtable(dialect: str):
+    cat = np.zeros(_NG, np.int8)
+    grp = np.zeros(_NG, np.int8)
+
+    def put(codes, c, g):
+        for code in codes:
+            k = int(round(code * 10))
+            cat[k] = c
+            grp[k] = g
+
+    put([0], _G0, 1)
+    put([1], _G1, 1)
+    put([80], _G80, 1)
+    put([2, 3], _G_ARC, 1)
+    put([4], _G4, 0)
+    put([17, 18, 19, 17.1, 18.1, 19.1], _G_IGNORE, 2)
+    put([90], _G90, 3)
+    put([91], _G91, 3)
+    put([90.1, 91.1], _G_IGNORE, 4)
+    put([93], _G93, 5)
+    put([94], _G94, 5)
+    put([95], _G95, 5)
+    put([20], _G_IN, 6)
+    put([21], _G_MM, 6)
+    put([40], _G_IGNORE, 7)
+    put([49], _G_IGNORE, 8)
+    put([98, 99], _G_IGNORE, 10)
+    put([54], _G_IGNORE, 12)
+    put([61, 61.1], _G_IGNORE, 13)
+    put([64], _G64, 13)
+    if dialect in ("iso", "auto"):
+        put([15], _G_IGNORE, 17)
+        put([50], _G_IGNORE, 11)
+        put([50.1], _G_IGNORE, 22)
+        put([67], _G_IGNORE, 14)
+        put([69], _G_IGNORE, 16)
+    if dialect in ("sinumerik", "auto"):
+        put([70, 700], _G_IN, 6)
+        put([71, 710], _G_MM, 6)
+        put([9], _G_IGNORE, 20)
+        put([60], _G_IGNORE, 13)
+        put([500], _G_IGNORE, 12)
+        put([601, 602, 603], _G_IGNORE, 21)
+        put([641, 642, 643, 644, 645], _G_IGNORE, 13)
+    return cat, grp
+
+
+_GTABLES = {d: _gtable(d) for d in DIALECTS}
+
+_LETTERS = "GMXYZBCFNPSOQ"
+_ALLOWED = np.zeros(128, bool)
+for _ch in _LETTERS:
+    _ALLOWED[ord(_ch)] = True
+_AXES = "XYZBC"
+_ANY_AXIS = "axis"   # column lookup: the first axis word of the line
+
+
+def _num(v: float) -> str:
+    return f"{v:.10g}"
+
+
+class _Errors:
+    """Collects candidate errors; the one on the earliest line is raised."""
+
+    def __init__(self):
+        self.items = []
+
+    def add(self, line0: int, message: str, letter: str | None = None, value: float | None = None):
+        self.items.append((int(line0), len(self.items), message, letter, value))
+
+    def first_of(self, mask, lines, message_of, letters=None, values=None):
+        """Add the first True of ``mask`` (over tokens/blocks in line order)."""
+        if mask.size and mask.any():
+            k = int(np.argmax(mask))
+            self.add(lines[k], message_of(k), None if letters is None else letters(k),
+                     None if values is None else values(k))
+
+
+def _line_text(text: str | bytes, line0: int) -> str:
+    """Line ``line0`` (0-based) of the program; ``text`` may be its ASCII bytes (only this line is
+    decoded)."""
+    nl = b"\n" if isinstance(text, bytes) else "\n"
+    start = 0
+    for _ in range(line0):
+        start = text.find(nl, start) + 1
+        if start == 0:
+            return ""
+    end = text.find(nl, start)
+    line = text[start:] if end < 0 else text[start:end]
+    return line.decode("ascii") if isinstance(line, bytes) else line
+
+
+def _column(tokens, letter, value):
+    if letter is None:
+        return None
+    for tl, tv, tc, _ in tokens:
+        if letter == _ANY_AXIS:
+            if tl in _AXES:
+                return tc
+            continue
+        if tl == letter and (value is None or tv == value or (tv != tv and value != value)):
+            return tc
+    return None
+
+
+def _raise_first(text: str | bytes, path: str, items) -> None:
+    """Raise the InputError of the earliest line; on that line the leftmost word's."""
+    line0 = min(it[0] for it in items)
+    try:
+        tokens, _, _ = scan_line(_line_text(text, line0))
+    except LexError as exc:
+        raise InputError(exc.message, path=path, line=line0 + 1, column=exc.column) from None
+    here = [it for it in items if it[0] == line0]
+    cols = [_column(tokens, it[3], it[4]) for it in here]
+    best = min(range(len(here)), key=lambda q: (cols[q] is None, cols[q] or 0, here[q][1]))
+    raise InputError(here[best][2], path=path, line=line0 + 1, column=cols[best])
+
+
+def _raise_at(text: str | bytes, path: str, line0: int, message: str, letter=None, value=None):
+    """Raise the InputError for line ``line0``, with the column of the word."""
+    _raise_first(text, path, [(line0, 0, message, letter, value)])
+
+
+def parse_nc(text: str | bytes, path: str, *, dialect: str = "auto", laser_on: str = "M3",
+             laser_off: str = "M5") -> NCProgram:
+    """Parse an NC program into its motion blocks.
+
+    Parameters
+    ----------
+    text : str or bytes
+        The program; bytes are UTF-8 (what laserpose writes: read as they
+        are, without a decoded copy; non-ASCII bytes are decoded once to check
+        them, raising ``UnicodeDecodeError`` if they are no UTF-8).
+    path : str
+        File name for messages.
+    dialect : {"auto", "linuxcnc", "iso", "sinumerik"}, optional
+        How ``G4`` dwell words are read and which controller-specific G codes
+        are accepted (see the module notes). Default ``"auto"``.
+    laser_on, laser_off : str, optional
+        The M codes that switch the laser (default ``"M3"``, ``"M5"``).
+
+    Returns
+    -------
+    NCProgram
+
+    Raises
+    ------
+    InputError
+        ``path:line:column: message`` for the first line the program cannot
+        be read at (malformed number, unknown word or G code, G91, a G1 with
+        no feed, ...).
+
+    Examples
+    --------
+    >>> p = parse_nc("G21 G90\\nG0 X1 Y2 Z3 B4 C5\\nG93 G1 X2 F60 (cut)\\nM2\\n", "a.ngc")
+    >>> p.line.tolist(), p.motion.tolist(), p.pose[1].tolist()
+    ([2, 3], [0, 1], [2.0, 2.0, 3.0, 4.0, 5.0])
+    """
+    if dialect not in DIALECTS:
+        raise ValueError(f"dialect must be one of {DIALECTS}, got {dialect!r}")
+    on_code = m_code_number(laser_on, "laser-on")
+    off_code = m_code_number(laser_off, "laser-off")
+    if on_code == off_code:
+        raise InputError(f"laser-on and laser-off codes are the same ({laser_on!r})", key="nc.laser_off")
+    if isinstance(text, (bytes, bytearray)):
+        # The kernel reads the bytes as they are; decoding is only needed to
+        # check UTF-8 (non-ASCII text) and, on an error, for the message.
+        text = bytes(text)
+        buf = np.frombuffer(text, dtype=np.uint8)
+        if not text.isascii():
+            text = text.decode("utf-8")
+    else:
+        buf = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
+    lex = lex_bytes(buf)
+    err_line, err_code = int(lex[-2]), int(lex[-1])
+    if err_code != ERR_NONE:
+        _raise_at(text, path, err_line, "cannot read this line")
+    return _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, *lex[:-2])
+
+
+def lex_bytes(buf: np.ndarray) -> tuple:
+    """Run the tokenizer kernel (see :func:`_lex_kernel` for the returned arrays).
+
+    An ``M2``/``M30`` written with more than 15 significant digits or 22
+    decimals is only known once ``float()`` has read it: then the text is read
+    again up to the end of its line.
+    """
+    lex = _lex_kernel(buf, _POW10, _MANT_MAX)
+    if lex[-1] == ERR_NONE:
+        end = _slow_end(buf, lex)
+        if end is not None:
+            lex = _lex_kernel(buf[:end], _POW10, _MANT_MAX)
+            lex = lex[:8] + (True,) + lex[9:]
+    return lex
+
+
+def _slow_end(buf, lex):
+    """Byte offset of the end of the line of an M2/M30 the kernel could not see (slow number), or None."""
+    tl, tval, tpos, starts, counts = lex[:5]
+    lines_read, ended = lex[7], lex[8]
+    g = slice(int(starts[77]), int(starts[77] + counts[77]))
+    slow = np.flatnonzero(tpos[g] & SLOW)
+    if not len(slow):
+        return None
+    raw = buf.tobytes()
+    for k in slow.tolist():
+        v = _slow_number(raw, int(tval[g][k]))
+        line = int(tl[g][k])
+        if v in (2.0, 30.0) and (line < lines_read - 1 or not ended):
+            end = raw.find(b"\n", int(tval[g][k]))
+            return len(raw) if end < 0 else end
+    return None
+
+
+_DWELL_WANT = {"linuxcnc": "G4 P<seconds>", "iso": "G04 P<milliseconds> or G04 X<seconds>",
+               "sinumerik": "G4 F<seconds>", "auto": "G4 P<seconds> (or Sinumerik G4 F<seconds>)"}
+
+
+def _bad_letter_message(ch: str, v: float) -> str:
+    if ch == "A":
+        return f"A word A{_num(v)}: the machine has no A axis (X Y Z B C only)"
+    if ch in "UVW":
+        return f"{ch} word: the machine has no {ch} axis (X Y Z B C only)"
+    if ch in "IJKR":
+        return f"{ch} word: arcs are not supported (straight G0/G1 moves only)"
+    if ch == "E":
+        return "E word: numbers with exponents are not G-code (write plain decimals)"
+    return f"word {ch}{_num(v)} cannot be interpreted here"
+
+
+def _g_message(c: int, v: float, dialect: str) -> str:
+    w = f"G{_num(v)}"
+    if c == _G91:
+        return f"{w}: incremental distance mode is not supported (only G90 absolute)"
+    if c == _G_ARC:
+        return f"{w}: arcs are not supported (straight G0/G1 moves only)"
+    if c == _G95:
+        return f"{w}: feed per revolution is not supported (G93 or G94)"
+    return f"unknown G code {w}" + ("" if dialect == "auto" else f" (dialect {dialect})")
+
+
+def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, tl, tval, tpos,
+               starts, counts, line_ntok, marker, lines_read, ended) -> NCProgram:
+    """The modal state and motion blocks from the kernel's arrays (vectorized numpy).
+
+    Every check adds its first offending word to an error list; the earliest
+    line (and on it the leftmost word) is raised at the end.
+    """
+    errs = _Errors()
+    nl = int(lines_read)
+
+    def group(ch):
+        c = ord(ch)
+        return slice(int(starts[c]), int(starts[c] + counts[c]))
+
+    # Numbers off the fast path: float() of their text.
+    slow = np.flatnonzero(tpos & SLOW)
+    if len(slow):
+        raw = buf.tobytes()
+        tpos &= SLOW - 1
+        for k in slow.tolist():
+            tval[k] = _slow_number(raw, int(tval[k]))
+        fin = np.isfinite(tval[slow])
+        if not fin.all():
+            k = int(slow[np.argmin(fin)])
+            ch = chr(int(np.searchsorted(starts, k, side="right")) - 1)
+            errs.add(tl[k], f"number out of range in {ch} word", ch)
+
+    for c in np.flatnonzero(counts):
+        ch = chr(c)
+        if not _ALLOWED[c]:
+            g = group(ch)
+            errs.add(tl[g][0], _bad_letter_message(ch, tval[g][0]), ch, tval[g][0])
+
+    lin = {ch: tl[group(ch)] for ch in _LETTERS}
+    val = {ch: tval[group(ch)] for ch in _LETTERS}
+    pos = {ch: tpos[group(ch)] for ch in "NO"}
+
+    for ch in "XYZBCFNPSOQ":
+        li = lin[ch]
+        if len(li) > 1:
+            dup = np.zeros(len(li), bool)
+            dup[1:] = li[1:] == li[:-1]
+            errs.first_of(dup, li, lambda k, ch=ch: f"more than one {ch} word in one block",
+                          lambda k, ch=ch: ch, lambda k, v=val[ch]: v[k])
+    errs.first_of(pos["N"] != 0, lin["N"], lambda k: "block number N must be the first word of its line",
+                  lambda k: "N")
+    errs.first_of((pos["O"] != 0) | (line_ntok[lin["O"]] != 1), lin["O"],
+                  lambda k: "program number O must stand alone on its line", lambda k: "O")
+    errs.first_of(val["S"] < 0, lin["S"], lambda k: "negative S word", lambda k: "S")
+
+    # G codes: category and modal group from the table, by code*10.
+    gcat_t, ggrp_t = _GTABLES[dialect]
+    gl, gv = lin["G"], val["G"]
+    g10 = np.rint(gv * 10.0)
+    gok = (np.abs(gv * 10.0 - g10) < 1e-6) & (g10 >= 0) & (g10 < _NG)
+    gcode = np.where(gok, g10, 0).astype(np.int64)
+    gcat = np.where(gok, gcat_t[gcode], _G_UNKNOWN)
+    ggrp = ggrp_t[gcode]
+    errs.first_of(np.isin(gcat, (_G_UNKNOWN, _G91, _G_ARC, _G95)), gl,
+                  lambda k: _g_message(gcat[k], gv[k], dialect), lambda k: "G", lambda k: gv[k])
+    if len(gl) > 1:
+        same = np.zeros(len(gl), bool)
+        same[1:] = gl[1:] == gl[:-1]
+        same[:-1] |= same[1:]
+        sub = np.flatnonzero(same)
+        if sub.size:
+            key = gl[sub].astype(np.int64) * 64 + ggrp[sub]
+            o = np.argsort(key, kind="stable")
+            d = np.zeros(len(sub), bool)
+            d[1:] = key[o][1:] == key[o][:-1]
+            if d.any():
+                bad = sub[o[d]]
+                k = int(bad[np.argmin(gl[bad])])
+                errs.add(gl[k], f"two G codes of one modal group in one block (G{_num(gv[k])})", "G", gv[k])
+
+    def glines(*cats):
+        sel = np.isin(gcat, cats)
+        return gl[sel], gcat[sel]
+
+    mot_l, mot_c = glines(_G0, _G1, _G80)
+    mot_v = np.select([mot_c == _G0, mot_c == _G1], [0, 1], -1).astype(np.int8)
+    fm_l, fm_c = glines(_G93, _G94)
+    fm_v = np.where(fm_c == _G93, 93, 94).astype(np.int16)
+    un_l, un_c = glines(_G_IN, _G_MM)
+    un_v = un_c == _G_IN
+    dw_l, _ = glines(_G4)
+    g64_l, _ = glines(_G64)
+    is_dw = _line_mask(nl, dw_l)
+    is_g64 = _line_mask(nl, g64_l)
+
+    # M codes.
+    ml_, mv = lin["M"], val["M"]
+    mbad = ~((mv >= 0) & (mv == np.floor(mv)) & (mv < 2 ** 31))
+    errs.first_of(mbad, ml_, lambda k: f"M word M{_num(mv[k])}: not an M code (a non-negative integer)",
+                  lambda k: "M", lambda k: mv[k])
+    mcode = np.where(mbad, -1, mv).astype(np.int64)
+    is_laser = (mcode == on_code) | (mcode == off_code)
+    ll = ml_[is_laser]
+    if len(ll) > 1:
+        d = np.zeros(len(ll), bool)
+        d[1:] = ll[1:] == ll[:-1]
+        errs.first_of(d, ll, lambda k: "laser on and off codes in one block", lambda k: "M")
+    m_pins = np.isin(mcode, (62, 63, 64, 65, 66))
+
+    # P and Q words: only with G4 / G64 (and LinuxCNC's M62-M66 for P).
+    p_ok = is_dw | is_g64 | _line_mask(nl, ml_[m_pins])
+    errs.first_of(~p_ok[lin["P"]], lin["P"], lambda k: "P word without G4 (dwell) or G64 to use it",
+                  lambda k: "P")
+    errs.first_of(~is_g64[lin["Q"]], lin["Q"], lambda k: "Q word without G64 to use it", lambda k: "Q")
+
+    # Dwell: which word gives the time depends on the dialect.
+    fl, xl, pl = lin["F"], lin["X"], lin["P"]
+    f_dwell = np.zeros(len(fl), bool)
+    x_dwell = np.zeros(len(xl), bool)
+    dwell_line = np.zeros(0, np.int64)
+    dwell_letter: list[str] = []
+    dwell_value = np.zeros(0)
+    dwell_s = np.zeros(0)
+    if len(dw_l):
+        p_dw = is_dw[pl]
+        if dialect == "sinumerik":
+            f_dwell = is_dw[fl]
+            if p_dw.any():
+                errs.add(pl[np.argmax(p_dw)], "P word with G4: Sinumerik gives the dwell as G4 F<seconds>", "P")
+        elif dialect == "auto":
+            f_dwell = is_dw[fl] & ~_line_mask(nl, pl)[fl]
+        elif dialect == "iso":
+            x_dwell = is_dw[xl]
+        parts = [(pl[p_dw], val["P"][p_dw], "P"), (fl[f_dwell], val["F"][f_dwell], "F"),
+                 (xl[x_dwell], val["X"][x_dwell], "X")]
+        dline = np.concatenate([q[0] for q in parts])
+        dval = np.concatenate([q[1] for q in parts])
+        dlet = np.concatenate([np.full(len(q[0]), q[2], dtype="U1") for q in parts])
+        o = np.argsort(dline, kind="stable")
+        dline, dval, dlet = dline[o], dval[o], dlet[o]
+        cnt = np.bincount(np.searchsorted(dw_l, dline), minlength=len(dw_l))
+        errs.first_of(cnt == 0, dw_l, lambda k: f"G4 without a dwell time: write {_DWELL_WANT[dialect]}",
+                      lambda k: "G", lambda k: 4.0)
+        errs.first_of(cnt > 1, dw_l, lambda k: "G4 with two dwell words", lambda k: "G", lambda k: 4.0)
+        errs.first_of(dval < 0, dline, lambda k: f"negative dwell time {dlet[k]}{_num(dval[k])}",
+                      lambda k: str(dlet[k]), lambda k: dval[k])
+        dwell_line = dline.astype(np.int64) + 1
+        dwell_letter = [str(x) for x in dlet]
+        dwell_value = dval
+        dwell_s = dval * np.where((dlet == "P") & (dialect == "iso"), 1e-3, 1.0)
+
+    # Feed words (the modal F), without Sinumerik-style dwell F.
+    f_l = fl[~f_dwell]
+    f_v = val["F"][~f_dwell]
+    errs.first_of(f_v < 0, f_l, lambda k: f"negative feed F{_num(f_v[k])}", lambda k: "F",
+                  lambda k: f_v[k])
+
+    # Motion blocks: the lines with an axis word.
+    ax_l = {ch: lin[ch] for ch in _AXES}
+    ax_v = {ch: val[ch] for ch in _AXES}
+    if x_dwell.any():
+        ax_l["X"], ax_v["X"] = xl[~x_dwell], val["X"][~x_dwell]
+    ax_lines = tuple(np.ascontiguousarray(ax_l[ch], np.int32) for ch in _AXES)
+    bl = _block_lines(nl, ax_lines)
+    m = len(bl)
+
+    motion = _modal_at(mot_l, mot_v, bl, -2, np.int8)
+    errs.first_of(motion == -2, bl, lambda k: "axis words with no motion mode: write G0 or G1 first",
+                  lambda k: _ANY_AXIS)
+    errs.first_of(motion == -1, bl, lambda k: "axis words after G80 (motion cancelled): write G0 or G1",
+                  lambda k: _ANY_AXIS)
+    feed_mode = _modal_at(fm_l, fm_v, bl, 94, np.int16)
+    inch = _modal_at(un_l, un_v, bl, False, np.bool_)
+
+    # Modal F: each G93/G94 resets it to 0 (LinuxCNC); an F on the same line wins.
+    feed = np.empty(m)
+    f_here = np.empty(m, np.bool_)
+    _feed_fill(np.ascontiguousarray(fm_l, np.int32), np.ascontiguousarray(f_l, np.int32),
+               np.ascontiguousarray(f_v, np.float64), bl, feed, f_here)
+    g1 = motion == 1
+    inv = feed_mode == 93
+    errs.first_of(g1 & inv & ~f_here, bl,
+                  lambda k: "G1 in inverse-time mode (G93) without an F word: G93 needs F on every G1 block",
+                  lambda k: "G", lambda k: 1.0)
+    errs.first_of(g1 & inv & f_here & (feed == 0), bl,
+                  lambda k: "F0 in inverse-time mode (G93): the move would take forever", lambda k: "F")
+    errs.first_of(g1 & ~inv & ((feed == 0) | np.isnan(feed)), bl,
+                  lambda k: "G1 with zero feed rate: no F word since the program start or the last G93/G94",
+                  lambda k: "G", lambda k: 1.0)
+
+    if errs.items:
+        _raise_first(text, path, errs.items)
+
+    # Poses: modal per axis (forward fill over blocks); inches converted to mm.
+    pose = np.empty((m, 5))
+    _fill_pose(bl, ax_lines, tuple(np.ascontiguousarray(ax_v[ch], np.float64) for ch in _AXES), inch,
+               pose)
+
+    laser = _laser_state(ml_, mcode, on_code, off_code, bl)
+    return NCProgram(
+        path=path, line=bl + 1, motion=motion, feed_mode=feed_mode, feed=feed,
+        pose=pose, laser=np.asarray(laser, bool), marker=marker[bl].view(np.bool_), inch=inch,
+        dwell_line=dwell_line, dwell_letter=dwell_letter, dwell_value=np.asarray(dwell_value, float),
+        dwell_s=np.asarray(dwell_s, float), m_line=ml_.astype(np.int64) + 1, m_code=mcode,
+        n_lines=nl, end_line=nl if ended else 0, dialect=dialect, laser_on=laser_on,
+        laser_off=laser_off)
+
+
+def _line_mask(n_lines: int, lines) -> np.ndarray:
+    out = np.zeros(n_lines, bool)
+    out[lines] = True
+    return out
+
+
+def read_nc(path: str, *, dialect: str = "auto", laser_on: str = "M3", laser_off: str = "M5") -> NCProgram:
+    """Read and parse an NC file (see :func:`parse_nc`).
+
+    Raises
+    ------
+    InputError
+        If the file is missing, unreadable or not UTF-8, or cannot be parsed.
+    """
+    from laserpose.io.files import read_text_file
+    text = read_text_file(path, what="NC program")
+    return parse_nc(text, path, dialect=dialect, laser_on=laser_on, laser_off=laser_off)

@@ -1,0 +1,256 @@
+"""The shared post-processor: program structure, blocks and number formats (SPEC 6, 8).
+
+A dialect only says how comments, dwell, start and end look. Motion blocks
+are formatted in bulk (:mod:`laserpose.io.textfmt`): a million blocks must not
+take a Python loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from laserpose import __version__
+from laserpose.core.energy import CUT
+from laserpose.core.program import Result
+
+
+@dataclass(frozen=True)
+class Dialect:
+    """How one controller family writes the parts that differ."""
+
+    name: str
+    comment_open: str
+    comment_close: str
+    dwell: Callable[[float], str]
+    start: tuple[str, ...] = ()
+    preamble: tuple[str, ...] = ()
+    postamble: tuple[str, ...] = ()
+    end: tuple[str, ...] = ()
+
+    def comment(self, text: str) -> str:
+        """A comment line; parentheses in the text are replaced (no nesting in LinuxCNC)."""
+        text = text.replace("(", "[").replace(")", "]").replace("\n", " ").replace("\r", " ")
+        return f"{self.comment_open}{text}{self.comment_close}"
+
+
+@dataclass(frozen=True)
+class NCOptions:
+    """Choices of one program: rapid style, block numbers, laser codes, dwell, retract."""
+
+    rapid: str = "g1"            # "g1" (G1 at the rapid feed in G93) or "g0"
+    block_numbers: bool = False
+    laser_on: str = "M3"
+    laser_off: str = "M5"
+    pierce_dwell_s: float = 0.0
+    retract_mm: float = 0.0
+    header: tuple[str, ...] = field(default_factory=tuple)
+
+
+POSE_DECIMALS = (4, 4, 4, 5, 5)
+FEED_DECIMALS = 4
+_PREFIXES = [b"G", b" X", b" Y", b" Z", b" B", b" C", b" F"]
+_DECIMALS = [0, *POSE_DECIMALS, FEED_DECIMALS]
+
+
+class _Blocks:
+    """Motion blocks collected as index runs and formatted in one bulk call at the end.
+
+    ``items`` holds the program in order: text lines, ``(start, stop)`` ranges of
+    motion rows, and ``(row, note)`` for a single row with a trailing comment.
+    ``pose`` (n_points, 5) and ``time`` (n_points,) are the result's per-point
+    columns; rows of CL points are gathered from them only in :meth:`text`, into
+    the one array that is formatted (a million rows: no intermediate copies).
+    """
+
+    def __init__(self, pose: tuple, time: np.ndarray):
+        self.items: list = []
+        self._pose = pose
+        self._time = time
+        self._parts: list[tuple] = []   # (g, points or (k, 5) poses, feed: None = 60 / time, or values)
+        self._n = 0
+
+    def line(self, text: str) -> None:
+        self.items.append(text)
+
+    def points(self, g: int, sel: np.ndarray, feed=None) -> None:
+        """Rows ``G<g> X Y Z B C [F]`` of the CL points ``sel``; ``feed`` None: ``F = 60 / time``
+        (G93), NaN: no F word."""
+        self._add(g, np.asarray(sel, dtype=np.int64), feed, len(sel))
+
+    def row(self, g: int, pose, feed: float, note: str | None) -> None:
+        """One row of an explicit pose (5 values), with an optional trailing comment."""
+        self._add(g, np.asarray(pose, dtype=float).reshape(1, 5), feed, 1)
+        if note:
+            start, _ = self.items.pop()
+            self.items.append((start, note))
+
+    def _add(self, g, src, feed, k) -> None:
+        if k == 0:
+            return
+        self._parts.append((g, src, feed))
+        self.items.append((self._n, self._n + k))
+        self._n += k
+
+    def _values(self) -> np.ndarray:
+        """The (n_rows, 7) array ``G X Y Z B C F`` (F NaN: none)."""
+        values = np.empty((self._n, 7))
+        tmp = np.empty(max((len(src) for _, src, _ in self._parts), default=0))
+        r = 0
+        for g, src, feed in self._parts:
+            k = len(src)
+            block = values[r:r + k]
+            block[:, 0] = g
+            if src.ndim == 2:
+                block[:, 1:6] = src
+            else:
+                t = tmp[:k]
+                for a, col in enumerate(self._pose):
+                    np.take(col, src, out=t)
+                    block[:, a + 1] = t
+            if feed is None:
+                np.take(self._time, src, out=tmp[:k])
+                np.divide(60.0, tmp[:k], out=block[:, 6])
+            else:
+                block[:, 6] = feed
+            r += k
+        return values
+
+    def text(self) -> bytes:
+        """The whole program: one bulk format, then views of it between the other lines."""
+        from laserpose.io.textfmt import fixed_lines_masked
+        body = memoryview(b"")
+        ends = np.zeros(1, dtype=np.int64)
+        if self._n:
+            values = self._values()
+            present = np.ones(values.shape, dtype=bool)
+            # (not np.isnan(..., out=present[:, 6]): numpy 2.4 gives wrong values into a strided bool out)
+            present[:, 6] = ~np.isnan(values[:, 6])
+            buf, ends = fixed_lines_masked(_PREFIXES, values, _DECIMALS, present, buffer=True)
+            del values, present
+            body = memoryview(buf)   # slices of a memoryview copy nothing; join copies once
+        pieces: list = []
+        for item in self.items:
+            if isinstance(item, str):
+                pieces.append(item.encode("utf-8") + b"\n")
+            elif isinstance(item[1], str):
+                pieces.append(bytes(body[ends[item[0]]:ends[item[0] + 1] - 1]) + b" "
+                              + item[1].encode("utf-8") + b"\n")
+            else:
+                pieces.append(body[ends[item[0]]:ends[item[1]]])
+        return b"".join(pieces)
+
+
+def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
+    """The NC program of a result, as bytes.
+
+    G0 to the pose of point 0, laser on (and pierce dwell), G93, then one
+    ``G1 X Y Z B C F`` block per later point with ``F = 60 / t_s`` (block time
+    t_s in s, SPEC 6), repeated points without a block; between contours:
+    laser off, retract, rapid blocks through the via points, approach, laser
+    on (SPEC 8). X, Y, Z with 4 decimals, B and C with 5, F with 4. All
+    motion blocks are formatted in one bulk call.
+    """
+    cl = res.cl
+    m = res.machine
+    c = dialect.comment
+    out = _Blocks((res.X, res.Y, res.Z, res.B, res.C), res.time)
+    for text in dialect.start:
+        out.line(text)
+    out.line(c(f"laserpose {__version__}: machine {m.name}, method {res.method}, kinetic {res.mode}"))
+    out.line(c(f"CL data {cl.path}: {cl.n} points, {len(cl.labels)} contours"))
+    out.line(c(f"total energy {res.energy.sum():.6f} J, cycle time {res.time.sum():.6f} s, "
+               f"feed {m.feed_mm_min:g} mm/min, G93 inverse time"))
+    for h in opts.header:
+        out.line(c(h))
+    for text in dialect.preamble:
+        out.line(text)
+
+    nop = res.plan.node_of_point
+    # A repeat of a contour's first point shares that node's arriving kind but is no rapid move.
+    kind = np.where(res.repeat, CUT, res.plan.kind[nop])
+    keep = ~res.repeat
+    keep[0] = False
+    r = opts.retract_mm
+    rapid_s = m.rapid_mm_min / 60.0   # mm/s
+    axis = cl.axis
+    g_rapid = 0 if opts.rapid == "g0" else 1
+
+    def pose(p, lift=0.0):
+        """The pose of point p, X/Y/Z moved ``lift`` mm along its tool axis (retract, approach)."""
+        v = np.array([res.X[p], res.Y[p], res.Z[p], res.B[p], res.C[p]])
+        if lift:
+            v[:3] += lift * axis[p]
+        return v
+
+    def rapid_block(p_pose, t, note):
+        out.row(g_rapid, p_pose, np.nan if g_rapid == 0 else 60.0 / t, c(note) if note else None)
+
+    def laser_on():
+        out.line(opts.laser_on)
+        if opts.pierce_dwell_s > 0:
+            out.line(dialect.dwell(opts.pierce_dwell_s))
+
+    out.line(c(f"start: point 0, contour {cl.labels[cl.contour[0]]!r}" if cl.contour[0] >= 0
+               else "start: via point"))
+    out.points(0, np.zeros(1, dtype=np.int64), np.nan)
+    laser = cl.contour[0] >= 0
+    if laser:
+        laser_on()
+    out.line("G93")
+    n = cl.n
+    # Runs of cutting segments, and the rapid moves between them.
+    starts = np.flatnonzero(kind[1:] != CUT) + 1
+    p = 1
+    for q in list(starts) + [n]:
+        if q > p:   # cutting blocks p .. q-1
+            out.points(1, np.flatnonzero(keep[p:q]) + p)
+        if q == n:
+            break
+        # A rapid move into point q (laser off; retract / approach around contours).
+        if laser:
+            out.line(opts.laser_off)
+            laser = False
+        prev = q - 1
+        if r > 0 and cl.contour[prev] >= 0:
+            rapid_block(pose(prev, r), r / rapid_s, "retract")
+        t = res.time[q] - (res.plan.extra_time[nop[q]] if r > 0 else 0.0)
+        approach = r > 0 and cl.contour[q] >= 0
+        if t > 0:
+            if approach:
+                rapid_block(pose(q, r), t, "approach start")
+            else:
+                rapid_block(pose(q), t, "")
+        if approach:
+            rapid_block(pose(q), r / rapid_s, "")
+        if cl.contour[q] >= 0:
+            out.line(c(f"contour {cl.labels[cl.contour[q]]!r}"))
+            laser_on()
+            laser = True
+        p = q + 1
+    if laser:
+        out.line(opts.laser_off)
+    for text in (*dialect.postamble, *dialect.end):
+        out.line(text)
+    text = out.text()
+    if opts.block_numbers:
+        text = b"\n".join(_number(text[:-1].split(b"\n"), dialect)) + b"\n"
+    return text
+
+
+def _number(lines: list[bytes], dialect: Dialect) -> list[bytes]:
+    """``N10``, ``N20``, ... before every line but comments and the start/end lines."""
+    skip = {t.encode() for t in (*dialect.start, *dialect.end)}
+    opener = dialect.comment_open.encode()
+    numbered = []
+    k = 10
+    for line in lines:
+        if line in skip or line.startswith(opener):
+            numbered.append(line)
+        else:
+            numbered.append(b"N%d %s" % (k, line))
+            k += 10
+    return numbered
+

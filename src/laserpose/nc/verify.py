@@ -1,0 +1,584 @@
+"""``laserpose verify``: replay an NC program against its CL data (SPEC 2, 3, 6, 8).
+
+Every motion block's end pose goes through forward kinematics (eq 5, 6,
+:func:`laserpose.core.kinematics.forward`); the tip and tool axis are compared with
+the CL point the block should reach, every pose is checked against the
+machine limits, the laser state against the contours, and each block is
+timed as a controller would run it.
+
+Matching blocks to CL points
+----------------------------
+Blocks are matched in order. Blocks whose comment holds ``retract`` or
+``approach`` (laserpose's retract and approach-start moves) match no CL
+point. The first other block (normally the ``G0`` to point 0) matches CL
+point 0, each later one the next CL point. A CL point identical to the one
+before it (all six values) may have no block (SPEC 6 writes none): when the
+block does not match such a repeat, the repeats are skipped and the block
+is matched to the point after them. Blocks left over when the CL points are
+used up, and CL points (other than repeats) left without a block, are
+problems.
+
+Laser
+-----
+A block matched to CL point p arrives from point p-1 (a skipped repeat is
+the same point). It is a cutting block when p-1 and p belong to the same
+contour (contour >= 0): the laser must be on. Every other block -- the first
+one, moves between contours or through via points, retract and approach
+blocks -- must have the laser off.
+
+Block times
+-----------
+* ``G1`` in ``G93``: ``60 / F`` s.
+* ``G1`` in ``G94`` (LinuxCNC's rule): the X/Y/Z distance / F when X, Y or Z
+  moves (F in mm/min, or inch/min under ``G20``), else the rotary distance
+  ``sqrt(dB^2 + dC^2)`` (degrees) / F (deg/min); 0 if nothing moves.
+* ``G0``: ``L / F_rapid`` with L the eq-12 length of the move (tip path in m
+  from forward kinematics, plus ``k_dl`` times the B/C change in rad) and
+  ``F_rapid = machine.rapid_si`` (m/s).
+* The first block starts from an unknown position: a ``G93`` ``G1`` takes its
+  ``60 / F``, anything else is not timed (0).
+Dwell (``G4``) is reported apart (:attr:`VerifyReport.dwell_time_s`), as the
+summary JSON does (SPEC 8).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL
+from laserpose.core.model import CLData
+from laserpose.errors import InputError, VerifyError
+from laserpose.machine import Machine
+from laserpose.nc.parser import NCProgram, read_nc
+
+#: At most this many problems of one kind are listed; the rest are counted.
+MAX_LISTED = 20
+#: Slack on both tolerances (mm, deg) for floating-point rounding: a singular
+#: pose off its CL axis by exactly singular_tol_deg must pass tol_deg = singular_tol_deg.
+SLACK = 1e-9
+
+MARKER, EXTRA = -1, -2
+
+
+@dataclass
+class VerifyReport:
+    """What :func:`verify_program` found.
+
+    Attributes
+    ----------
+    ok : bool
+        Every matched block within both tolerances (plus ``SLACK``), every pose inside every
+        limit, as many blocks as the CL points need, laser states right, no
+        block with an unknown axis.
+    problems : list of str
+        One line each, ordered by NC line (first offending blocks first),
+        each naming the NC line. At most ``MAX_LISTED`` of one kind are
+        spelled out; a last line counts the others.
+    max_tip_mm : float
+        Largest distance between a block's tip and its CL point, mm.
+    max_axis_deg : float
+        Largest angle between a block's tool axis and its CL axis, degrees.
+    block_times : ndarray, shape (n_blocks,)
+        Time of every motion block, s.
+    total_time_s : float
+        Sum of ``block_times`` (dwell excluded).
+    n_blocks : int
+        Motion blocks in the program.
+    n_points : int
+        CL points.
+    n_needed : int
+        Blocks the CL points need: points that are not repeats of the one
+        before, plus the retract/approach blocks found.
+    match : ndarray of int64, shape (n_blocks,)
+        CL point of every block; -1 for a retract/approach block, -2 for a
+        block left over.
+    tip_mm, axis_deg : ndarray, shape (n_blocks,)
+        Deviation of every matched block (NaN for the others).
+    out_of_limits : ndarray of int64
+        Blocks (indices) whose pose is outside a machine limit.
+    laser_wrong : ndarray of int64
+        Blocks (indices) with the wrong laser state.
+    dwell_time_s : float
+        Sum of the program's dwells, s.
+    tol_mm, tol_deg : float
+        The tolerances used.
+    program, cl_path, machine : str
+        Names, for :meth:`format`.
+    """
+
+    ok: bool
+    problems: list[str]
+    max_tip_mm: float
+    max_axis_deg: float
+    block_times: np.ndarray
+    total_time_s: float
+    n_blocks: int
+    n_points: int = 0
+    n_needed: int = 0
+    match: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    tip_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    axis_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    out_of_limits: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    laser_wrong: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    dwell_time_s: float = 0.0
+    tol_mm: float = 0.001
+    tol_deg: float = 0.001
+    program: str = ""
+    cl_path: str = ""
+    machine: str = ""
+
+    def format(self, max_problems: int = 10) -> str:
+        """A short human-readable report.
+
+        Parameters
+        ----------
+        max_problems : int, optional
+            Problems listed at most (default 10).
+
+        Returns
+        -------
+        str
+            Several lines, no trailing newline.
+        """
+        markers = int(np.sum(self.match == MARKER)) if len(self.match) else 0
+        head = f"{self.program}: {self.n_blocks} motion blocks"
+        if markers:
+            head += f" ({markers} retract/approach)"
+        head += f" against {self.n_points} CL points of {self.cl_path}, machine {self.machine}"
+        lines = [
+            head,
+            f"  max tip deviation   {self.max_tip_mm:.6f} mm   (tolerance {self.tol_mm:g} mm)",
+            f"  max axis deviation  {self.max_axis_deg:.6f} deg  (tolerance {self.tol_deg:g} deg)",
+            f"  time                {self.total_time_s:.6f} s in motion blocks"
+            + (f", {self.dwell_time_s:.6f} s dwell" if self.dwell_time_s else ""),
+        ]
+        if self.ok:
+            lines.append("  OK")
+        else:
+            n = len(self.problems)
+            lines.append(f"  FAILED: {n} problem{'s' if n != 1 else ''}")
+            lines += [f"  - {p}" for p in self.problems[:max_problems]]
+            if n > max_problems:
+                lines.append(f"  - ... and {n - max_problems} more")
+        return "\n".join(lines)
+
+    def summary_line(self) -> str:
+        """One line: OK with the largest deviations, or the number of problems and the first one."""
+        if self.ok:
+            return (f"{self.program}: OK: {self.n_blocks} motion blocks reach the {self.n_points} CL points "
+                    f"of {self.cl_path} (max tip deviation {self.max_tip_mm:.6f} mm, max axis deviation "
+                    f"{self.max_axis_deg:.6f} deg), time {self.total_time_s:.6f} s")
+        n = len(self.problems)
+        return f"{self.program}: {n} problem{'s' if n != 1 else ''}; first: {self.problems[0]}"
+
+    def check(self) -> "VerifyReport":
+        """Raise :class:`VerifyError` (exit 3) with :meth:`summary_line` if not ``ok``; else return self.
+
+        The message is one line (the CLI prints one line per error); print
+        :meth:`format` for the whole report.
+        """
+        if not self.ok:
+            raise VerifyError(self.summary_line())
+        return self
+
+
+# Flag bits of a block (``_replay_kernel``): unknown axis a is bit a, axis a
+# outside its limit bit 5 + a; then out of tolerance, laser off while
+# cutting, laser on while not cutting.
+_UNKNOWN = 0x1F
+_LIMIT_SHIFT = 5
+_LIMIT = 0x1F << _LIMIT_SHIFT
+_OFF = 1 << 10
+_CUT_OFF = 1 << 11
+_MOVE_ON = 1 << 12
+
+
+@njit(cache=True, error_model="numpy")
+def _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p):
+    """Tip distance (mm) and axis angle (deg, atan2(|a x c|, a . c)) of a block against CL point p."""
+    dx = tx - xyz[p, 0]
+    dy = ty - xyz[p, 1]
+    dz = tz - xyz[p, 2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    c0, c1, c2 = caxis[p, 0], caxis[p, 1], caxis[p, 2]
+    x0 = a1 * c2 - a2 * c1
+    x1 = a2 * c0 - a0 * c2
+    x2 = a0 * c1 - a1 * c0
+    ang = math.degrees(math.atan2(math.sqrt(x0 * x0 + x1 * x1 + x2 * x2), a0 * c0 + a1 * c1 + a2 * c2))
+    return d, ang
+
+
+@njit(cache=True, error_model="numpy")
+def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxis, contour, l1, l2,
+                   lim, tol_mm, tol_deg, k_dl, rapid):
+    """One pass over the blocks: kinematics, matching, deviations, limits, laser and times.
+
+    Parameters
+    ----------
+    pose : ndarray, shape (m, 5)
+        End poses X, Y, Z (mm), B, C (deg).
+    motion, feed_mode, feed, inch, marker, laser : ndarray, shape (m,)
+        As :class:`laserpose.nc.parser.NCProgram` (laser for the machine's codes).
+    xyz, caxis : ndarray, shape (n, 3)
+        CL tips (mm) and unit axes.
+    contour : ndarray of int64, shape (n,)
+    l1, l2 : float
+        Head offsets, mm (eq 5, 6).
+    lim : ndarray, shape (5, 2)
+        Lowest and highest allowed value per axis, tolerance included: mm for
+        X, Y, Z, rad for B, C.
+    tol_mm, tol_deg : float
+        Tolerances, ``SLACK`` included.
+    k_dl, rapid : float
+        Eq-12 rotary length factor (m/rad) and rapid feed (m/s).
+
+    Returns
+    -------
+    match : ndarray of int64, shape (m,)
+    tip_dev, axis_dev : ndarray, shape (m,)
+        mm and deg; NaN for blocks without a CL point.
+    times : ndarray, shape (m,)
+        s.
+    flags : ndarray of uint16, shape (m,)
+        ``_UNKNOWN``, ``_LIMIT``, ``_OFF``, ``_CUT_OFF``, ``_MOVE_ON`` bits.
+    repeat : ndarray of bool, shape (n,)
+        CL points equal (all six values) to the one before.
+    p_end : int
+        First CL point no block reached.
+    any_flags : int
+        OR of all flags.
+    max_tip, max_axis : float
+        Largest finite deviations of the matched blocks (0 if none).
+    n_marker, n_extra, first_extra : int
+        Retract/approach blocks, blocks left over and the first of them (-1).
+    """
+    m = pose.shape[0]
+    n = xyz.shape[0]
+    repeat = np.zeros(n, np.bool_)
+    for q in range(1, n):
+        repeat[q] = (xyz[q, 0] == xyz[q - 1, 0] and xyz[q, 1] == xyz[q - 1, 1] and xyz[q, 2] == xyz[q - 1, 2]
+                     and caxis[q, 0] == caxis[q - 1, 0] and caxis[q, 1] == caxis[q - 1, 1]
+                     and caxis[q, 2] == caxis[q - 1, 2])
+    match = np.empty(m, np.int64)
+    tip_dev = np.empty(m)
+    axis_dev = np.empty(m)
+    times = np.empty(m)
+    flags = np.zeros(m, np.uint16)
+    any_flags = 0
+    max_tip = 0.0
+    max_axis = 0.0
+    n_marker = 0
+    n_extra = 0
+    first_extra = -1
+    kk = k_dl * k_dl
+    p = 0
+    # previous pose and tip (for the block times)
+    px = py = pz = pb = pc = 0.0
+    ptx = pty = ptz = 0.0
+    for b in range(m):
+        x, y, z, bd, cd = pose[b, 0], pose[b, 1], pose[b, 2], pose[b, 3], pose[b, 4]
+        br = math.radians(bd)
+        cr = math.radians(cd)
+        # eq 5, 6 in the operation order of kinematics.forward
+        sb, cb, sc, cc = math.sin(br), math.cos(br), math.sin(cr), math.cos(cr)
+        tx = x - l2 * sb * cc - l1 * sc
+        ty = y - l2 * sb * sc + l1 * cc
+        tz = z - l2 * cb
+        a0, a1, a2 = sb * cc, sb * sc, cb
+        f = 0
+        for a in range(5):
+            if math.isnan(pose[b, a]):
+                f |= 1 << a
+        v = (x, y, z, br, cr)
+        for a in range(5):
+            if v[a] < lim[a, 0] or v[a] > lim[a, 1]:
+                f |= 1 << (_LIMIT_SHIFT + a)
+
+        # matching (see the module notes)
+        if marker[b]:
+            mb = -1
+            n_marker += 1
+        elif p >= n:
+            mb = -2
+            n_extra += 1
+            if first_extra < 0:
+                first_extra = b
+        else:
+            if repeat[p]:
+                d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p)
+                if not (d <= tol_mm and ang <= tol_deg):
+                    q = p
+                    while q < n and repeat[q]:
+                        q += 1
+                    if q < n:
+                        p = q
+            mb = p
+            p += 1
+        match[b] = mb
+        cutting = False
+        if mb >= 0:
+            d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, mb)
+            tip_dev[b] = d
+            axis_dev[b] = ang
+            if math.isfinite(d) and d > max_tip:
+                max_tip = d
+            if math.isfinite(ang) and ang > max_axis:
+                max_axis = ang
+            if (f & _UNKNOWN) == 0 and not (d <= tol_mm and ang <= tol_deg):
+                f |= _OFF
+            k = contour[mb]
+            cutting = mb > 0 and contour[mb - 1] == k and k >= 0
+        else:
+            tip_dev[b] = np.nan
+            axis_dev[b] = np.nan
+        if mb != -2:
+            if cutting and not laser[b]:
+                f |= _CUT_OFF
+            elif not cutting and laser[b]:
+                f |= _MOVE_ON
+        flags[b] = f
+        any_flags |= f
+
+        # block time (module notes); the first block has no move before it
+        if b == 0:
+            dx = dy = dz = db = dc = 0.0
+            dtip = 0.0
+        else:
+            dx, dy, dz, db, dc = x - px, y - py, z - pz, bd - pb, cd - pc
+            qx = (tx - ptx) / 1000.0
+            qy = (ty - pty) / 1000.0
+            qz = (tz - ptz) / 1000.0
+            dtip = qx * qx + qy * qy + qz * qz
+        dxyz = math.sqrt(dx * dx + dy * dy + dz * dz)
+        drot = math.hypot(db, dc)
+        g1 = motion[b] == 1
+        inv = feed_mode[b] == 93
+        if g1 and inv:
+            t = 60.0 / feed[b]
+        elif g1:
+            if dxyz == 0 and drot == 0:
+                t = 0.0
+            elif dx != 0 or dy != 0 or dz != 0:
+                t = 60.0 * dxyz / (feed[b] * (25.4 if inch[b] else 1.0))
+            else:
+                t = 60.0 * drot / feed[b]
+        else:
+            r = math.radians(drot)
+            t = math.sqrt(dtip + kk * (r * r)) / rapid
+        if (b == 0 and not (g1 and inv)) or not math.isfinite(t):
+            t = 0.0
+        times[b] = t
+        px, py, pz, pb, pc = x, y, z, bd, cd
+        ptx, pty, ptz = tx, ty, tz
+    return (match, tip_dev, axis_dev, times, flags, repeat, p, any_flags, max_tip, max_axis, n_marker,
+            n_extra, first_extra)
+
+
+def _check_tolerances(tol_mm, tol_deg, machine: Machine):
+    for name, v in (("--tol-mm", tol_mm), ("--tol-deg", tol_deg)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise InputError(f"{name} must be a number, got {v!r}")
+        if not math.isfinite(v) or v < 0:
+            raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
+    if tol_deg < machine.singular_tol_deg:
+        raise InputError(f"--tol-deg {tol_deg:g} is below the machine's singular_tol_deg "
+                         f"{machine.singular_tol_deg:g} deg: the pose of a vertical tool axis may "
+                         f"differ from its CL axis by that much (SPEC 2)")
+
+
+class _Problems:
+    """Problems by kind, each with its NC line; at most MAX_LISTED of a kind are spelled out."""
+
+    def __init__(self):
+        self.items: list[tuple[int, int, str]] = []
+
+    def add_many(self, lines, texts_of, kind: str):
+        """``lines``: NC line of each offending block, ascending; ``texts_of(k)`` the text of the k-th."""
+        lines = np.asarray(lines)
+        n = len(lines)
+        for k in range(min(n, MAX_LISTED)):
+            self.items.append((int(lines[k]), len(self.items), texts_of(k)))
+        if n > MAX_LISTED:
+            self.items.append((int(lines[MAX_LISTED]), len(self.items),
+                               f"line {int(lines[MAX_LISTED])} and after: {n - MAX_LISTED} more {kind}"))
+
+    def add(self, line: int, text: str):
+        self.items.append((int(line), len(self.items), text))
+
+    def sorted(self) -> list[str]:
+        return [t for _, _, t in sorted(self.items)]
+
+
+def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 0.001,
+                   tol_deg: float = 0.001) -> VerifyReport:
+    """Replay an NC program against CL data and a machine.
+
+    Parameters
+    ----------
+    nc : NCProgram
+        The parsed program (:func:`laserpose.nc.parser.parse_nc`).
+    cl : CLData
+        The CL points the program should reach, in order.
+    machine : Machine
+        Head offsets L1, L2, limits, rapid feed, k_dl and the laser codes
+        (``machine.nc.laser_on``/``laser_off``; the program's laser state is
+        recomputed with them).
+    tol_mm : float, optional
+        Largest tip deviation allowed, mm (default 0.001).
+    tol_deg : float, optional
+        Largest tool-axis deviation allowed, degrees (default 0.001); at
+        least ``machine.singular_tol_deg``.
+
+    Returns
+    -------
+    VerifyReport
+
+    Raises
+    ------
+    InputError
+        For a tolerance that is not a finite number >= 0, or ``tol_deg``
+        below ``machine.singular_tol_deg``, or laser codes that are no M codes.
+    """
+    _check_tolerances(tol_mm, tol_deg, machine)
+    tol_mm, tol_deg = float(tol_mm), float(tol_deg)
+    m = nc.n_blocks
+    n = cl.n
+    pose = np.ascontiguousarray(np.asarray(nc.pose, float).reshape(m, 5))
+    line = np.asarray(nc.line, np.int64)
+    probs = _Problems()
+    cl_where = lambda p: f"CL point {p} ({cl.path}:{int(cl.lines[p])})"  # noqa: E731
+
+    # Machine limits (inclusive; 1e-6 mm, 1e-9 rad).
+    limits = (machine.x_mm, machine.y_mm, machine.z_mm)
+    all_lims = limits + (machine.b_deg, machine.c_deg)
+    lim = np.array([(lo - TRAVEL_TOL, hi + TRAVEL_TOL) for lo, hi in limits]
+                   + [(math.radians(lo) - ANGLE_TOL, math.radians(hi) + ANGLE_TOL)
+                      for lo, hi in (machine.b_deg, machine.c_deg)], float)
+    laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
+    contour = np.asarray(cl.contour, np.int64)
+    (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
+     n_extra, first_extra) = _replay_kernel(
+        pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
+        np.asarray(nc.feed, float), np.asarray(nc.inch, bool), np.asarray(nc.marker, bool), laser,
+        np.ascontiguousarray(np.asarray(cl.xyz, float).reshape(n, 3)),
+        np.ascontiguousarray(np.asarray(cl.axis, float).reshape(n, 3)), contour,
+        float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK,
+        float(machine.k_dl_si), float(machine.rapid_si))
+
+    def blocks(mask):
+        # only offending programs pay for a search of the flags
+        return np.flatnonzero(flags & mask) if any_flags & mask else np.zeros(0, np.int64)
+
+    unk_blocks = blocks(_UNKNOWN)
+    probs.add_many(line[unk_blocks], lambda k: (
+        f"line {line[unk_blocks[k]]}: "
+        + ", ".join("XYZBC"[a] for a in range(5) if flags[unk_blocks[k]] >> a & 1)
+        + " not known yet (no word for it before this block)"), "blocks with an unknown axis")
+
+    off = blocks(_OFF)
+    probs.add_many(line[off], lambda k: (
+        f"line {line[off[k]]}: tip {tip_dev[off[k]]:.6f} mm and tool axis {axis_dev[off[k]]:.6f} deg "
+        f"from {cl_where(int(match[off[k]]))} (tolerance {tol_mm:g} mm, {tol_deg:g} deg)"),
+        "blocks out of tolerance")
+
+    # Block count.
+    if n_extra:
+        k = n_extra
+        probs.add(line[first_extra], f"line {line[first_extra]}: {k} motion block{'s' if k != 1 else ''} "
+                  f"from here on {'match' if k != 1 else 'matches'} no CL point (the CL data has {n} points)")
+    missing = np.flatnonzero(~repeat[p_end:]) + p_end if p_end < n else np.zeros(0, np.int64)
+    if missing.size:
+        last = int(line[-1]) if m else 0
+        where = f"after line {last}" if m else "the program has no motion block"
+        k = missing.size
+        probs.add(last, f"{where}: {k} CL point{'s have' if k != 1 else ' has'} no motion block "
+                        f"(the first: {cl_where(int(missing[0]))})")
+    n_needed = int(n - int(np.count_nonzero(repeat)) + n_marker)
+
+    out_blocks = blocks(_LIMIT)
+
+    def lim_text(k):
+        b = out_blocks[k]
+        parts = []
+        for a in range(5):
+            if flags[b] >> (_LIMIT_SHIFT + a) & 1:
+                unit, dec = ("mm", 4) if a < 3 else ("deg", 5)
+                lo, hi = all_lims[a]
+                parts.append(f"{'XYZBC'[a]} {pose[b, a]:.{dec}f} {unit} outside [{lo:g}, {hi:g}]")
+        return f"line {line[b]}: " + ", ".join(parts)
+
+    probs.add_many(line[out_blocks], lim_text, "blocks outside a machine limit")
+
+    # Laser state per contour.
+    cut_off = blocks(_CUT_OFF)
+    move_on = blocks(_MOVE_ON)
+    laser_wrong = blocks(_CUT_OFF | _MOVE_ON)
+    if cut_off.size:
+        k_of = contour[match[cut_off]]
+        for k in np.unique(k_of):
+            sel = cut_off[k_of == k]
+            probs.add(line[sel[0]], f"line {line[sel[0]]}: laser off on {sel.size} cutting block"
+                      f"{'s' if sel.size != 1 else ''} of contour {cl.labels[k]!r} "
+                      f"(first at {cl_where(int(match[sel[0]]))}; laser on is {machine.nc.laser_on})")
+
+    def on_text(k):
+        b = move_on[k]
+        if match[b] == MARKER:
+            what = "a retract/approach block"
+        elif match[b] == 0 or b == 0:
+            what = "the first move (to the start point)"
+        else:
+            p = int(match[b])
+            what = ("a move through a via point" if contour[p] < 0 or contour[p - 1] < 0
+                    else "a move between contours")
+            what += f" (to {cl_where(p)})"
+        return f"line {line[b]}: laser on during {what}; laser off is {machine.nc.laser_off}"
+
+    probs.add_many(line[move_on], on_text, "moves with the laser on")
+
+    problems = probs.sorted()
+    return VerifyReport(
+        ok=not problems, problems=problems, max_tip_mm=float(max_tip), max_axis_deg=float(max_axis),
+        block_times=times, total_time_s=float(times.sum()), n_blocks=m, n_points=n,
+        n_needed=n_needed, match=match, tip_mm=tip_dev, axis_deg=axis_dev,
+        out_of_limits=out_blocks.astype(np.int64), laser_wrong=laser_wrong.astype(np.int64),
+        dwell_time_s=nc.dwell_time_s, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
+        cl_path=cl.path, machine=machine.name)
+
+
+def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float = 0.001,
+                tol_deg: float = 0.001, dialect: str | None = None) -> VerifyReport:
+    """Read an NC file and verify it (what ``laserpose verify PROGRAM CL_FILE`` runs).
+
+    Parameters
+    ----------
+    program_path : str
+        The NC program.
+    cl : CLData
+        The CL data (read by the caller, e.g. :func:`laserpose.io.readers.read_cl`).
+    machine : Machine
+        The machine; its ``[nc]`` dialect and laser codes are used to read the
+        program.
+    tol_mm, tol_deg : float, optional
+        Tolerances (see :func:`verify_program`).
+    dialect : str, optional
+        Overrides the machine's dialect (``"auto"``, ``"linuxcnc"``, ``"iso"``,
+        ``"sinumerik"``).
+
+    Returns
+    -------
+    VerifyReport
+
+    Raises
+    ------
+    InputError
+        For a missing or unreadable program, a parse error or a bad tolerance.
+    """
+    _check_tolerances(tol_mm, tol_deg, machine)
+    nc = read_nc(program_path, dialect=dialect or machine.nc.dialect, laser_on=machine.nc.laser_on,
+                 laser_off=machine.nc.laser_off)
+    return verify_program(nc, cl, machine, tol_mm, tol_deg)
