@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from ref_tracking import track_ref
 
 from laserpose.core.tracking import CLOSED_FORM, END_SINGULAR, U_ONE, track, track_ends
-from ref_tracking import track_ref
 
 TOL = math.radians(0.001)
 
@@ -112,7 +112,7 @@ def test_track_ends_batch():
     b0s = np.array([r[2] for r in rows])
     c0s = np.array([r[3] for r in rows])
     ce = np.array([r[4] for r in rows])
-    b1, c1, cr, fl = track_ends(a0s, a1s, b0s, c0s, TOL, ce)
+    b1, c1, cr, _ = track_ends(a0s, a1s, b0s, c0s, TOL, ce)
     for k, r in enumerate(rows):
         ref, c_reg_ref, _ = track_ref(tuple(r[0]), tuple(r[1]), r[2], r[3], TOL, r[4])
         assert b1[k] == pytest.approx(ref[-1][1], abs=1e-12)
@@ -128,7 +128,7 @@ def test_pole_pass_follows_c():
     a1 = _unit([-math.sin(t), math.sin(off), math.cos(t)])
     b0 = math.atan2(math.hypot(a0[0], a0[1]), a0[2])
     c0 = math.atan2(a0[1], a0[0])
-    ku, kb, kc, b1, c1, _, _ = _knots(a0, a1, b0, c0, math.nan)
+    ku, kb, kc, _, c1, _, _ = _knots(a0, a1, b0, c0, math.nan)
     assert np.all(kb > 0)
     assert math.degrees(c1 - c0) == pytest.approx(180.0 - 2 * math.degrees(math.atan2(math.sin(off), math.sin(t))),
                                                   abs=0.01)

@@ -160,11 +160,10 @@ def track(a0, a1, b0, c0, singular_tol, c_end, ku, kb, kc):
                 flags |= JUMP
                 break
             h >>= 1
-        if not sing and sing_prev:
+        if not sing and sing_prev and cap > 0:
             # The singular stretch after the anchor: C linear in u from the anchor to this pose.
-            if cap > 0:
-                for k in range(ra_n + 1, min(n, cap)):
-                    kc[k] = ra_c + (nc - ra_c) * ((ku[k] - ra_u) / (nxt - ra_u))
+            for k in range(ra_n + 1, min(n, cap)):
+                kc[k] = ra_c + (nc - ra_c) * ((ku[k] - ra_u) / (nxt - ra_u))
         if cap > n:
             ku[n] = nxt
             kb[n] = nb
