@@ -8,11 +8,17 @@ import numpy as np
 import pytest
 import reference as ref
 
-from laserpose.core.energy import CUT, RAPID, Dynamics, evaluate, kappa, segment_terms
+from laserpose.core.energy import CUT, KINETIC_MODES, RAPID, Dynamics, evaluate, kappa, mode_code, segment
 from laserpose.core.model import CLData
 from laserpose.core.program import build_plan, optimize, result_of
 
 MODES = ("absolute", "positive", "signed")
+
+
+def segment_terms(d2, db, dc, feed, dyn: Dynamics) -> dict:
+    """The compiled eq 12-20 helper of the core, its values by name (``t`` = L / F)."""
+    L, wb, wc, E, Wf, ok = segment(float(d2), float(db), float(dc), float(feed), *dyn.vector().tolist())
+    return {"L": L, "t": L / feed, "wb": wb, "wc": wc, "E": E, "Wf": Wf, "feasible": ok}
 
 
 def deg_speeds(machine, b0, c0, b1, c1, d2=0.0):
@@ -68,12 +74,12 @@ def test_segment_terms_match_reference(esamo, weak, heavy, rng):
         d2 = rng.uniform(0, 0.01, n) * (rng.random(n) < 0.8)
         db = rng.normal(0, 0.5, n) * (rng.random(n) < 0.7)
         dc = rng.normal(0, 2.0, n) * (rng.random(n) < 0.7)
-        s = segment_terms(d2, db, dc, m.feed_si, Dynamics.of(m))
         for q in range(n):
+            s = segment_terms(d2[q], db[q], dc[q], m.feed_si, Dynamics.of(m))
             r = ref.segment(d2[q], db[q], dc[q], d.F, d)
             for key in ("L", "t", "wb", "wc", "E", "Wf"):
-                assert float(s[key][q]) == pytest.approx(r[key], rel=1e-12, abs=1e-15), key
-            assert bool(s["feasible"][q]) == r["feasible"]
+                assert float(s[key]) == pytest.approx(r[key], rel=1e-12, abs=1e-15), key
+            assert bool(s["feasible"]) == r["feasible"]
 
 
 def test_infeasible_segments_are_flagged(weak):
@@ -103,12 +109,31 @@ def test_zero_length_segment_is_zero(esamo):
 
 
 def test_kappa():
-    de = np.array([-2.0, 0.0, 3.0])
-    np.testing.assert_array_equal(kappa(de, "absolute"), [2.0, 0.0, 3.0])
-    np.testing.assert_array_equal(kappa(de, "positive"), [0.0, 0.0, 3.0])
-    np.testing.assert_array_equal(kappa(de, "signed"), [-2.0, 0.0, 3.0])
-    with pytest.raises(ValueError):
-        kappa(de, "nope")
+    want = {"absolute": [2.0, 0.0, 3.0], "positive": [0.0, 0.0, 3.0], "signed": [-2.0, 0.0, 3.0]}
+    for mode, values in want.items():
+        assert [kappa(de, mode_code(mode)) for de in (-2.0, 0.0, 3.0)] == values
+    assert [mode_code(m) for m in KINETIC_MODES] == [0, 1, 2]
+    with pytest.raises(ValueError, match="unknown kinetic mode 'nope'"):
+        mode_code("nope")
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_kappa_keeps_nan(mode):
+    """SPEC 3's max(dE, 0) of an undefined dE is undefined: NaN in every mode, never a cost of 0
+    (the solver's and evaluate's kinetic terms are this one helper)."""
+    assert math.isnan(kappa(math.nan, mode_code(mode)))
+    assert kappa(-math.inf, mode_code(mode)) == {"absolute": math.inf, "positive": 0.0, "signed": -math.inf}[mode]
+
+
+def test_evaluate_kinetic_term_keeps_nan():
+    """A NaN angle makes the energy NaN in positive mode too (no silent zero)."""
+    B = np.array([0.0, math.nan, 0.1])
+    C = np.zeros(3)
+    kind = np.array([CUT, CUT, CUT], np.int8)
+    dyn = Dynamics(0.15, 0.06, 0.4, 8.0, 18.0, 0.8, 1.8)
+    for mode in MODES:
+        ev = evaluate(kind, 1e-4, 0.3, 0.0, B, C, dyn, mode)
+        assert math.isnan(ev.total), mode
 
 
 # ----------------------------------------------------------------------------------------------

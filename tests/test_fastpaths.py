@@ -19,8 +19,9 @@ import struct
 import numpy as np
 import pytest
 import reference as ref
+from energy_numpy import evaluate_numpy
 
-from laserpose.core.energy import CUT, RAPID, Dynamics, evaluate, evaluate_numpy
+from laserpose.core.energy import CUT, RAPID, Dynamics, evaluate
 from laserpose.core.kinematics import _inverse_numpy, inverse
 from laserpose.core.solver import global_kernel, local_kernel
 from laserpose.errors import InputError, PointError

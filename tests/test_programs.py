@@ -7,9 +7,10 @@ import math
 
 import numpy as np
 import pytest
+from energy_numpy import segment_terms
 
 from laserpose.cli import main
-from laserpose.core.energy import Dynamics, segment_terms
+from laserpose.core.energy import Dynamics
 from laserpose.core.model import CLData
 from laserpose.core.program import optimize
 from laserpose.io.apt import parse_apt

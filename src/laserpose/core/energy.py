@@ -1,10 +1,8 @@
 """Energy model of the B and C axes (SPEC section 3; paper eq 12-22).
 
-Vectorized numpy over segments. Lengths in m, angles in rad, speeds in m/s,
-energies in J. The compiled solver kernels (:mod:`laserpose.core.solver`) use the
-same formulas on scalars; tests hold the two to each other. :func:`evaluate`
-runs as one compiled loop doing the numpy operations of
-:func:`evaluate_numpy` in the same order (so the same numbers).
+Lengths in m, angles in rad, speeds in m/s, energies in J. Each formula is written once, as a
+compiled scalar helper: :func:`segment` (eq 12-20) and :func:`kappa` (the kinetic term), which
+the solver's kernels (:mod:`laserpose.core.solver`) and :func:`evaluate` inline alike.
 """
 
 from __future__ import annotations
@@ -19,16 +17,68 @@ KINETIC_MODES = ("absolute", "positive", "signed")
 CUT, RAPID = 0, 1
 
 
-def kappa(de, mode: str):
-    """Cost of a kinetic-energy change (SPEC 3): ``|dE|``, ``max(dE, 0)`` or ``dE``."""
-    de = np.asarray(de, dtype=float)
-    if mode == "absolute":
-        return np.abs(de)
-    if mode == "positive":
-        return np.maximum(de, 0.0)
-    if mode == "signed":
-        return de
-    raise ValueError(f"unknown kinetic mode {mode!r}")
+def mode_code(mode: str) -> int:
+    """The kernels' code of a kinetic mode: its index in :data:`KINETIC_MODES`."""
+    if mode not in KINETIC_MODES:
+        raise ValueError(f"unknown kinetic mode {mode!r}")
+    return KINETIC_MODES.index(mode)
+
+
+@njit(cache=True, inline="always")
+def kappa(de, mode):
+    """Cost of a kinetic-energy change ``de`` (J), SPEC 3.
+
+    ``mode`` is a :func:`mode_code`: 0 ``|dE|``, 1 ``max(dE, 0)``, 2 ``dE``. A NaN stays NaN in
+    every mode (``max(NaN, 0)`` is NaN, as IEEE 754 ``maximum`` and ``np.maximum`` have it):
+    an undefined energy must not turn into a cost of zero.
+    """
+    if mode == 0:
+        return abs(de)
+    if mode == 1:
+        return 0.0 if de < 0.0 else de
+    return de
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def segment(d2, db, dc, feed, kdl, jb, jc, mb, mc, keb, kec):
+    """Eq 12-20 of one segment.
+
+    Parameters
+    ----------
+    d2 : float
+        Squared tip-path length, m^2.
+    db, dc : float
+        Angle changes, rad.
+    feed : float
+        Feed F, m/s.
+    kdl, jb, jc, mb, mc, keb, kec : float
+        k_dl (m/rad), J_B, J_Cz (kg m^2), M_Bmax, M_Cmax (N m), k_EB, k_EC (N m s/rad).
+
+    Returns
+    -------
+    L, wb, wc, E, Wf : float
+        Length (m, eq 12), signed angular speeds (rad/s, eq 13-14), kinetic energy (J, eq
+        15-16), friction work (J, eq 18-20 with magnitudes).
+    feasible : bool
+        Both torques ``M_max - k_E |w|`` >= 0. A segment of zero length has all terms zero
+        and is feasible.
+
+    Notes
+    -----
+    Selects, not an early return: straight-line code, which LLVM vectorises where the solver
+    inlines this over a 4 x 4 table. L = 0 divides into NaN (unused), so every kernel that
+    inlines this is compiled with ``error_model="numpy"``.
+    """
+    L = math.sqrt(d2 + kdl * kdl * (db * db + dc * dc))
+    wb = feed * db / L
+    wc = feed * dc / L
+    e = 0.5 * jb * wb * wb + 0.5 * jc * wc * wc
+    tb = mb - keb * abs(wb)
+    tc = mc - kec * abs(wc)
+    wf = tb * abs(db) + tc * abs(dc)
+    still = L <= 0.0
+    return (L, 0.0 if still else wb, 0.0 if still else wc, 0.0 if still else e, 0.0 if still else wf,
+            still | ((tb >= 0.0) & (tc >= 0.0)))
 
 
 @dataclass
@@ -49,42 +99,6 @@ class Dynamics:
 
     def vector(self) -> np.ndarray:
         return np.array([self.k_dl, self.j_b, self.j_c, self.m_b, self.m_c, self.k_eb, self.k_ec])
-
-
-def segment_terms(d2, db, dc, feed, dyn: Dynamics):
-    """Per-segment quantities of eq 12-20.
-
-    Parameters
-    ----------
-    d2 : array_like
-        Squared tip-path length of each segment, m^2.
-    db, dc : array_like
-        Angle changes, rad.
-    feed : array_like or float
-        Feed F, m/s.
-    dyn : Dynamics
-
-    Returns
-    -------
-    dict of ndarray
-        ``L`` (m, eq 12), ``t`` (s), ``wb``, ``wc`` (rad/s, signed, eq 13-14),
-        ``E`` (J, eq 15-16), ``Wf`` (J, eq 18-20 with magnitudes), ``feasible``
-        (both torques ``M_max - k_E |w|`` >= 0). A segment of zero length has all
-        terms zero.
-    """
-    d2, db, dc = (np.asarray(a, dtype=float) for a in (d2, db, dc))
-    L = np.sqrt(d2 + dyn.k_dl ** 2 * (db * db + dc * dc))
-    pos = L > 0
-    safe = np.where(pos, L, 1.0)
-    feed = np.broadcast_to(np.asarray(feed, dtype=float), L.shape)
-    t = np.where(pos, L / feed, 0.0)
-    wb = np.where(pos, feed * db / safe, 0.0)
-    wc = np.where(pos, feed * dc / safe, 0.0)
-    E = 0.5 * dyn.j_b * wb * wb + 0.5 * dyn.j_c * wc * wc
-    tb = dyn.m_b - dyn.k_eb * np.abs(wb)
-    tc = dyn.m_c - dyn.k_ec * np.abs(wc)
-    Wf = tb * np.abs(db) + tc * np.abs(dc)
-    return {"L": L, "t": t, "wb": wb, "wc": wc, "E": E, "Wf": Wf, "feasible": (tb >= 0) & (tc >= 0)}
 
 
 @dataclass
@@ -141,8 +155,7 @@ def evaluate(kind, d2, feed, extra_time, B, C, dyn: Dynamics, mode: str = "absol
         eq 17 with rest at each contour's ends), plus ``Wf + kappa(E) +
         kappa(-E)`` of an arriving rapid move (SPEC 8).
     """
-    if mode not in KINETIC_MODES:
-        raise ValueError(f"unknown kinetic mode {mode!r}")
+    code = mode_code(mode)
     B = np.ascontiguousarray(B, dtype=float)
     C = np.ascontiguousarray(C, dtype=float)
     n = len(B)
@@ -150,32 +163,22 @@ def evaluate(kind, d2, feed, extra_time, B, C, dyn: Dynamics, mode: str = "absol
     d2 = np.ascontiguousarray(np.broadcast_to(np.asarray(d2, dtype=float), (n,)))
     feed = np.ascontiguousarray(np.broadcast_to(np.asarray(feed, dtype=float), (n,)))
     extra_time = np.ascontiguousarray(np.broadcast_to(np.asarray(extra_time, dtype=float), (n,)))
-    out = _evaluate_kernel(kind == CUT, d2, feed, extra_time, B, C, dyn.k_dl ** 2, 0.5 * dyn.j_b,
-                           0.5 * dyn.j_c, dyn.m_b, dyn.m_c, dyn.k_eb, dyn.k_ec, KINETIC_MODES.index(mode))
+    out = _evaluate_kernel(kind == CUT, d2, feed, extra_time, B, C, dyn.vector(), code)
     energy, friction, kinetic, time, wb, wc, db, dc, rapid, rapid_energy, feasible = out
     return Evaluation(energy=energy, friction=friction, kinetic=kinetic, time=time, wb=wb, wc=wc, db=db,
                       dc=dc, rapid=rapid, rapid_energy=rapid_energy, feasible=feasible)
 
 
-@njit(cache=True, inline="always")
-def _kappa1(x, mode):
-    if mode == 0:
-        return abs(x)
-    if mode == 1:
-        return x if (x >= 0.0 or math.isnan(x)) else 0.0     # as np.maximum(x, 0.0)
-    return x
-
-
-@njit(cache=True)
-def _evaluate_kernel(is_cut, d2, feed, extra_time, B, C, kdl2, hjb, hjc, mb, mc, keb, kec, mode):
-    """One pass of :func:`evaluate_numpy` (same operations, same order)."""
+@njit(cache=True, error_model="numpy")
+def _evaluate_kernel(is_cut, d2, feed, extra_time, B, C, dyn, mode):
+    """The loop of :func:`evaluate` (``dyn`` as :meth:`Dynamics.vector`; error model: see :func:`segment`)."""
     n = B.shape[0]
+    kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
     db = np.zeros(n)
     dc = np.zeros(n)
     for i in range(1, n):
         db[i] = B[i] - B[i - 1]
         dc[i] = C[i] - C[i - 1]
-    E = np.empty(n)
     energy = np.zeros(n)
     friction = np.zeros(n)
     kinetic = np.zeros(n)
@@ -186,71 +189,25 @@ def _evaluate_kernel(is_cut, d2, feed, extra_time, B, C, kdl2, hjb, hjc, mb, mc,
     rapid_energy = np.zeros(n)
     feasible = np.ones(n, np.bool_)
     e_in = np.zeros(n)
-    for i in range(n):
-        L = math.sqrt(d2[i] + kdl2 * (db[i] * db[i] + dc[i] * dc[i]))
-        if L > 0:
-            t = L / feed[i]
-            wb = feed[i] * db[i] / L
-            wc = feed[i] * dc[i] / L
-        else:
-            t = 0.0
-            wb = 0.0
-            wc = 0.0
-        e = hjb * wb * wb + hjc * wc * wc
-        tb = mb - keb * abs(wb)
-        tc = mc - kec * abs(wc)
-        wf = tb * abs(db[i]) + tc * abs(dc[i])
-        E[i] = e
-        if i == 0:
-            continue
-        feasible[i] = (tb >= 0) and (tc >= 0)
+    for i in range(1, n):
+        L, wb, wc, e, wf, ok = segment(d2[i], db[i], dc[i], feed[i], kdl, jb, jc, mb, mc, keb, kec)
+        t = L / feed[i]
+        feasible[i] = ok
         friction[i] = wf
         wb_o[i] = wb
         wc_o[i] = wc
         if is_cut[i]:
             e_in[i] = e
-            time[i] = t + 0.0
+            time[i] = t
         else:
             rapid[i] = True
-            rk = _kappa1(e, mode) + _kappa1(-e, mode)
+            rk = kappa(e, mode) + kappa(-e, mode)
             kinetic[i] = rk         # the kappa(dE) term of point i is added below
             rapid_energy[i] = wf + rk
             time[i] = t + extra_time[i]
     for i in range(n):
         e_out = e_in[i + 1] if i + 1 < n else 0.0
-        kin = _kappa1(e_out - e_in[i], mode)
+        kin = kappa(e_out - e_in[i], mode)
         kinetic[i] = kin + kinetic[i]
         energy[i] = friction[i] + kinetic[i]
     return energy, friction, kinetic, time, wb_o, wc_o, db, dc, rapid, rapid_energy, feasible
-
-
-def evaluate_numpy(kind, d2, feed, extra_time, B, C, dyn: Dynamics, mode: str = "absolute") -> Evaluation:
-    """:func:`evaluate` in whole-array numpy (the reference of the compiled loop)."""
-    n = len(B)
-    kind = np.asarray(kind)
-    db = np.zeros(n)
-    dc = np.zeros(n)
-    db[1:] = np.diff(B)
-    dc[1:] = np.diff(C)
-    seg = segment_terms(d2, db, dc, feed, dyn)
-    seg_ok = seg["feasible"].copy()
-    seg_ok[0] = True
-    cut = np.zeros(n, dtype=bool)
-    cut[1:] = kind[1:] == CUT
-    e_in = np.where(cut, seg["E"], 0.0)
-    e_out = np.zeros(n)
-    e_out[:-1] = e_in[1:]
-    kin = kappa(e_out - e_in, mode)
-    rap = ~cut
-    rap[0] = False
-    rapid_kin = np.where(rap, kappa(seg["E"], mode) + kappa(-seg["E"], mode), 0.0)
-    wf = np.where(cut | rap, seg["Wf"], 0.0)
-    wf[0] = 0.0
-    friction = wf
-    kinetic = kin + rapid_kin
-    time = np.where(cut | rap, seg["t"] + np.where(rap, extra_time, 0.0), 0.0)
-    time[0] = 0.0
-    rapid_energy = np.where(rap, seg["Wf"] + rapid_kin, 0.0)
-    return Evaluation(energy=friction + kinetic, friction=friction, kinetic=kinetic, time=time,
-                      wb=np.where(cut | rap, seg["wb"], 0.0), wc=np.where(cut | rap, seg["wc"], 0.0),
-                      db=db, dc=dc, rapid=rap, rapid_energy=rapid_energy, feasible=seg_ok)

@@ -12,44 +12,14 @@ feasible candidate with the least |dB| + |dC| at every step.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from laserpose.core.energy import KINETIC_MODES, Dynamics
+from laserpose.core.energy import Dynamics, kappa, mode_code, segment
 from laserpose.core.kinematics import Candidates
 from laserpose.errors import InfeasibleError
 
 _REL_TIE = 1e-12
-
-
-@njit(cache=True, inline="always")
-def _seg(d2, db, dc, feed, kdl, jb, jc, mb, mc, keb, kec):
-    """E (eq 15-16), Wf (eq 18-20, magnitudes) and feasibility of one segment."""
-    L = math.sqrt(d2 + kdl * kdl * (db * db + dc * dc))
-    wb = feed * db / L
-    wc = feed * dc / L
-    e = 0.5 * jb * wb * wb + 0.5 * jc * wc * wc
-    tb = mb - keb * abs(wb)
-    tc = mc - kec * abs(wc)
-    wf = tb * abs(db) + tc * abs(dc)
-    # A zero-length segment costs nothing and is feasible. Selects, not an early return (nor
-    # ``and``): straight-line code, which LLVM vectorises over the 4 x 4 table of a node. The
-    # values are those of the early return, bit for bit. Every kernel that inlines this is
-    # compiled with error_model="numpy", so L = 0 divides (into NaN, then unused) without raising.
-    still = L <= 0.0
-    return 0.0 if still else e, 0.0 if still else wf, still | ((tb >= 0.0) & (tc >= 0.0))
-
-
-@njit(cache=True, inline="always")
-def _kap(x, mode):
-    # ``mode`` is a literal in each of the _global_* kernels, so LLVM folds this to one branch.
-    if mode == 0:
-        return abs(x)
-    if mode == 1:
-        return x if x > 0.0 else 0.0
-    return x
 
 
 @njit(cache=True, inline="always")
@@ -127,7 +97,7 @@ def _table4(op, oc, cb, cc, d2i, feedi, kdl, jb, jc, mb, mc, keb, kec, DB, DC, E
             DC[q] = cc[uc] - bc
     for uq in range(16):
         q = np.uint64(uq)
-        e, wf, ok = _seg(d2i, DB[q], DC[q], feedi, kdl, jb, jc, mb, mc, keb, kec)
+        _, _, _, e, wf, ok = segment(d2i, DB[q], DC[q], feedi, kdl, jb, jc, mb, mc, keb, kec)
         E2[q] = e
         W[q] = wf if ok else np.inf
         for k in range(4):
@@ -172,7 +142,7 @@ def _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode):
         arg = -1
         for a in range(4):
             r = np.uint64(a * 16) + q
-            best, thr, arg = _take(DX[r] + _kap(e - EX[r], mode) + wf, best, thr, arg, a)
+            best, thr, arg = _take(DX[r] + kappa(e - EX[r], mode) + wf, best, thr, arg, a)
         D2[q] = best
         for k in range(4):
             DX2[q * np.uint64(4) + np.uint64(k)] = best
@@ -246,7 +216,7 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
                     for b in range(4):
                         for c in range(4):
                             q = b * 4 + c
-                            v = S[b] + _kap(E2[q], mode) + W[q]
+                            v = S[b] + kappa(E2[q], mode) + W[q]
                             D2[q] = v
                             ptr[base + q] = -1
                             alive |= v < inf
@@ -260,7 +230,7 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
                         # (unsigned indices: no negative-index wraparound code in the hot loop)
                         uc = np.uint64(oc + c)
                         ub = np.uint64(op + b)
-                        e, wf, ok = _seg(d2[i], cb[uc] - cb[ub], cc[uc] - cc[ub], feed[i],
+                        _, _, _, e, wf, ok = segment(d2[i], cb[uc] - cb[ub], cc[uc] - cc[ub], feed[i],
                                          kdl, jb, jc, mb, mc, keb, kec)
                         q = np.uint64(b * kc + c)
                         E2[q] = e
@@ -273,14 +243,14 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
                             arg = -1
                             for a in range(ka):
                                 r = np.uint64(a * kp + b)
-                                v = D[r] + _kap(e - Ep[r], mode) + wf
+                                v = D[r] + kappa(e - Ep[r], mode) + wf
                                 if _better(v, best):
                                     best = v
                                     arg = a
                             D2[q] = best
                             ptr[base + q] = arg
                         else:
-                            D2[q] = S[b] + _kap(e, mode) + wf
+                            D2[q] = S[b] + kappa(e, mode) + wf
                             ptr[base + q] = -1
                         if D2[q] < inf:
                             alive = True
@@ -296,7 +266,7 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
                     arg = 0
                     for a in range(ka):
                         r = a * kp + b
-                        v = D[r] + _kap(-Ep[r], mode)
+                        v = D[r] + kappa(-Ep[r], mode)
                         if _better(v, best):
                             best = v
                             arg = a
@@ -308,11 +278,11 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
                 for b in range(kp):
                     if S[b] == inf:
                         continue
-                    e, wf, ok = _seg(d2[i], cb[oc + c] - cb[op + b], cc[oc + c] - cc[op + b], feed[i],
+                    _, _, _, e, wf, ok = segment(d2[i], cb[oc + c] - cb[op + b], cc[oc + c] - cc[op + b], feed[i],
                                      kdl, jb, jc, mb, mc, keb, kec)
                     if not ok:
                         continue
-                    v = S[b] + wf + _kap(e, mode) + _kap(-e, mode)
+                    v = S[b] + wf + kappa(e, mode) + kappa(-e, mode)
                     if _better(v, best):
                         best = v
                         arg = b
@@ -336,7 +306,7 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
         for b in range(kp):
             for c in range(kc):
                 q = b * kc + c
-                v = D[q] + _kap(-Ep[q], mode)
+                v = D[q] + kappa(-Ep[q], mode)
                 if _better(v, best):
                     best = v
                     barg = b
@@ -366,8 +336,8 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
     return choice, best, -1
 
 
-# One compiled kernel per kinetic mode: with ``mode`` a literal, _kap has no branch left in
-# the inner loops. error_model="numpy": see _seg.
+# One compiled kernel per kinetic mode: with ``mode`` a literal, kappa has no branch left in
+# the inner loops. error_model="numpy": see energy.segment.
 @njit(cache=True, error_model="numpy")
 def _global_absolute(offsets, cb, cc, kind, d2, feed, dyn):
     return _global(offsets, cb, cc, kind, d2, feed, dyn, 0)
@@ -449,7 +419,7 @@ def local_kernel(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn):
         best = np.inf
         arg = -1
         for c in range(offsets[i], offsets[i + 1]):
-            e, wf, ok = _seg(d2[i], cb[c] - cb[prev], cc[c] - cc[prev], feed[i],
+            _, _, _, e, wf, ok = segment(d2[i], cb[c] - cb[prev], cc[c] - cc[prev], feed[i],
                              kdl, jb, jc, mb, mc, keb, kec)
             if not ok:
                 continue
@@ -462,12 +432,6 @@ def local_kernel(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn):
         choice[i] = arg
         prev = offsets[i] + arg
     return choice, -1
-
-
-def _mode_code(mode: str) -> int:
-    if mode not in KINETIC_MODES:
-        raise ValueError(f"unknown kinetic mode {mode!r}")
-    return KINETIC_MODES.index(mode)
 
 
 def solve_global(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str = "absolute"):
@@ -500,7 +464,7 @@ def solve_global(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str = "
         raise ValueError("too many candidates per point")
     choice, total, fail = global_kernel(cands.offsets, cands.b, cands.c, np.ascontiguousarray(kind, np.int8),
                                         np.ascontiguousarray(d2, float), np.ascontiguousarray(feed, float),
-                                        dyn.vector(), _mode_code(mode))
+                                        dyn.vector(), mode_code(mode))
     if fail >= 0:
         raise InfeasibleError(fail, "global")
     return choice, float(total)
