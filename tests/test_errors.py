@@ -913,7 +913,6 @@ def test_accept_header_by_name_and_whitespace(capsys, tmp_path):
 # APT CLDATA
 
 APT_REFUSED = [
-    ("apt-goto3-before-axis", "GOTO/2000,1200,100\n", 1, None, ["tool axis"]),
     ("apt-goto-wrong-count", "GOTO/2000,1200,100,0,0\n", 1, None, ["3 or 6 values", "5"]),
     ("apt-tlaxis-wrong-count", "TLAXIS/0,0\nGOTO/2000,1200,100\n", 1, None, ["TLAXIS", "3 values"]),
     ("apt-malformed-number", "GOTO/2000,1200,100,0,0,1\nGOTO/2010,12o0,100,0,0,1\n", 2, 2, ["y", "not a number"]),
@@ -953,10 +952,10 @@ def test_apt_latin1(capsys, tmp_path, outs):
 
 def test_apt_refused_in_a_real_run(tmp_path):
     cl = tmp_path / "part.apt"
-    cl.write_text("GOTO/2000,1200,100\n")
+    cl.write_text("GOTO/2000,1200,100\nCIRCLE/2000,1190,100,0,0,1,10\nGOTO/2010.02,1190,100\n")
     o = Outputs(tmp_path)
     r = run_py("optimize", cl, *o.args())
-    assert_refused(r.returncode, r.stderr, where(cl, 1), "tool axis")
+    assert_refused(r.returncode, r.stderr, where(cl, 3), "off the circle")
     o.assert_untouched()
 
 
@@ -1307,7 +1306,9 @@ def _ids_in_tests() -> set[str]:
     ids = {c[0] for c in CSV_REFUSED} | {c[0] for c in MACHINE_REFUSED} | {c[0] for c in USAGE_REFUSED}
     ids |= {c[0] for c in APT_REFUSED} | {c[0] for c in VERIFY_UNREADABLE} | {c[0] for c in VERIFY_MISMATCH}
     ids |= {c[0] for c in VERIFY_USAGE}
-    src = Path(__file__).read_text("utf-8")
+    import test_apt   # SPEC 10's cases (tests/test_apt.py)
+    ids |= {c[0] for c in test_apt.APT_REFUSED_10} | {c[0] for c in test_apt.OPTION_REFUSED}
+    src = Path(__file__).read_text("utf-8") + Path(test_apt.__file__).read_text("utf-8")
     for line in re.findall(r"(?m)^# case: (.*)$", src):
         ids |= set(re.findall(r"`([a-z0-9-]+)`", line))
     return ids

@@ -26,12 +26,30 @@ def _machine(spec: str):
 def _load_inputs(args):
     """The machine and the CL data of a command; the reader's warnings go to stderr."""
     from laserpose.io.readers import read_cl
-    machine = _machine(args.machine)
+    from laserpose.io.apt import AptOptions
+    machine = _with_work_offset(_machine(args.machine), args.work_offset)
+    opts = AptOptions(units=args.units, cl_frame=args.cl_frame, arc_tol_mm=args.arc_tol)
+    opts.check()
     with stage("reading CL file"):
-        cl = read_cl(args.cl_file, args.format, machine)
+        cl = read_cl(args.cl_file, args.format, machine, opts)
     for w in cl.warnings:
         print(f"laserpose: warning: {w}", file=sys.stderr)
     return machine, cl
+
+
+def _with_work_offset(machine, text: str | None):
+    """``--work-offset X,Y,Z`` (mm) replaces the machine file's ``[work] offset_mm`` (SPEC 10)."""
+    if text is None:
+        return machine
+    import math
+    parts = text.split(",")
+    try:
+        vals = tuple(float(v) for v in parts)
+    except ValueError:
+        vals = ()
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise InputError(f"--work-offset must be three finite numbers X,Y,Z in mm, got {text!r}")
+    return machine.with_changes(work_offset_mm=vals)
 
 
 def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
@@ -41,7 +59,18 @@ def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
         p.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute",
                        help="cost of kinetic-energy changes (default: absolute)")
     p.add_argument("--format", choices=("csv", "apt"), default=None,
-                   help="CL input format (default: by extension: .apt/.cl/.cls are APT, others CSV)")
+                   help="CL input format (default: .apt .aptsource .cl .cls .clsf .ncl and files that start "
+                        "like APT are APT, others CSV)")
+    p.add_argument("--work-offset", metavar="X,Y,Z", default=None,
+                   help="where the part frame sits in machine coordinates, mm (default: the machine file's "
+                        "[work] offset_mm, else 0); the program's G54 must hold it")
+    p.add_argument("--units", choices=("mm", "inch"), default=None,
+                   help="APT units, overriding the file's (default: the file's UNITS, else inch where only "
+                        "IPM/IPR feeds are given, else mm)")
+    p.add_argument("--cl-frame", choices=("mcs", "absolute"), default="mcs",
+                   help="APT values under NX MSYS: kept in the MCS (default) or mapped to the absolute frame")
+    p.add_argument("--arc-tol", type=float, default=0.005, metavar="MM",
+                   help="largest distance of an APT arc's chords from the arc, mm (default 0.005)")
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -30,6 +30,9 @@ class CLData:
     info : dict
         Reader extras for the summary (e.g. ``cl_feed_mm_min``).
     warnings : list of str
+    reader : dict
+        Reader data the edges use and the summary does not show (APT: the
+        frame statement of each point, the full circles).
     """
 
     xyz: np.ndarray
@@ -41,6 +44,7 @@ class CLData:
     normalized_axes: int = 0
     info: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    reader: dict = field(default_factory=dict)
 
     @property
     def n(self) -> int:

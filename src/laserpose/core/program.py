@@ -151,11 +151,16 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
 
     rad = np.radians
     try:
-        cands = inverse(xyz, axis, group, machine.l1_mm, machine.l2_mm, machine.x_mm, machine.y_mm,
-                        machine.z_mm, tuple(rad(machine.b_deg)), tuple(rad(machine.c_deg)),
+        x_lim, y_lim, z_lim = machine.part_limits     # travel checked at part + work offset (SPEC 10)
+        cands = inverse(xyz, axis, group, machine.l1_mm, machine.l2_mm, x_lim, y_lim,
+                        z_lim, tuple(rad(machine.b_deg)), tuple(rad(machine.c_deg)),
                         rad(machine.singular_tol_deg))
     except PointError as exc:
-        raise _line_error(cl, int(first_point[exc.index]), exc.message) from None
+        msg = exc.message
+        if any(machine.work_offset_mm) and "travel" in msg:
+            msg += (" (travel in the part frame: the machine's limits minus the work offset "
+                    f"({', '.join(f'{v:g}' for v in machine.work_offset_mm)}) mm)")
+        raise _line_error(cl, int(first_point[exc.index]), msg) from None
     return Plan(node_of_point, first_point, kind, d2, feed, extra, cands)
 
 

@@ -1,50 +1,109 @@
-"""One registry of CL readers, chosen by ``--format`` or by the file's extension."""
+"""One registry of CL readers, chosen by ``--format``, the file's extension or its content (SPEC 10)."""
 
 from __future__ import annotations
 
+import math
 import os
+import re
 from typing import Callable
+
+import numpy as np
 
 from laserpose.core.model import CLData
 from laserpose.errors import InputError
-from laserpose.io.apt import parse_apt
+from laserpose.io.apt import AptOptions, parse_apt
 from laserpose.io.clcsv import parse_cl_csv
 from laserpose.io.files import read_text_file
 
 # format name -> (parser of text, extensions)
-READERS: dict[str, tuple[Callable[[str, str], CLData], tuple[str, ...]]] = {
+READERS: dict[str, tuple[Callable[..., CLData], tuple[str, ...]]] = {
     "csv": (parse_cl_csv, (".csv", ".txt")),
-    "apt": (parse_apt, (".apt", ".cl", ".cls")),
+    "apt": (parse_apt, (".apt", ".aptsource", ".cl", ".cls", ".clsf", ".ncl")),
 }
+# SPEC 10: a file whose first statement (after comments) is one of these is APT, whatever its name.
+_APT_FIRST = re.compile(r"\s*(?:[A-Za-z][A-Za-z0-9_]*\s*/|PARTNO\b|PPRINT\b|TOOL PATH\s*/)", re.IGNORECASE)
 
 
-def register(name: str, parser: Callable[[str, str], CLData], extensions: tuple[str, ...]) -> None:
+def register(name: str, parser: Callable[..., CLData], extensions: tuple[str, ...]) -> None:
     READERS[name] = (parser, extensions)
 
 
-def format_of(path: str, fmt: str | None) -> str:
+def looks_like_apt(text: str) -> bool:
+    """Whether the first statement after blank lines and ``$$`` / ``#`` comments is APT's."""
+    in_comment = False
+    for raw in text.split("\n", 200)[:200]:
+        s = raw.strip()
+        if in_comment:
+            in_comment = s.endswith("$")
+            continue
+        if not s or s.startswith("#"):
+            continue
+        if s.startswith("$$"):
+            in_comment = s[2:].rstrip().endswith("$")
+            continue
+        return bool(_APT_FIRST.match(s))
+    return False
+
+
+def format_of(path: str, fmt: str | None, text: str | None = None) -> str:
+    """The reader: ``fmt`` if given, else by extension, else APT by content (SPEC 10), else CSV."""
     if fmt:
         if fmt not in READERS:
             raise InputError(f"unknown format {fmt!r} (one of: {', '.join(READERS)})", path=path)
         return fmt
     ext = os.path.splitext(path)[1].lower()
     for name, (_, exts) in READERS.items():
-        if ext in exts:
+        if ext in exts and name != "csv":
             return name
+    if text is not None and looks_like_apt(text):
+        return "apt"
     return "csv"
 
 
-def read_cl(path: str, fmt: str | None = None, machine=None) -> CLData:
+def read_cl(path: str, fmt: str | None = None, machine=None, apt: AptOptions | None = None) -> CLData:
     """Read CL data of any registered format.
 
     With ``machine`` given, a CL feed (APT ``FEDRAT``) that differs from the
-    machine's feed adds a warning: the machine's feed defines the model.
+    machine's feed adds a warning: the machine's feed defines the model; and a
+    tool axis given in a frame (MSYS, CSYS) that no B/C pose can reach is an
+    error naming the frame statement and ``--cl-frame`` (SPEC 10).
     """
-    name = format_of(path, fmt)
     text = read_text_file(path, what="CL file")
-    cl = READERS[name][0](text, path)
+    name = format_of(path, fmt, text)
+    if name == "apt":
+        cl = parse_apt(text, path, apt)
+    else:
+        cl = READERS[name][0](text, path)
     feeds = cl.info.get("cl_feed_mm_min", [])
     if machine is not None and any(f != machine.feed_mm_min for f in feeds):
         cl.warnings.append(f"{path}: CL feed(s) {', '.join(f'{f:g}' for f in feeds)} mm/min differ from the "
                            f"machine's {machine.feed_mm_min:g} mm/min; the machine's feed is used")
+    if machine is not None and "frame_line" in cl.reader:
+        check_frame_axes(cl, machine, apt or AptOptions())
     return cl
+
+
+def check_frame_axes(cl: CLData, machine, opts: AptOptions) -> None:
+    """Refuse the first tool axis under a frame statement that the B/C limits cannot reach."""
+    frame = cl.reader["frame_line"]
+    under = np.flatnonzero(frame > 0)
+    if under.size == 0:
+        return
+    a = cl.axis[under]
+    beta = np.degrees(np.arctan2(np.hypot(a[:, 0], a[:, 1]), a[:, 2]))
+    d = getattr(machine, "b_direction", 1)
+    lo, hi = sorted((machine.b_deg[0] * d, machine.b_deg[1] * d))       # model angles
+    tol = math.degrees(1e-9)
+    ok = ((beta <= hi + tol) & (beta >= lo - tol)) | ((-beta <= hi + tol) & (-beta >= lo - tol))
+    ok |= (beta <= machine.singular_tol_deg) & (lo - tol <= 0.0) & (0.0 <= hi + tol)
+    bad = np.flatnonzero(~ok)
+    if bad.size == 0:
+        return
+    p = int(under[bad[0]])
+    fl = int(frame[p])
+    word = cl.reader["frame_words"].get(fl, "frame")
+    other = "absolute" if opts.cl_frame == "mcs" else "mcs"
+    raise InputError(f"tool axis ({', '.join(f'{v:.6g}' for v in cl.axis[p])}) is {beta[bad[0]]:.6g} deg from +Z "
+                     f"in the frame of {word} at line {fl}: no pose reaches it within the B limits "
+                     f"[{machine.b_deg[0]:g}, {machine.b_deg[1]:g}] deg (--cl-frame {opts.cl_frame}; "
+                     f"try --cl-frame {other})", path=cl.path, line=int(cl.lines[p]))

@@ -65,6 +65,13 @@ class Machine:
     k_e_c_nms: float
     nc: NCSettings = field(default_factory=NCSettings)
     source: str = ""
+    work_offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def part_limits(self) -> tuple[tuple[float, float], ...]:
+        """X/Y/Z travel in the part frame: every limit is checked at part + work offset (SPEC 10)."""
+        return tuple((lo - o, hi - o) for (lo, hi), o in zip((self.x_mm, self.y_mm, self.z_mm),
+                                                               self.work_offset_mm))
 
     @property
     def feed_si(self) -> float:
@@ -150,6 +157,9 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool]]] = {
         "pierce_dwell_s": ("num", ">=0", False),
         "retract_mm": ("num", ">=0", False),
     },
+    "work": {
+        "offset_mm": ("vec3", "", False),    # where the part frame sits in machine coordinates (SPEC 10)
+    },
 }
 _OPTIONAL_TABLES = {"nc"}
 
@@ -183,6 +193,12 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
         if check == ">=0" and not v >= 0:
             bad(f"must not be negative, got {v:g}")
         return v
+    if kind == "vec3":
+        if not isinstance(v, list) or len(v) != 3 or not all(_is_num(x) for x in v):
+            bad("must be a list of three numbers [x, y, z]")
+        if not all(math.isfinite(float(x)) for x in v):
+            bad("must be finite")
+        return tuple(float(x) for x in v)
     # range
     if not isinstance(v, list) or len(v) != 2:
         bad("must be a list of two numbers [min, max]")
@@ -259,7 +275,7 @@ def parse_machine(data: dict, path: str) -> Machine:
         inertia_b_kgm2=g("dynamics.inertia_b_kgm2"), inertia_c_kgm2=g("dynamics.inertia_c_kgm2"),
         torque_b_max_nm=g("dynamics.torque_b_max_nm"), torque_c_max_nm=g("dynamics.torque_c_max_nm"),
         k_e_b_nms=g("dynamics.k_e_b_nms"), k_e_c_nms=g("dynamics.k_e_c_nms"),
-        nc=nc, source=path)
+        nc=nc, source=path, work_offset_mm=g("work.offset_mm", (0.0, 0.0, 0.0)))
 
 
 def parse_machine_text(text: str, path: str) -> Machine:

@@ -453,7 +453,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     cl_where = lambda p: f"CL point {p} ({cl.path}:{int(cl.lines[p])})"  # noqa: E731
 
     # Machine limits (inclusive; 1e-6 mm, 1e-9 rad).
-    limits = (machine.x_mm, machine.y_mm, machine.z_mm)
+    limits = machine.part_limits     # NC words are in the part frame; travel at part + work offset
     all_lims = limits + (machine.b_deg, machine.c_deg)
     lim = np.array([(lo - TRAVEL_TOL, hi + TRAVEL_TOL) for lo, hi in limits]
                    + [(math.radians(lo) - ANGLE_TOL, math.radians(hi) + ANGLE_TOL)

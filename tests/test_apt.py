@@ -1,0 +1,398 @@
+"""APT CL data as real CAM systems write it (SPEC 10; issue 12).
+
+The real files are read from ``<repo>/../shared/real-cases/cl/`` (sources in its
+SOURCES.md); the tests that need them skip where the folder is missing, except
+under ``CI=true``. Counts and coordinates are checked against the independent
+reader of ``tests/aptref.py``; poses by forward kinematics (SPEC 2, eq 5, 6,
+written out here); arcs by their circles; arc senses by tangent continuity.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+from pathlib import Path
+
+import aptref
+import numpy as np
+import pytest
+from clirun import run_main as cli
+
+from laserpose.io.apt import AptOptions, parse_apt
+from laserpose.io.readers import format_of, read_cl
+from laserpose.machine import load_machine
+
+ROOT = Path(__file__).resolve().parents[1]
+REAL = ROOT.parent / "shared" / "real-cases" / "cl"
+ESAMO = load_machine("esamo-2545")
+FILES = ["creo_profile_circles.ncl", "nx_inch_contour_chamfer_5ax.cls", "nx_inch_variable_axis.cls",
+         "nx_planar_contour_circle.cls", "nx_variable_contour_ust_a.cls", "nx_variable_contour_ust_a2.cls",
+         "proe_4axis_inch_multax_HEAD.ncl", "swcam_mixed_3ax_side.apt", "swcam_tilt_then_3axis_drill.apt",
+         "swcam_tilted_3plus2.apt"]
+ABSOLUTE = {"nx_variable_contour_ust_a.cls", "nx_variable_contour_ust_a2.cls"}   # their MCS points the tool down
+
+
+def real(name: str) -> Path:
+    p = REAL / name
+    if not p.is_file():
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{p} is missing (CI=true: the real CAM files must be there)")
+        pytest.skip(f"{p} is missing")
+    return p
+
+
+def frame_of(name):
+    return "absolute" if name in ABSOLUTE else "mcs"
+
+
+def read_both(name):
+    p = real(name)
+    text = p.read_text("utf-8")
+    opts = AptOptions(cl_frame=frame_of(name))
+    return text, parse_apt(text, str(p), opts), aptref.read(text, frame_of(name))
+
+
+# ----------------------------------------------------------------------------------------------
+# Counts, coordinates, frames, units
+
+@pytest.mark.parametrize("name", FILES)
+def test_real_counts_and_points_match_the_independent_reader(name):
+    text, cl, (pts, arcs, fulls) = read_both(name)
+    n, contours, via, n_arcs = aptref.counts(pts, arcs)
+    assert (cl.n, len(cl.labels), int(np.sum(cl.contour < 0)), cl.info.get("apt_arcs", 0)) == \
+        (n, contours, via, n_arcs)
+    ref = np.array([p[:6] for p in pts])
+    np.testing.assert_allclose(cl.xyz, ref[:, :3], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cl.axis, ref[:, 3:], rtol=0, atol=1e-12)
+    assert list(cl.lines) == [p[7] for p in pts]
+    assert len(cl.reader["full_circles"]) == len(fulls)
+
+
+# The counts measured by tests/aptref.py (points, contours, via points, arcs): a change shows here.
+COUNTS = {
+    "creo_profile_circles.ncl": (232, 2, 0, 20), "nx_inch_contour_chamfer_5ax.cls": (325, 2, 2, 0),
+    "nx_inch_variable_axis.cls": (348, 1, 2, 0), "nx_planar_contour_circle.cls": (685, 1, 2, 19),
+    "nx_variable_contour_ust_a.cls": (546, 11, 27, 0), "nx_variable_contour_ust_a2.cls": (20057, 428, 31, 0),
+    "proe_4axis_inch_multax_HEAD.ncl": (61, 2, 5, 0), "swcam_mixed_3ax_side.apt": (2833, 31, 61, 65),
+    "swcam_tilt_then_3axis_drill.apt": (683, 5, 21, 28), "swcam_tilted_3plus2.apt": (184, 9, 31, 0),
+}
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_real_counts(name):
+    text = real(name).read_text("utf-8")
+    pts, arcs, _ = aptref.read(text, frame_of(name))
+    assert aptref.counts(pts, arcs) == COUNTS[name]
+
+
+@pytest.mark.parametrize("name", sorted(ABSOLUTE))
+def test_real_ust_a_needs_absolute_frame(capsys, tmp_path, name):
+    """Their MSYS has Z = (0, 0, -1): in the MCS the tool points down; the error names MSYS and the option."""
+    p = real(name)
+    code, out, err = cli(capsys, "optimize", p, "--axes-csv", tmp_path / "a.csv")
+    assert code == 2 and "Traceback" not in err
+    line = err.strip().splitlines()[-1]
+    assert re.match(rf"laserpose: error: {re.escape(str(p))}:11: tool axis \(0, 0, -1\)", line), line
+    assert "MSYS at line 3" in line and "--cl-frame absolute" in line
+    assert not (tmp_path / "a.csv").exists()
+
+
+@pytest.mark.parametrize("name", ["nx_inch_variable_axis.cls", "nx_inch_contour_chamfer_5ax.cls"])
+def test_real_nx_inch_files_come_out_in_mm(name):
+    p = real(name)
+    text = p.read_text("utf-8")
+    inch = parse_apt(text, str(p))
+    mm = parse_apt(text, str(p), AptOptions(units="mm"))
+    np.testing.assert_array_equal(inch.xyz, mm.xyz * 25.4)
+    # the first GOTO as written, times 25.4
+    first = re.search(r"(?m)^GOTO/([^\r\n]*)", text).group(1).split(",")
+    np.testing.assert_array_equal(inch.xyz[0], [float(v) * 25.4 for v in first[:3]])
+    assert any("no UNITS statement and FEDRAT/IPM" in w and "inches" in w for w in inch.warnings)
+    assert any("Tool Path Listing" in w and "ignored" in w for w in inch.warnings)
+
+
+# nx_inch_contour_chamfer_5ax.cls ends with a departure at feed (no RAPID): its last point cuts.
+@pytest.mark.parametrize("name", [f for f in FILES if f.startswith(("nx_", "swcam_")) and "chamfer" not in f])
+def test_real_final_retract_is_a_via_point(name):
+    _, cl, _ = read_both(name)
+    assert cl.contour[-1] == -1
+    assert np.all(np.bincount(cl.contour[cl.contour >= 0]) >= 2)    # no one-point contour (laser on at park)
+
+
+def test_real_msys_absolute_maps_by_origin_and_rotation():
+    p = real("nx_planar_contour_circle.cls")
+    text = p.read_text("utf-8")
+    mcs = parse_apt(text, str(p))
+    ab = parse_apt(text, str(p), AptOptions(cl_frame="absolute"))
+    R = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])   # columns X = (0,1,0), Y = (1,0,0), Z = X x Y
+    np.testing.assert_allclose(ab.xyz, np.array([393.0, -297.5, 3.0]) + mcs.xyz @ R.T, atol=1e-9)
+    np.testing.assert_allclose(ab.axis, mcs.axis @ R.T, atol=1e-12)
+    assert any("MSYS" in w and "kept in its frame" in w and "(0, 0, -1)" in w for w in mcs.warnings)
+
+
+def test_real_solidworks_3_value_gotos_take_the_csys_axis():
+    """After CSYS is reset to identity the drilling GOTOs have 3 values: +Z, not the tilted 0.29 deg axis."""
+    p = real("swcam_tilt_then_3axis_drill.apt")
+    cl = parse_apt(p.read_text("utf-8"), str(p))
+    tilted = cl.lines < 36
+    assert np.allclose(cl.axis[tilted], [0.005061, 0, 0.999987], atol=1e-6)
+    assert np.allclose(cl.axis[~tilted], [0, 0, 1], atol=0)
+
+
+def test_real_cycles_are_lifted_via_points():
+    p = real("swcam_tilted_3plus2.apt")
+    cl = parse_apt(p.read_text("utf-8"), str(p))
+    a = np.array([-0.173648, 0, 0.984808])
+    a /= np.linalg.norm(a)
+    for line, goto in ((324, (15.756924, 10.0, -6.156343)), (345, (15.756924, 30.0, -6.156343))):
+        (q,) = np.flatnonzero(cl.lines == line)
+        assert cl.contour[q] == -1
+        np.testing.assert_allclose(cl.xyz[q], np.array(goto) + 10.0 * a, atol=1e-9)   # RTRCTO 10
+    assert sum("CYCLE" in w and "324, 325, 344, 345" in w for w in cl.warnings) == 1
+
+
+# ----------------------------------------------------------------------------------------------
+# Arcs: on their circles, chords within --arc-tol, full circles whole, senses tangent
+
+@pytest.mark.parametrize("name", ["nx_planar_contour_circle.cls", "creo_profile_circles.ncl",
+                                  "swcam_mixed_3ax_side.apt", "swcam_tilt_then_3axis_drill.apt"])
+@pytest.mark.parametrize("tol", [0.005, 0.05])
+def test_real_arcs_lie_on_their_circles(name, tol):
+    p = real(name)
+    text = p.read_text("utf-8")
+    cl = parse_apt(text, str(p), AptOptions(arc_tol_mm=tol))
+    pts, arcs, fulls = aptref.read(text, "mcs", arc_tol=tol)
+    assert len(cl.xyz) == len(pts)
+    k = 0
+    for arc in arcs:
+        c, nrm, r = np.array(arc["centre"]), np.array(arc["normal"]), arc["radius"]
+        end = int(np.flatnonzero(cl.lines == arc["end_line"])[0])
+        inner = np.flatnonzero(cl.lines == arc["line"])
+        inner = inner[inner < end]
+        inner = inner[inner >= end - arc["points"]]
+        seg = cl.xyz[end - arc["points"]:end + 1]          # start, inner points, end
+        assert len(inner) == arc["points"] - 1
+        d = seg - c
+        h = d @ nrm
+        radial = np.linalg.norm(d - h[:, None] * nrm, axis=1)
+        assert np.all(np.abs(radial[1:-1] - r) <= 1e-9) and np.all(np.abs(h) <= 0.01)
+        mid = 0.5 * (seg[1:] + seg[:-1]) - c                # chord midpoints: the farthest from the arc
+        hm = mid @ nrm
+        sag = r - np.linalg.norm(mid - hm[:, None] * nrm, axis=1)
+        assert np.all(sag <= tol + 1e-9), (arc["line"], sag.max())
+        k += 1
+    assert k == cl.info.get("apt_arcs", 0)
+    for f in fulls:                                         # the hole is cut whole, with its length
+        end = int(np.flatnonzero(cl.lines == f["end_line"])[0])
+        loop = cl.xyz[end - f["points"]:end + 1]
+        assert np.allclose(loop[0], loop[-1], atol=1e-4)
+        length = np.sum(np.linalg.norm(np.diff(loop, axis=0), axis=1))
+        m = f["points"]
+        assert length == pytest.approx(2 * m * f["radius"] * math.sin(math.pi / m), rel=1e-6)
+        assert length >= 2 * math.pi * f["radius"] * (1 - tol / f["radius"]) - 1e-9
+        assert np.all(cl.contour[end - m + 1:end + 1] == cl.contour[end]) and cl.contour[end] >= 0
+
+
+def _unit(v):
+    return v / np.linalg.norm(v)
+
+
+TANGENT_DEG = 5.0    # a join within 5 deg of one sense's tangent decides the sense (SPEC 10)
+# Arcs with a decidable join, of all arcs: NX 19/19, Creo 20/20, SolidWorks 31/65 and 20/28 (the
+# corner loops of swcam_mixed's side operation meet their lines at 12.6 deg whichever the sense; full
+# circles entered by a plunge have no tangent join). Flipping any system's sense fails this test.
+DECIDED = {"nx_planar_contour_circle.cls": 19, "creo_profile_circles.ncl": 20,
+           "swcam_mixed_3ax_side.apt": 31, "swcam_tilt_then_3axis_drill.apt": 20}
+
+
+@pytest.mark.parametrize("name", sorted(DECIDED))
+def test_real_arc_senses_are_tangent(name):
+    """At every decidable join of an arc with the move before or after it, the reader's arc runs on tangentially.
+
+    The raw CL data (tests/aptref.py, without its senses) gives each arc's circle and the
+    neighbouring moves; a join decides where the neighbouring move lies within 5 deg of
+    one of the two tangents. The reader's sense is read off its own output points.
+    """
+    p = real(name)
+    text = p.read_text("utf-8")
+    cl = parse_apt(text, str(p))
+    pts, arcs, _ = aptref.read(text, "mcs")
+    P = cl.xyz
+    decided_arcs = 0
+    for arc in arcs:
+        c, nrm = np.array(arc["centre"]), np.array(arc["normal"])
+        end = int(np.flatnonzero(cl.lines == arc["end_line"])[0])
+        start = end - arc["points"]
+        # the reader's sense: where its first inner point (or the end) lies from the start
+        t_start = _unit(np.cross(nrm, P[start] - c))
+        sense = 1.0 if (P[start + 1] - P[start]) @ t_start > 0 else -1.0
+        decided = False
+        joins = []
+        if start >= 1 and np.linalg.norm(P[start] - P[start - 1]) > 1e-9:
+            joins.append((_unit(P[start] - P[start - 1]), t_start))
+        if end + 1 < cl.n and np.linalg.norm(P[end + 1] - P[end]) > 1e-9:
+            joins.append((_unit(P[end + 1] - P[end]), _unit(np.cross(nrm, P[end] - c))))
+        for d, t in joins:
+            ang = math.degrees(math.acos(max(-1.0, min(1.0, float(d @ t)))))
+            if min(ang, 180.0 - ang) <= TANGENT_DEG:       # decidable: one sense is tangent
+                decided = True
+                # within 5 deg of the reader's sense (its chords turn by at most half a chord angle more)
+                assert float(d @ (sense * t)) > 0, (name, arc["line"], ang)
+        decided_arcs += decided
+    assert decided_arcs == DECIDED[name]
+
+
+# ----------------------------------------------------------------------------------------------
+# The whole way: a real part in its own frame + a work offset -> poses that give back every CL point
+
+def _offset_for(cl):
+    """A work offset that puts the part in the middle of the preset's X/Y travel, its top 100 mm up."""
+    lo, hi = cl.xyz.min(axis=0), cl.xyz.max(axis=0)
+    return (float(2250.0 - 0.5 * (lo[0] + hi[0])), float(1250.0 - 0.5 * (lo[1] + hi[1])), float(100.0 - hi[2]))
+
+
+@pytest.mark.parametrize("name", [f for f in FILES if f != "nx_variable_contour_ust_a2.cls"])
+def test_real_axes_csv_replays_every_cl_point(capsys, tmp_path, name):
+    p = real(name)
+    text, cl, (pts, _, _) = read_both(name)
+    off = _offset_for(cl)
+    axes = tmp_path / "a.csv"
+    args = ["optimize", p, "--method", "local", "--axes-csv", axes, "--cl-frame", frame_of(name),
+            "--work-offset", ",".join(repr(v) for v in off)]
+    code, out, err = cli(capsys, *args)
+    assert code == 0, err
+    with open(axes, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    X, Y, Z, B, C = (np.array([float(r[k]) for r in rows]) for k in ("x_mm", "y_mm", "z_mm", "b_deg", "c_deg"))
+    b, c = np.radians(B), np.radians(C)
+    L1, L2 = ESAMO.l1_mm, ESAMO.l2_mm
+    tip = np.column_stack([X - L2 * np.sin(b) * np.cos(c) - L1 * np.sin(c),
+                           Y - L2 * np.sin(b) * np.sin(c) + L1 * np.cos(c), Z - L2 * np.cos(b)])   # eq 5
+    ref = np.array([q[:3] for q in pts])
+    np.testing.assert_allclose(tip, ref, rtol=0, atol=1e-6)      # the part frame: NC words and CSV stay there
+    assert [int(r["contour"]) for r in rows] == list(cl.contour)
+    # X/Y/Z travel was checked at part + offset (SPEC 10)
+    for v, (lo, hi), o in zip((X, Y, Z), (ESAMO.x_mm, ESAMO.y_mm, ESAMO.z_mm), off):
+        assert np.all(v + o >= lo - 1e-6) and np.all(v + o <= hi + 1e-6)
+
+
+def test_work_offset_from_the_machine_file_equals_the_option(capsys, tmp_path):
+    p = real("swcam_tilted_3plus2.apt")
+    preset = (ROOT / "src" / "laserpose" / "machine" / "presets" / "esamo-2545.toml").read_text("utf-8")
+    m = tmp_path / "m.toml"
+    m.write_text(preset + "\n[work]\noffset_mm = [2000.0, 1200.0, -200]\n")
+    a1, a2 = tmp_path / "a1.csv", tmp_path / "a2.csv"
+    assert cli(capsys, "optimize", p, "--machine", m, "--axes-csv", a1)[0] == 0
+    assert cli(capsys, "optimize", p, "--work-offset", "2000,1200,-200", "--axes-csv", a2)[0] == 0
+    assert a1.read_bytes() == a2.read_bytes()
+    code, _, err = cli(capsys, "optimize", p, "--axes-csv", tmp_path / "a3.csv")   # offset 0: off the table
+    assert code == 2 and "X travel [0, 4500] mm" in err and not (tmp_path / "a3.csv").exists()
+
+
+# ----------------------------------------------------------------------------------------------
+# Refusals and accepted cases of SPEC 10 (rows of docs/errors.md)
+
+G = "GOTO/2000,1200,100,0,0,1\n"
+
+
+def refused(capsys, tmp_path, text, *extra, name="part.apt"):
+    """Run optimize on ``text``; returns the one error line (exit 2, no traceback, no output)."""
+    cl = tmp_path / name
+    cl.write_text(text)
+    out = tmp_path / "o.csv"
+    code, _, err = cli(capsys, "optimize", cl, "--axes-csv", out, *extra)
+    lines = [ln for ln in err.splitlines() if not ln.startswith("laserpose: warning: ")]
+    assert code == 2 and "Traceback" not in err and len(lines) == 1, err
+    assert not out.exists()
+    return lines[0], str(cl)
+
+
+APT_REFUSED_10 = [
+    ("apt-arc-end-off-circle", G + "CIRCLE/2000,1190,100,0,0,1,10\nGOTO/2010.02,1190,100\n", 3, ["arc end", "off the circle"]),
+    ("apt-arc-start-off-circle", G + "CIRCLE/2000,1190,100,0,0,1,9.98\nGOTO/2009.98,1190,100\n", 2,
+     ["arc start", "off the circle"]),
+    ("apt-circle-no-start", "CIRCLE/2000,1190,100,0,0,1,10\nGOTO/2010,1190,100\n", 1, ["no start"]),
+    ("apt-circle-no-end", G + "CIRCLE/2000,1190,100,0,0,1,10\n", 2, ["no GOTO after it"]),
+    ("apt-circle-zero-axis", G + "CIRCLE/2000,1190,100,0,0,0,10\nGOTO/2010,1190,100\n", 2, ["axis", "zero"]),
+    ("apt-circle-radius", G + "CIRCLE/2000,1190,100,0,0,1,-10\nGOTO/2010,1190,100\n", 2, ["radius", "positive"]),
+    ("apt-circle-count", G + "CIRCLE/2000,1190,100\nGOTO/2010,1190,100\n", 2, ["at least 6 values"]),
+    ("apt-frame-zero-axis", "MSYS/0,0,0,0,0,0,0,1,0\n" + G, 1, ["MSYS", "X axis is zero"]),
+    ("apt-frame-parallel", "MSYS/0,0,0,1,0,0,2,0,0\n" + G, 1, ["MSYS", "parallel"]),
+    ("apt-csys-parallel", "TRNTYP/WORLD,0,0,0\nCSYS/1,1,0,0,0,0,0,0,0,0,1,0\n" + G, 2, ["CSYS", "parallel"]),
+    ("apt-msys-count", "MSYS/0,0,0,1,0,0\n" + G, 1, ["MSYS needs 9 values"]),
+    ("apt-csys-count", "CSYS/1,0,0\n" + G, 1, ["CSYS needs 12 values"]),
+    ("apt-frame-unreachable", "MSYS/0,0,0,0,1,0,1,0,0\nGOTO/2000,1200,100,0,0,-1\n", 2,
+     ["MSYS at line 1", "--cl-frame absolute"]),
+    ("apt-cycle-no-value", G + "CYCLE/DRILL,RTRCTO\nGOTO/2010,1200,100\n", 2, ["RTRCTO without a value"]),
+]
+
+
+@pytest.mark.parametrize("case, text, line, phrases", APT_REFUSED_10, ids=[c[0] for c in APT_REFUSED_10])
+def test_apt_spec10_refused(capsys, tmp_path, case, text, line, phrases):
+    msg, path = refused(capsys, tmp_path, text)
+    assert re.match(rf"laserpose: error: {re.escape(path)}:{line}(:\d+)?: ", msg), msg
+    for p in phrases:
+        assert p in msg, msg
+
+
+OPTION_REFUSED = [
+    ("cli-work-offset-bad", ["--work-offset", "1,2"], "--work-offset"),
+    ("cli-work-offset-nan", ["--work-offset", "1,nan,2"], "--work-offset"),
+    ("cli-arc-tol-bad", ["--arc-tol", "0"], "--arc-tol"),
+]
+
+
+@pytest.mark.parametrize("case, extra, phrase", OPTION_REFUSED, ids=[c[0] for c in OPTION_REFUSED])
+def test_apt_options_refused(capsys, tmp_path, case, extra, phrase):
+    msg, _ = refused(capsys, tmp_path, G, *extra)
+    assert msg.startswith("laserpose: error: ") and phrase in msg, msg
+
+
+# case: `machine-work-offset-bad`
+@pytest.mark.parametrize("value", ["[1.0, 2.0]", "[1.0, 2.0, inf]", "\"0,0,0\""])
+def test_machine_work_offset_refused(capsys, tmp_path, value):
+    preset = (ROOT / "src" / "laserpose" / "machine" / "presets" / "esamo-2545.toml").read_text("utf-8")
+    m = tmp_path / "m.toml"
+    m.write_text(preset + f"\n[work]\noffset_mm = {value}\n")
+    msg, _ = refused(capsys, tmp_path, G, "--machine", m)
+    assert msg.startswith(f"laserpose: error: {m}: key 'work.offset_mm': "), msg
+
+
+# case: `apt-goto3-default-axis` `apt-by-content` `apt-units-override` `apt-nx-listing-footer`
+def test_apt_three_value_goto_before_any_axis_is_plus_z():
+    cl = parse_apt("GOTO/2000,1200,100\nGOTO/2010,1200,100\n", "p.apt")
+    assert np.array_equal(cl.axis, [[0, 0, 1], [0, 0, 1]]) and cl.warnings == []
+
+
+@pytest.mark.parametrize("text, fmt", [("$$ made by hand\nPARTNO FOO\nGOTO/1,2,3\n", "apt"),
+                                       ("TOOL PATH/OP,TOOL,T1\nGOTO/1,2,3\n", "apt"),
+                                       ("UNITS/MM\nGOTO/1,2,3\n", "apt"), ("x,y,z,i,j,k\n1,2,3,0,0,1\n", "csv"),
+                                       ("1 2 3 0 0 1\n", "csv")])
+def test_format_by_content(tmp_path, text, fmt):
+    p = tmp_path / "part.txt"
+    p.write_text(text)
+    assert format_of(str(p), None, text) == fmt
+    assert read_cl(str(p)).n == 1
+    for ext in (".apt", ".aptsource", ".cl", ".cls", ".clsf", ".ncl"):
+        assert format_of("x" + ext.upper(), None, "1 2 3 0 0 1\n") == "apt"
+
+
+def test_apt_units_override_warns_where_the_file_disagrees():
+    text = "UNITS/INCHES\nGOTO/1,2,3,0,0,1\n"
+    cl = parse_apt(text, "p.apt", AptOptions(units="mm"))
+    assert np.array_equal(cl.xyz[0], [1, 2, 3])
+    assert any("UNITS/INCHES overridden by --units mm" in w for w in cl.warnings)
+    assert np.array_equal(parse_apt(text, "p.apt").xyz[0], np.array([1, 2, 3]) * 25.4)
+    assert np.array_equal(parse_apt("GOTO/1,2,3\nFEDRAT/IPM,10\nGOTO/1,2,4\n", "p.apt").xyz[1],
+                          np.array([1, 2, 4]) * 25.4)
+
+
+def test_apt_continued_comment_and_statements_without_slash():
+    text = ("$$* Pro/CLfile\nPARTNO CORE_WORK\n$$-> CSYS / 1, 0, 0, 0,  $\n  0, 1, 0, 0,  $\n  0, 0, 1, 0\n"
+            "GOTO / 1, 2, $\n3\nPPRINT no slash at all\nINSERT text/with/slashes\nGOTO/1,2,4\n"
+            "Tool Path Listing has 10 lines.\n")
+    cl = parse_apt(text, "p.ncl")
+    assert cl.n == 2 and list(cl.lines) == [6, 10]
+    assert any("Tool Path Listing has 10 lines." in w and "ignored" in w for w in cl.warnings)
