@@ -128,3 +128,47 @@ def test_joint_program_tip_within_its_block_deviation_plus_blend_tolerance(trivk
     own = float(lm.polyline_distance(replay, c.cl[:, :3]).max())
     assert 0.05 < own < 0.5      # the demo's joint blocks leave the chord (issue 10)
     _assert_tip_on_path(c, own)
+
+
+# --- the harness's own reading of programs and kinematics (no LinuxCNC needed) ---
+
+def test_harness_trivkins_kinematics_is_laserpose_forward(rng):
+    from laserpose.core.kinematics import forward
+
+    m = lm.SimMachine.from_machine_file(PRESETS / "esamo-2545.toml", "trivkins")
+    q = np.column_stack([rng.uniform(0, 4500, 50), rng.uniform(0, 2500, 50), rng.uniform(0, 1000, 50),
+                         rng.uniform(-135, 135, 50), rng.uniform(-360, 360, 50)])
+    tip, axis = lm.tip_and_axis(q, m)
+    want_tip, want_axis = forward(*q[:, :3].T, *np.radians(q[:, 3:]).T, 300.0, 800.0)
+    np.testing.assert_allclose(tip, want_tip, atol=1e-9)
+    np.testing.assert_allclose(axis, want_axis, atol=1e-12)
+
+
+def test_harness_5axiskins_joints_replay_to_the_tip(rng):
+    """LinuxCNC's 5axiskins inverse (home_at) and SPEC 2 with b_direction = -1, l1 = 0 and
+    pivot = joint + (0, 0, L) (tip_and_axis) agree: the SPEC 9 conventions for 5axiskins."""
+    m = lm.SimMachine(kins="5axiskins", axes={}, joints_xyz={}, l1=0.0, l2=250.0, b_direction=-1)
+    for _ in range(20):
+        pose = dict(zip("XYZBC", [*rng.uniform(-400, 400, 3), rng.uniform(-120, 120), rng.uniform(-360, 360)]))
+        j = lm.home_at(m, pose)
+        tip, axis = lm.tip_and_axis(np.array([[j[a] for a in "XYZBC"]]), m)
+        np.testing.assert_allclose(tip[0], [pose["X"], pose["Y"], pose["Z"]], atol=1e-9)
+        b, c = np.radians(pose["B"]), np.radians(pose["C"])
+        # 5axiskins' tool axis, tip towards the head: (-sinB cosC, -sinB sinC, cosB)
+        np.testing.assert_allclose(axis[0], [-np.sin(b) * np.cos(c), -np.sin(b) * np.sin(c), np.cos(b)],
+                                   atol=1e-12)
+
+
+def test_harness_reads_laser_state_and_path_tolerance():
+    text = "\n".join(["G21 G90 G64 P0.02 (line 1)", "G0 X1 Y2 Z3 B4 C5", "M3", "G93",
+                      "G1 X2 F100", "M5 (laser off)", "G1 X3 F100", "M3 S1", "G1 X4 F9", "M2"])
+    laser = lm.laser_lines(text)
+    assert laser[1:11].tolist() == [False, False, True, True, True, False, False, True, True, True]
+    assert not laser[-1]                     # off after M2
+    assert lm.blend_tolerance(text) == 0.02
+    assert lm.blend_tolerance(text, ["G64 P0.5"]) == 0.02   # the program's own wins
+    assert lm.blend_tolerance("G64\nG1 X1", ["G64 P0.5"]) is None
+    assert lm.blend_tolerance("G1 X1", ["G64 P0.5"]) == 0.5
+    assert lm.blend_tolerance("G61\nG1 X1") == 0.0
+    assert [n for n, _ in lm.motion_targets(text)] == [2, 5, 7, 9]
+    assert lm.motion_targets(text)[-1][1] == {"X": 4.0, "Y": 2.0, "Z": 3.0, "B": 4.0, "C": 5.0}
