@@ -19,6 +19,9 @@ Path kinds:
   demo     the demo loop sampled finer (``laserpose.core.demo.demo_loop``), one closed contour
   trim     a long wavy trim line across the table, the tool axis tilting and turning 4 times
   program  many closed contours (holes, 200 points each) with a text ``contour`` column
+  apt      the trim line as an NX-like APT file (``TOOL PATH/``, ``MSYS``, 6-value GOTOs every 4th,
+           3-value ones between, a RAPID every 2000 GOTOs); ``--apt-read`` also times reading the
+           real 20,057-GOTO NX file and a 1e6-GOTO APT file alone (SPEC 10, issue 12)
 
 Last, on the pair-state problem of the demo loop at N = 2e4 (built from the SPEC 3-4 formulas
 here, independently of the solver), it times networkx's and scipy's Dijkstra and the solver,
@@ -40,7 +43,7 @@ import time
 import numpy as np
 
 SIZES = (1_000, 10_000, 100_000, 1_000_000)
-KINDS = ("demo", "trim", "program")
+KINDS = ("demo", "trim", "program", "apt")
 STAGES = ("read", "plan_ik", "global", "local", "evaluate", "write_nc", "verify", "axes_csv")
 
 # ---------------------------------------------------------------------------------------------
@@ -92,8 +95,47 @@ def program_points(n: int):
     return np.vstack(pts), np.concatenate(labels)
 
 
+def write_cl_apt(path: str, n: int) -> None:
+    """An NX-like CLSF of the trim line: 6-value GOTOs every 4th, 3-value ones between, RAPID every 2000."""
+    pts = trim_points(n)
+    out = ["TOOL PATH/BENCH,TOOL,LASER", "TLDATA/MILL,1.0000,0.0000,10.0000,0.0000,0.0000",
+           "MSYS/0.0000,0.0000,0.0000,1.0000000,0.0000000,0.0000000,0.0000000,1.0000000,0.0000000",
+           "FEDRAT/MMPM,18000.0000"]
+    for q, (x, y, z, i, j, k) in enumerate(pts.tolist()):
+        if q % 2000 == 0 and q:
+            out.append("RAPID")
+        out.append(f"GOTO/{x:.4f},{y:.4f},{z:.4f},{i:.7f},{j:.7f},{k:.7f}" if q % 4 == 0 or q % 2000 == 0
+                   else f"GOTO/{x:.4f},{y:.4f},{z:.4f}")
+    out.append("END-OF-PATH")
+    with open(path, "w", newline="\n") as fh:
+        fh.write("\n".join(out) + "\n")
+
+
+def apt_read_table(work: str, repeat: int) -> list[str]:
+    """Seconds to read APT files (``read_cl``, best of ``repeat``, after one warm-up read)."""
+    from laserpose.io.readers import read_cl
+    files = []
+    real = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "real-cases", "cl",
+                        "nx_variable_contour_ust_a2.cls")
+    if os.path.exists(real):
+        files.append(("NX ust_a2.cls (real, 20,057 GOTO)", real))
+    big = os.path.join(work, "apt-read-1000000.cls")
+    if not os.path.exists(big):
+        write_cl_apt(big, 1_000_000)
+    files.append(("NX-like APT, 1,000,000 GOTO", big))
+    lines = ["| APT file | bytes | points | read s |", "|---|---:|---:|---:|"]
+    for label, path in files:
+        read_cl(path)
+        t, cl = best_of(lambda: read_cl(path), repeat)
+        lines.append(f"| {label} | {os.path.getsize(path):,} | {cl.n:,} | {t:.3f} |")
+    return lines
+
+
 def write_cl_csv(path: str, kind: str, n: int) -> None:
     """The CL CSV of ``n`` points of a path kind, floats written to round-trip (repr)."""
+    if kind == "apt":
+        write_cl_apt(path, n)
+        return
     labels = None
     if kind == "program":
         pts, labels = program_points(n)
@@ -362,6 +404,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dijkstra-n", type=float, default=2e4, help="N of the Dijkstra comparison (0: skip)")
     ap.add_argument("--json", metavar="OUT", help="also write the numbers as JSON")
     ap.add_argument("--keep", metavar="DIR", help="write the CL files into DIR and keep them")
+    ap.add_argument("--apt-read", action="store_true", help="only time reading APT files (see apt above)")
     args = ap.parse_args(argv)
     sizes = [int(float(s)) for s in args.sizes.split(",") if s]
     kinds = [k for k in args.kinds.split(",") if k]
@@ -372,6 +415,9 @@ def main(argv=None) -> int:
     tmp = tempfile.TemporaryDirectory(prefix="laserpose-bench-")
     work = args.keep or tmp.name
     os.makedirs(work, exist_ok=True)
+    if args.apt_read:
+        print("\n".join(apt_read_table(work, args.repeat)))
+        return 0
 
     # Warm-up: compile (first run ever) or load the cached kernels, in this process and on disk.
     warm = os.path.join(work, "warm.csv")
@@ -387,7 +433,7 @@ def main(argv=None) -> int:
     hundred = run_cli(small, work, max(args.repeat, 3))
     for kind in kinds:
         for n in sizes:
-            path = os.path.join(work, f"{kind}-{n}.csv")
+            path = os.path.join(work, f"{kind}-{n}." + ("cls" if kind == "apt" else "csv"))
             if not os.path.exists(path):
                 write_cl_csv(path, kind, n)
             r = {"kind": kind, "file_bytes": os.path.getsize(path)}

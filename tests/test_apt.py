@@ -396,3 +396,14 @@ def test_apt_continued_comment_and_statements_without_slash():
     cl = parse_apt(text, "p.ncl")
     assert cl.n == 2 and list(cl.lines) == [6, 10]
     assert any("Tool Path Listing has 10 lines." in w and "ignored" in w for w in cl.warnings)
+
+
+def test_program_selects_g54_and_names_the_offset(capsys, tmp_path):
+    p = real("swcam_tilted_3plus2.apt")
+    nc = tmp_path / "o.ngc"
+    code, _, err = cli(capsys, "optimize", p, "--work-offset", "2000,1200,-200", "--nc", nc)
+    assert code == 0, err                 # written and verified in the part frame
+    text = nc.read_text()
+    assert "work offset G54 must hold X2000.0000 Y1200.0000 Z-200.0000 mm" in text
+    lines = text.splitlines()
+    assert "G54" in lines and lines.index("G54") < next(q for q, ln in enumerate(lines) if ln.startswith("G0"))

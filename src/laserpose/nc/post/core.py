@@ -165,8 +165,12 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
                f"feed {m.feed_mm_min:g} mm/min, G93 inverse time"))
     for h in opts.header:
         out.line(c(h))
+    off = getattr(m, "work_offset_mm", (0.0, 0.0, 0.0))
+    out.line(c(f"X Y Z are in the part frame: work offset G54 must hold X{off[0]:.4f} Y{off[1]:.4f} "
+               f"Z{off[2]:.4f} mm (SPEC 10)"))
     for text in dialect.preamble:
         out.line(text)
+    out.line("G54")
 
     nop = res.plan.node_of_point
     # A repeat of a contour's first point shares that node's arriving kind but is no rapid move.
