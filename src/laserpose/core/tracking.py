@@ -82,7 +82,7 @@ def nearest_pose(x, y, z, bp, cp):
 
 
 @njit(cache=True, inline="always")
-def _lowbit(v):
+def lowbit(v):
     return v & -v
 
 
@@ -143,7 +143,7 @@ def track(a0, a1, b0, c0, singular_tol, c_end, ku, kb, kc):
     x, y, z = a0[0], a0[1], a0[2]
     sing_prev = math.atan2(math.hypot(x, y), z) <= singular_tol and b0 == 0.0
     while pos < U_ONE:
-        h = U_BASE if pos == 0 else min(U_BASE, _lowbit(pos))
+        h = U_BASE if pos == 0 else min(U_BASE, lowbit(pos))
         while True:
             nxt = pos + h
             x, y, z = slerp(a0, a1, theta, nxt / U_ONE)

@@ -1,0 +1,471 @@
+"""Block deviation and linearisation of cutting segments (SPEC 9).
+
+A cutting block runs from pose q0 to q1 (B, C, and X Y Z: the pivot in ``joint`` mode, the tip in
+``tcp`` mode), linear in v. Its tip deviation is the largest distance of its tip from the chord of
+its CL segment, its axis deviation the largest angle between its tool axis and the reference axis
+a(u(v)), u(v) running linearly over the block's part [ua, ub] of the segment; both over
+v = k/32 (SPEC 9). A block out of tolerance is split at its middle u, recursively (at most 16
+levels); inner block ends are tracked poses (:mod:`laserpose.core.tracking`) with their tips on
+the chord, and each block takes the share of the segment's time t_s that its eq-12 length has.
+
+Lengths in mm, angles in rad, times in s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from laserpose.core.tracking import MAX_DC, U_ONE, arc_angle, lowbit, nearest_pose, slerp, track
+
+MAX_LEVELS = 16
+SAMPLES = 32                 # v = k/32 (SPEC 9)
+CHECK_SAMPLES = 64           # verify and tests: v = k/64 with 5 % slack
+
+# status of a segment
+OK, SWING, UNSPLIT = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def _tip(x, y, z, b, c, l1, l2, tcp):
+    """Tip of a pose: the X Y Z words themselves in tcp mode, eq 5 in joint mode."""
+    if tcp:
+        return x, y, z
+    sb = math.sin(b)
+    sc = math.sin(c)
+    cc = math.cos(c)
+    return x - l2 * sb * cc - l1 * sc, y - l2 * sb * sc + l1 * cc, z - l2 * math.cos(b)
+
+
+@njit(cache=True, inline="always")
+def chord_distance(px, py, pz, p0, p1):
+    """Distance (mm) of a point from the line segment p0 p1."""
+    dx = p1[0] - p0[0]
+    dy = p1[1] - p0[1]
+    dz = p1[2] - p0[2]
+    ex = px - p0[0]
+    ey = py - p0[1]
+    ez = pz - p0[2]
+    dd = dx * dx + dy * dy + dz * dz
+    t = 0.0
+    if dd > 0.0:
+        t = min(1.0, max(0.0, (ex * dx + ey * dy + ez * dz) / dd))
+    ex -= t * dx
+    ey -= t * dy
+    ez -= t * dz
+    return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@njit(cache=True, inline="always")
+def axis_angle(x0, y0, z0, x1, y1, z1):
+    """Angle between two unit vectors, rad."""
+    cx = y0 * z1 - z0 * y1
+    cy = z0 * x1 - x0 * z1
+    cz = x0 * y1 - y0 * x1
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), x0 * x1 + y0 * y1 + z0 * z1)
+
+
+@njit(cache=True, inline="always")
+def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err):
+    """Upper bounds of a block's tip (mm) and axis (rad) deviation, from its B, C changes alone.
+
+    The tip (or axis) as a function of v deviates from its own chord by at most max|f''| / 8, and
+    |d^2 a / dv^2| <= (|dB| + |dC|)^2 for a(B, C) with B, C linear in v; the L1 term adds L1 dC^2.
+    The reference axis (a great-circle arc of angle theta (ub - ua)) deviates from its chord by
+    theta^2 (ub - ua)^2 / 8. ``end_axis_err`` (rad) bounds how far the block's end axes are off
+    a(ua), a(ub) (a singular pose: up to singular_tol). Angles are bounded by pi/2 times the
+    chord distances.
+    """
+    db = abs(b1 - b0)
+    dc = abs(c1 - c0)
+    s = (db + dc) * (db + dc)
+    tip = 0.0 if tcp else (l2 * s + l1 * dc * dc) / 8.0
+    w = theta * (ub - ua)
+    ax = 0.5 * math.pi * (s + w * w) / 8.0 + end_axis_err
+    return tip, ax
+
+
+@njit(cache=True)
+def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples):
+    """Sampled tip (mm) and axis (rad) deviation of one block (SPEC 9), v = k / samples.
+
+    q0, q1 : (X, Y, Z, B, C) block end poses (mm, rad); ua, ub : the block's part of the segment;
+    p0, p1 : the segment's CL tips; a0, a1 : its CL axes; theta : the angle between them.
+    """
+    tip = 0.0
+    ang = 0.0
+    for k in range(samples + 1):
+        v = k / samples
+        x = q0[0] + v * (q1[0] - q0[0])
+        y = q0[1] + v * (q1[1] - q0[1])
+        z = q0[2] + v * (q1[2] - q0[2])
+        b = q0[3] + v * (q1[3] - q0[3])
+        c = q0[4] + v * (q1[4] - q0[4])
+        tx, ty, tz = _tip(x, y, z, b, c, l1, l2, tcp)
+        d = chord_distance(tx, ty, tz, p0, p1)
+        tip = max(tip, d)
+        sb = math.sin(b)
+        rx, ry, rz = slerp(a0, a1, theta, ua + v * (ub - ua))
+        g = axis_angle(sb * math.cos(c), sb * math.sin(c), math.cos(b), rx, ry, rz)
+        ang = max(ang, g)
+    return tip, ang
+
+
+@njit(cache=True, inline="always")
+def _pose_words(p0, p1, u, b, c, l1, l2, tcp):
+    """X Y Z words of the pose (b, c) whose tip is the chord point p(u): tip or pivot (eq 7)."""
+    x = p0[0] + u * (p1[0] - p0[0])
+    y = p0[1] + u * (p1[1] - p0[1])
+    z = p0[2] + u * (p1[2] - p0[2])
+    if tcp:
+        return x, y, z
+    sb = math.sin(b)
+    sc = math.sin(c)
+    cc = math.cos(c)
+    return x + l2 * sb * cc + l1 * sc, y + l2 * sb * sc - l1 * cc, z + l2 * math.cos(b)
+
+
+@njit(cache=True)
+def pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, u):
+    """Tracked pose (B, C) at position u (knot units), the tracking refined to include u.
+
+    A knot's own pose where u is one; inside a singular stretch B = 0 and C linear between the
+    knots around u; else tracked on from the last knot before u to u, in the largest dyadic steps,
+    each halved while C changes by more than 5 deg (as in :func:`track`).
+    """
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:                    # last knot <= u
+        mid = (lo + hi) // 2
+        if ku[mid] <= u:
+            lo = mid
+        else:
+            hi = mid
+    if ku[lo] == u:
+        return kb[lo], kc[lo]
+    if ku[hi] == u:
+        return kb[hi], kc[hi]
+    x, y, z = slerp(a0, a1, theta, u / U_ONE)
+    if math.atan2(math.hypot(x, y), z) <= singular_tol:
+        f = (u - ku[lo]) / (ku[hi] - ku[lo])
+        return 0.0, kc[lo] + f * (kc[hi] - kc[lo])
+    pos = ku[lo]
+    bp = kb[lo]
+    cp = kc[lo]
+    while pos < u:
+        h = lowbit(pos) if pos > 0 else U_ONE
+        while h > u - pos:
+            h >>= 1
+        while True:
+            x, y, z = slerp(a0, a1, theta, (pos + h) / U_ONE)
+            if math.atan2(math.hypot(x, y), z) <= singular_tol:
+                nb = 0.0
+                nc = cp
+                break
+            nb, nc = nearest_pose(x, y, z, bp, cp)
+            if abs(nc - cp) <= MAX_DC or h == 1:
+                break
+            h >>= 1
+        pos += h
+        bp = nb
+        cp = nc
+    return bp, cp
+
+
+@njit(cache=True)
+def _grow(a, need):
+    if need <= a.shape[0]:
+        return a
+    out = np.empty((max(need, 2 * a.shape[0]),) + a.shape[1:], a.dtype)
+    out[:a.shape[0]] = a
+    return out
+
+
+@njit(cache=True)
+def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, singular_tol, k_dl,
+              measure):
+    """Split the cutting segments into blocks within tolerance (SPEC 9).
+
+    Parameters
+    ----------
+    p0s, p1s, a0s, a1s : ndarray, shape (m, 3)
+        CL tips (mm) and unit axes at the two ends of each cutting segment.
+    q0s, q1s : ndarray, shape (m, 5)
+        The chosen poses at the ends as written: X Y Z words (pivot in joint mode, tip in tcp
+        mode, mm) and model B, C (rad).
+    ts : ndarray, shape (m,)
+        Segment times t_s, s.
+    l1, l2 : float
+        Head offsets, mm.
+    tcp : bool
+        Output mode tcp (X Y Z words are the tip).
+    tip_tol, axis_tol : float
+        mm and rad.
+    singular_tol : float
+        rad (SPEC 2).
+    k_dl : float
+        Eq-12 rotary length factor, mm/rad.
+    measure : bool
+        Sample every block's deviation; else only those whose analytic bound
+        (:func:`deviation_bound`) exceeds a thousandth of a tolerance, the others reporting that bound.
+
+    Returns
+    -------
+    nblk : ndarray of int64, shape (m,)
+        Blocks of each segment (1: as before).
+    status : ndarray of int8, shape (m,)
+        ``OK``; ``SWING`` (the tracked pose at u = 1 is not the end pose: one block, not
+        admissible); ``UNSPLIT`` (still out of tolerance after 16 levels: not admissible).
+    dev : ndarray, shape (m, 4)
+        Tip (mm) and axis (rad) deviation of the segment as one block, then the largest over its
+        blocks as written.
+    first : ndarray of int64, shape (m,)
+        Row of the segment's first block in ``rows`` (-1 for segments of one block).
+    rows : ndarray, shape (k, 7)
+        Blocks of the split segments, in order: u (0-1] of the block end, X Y Z words, B, C,
+        block time (s).
+    """
+    m = p0s.shape[0]
+    nblk = np.ones(m, np.int64)
+    status = np.zeros(m, np.int8)
+    dev = np.zeros((m, 4))
+    first = np.full(m, -1, np.int64)
+    rows = np.empty((16, 7))
+    nrows = 0
+    cap = 4096
+    ku = np.empty(cap, np.int64)
+    kb = np.empty(cap)
+    kc = np.empty(cap)
+    # DFS stack of blocks: ua, ub (knot units), level, and the two end poses
+    st_u = np.empty((MAX_LEVELS + 2, 3), np.int64)
+    st_q = np.empty((MAX_LEVELS + 2, 2, 5))
+    leaf_u = np.empty(1 << 12, np.int64)
+    leaf_q = np.empty((1 << 12, 5))
+    leaf_d = np.empty((1 << 12, 2))
+    for s in range(m):
+        p0 = p0s[s]
+        p1 = p1s[s]
+        a0 = a0s[s]
+        a1 = a1s[s]
+        q0 = q0s[s]
+        q1 = q1s[s]
+        theta = arc_angle(a0, a1)
+        sb0 = math.sin(q0[3])
+        sb1 = math.sin(q1[3])
+        e0 = axis_angle(sb0 * math.cos(q0[4]), sb0 * math.sin(q0[4]), math.cos(q0[3]), a0[0], a0[1], a0[2])
+        e1 = axis_angle(sb1 * math.cos(q1[4]), sb1 * math.sin(q1[4]), math.cos(q1[3]), a1[0], a1[1], a1[2])
+        eax = max(e0, e1)
+        btip, bax = deviation_bound(q0[3], q0[4], q1[3], q1[4], 0.0, 1.0, theta, l1, l2, tcp, eax)
+        if btip <= tip_tol and bax <= axis_tol and not (measure or btip > 1e-3 * tip_tol
+                                                         or bax > 1e-3 * axis_tol):
+            dev[s, 0] = btip
+            dev[s, 1] = bax
+            dev[s, 2] = btip
+            dev[s, 3] = bax
+            continue
+        dt, da = block_deviation(q0, q1, 0.0, 1.0, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES)
+        dev[s, 0] = dt
+        dev[s, 1] = da
+        dev[s, 2] = dt
+        dev[s, 3] = da
+        if dt <= tip_tol and da <= axis_tol:
+            continue
+        # track from q0 (knots), the end pose must be q1 (SPEC 9 admissibility, limits aside)
+        while True:
+            n, b1, c1, c_reg, fl = track(a0, a1, q0[3], q0[4], singular_tol, q1[4], ku, kb, kc)
+            if n <= cap:
+                break
+            cap = 2 * n
+            ku = np.empty(cap, np.int64)
+            kb = np.empty(cap)
+            kc = np.empty(cap)
+        tolc = math.radians(1e-6)
+        if fl & 1:     # singular end: B = 0 there and its C within 90 deg of the last regular C
+            same = q1[3] == 0.0 and abs(q1[4] - c_reg) <= 0.5 * math.pi
+        else:
+            same = abs(b1 - q1[3]) <= tolc and abs(c1 - q1[4]) <= tolc
+        if not same:
+            status[s] = SWING
+            continue
+        # recursive bisection, depth first so that the leaves come out in order
+        sp = 0
+        st_u[0, 0] = 0
+        st_u[0, 1] = U_ONE
+        st_u[0, 2] = 0
+        st_q[0, 0] = q0
+        st_q[0, 1] = q1
+        nl = 0
+        worst_t = 0.0
+        worst_a = 0.0
+        failed = False
+        while sp >= 0:
+            ua = st_u[sp, 0]
+            ub = st_u[sp, 1]
+            lev = st_u[sp, 2]
+            qa = st_q[sp, 0].copy()
+            qb = st_q[sp, 1].copy()
+            sp -= 1
+            fa = ua / U_ONE
+            fb = ub / U_ONE
+            if lev == 0:
+                dt = dev[s, 0]
+                da = dev[s, 1]
+            else:
+                dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES)
+            if (dt <= tip_tol and da <= axis_tol) or lev == MAX_LEVELS:
+                if not (dt <= tip_tol and da <= axis_tol):
+                    failed = True
+                if nl == leaf_u.shape[0]:
+                    leaf_u = _grow(leaf_u, 2 * nl)
+                    leaf_q = _grow(leaf_q, 2 * nl)
+                    leaf_d = _grow(leaf_d, 2 * nl)
+                leaf_u[nl] = ub
+                leaf_q[nl] = qb
+                leaf_d[nl, 0] = fa
+                leaf_d[nl, 1] = fb
+                nl += 1
+                worst_t = max(worst_t, dt)
+                worst_a = max(worst_a, da)
+                continue
+            um = (ua + ub) // 2
+            bm, cm = pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, um)
+            xm, ym, zm = _pose_words(p0, p1, um / U_ONE, bm, cm, l1, l2, tcp)
+            sp += 1                       # right half first: the left comes off the stack first
+            st_u[sp, 0] = um
+            st_u[sp, 1] = ub
+            st_u[sp, 2] = lev + 1
+            st_q[sp, 0, 0] = xm
+            st_q[sp, 0, 1] = ym
+            st_q[sp, 0, 2] = zm
+            st_q[sp, 0, 3] = bm
+            st_q[sp, 0, 4] = cm
+            st_q[sp, 1] = qb
+            sp += 1
+            st_u[sp, 0] = ua
+            st_u[sp, 1] = um
+            st_u[sp, 2] = lev + 1
+            st_q[sp, 0] = qa
+            st_q[sp, 1] = st_q[sp - 1, 0]
+        if failed:
+            status[s] = UNSPLIT
+        dev[s, 2] = worst_t
+        dev[s, 3] = worst_a
+        if nl == 1:
+            continue
+        # block times: shares of t_s by eq-12 length (chord part and B, C change)
+        chord = math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2)
+        rows = _grow(rows, nrows + nl)
+        total = 0.0
+        pb = q0[3]
+        pc = q0[4]
+        for k in range(nl):
+            db = leaf_q[k, 3] - pb
+            dc = leaf_q[k, 4] - pc
+            d = chord * (leaf_d[k, 1] - leaf_d[k, 0])
+            ln = math.sqrt(d * d + k_dl * k_dl * (db * db + dc * dc))
+            rows[nrows + k, 6] = ln
+            total += ln
+            pb = leaf_q[k, 3]
+            pc = leaf_q[k, 4]
+        for k in range(nl):
+            r = nrows + k
+            rows[r, 0] = leaf_u[k] / U_ONE
+            rows[r, 1:6] = leaf_q[k]
+            rows[r, 6] = ts[s] * rows[r, 6] / total if total > 0.0 else ts[s] / nl
+        first[s] = nrows
+        nblk[s] = nl
+        nrows += nl
+    return nblk, status, dev, first, rows[:nrows]
+
+
+OUTPUTS = ("joint", "tcp")
+
+
+@dataclass
+class Linearisation:
+    """How the cutting segments of a result are written (SPEC 9).
+
+    Attributes
+    ----------
+    output : str
+        ``joint`` or ``tcp``.
+    tip_tol_mm, axis_tol_deg : float
+    seg : ndarray of int64, shape (m,)
+        CL point p of every cutting segment (from p - 1 to p; repeats have none).
+    nblk, status, first, rows
+        As :func:`linearise` returns them (``rows``: u, X Y Z words, model B C in rad, time s).
+    dev : ndarray, shape (m, 4)
+        Tip (mm) and axis (deg) deviation as one block, then as written.
+    """
+
+    output: str
+    tip_tol_mm: float
+    axis_tol_deg: float
+    seg: np.ndarray
+    nblk: np.ndarray
+    status: np.ndarray
+    dev: np.ndarray
+    first: np.ndarray
+    rows: np.ndarray
+
+    @property
+    def cutting_blocks(self) -> int:
+        return int(self.nblk.sum())
+
+    @property
+    def inserted_blocks(self) -> int:
+        return int(self.nblk.sum() - len(self.nblk))
+
+    @property
+    def max_tip_deviation_mm(self) -> float:
+        return float(self.dev[:, 2].max(initial=0.0))
+
+    @property
+    def max_axis_deviation_deg(self) -> float:
+        return float(self.dev[:, 3].max(initial=0.0))
+
+    def blocks_of(self, k: int) -> np.ndarray:
+        """Rows (u, X, Y, Z, B, C in rad, time) of split segment k."""
+        return self.rows[self.first[k]:self.first[k] + self.nblk[k]]
+
+
+def end_words(res, output: str):
+    """X Y Z words of every point's pose (pivot in joint mode, the CL tip in tcp mode), mm."""
+    if output == "tcp":
+        return res.cl.xyz[:, 0], res.cl.xyz[:, 1], res.cl.xyz[:, 2]
+    return res.X, res.Y, res.Z
+
+
+def linearise_result(res, output: str = "joint", tip_tol_mm: float = 0.01, axis_tol_deg: float = 0.05,
+                     measure: bool = False, cutting=None) -> Linearisation:
+    """Linearise the cutting segments of a :class:`laserpose.core.program.Result` (SPEC 9).
+
+    ``cutting`` is the mask of points arrived at by a cutting segment
+    (:func:`laserpose.core.summary.cutting_mask`); ``measure`` samples every block's deviation
+    (the report), else blocks far inside both tolerances report an analytic bound.
+    """
+    if output not in OUTPUTS:
+        raise ValueError(f"unknown output {output!r}")
+    seg = np.flatnonzero(cutting)
+    prev = seg - 1
+    cl = res.cl
+    m = res.machine
+    x, y, z = end_words(res, output)
+    q = np.empty((len(seg), 2, 5))
+    for j, idx in enumerate((prev, seg)):
+        q[:, j, 0] = x[idx]
+        q[:, j, 1] = y[idx]
+        q[:, j, 2] = z[idx]
+        q[:, j, 3] = np.radians(res.B[idx])
+        q[:, j, 4] = np.radians(res.C[idx])
+    c = np.ascontiguousarray
+    nblk, status, dev, first, rows = linearise(
+        c(cl.xyz[prev]), c(cl.xyz[seg]), c(cl.axis[prev]), c(cl.axis[seg]), c(q[:, 0]), c(q[:, 1]),
+        c(res.time[seg]), float(m.l1_mm), float(m.l2_mm), output == "tcp", float(tip_tol_mm),
+        math.radians(axis_tol_deg), math.radians(m.singular_tol_deg), float(m.k_dl_mm_per_rad), bool(measure))
+    dev[:, 1] = np.degrees(dev[:, 1])
+    dev[:, 3] = np.degrees(dev[:, 3])
+    return Linearisation(output, float(tip_tol_mm), float(axis_tol_deg), seg, nblk, status, dev, first, rows)

@@ -1,0 +1,97 @@
+"""Linearisation (SPEC 9): dense forward-kinematics replay of the blocks as written, both modes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import paths
+import pytest
+
+from laserpose.core.linearise import OK, linearise_result
+from laserpose.core.model import CLData
+from laserpose.core.program import optimize
+from laserpose.core.summary import cutting_mask
+
+TIP, AX = 0.01, 0.05
+DENSE = 256
+
+
+def _slerp(a0, a1, u):
+    """SPEC 9's a(u), numpy, for many u (independent of the kernels)."""
+    th = math.atan2(np.linalg.norm(np.cross(a0, a1)), float(np.dot(a0, a1)))
+    if th < 1e-9:
+        v = a0[None, :] + u[:, None] * (a1 - a0)[None, :]
+    else:
+        v = (np.sin((1 - u) * th)[:, None] * a0 + np.sin(u * th)[:, None] * a1) / math.sin(th)
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def _replay(qa, qb, ua, ub, p0, p1, a0, a1, l1, l2, tcp):
+    """Tip distance from the chord (mm) and axis angle from a(u) (deg) of one block, DENSE points."""
+    v = np.linspace(0.0, 1.0, DENSE + 1)
+    q = qa[None, :] + v[:, None] * (qb - qa)[None, :]
+    b, c = q[:, 3], q[:, 4]
+    sb, cb, sc, cc = np.sin(b), np.cos(b), np.sin(c), np.cos(c)
+    if tcp:
+        tip = q[:, :3]
+    else:   # eq 5
+        tip = np.column_stack([q[:, 0] - l2 * sb * cc - l1 * sc, q[:, 1] - l2 * sb * sc + l1 * cc, q[:, 2] - l2 * cb])
+    d = p1 - p0
+    t = np.clip((tip - p0) @ d / (d @ d), 0.0, 1.0)
+    tip_dev = np.linalg.norm(tip - (p0 + t[:, None] * d), axis=1).max()
+    ax = np.column_stack([sb * cc, sb * sc, cb])
+    ref = _slerp(a0, a1, ua + v * (ub - ua))
+    ang = np.degrees(np.arctan2(np.linalg.norm(np.cross(ax, ref), axis=1), np.sum(ax * ref, axis=1))).max()
+    return tip_dev, ang
+
+
+CASES = {"demo": paths.demo, "trim": paths.trim, "tilt": paths.tilt_in_one_segment, "pole": paths.near_pole}
+
+
+@pytest.mark.parametrize("output", ["joint", "tcp"])
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_dense_replay_within_tolerance(case, output, esamo):
+    xyz, axis = CASES[case]()
+    cl = CLData.from_arrays(xyz, axis, path=case)
+    # the trim line winds C by 4 turns: a C range of 6 keeps it free of swings (issue 11's matter)
+    machine = esamo.with_changes(c_deg=(-1080.0, 1080.0)) if case == "trim" else esamo
+    res = optimize(cl, machine, "global")
+    lin = linearise_result(res, output, TIP, AX, cutting=cutting_mask(res))
+    assert np.all(lin.status == OK)
+    tcp = output == "tcp"
+    words = np.column_stack([cl.xyz if tcp else np.column_stack([res.X, res.Y, res.Z]),
+                             np.radians(res.B), np.radians(res.C)])
+    worst_t = worst_a = 0.0
+    for k, s in enumerate(lin.seg):
+        rows = lin.blocks_of(k) if lin.nblk[k] > 1 else np.array([[1.0, *words[s], res.time[s]]])
+        assert rows[:, 6].sum() == pytest.approx(res.time[s], rel=1e-12)   # block times sum to t_s
+        assert np.all(np.diff(rows[:, 0]) > 0) and rows[-1, 0] == 1.0
+        np.testing.assert_allclose(rows[-1, 1:6], words[s], rtol=0, atol=1e-9)
+        ua, qa = 0.0, words[s - 1]
+        for r in rows:
+            td, ad = _replay(qa, r[1:6], ua, r[0], xyz[s - 1], xyz[s], cl.axis[s - 1], cl.axis[s],
+                             esamo.l1_mm, esamo.l2_mm, tcp)
+            worst_t, worst_a = max(worst_t, td), max(worst_a, ad)
+            ua, qa = r[0], r[1:6]
+    assert worst_t <= 1.05 * TIP
+    assert worst_a <= 1.05 * AX
+    assert lin.max_tip_deviation_mm <= TIP and lin.max_axis_deviation_deg <= AX
+    if tcp:
+        assert worst_t < 1e-9
+    if output == "joint" and case in ("demo", "tilt", "pole"):
+        assert lin.inserted_blocks > 0 and lin.dev[:, 0].max() > TIP   # they needed splitting
+
+
+def test_issue_numbers(esamo):
+    """The demo's global program leaves the chord by 0.17 mm unlinearised (issue 10); the tilt in
+    one segment (B from 0 to 19 deg, C fixed) by about L2 (1 - cos 19 deg) / 4 = 10.8 mm, the
+    pole pass by mm."""
+    out = {}
+    for case in ("demo", "tilt", "pole"):
+        xyz, axis = CASES[case]()
+        res = optimize(CLData.from_arrays(xyz, axis), esamo, "global")
+        out[case] = linearise_result(res, "joint", TIP, AX, measure=True, cutting=cutting_mask(res)).dev[:, 0].max()
+    assert out["demo"] == pytest.approx(0.172, abs=0.001)
+    assert out["tilt"] == pytest.approx(10.8, abs=0.2)
+    assert out["pole"] > 1.0
