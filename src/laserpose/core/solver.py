@@ -353,9 +353,14 @@ def _global_signed(offsets, cb, cc, kind, d2, feed, dyn):
     return _global(offsets, cb, cc, kind, d2, feed, dyn, 2)
 
 
-@njit(cache=True)
+_GLOBAL_KERNELS = (_global_absolute, _global_positive, _global_signed)
+
+
 def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode):
     """Exact minimum of W_total over all candidate sequences.
+
+    A plain function choosing the kernel of ``mode``, so that a run compiles only the kernel
+    of the mode it uses (numba compiles every callee of a kernel, used or not).
 
     Parameters
     ----------
@@ -381,11 +386,7 @@ def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode):
     fail : int
         -1, or the first node that no feasible sequence reaches.
     """
-    if mode == 0:
-        return _global_absolute(offsets, cb, cc, kind, d2, feed, dyn)
-    if mode == 1:
-        return _global_positive(offsets, cb, cc, kind, d2, feed, dyn)
-    return _global_signed(offsets, cb, cc, kind, d2, feed, dyn)
+    return _GLOBAL_KERNELS[mode](offsets, cb, cc, kind, d2, feed, dyn)
 
 
 @njit(cache=True, error_model="numpy")
