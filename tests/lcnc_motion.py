@@ -325,12 +325,12 @@ _LINUXCNC_PROGRAMS = frozenset({"rtapi_app", "milltask", "linuxcncsvr"})
 
 
 def _linuxcnc_processes() -> list[int]:
-    """PIDs of running LinuxCNC programs on this machine (by /proc/PID/comm)."""
+    """PIDs of running LinuxCNC programs on this machine (by /proc/PID/comm; zombies left out)."""
     pids = []
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
             try:
-                if d.joinpath("comm").read_text().strip() in _LINUXCNC_PROGRAMS:
+                if d.joinpath("comm").read_text().strip() in _LINUXCNC_PROGRAMS and _alive(int(d.name)):
                     pids.append(int(d.name))
             except OSError:
                 pass
