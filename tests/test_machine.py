@@ -200,3 +200,37 @@ def test_bad_toml_file_through_load(tmp_path):
     with pytest.raises(InputError) as ei:
         load_machine(str(p))
     assert str(p) in str(ei.value)
+
+
+def test_preset_linuxcnc_5axiskins():
+    """Issue 10 item 4: LinuxCNC 2.9's 5axiskins sample (l1 0, pivot 250 mm, B reversed)."""
+    m = load_machine("linuxcnc-5axiskins")
+    assert (m.l1_mm, m.l2_mm, m.b_direction, m.c_direction) == (0.0, 250.0, -1, 1)
+    assert m.x_mm == (-500.0, 500.0) and m.y_mm == (-500.0, 500.0)
+    assert m.z_mm == (-500.0 + 250.0, 100.0 + 250.0)     # the sample's joint Z plus the pivot length
+    assert m.b_deg == (-120.0, 120.0) and m.c_deg == (-360.0, 360.0)
+    assert m.nc.output == "tcp"
+    esamo = load_machine("esamo-2545")
+    assert m.dynamics_vector() == esamo.dynamics_vector()
+
+
+def test_directions_turn_the_limits_into_model_angles():
+    """SPEC 9: limits are NC values (direction x model angle)."""
+    m = parse_machine_text(toml({"kinematics.b_direction": "-1", "limits.b_deg": "[-30.0, 120.0]",
+                                 "kinematics.c_direction": "-1", "limits.c_deg": "[-10.0, 350.0]"}), "m.toml")
+    assert m.model_b_deg == (-120.0, 30.0) and m.model_c_deg == (-350.0, 10.0)
+    assert parse_machine_text(toml(), "m.toml").model_b_deg == (-135.0, 135.0)
+
+
+def test_new_optional_keys_and_defaults():
+    m = parse_machine_text(toml(), "m.toml")
+    assert (m.cut.tip_tol_mm, m.cut.axis_tol_deg) == (0.01, 0.05)
+    assert (m.nc.output, m.nc.tool, m.nc.tcp_on, m.nc.tcp_off, m.nc.clearance_mm, m.nc.park) == (
+        "joint", 1, None, None, 10.0, None)
+    m = parse_machine_text(toml({"cut.tip_tol_mm": "0.002", "cut.axis_tol_deg": "0.1", "nc.output": '"tcp"',
+                                 "nc.tool": "7", "nc.tcp_on": '"TRAORI(1)"', "nc.tcp_off": '"TRAFOOF"',
+                                 "nc.clearance_mm": "25", "nc.park": "[0, 0, 900, 0, 0]"}), "m.toml")
+    assert (m.cut.tip_tol_mm, m.cut.axis_tol_deg) == (0.002, 0.1)
+    assert (m.nc.output, m.nc.tool, m.nc.tcp_on, m.nc.tcp_off, m.nc.clearance_mm) == (
+        "tcp", 7, "TRAORI(1)", "TRAFOOF", 25.0)
+    assert m.nc.park == (0.0, 0.0, 900.0, 0.0, 0.0)

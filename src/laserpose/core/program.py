@@ -153,7 +153,7 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
     try:
         x_lim, y_lim, z_lim = machine.part_limits     # travel checked at part + work offset (SPEC 10)
         cands = inverse(xyz, axis, group, machine.l1_mm, machine.l2_mm, x_lim, y_lim,
-                        z_lim, tuple(rad(machine.b_deg)), tuple(rad(machine.c_deg)),
+                        z_lim, tuple(rad(machine.model_b_deg)), tuple(rad(machine.model_c_deg)),
                         rad(machine.singular_tol_deg))
     except PointError as exc:
         msg = exc.message

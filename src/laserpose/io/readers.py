@@ -91,8 +91,7 @@ def check_frame_axes(cl: CLData, machine, opts: AptOptions) -> None:
         return
     a = cl.axis[under]
     beta = np.degrees(np.arctan2(np.hypot(a[:, 0], a[:, 1]), a[:, 2]))
-    d = getattr(machine, "b_direction", 1)
-    lo, hi = sorted((machine.b_deg[0] * d, machine.b_deg[1] * d))       # model angles
+    lo, hi = machine.model_b_deg
     tol = math.degrees(1e-9)
     ok = ((beta <= hi + tol) & (beta >= lo - tol)) | ((-beta <= hi + tol) & (-beta >= lo - tol))
     ok |= (beta <= machine.singular_tol_deg) & (lo - tol <= 0.0) & (0.0 <= hi + tol)

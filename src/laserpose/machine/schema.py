@@ -18,6 +18,7 @@ from laserpose.errors import InputError
 PRESETS = tuple(sorted(f.name[:-5] for f in resources.files("laserpose.machine").joinpath("presets").iterdir()
                       if f.name.endswith(".toml")))
 DIALECTS = ("linuxcnc", "iso", "sinumerik")
+OUTPUTS = ("joint", "tcp")
 
 _INF = math.inf
 MAX_C_SPAN_DEG = 7200.0
@@ -32,6 +33,25 @@ class NCSettings:
     laser_off: str = "M5"
     pierce_dwell_s: float = 0.0
     retract_mm: float = 0.0
+    output: str = "joint"                 # joint | tcp (SPEC 9)
+    tool: int = 1                         # iso: G43.4 H<tool>
+    tcp_on: str | None = None             # None: the dialect's own wrapper (SPEC 9)
+    tcp_off: str | None = None
+    clearance_mm: float = 10.0            # approach from / retract to, along the tool axis
+    park: tuple[float, ...] | None = None  # X Y Z B C words of a last move, or none
+
+
+@dataclass(frozen=True)
+class CutSettings:
+    """The optional ``[cut]`` table (SPEC 9): tolerances of the blocks between the CL points."""
+
+    tip_tol_mm: float = 0.01
+    axis_tol_deg: float = 0.05
+
+
+def _model_range(lim, direction):
+    lo, hi = lim
+    return (lo, hi) if direction == 1 else (-hi, -lo)
 
 
 @dataclass(frozen=True)
@@ -66,12 +86,25 @@ class Machine:
     nc: NCSettings = field(default_factory=NCSettings)
     source: str = ""
     work_offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    cut: CutSettings = field(default_factory=CutSettings)
+    b_direction: int = 1                  # NC value = direction x model angle (SPEC 9)
+    c_direction: int = 1
 
     @property
     def part_limits(self) -> tuple[tuple[float, float], ...]:
         """X/Y/Z travel in the part frame: every limit is checked at part + work offset (SPEC 10)."""
         return tuple((lo - o, hi - o) for (lo, hi), o in zip((self.x_mm, self.y_mm, self.z_mm),
                                                                self.work_offset_mm))
+
+    @property
+    def model_b_deg(self) -> tuple[float, float]:
+        """B limits as model angles (SPEC 9: the file's limits are NC values, direction x model)."""
+        return _model_range(self.b_deg, self.b_direction)
+
+    @property
+    def model_c_deg(self) -> tuple[float, float]:
+        """C limits as model angles."""
+        return _model_range(self.c_deg, self.c_direction)
 
     @property
     def feed_si(self) -> float:
@@ -129,6 +162,8 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool]]] = {
         "l1_mm": ("num", "", True),
         "l2_mm": ("num", "", True),
         "singular_tol_deg": ("num", ">=0", False),
+        "b_direction": ("int", "dir", False),
+        "c_direction": ("int", "dir", False),
     },
     "limits": {
         "x_mm": ("range", "", False),
@@ -156,6 +191,16 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool]]] = {
         "laser_off": ("str", "", False),
         "pierce_dwell_s": ("num", ">=0", False),
         "retract_mm": ("num", ">=0", False),
+        "output": ("str", "output", False),
+        "tool": ("int", ">=0", False),
+        "tcp_on": ("str", "line", False),
+        "tcp_off": ("str", "line", False),
+        "clearance_mm": ("num", ">=0", False),
+        "park": ("vec5", "", False),
+    },
+    "cut": {
+        "tip_tol_mm": ("num", ">0", False),
+        "axis_tol_deg": ("num", ">0", False),
     },
     "work": {
         "offset_mm": ("vec3", "", False),    # where the part frame sits in machine coordinates (SPEC 10)
@@ -179,7 +224,9 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
             bad(f"unsupported kinematics type {v!r} (supported: 'head-bc')")
         if check == "dialect" and v not in DIALECTS:
             bad(f"unknown dialect {v!r} (one of: {', '.join(DIALECTS)})")
-        if key.startswith("nc.laser") and any(ch in v for ch in "\r\n"):
+        if check == "output" and v not in OUTPUTS:
+            bad(f"unknown output {v!r} (one of: {', '.join(OUTPUTS)})")
+        if (key.startswith("nc.laser") or check == "line") and any(ch in v for ch in "\r\n"):
             bad("must be one line")
         return v
     if kind == "num":
@@ -193,6 +240,20 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
         if check == ">=0" and not v >= 0:
             bad(f"must not be negative, got {v:g}")
         return v
+    if kind == "int":
+        if not isinstance(v, int) or isinstance(v, bool):
+            bad(f"must be an integer, got {type(v).__name__}")
+        if check == "dir" and v not in (1, -1):
+            bad(f"must be 1 or -1, got {v}")
+        if check == ">=0" and v < 0:
+            bad(f"must not be negative, got {v}")
+        return v
+    if kind == "vec5":
+        if not isinstance(v, list) or len(v) != 5 or not all(_is_num(x) for x in v):
+            bad("must be a list of five numbers [X, Y, Z, B, C] (NC words: mm, deg)")
+        if not all(math.isfinite(float(x)) for x in v):
+            bad("must be finite")
+        return tuple(float(x) for x in v)
     if kind == "vec3":
         if not isinstance(v, list) or len(v) != 3 or not all(_is_num(x) for x in v):
             bad("must be a list of three numbers [x, y, z]")
@@ -262,7 +323,10 @@ def parse_machine(data: dict, path: str) -> Machine:
     nc = NCSettings(
         dialect=g("nc.dialect", "linuxcnc"), laser_on=g("nc.laser_on", "M3"),
         laser_off=g("nc.laser_off", "M5"), pierce_dwell_s=g("nc.pierce_dwell_s", 0.0),
-        retract_mm=g("nc.retract_mm", 0.0))
+        retract_mm=g("nc.retract_mm", 0.0), output=g("nc.output", "joint"), tool=g("nc.tool", 1),
+        tcp_on=g("nc.tcp_on"), tcp_off=g("nc.tcp_off"), clearance_mm=g("nc.clearance_mm", 10.0),
+        park=g("nc.park"))
+    cut = CutSettings(tip_tol_mm=g("cut.tip_tol_mm", 0.01), axis_tol_deg=g("cut.axis_tol_deg", 0.05))
     return Machine(
         name=g("name", os.path.splitext(os.path.basename(path))[0]),
         l1_mm=g("kinematics.l1_mm"), l2_mm=g("kinematics.l2_mm"),
@@ -275,7 +339,8 @@ def parse_machine(data: dict, path: str) -> Machine:
         inertia_b_kgm2=g("dynamics.inertia_b_kgm2"), inertia_c_kgm2=g("dynamics.inertia_c_kgm2"),
         torque_b_max_nm=g("dynamics.torque_b_max_nm"), torque_c_max_nm=g("dynamics.torque_c_max_nm"),
         k_e_b_nms=g("dynamics.k_e_b_nms"), k_e_c_nms=g("dynamics.k_e_c_nms"),
-        nc=nc, source=path, work_offset_mm=g("work.offset_mm", (0.0, 0.0, 0.0)))
+        nc=nc, source=path, work_offset_mm=g("work.offset_mm", (0.0, 0.0, 0.0)), cut=cut,
+        b_direction=g("kinematics.b_direction", 1), c_direction=g("kinematics.c_direction", 1))
 
 
 def parse_machine_text(text: str, path: str) -> Machine:
