@@ -297,7 +297,6 @@ def test_progress_is_silent_for_a_short_stage_on_a_terminal():
 
 
 def test_progress_shows_on_a_terminal_and_leaves_a_line():
-    pytest.importorskip("rich")
     buf = FakeTTY()
     with stage("solving [global]", total=10, delay=0, stream=buf) as st:
         for _ in range(10):
@@ -307,7 +306,6 @@ def test_progress_shows_on_a_terminal_and_leaves_a_line():
 
 
 def test_progress_nested_and_failing_stages():
-    pytest.importorskip("rich")
     buf = FakeTTY()
     with stage("outer", delay=0, stream=buf) as outer:
         with stage("inner", delay=0, stream=buf) as inner:
@@ -321,6 +319,34 @@ def test_progress_nested_and_failing_stages():
     with stage("disabled", delay=0, stream=FakeTTY(), enabled=False) as st:
         pass
     assert not st.shown
+
+
+def test_first_compile_is_said_once_on_a_terminal(monkeypatch):
+    """A cache miss (numba compiles) says one line, once a process; compiling says nothing where
+    stderr is no terminal, and a cache hit fires no compile event at all."""
+    from numba import njit
+    from numba.core import event
+
+    from laserpose.cli import progress
+    monkeypatch.setattr(progress, "_compile_note", {"installed": False, "said": False})
+    buf = FakeTTY()
+    listener = progress.note_first_compile(stream=buf)
+    assert listener is not None and progress.note_first_compile(stream=buf) is None
+    try:
+        njit(lambda x: x + 1)(1)
+        njit(lambda x: x * 2)(2)
+    finally:
+        event.unregister("numba:compile", listener)
+    assert buf.getvalue() == (f"laserpose: compiling laserpose's kernels once, about "
+                              f"{progress.COMPILE_SECONDS} s\n")
+    monkeypatch.setattr(progress, "_compile_note", {"installed": False, "said": False})
+    quiet = io.StringIO()
+    listener = progress.note_first_compile(stream=quiet)
+    try:
+        njit(lambda x: x - 1)(1)
+    finally:
+        event.unregister("numba:compile", listener)
+    assert quiet.getvalue() == ""
 
 
 def test_browser_helper_sees_javascript_errors(chromium, tmp_path):

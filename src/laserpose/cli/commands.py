@@ -12,7 +12,7 @@ import os
 import sys
 
 from laserpose import __version__
-from laserpose.cli.progress import stage
+from laserpose.cli.progress import note_first_compile, stage
 from laserpose.core.energy import KINETIC_MODES
 from laserpose.core.program import METHODS
 from laserpose.errors import InputError, VerifyError
@@ -323,6 +323,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 1 internal, 2 input/usage, 3 verify)."""
     from laserpose.cli.signals import install_signal_handlers
     from laserpose.io.files import interrupted
+    note_first_compile()
     restore = install_signal_handlers()
     try:
         return _run(_parser().parse_args(argv), interrupted)

@@ -34,6 +34,8 @@ from typing import Iterator, TextIO
 
 #: Seconds a stage runs before it is shown.
 DEFAULT_DELAY = 1.0
+#: What a first ``laserpose demo`` spends compiling on a 2-core machine (benchmarks/README.md).
+COMPILE_SECONDS = 20
 
 _display_lock = threading.Lock()
 _displaying: "Stage | None" = None
@@ -206,3 +208,43 @@ def stage(description: str, total: int | None = None, *, delay: float = DEFAULT_
         st._close(ok=True)
     finally:
         _nesting.depth = depth
+
+
+_compile_note = {"installed": False, "said": False}
+
+
+def note_first_compile(stream: TextIO | None = None, enabled: bool | None = None):
+    """Say once, when numba compiles a kernel (its cache is cold: the first run after an install or
+    a change), that this happens once and takes a while.
+
+    Registers a listener for numba's ``numba:compile`` event, which fires only on a cache miss: a
+    warm run prints nothing. One line on ``stream`` (default ``sys.stderr`` at the time),
+    ``laserpose: compiling laserpose's kernels once, about N s``, only where it is a terminal
+    (``enabled`` forces it on or off); at most once a process, however often this is called.
+    Returns the listener registered (None if one was already).
+    """
+    from numba.core import event
+
+    if _compile_note["installed"]:
+        return None
+    _compile_note["installed"] = True
+
+    class _FirstCompile(event.Listener):
+        def on_start(self, ev):
+            out = sys.stderr if stream is None else stream
+            on = _is_terminal(out) if enabled is None else enabled
+            if _compile_note["said"] or not on:
+                return
+            _compile_note["said"] = True
+            try:
+                out.write(f"laserpose: compiling laserpose's kernels once, about {COMPILE_SECONDS} s\n")
+                out.flush()
+            except (OSError, ValueError):
+                pass
+
+        def on_end(self, ev):
+            pass
+
+    listener = _FirstCompile()
+    event.register("numba:compile", listener)
+    return listener
