@@ -86,3 +86,15 @@ def test_program_of_contours_runs_in_rs274(tmp_path, dialect, rapid):
     assert [state[k] for k in sorted(rapid_idx)] == [False, False]
     assert all(state[k] for k in range(1, len(state)) if k not in rapid_idx)
     assert [e[0] for e in events].count("DWELL") == 2
+
+
+def test_one_list_of_dialect_names():
+    """The machine file's dialects are the post-processors, the reader's (plus auto) and the CLI's."""
+    from laserpose.cli.commands import _parser
+    from laserpose.machine import DIALECTS as NAMES
+    from laserpose.nc.parser import DIALECTS as READ
+    assert tuple(DIALECTS) == NAMES and READ == ("auto", *NAMES)
+    sub = {a.dest: a for a in _parser()._subparsers._group_actions[0].choices["verify"]._actions}
+    assert tuple(sub["dialect"].choices) == READ
+    sub = {a.dest: a for a in _parser()._subparsers._group_actions[0].choices["optimize"]._actions}
+    assert tuple(sub["dialect"].choices) == NAMES

@@ -74,6 +74,7 @@ def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from laserpose.nc.parser import DIALECTS as READ_DIALECTS
     ap = argparse.ArgumentParser(prog="laserpose",
                                  description="Minimum-energy B/C poses and NC programs for 5-axis laser cutting.")
     ap.add_argument("--version", action="version", version=f"laserpose {__version__}")
@@ -101,7 +102,7 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--tol-mm", type=float, default=0.001, help="tip tolerance, mm (default 0.001)")
     v.add_argument("--tol-deg", type=float, default=None,
                    help="tool-axis tolerance, degrees (default 0.001, at least the machine's singular_tol_deg)")
-    v.add_argument("--dialect", choices=("auto", "linuxcnc", "iso", "sinumerik"), default=None,
+    v.add_argument("--dialect", choices=READ_DIALECTS, default=None,
                    help="how to read dwell words (default: the machine file's [nc] dialect)")
 
     d = sub.add_parser("demo", help="the paper-like demo loop: comparison and all outputs")
@@ -169,18 +170,10 @@ def cmd_optimize(args) -> int:
     from laserpose.core.compare import run_both
     from laserpose.core.program import optimize
     from laserpose.core.summary import summarize
-    from laserpose.io.files import atomic_outputs, check_output_path
+    from laserpose.io.files import atomic_outputs
     from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
 
-    outs = [p for p in (args.nc, args.axes_csv, args.summary_json) if p]
-    for p in outs:
-        check_output_path(p, [args.cl_file, args.machine])
-    if args.report:
-        check_output_path(args.report, [args.cl_file, args.machine])
-        outs.append(args.report)
-    if len(set(map(os.path.abspath, outs))) != len(outs):
-        raise InputError("two outputs name the same file")
-    _check_plots_dir(args)
+    _check_outputs(args, [args.nc, args.axes_csv, args.summary_json, args.report], [(args.plots, "plots")])
     machine, cl = _load_inputs(args)
     results = None
     with stage(f"choosing poses ({args.method})"):
@@ -213,13 +206,24 @@ def cmd_optimize(args) -> int:
     return 0
 
 
-def _check_plots_dir(args) -> None:
-    if getattr(args, "plots", None):
-        parent = os.path.dirname(os.path.abspath(args.plots))
-        if os.path.exists(args.plots) and not os.path.isdir(args.plots):
-            raise InputError("plots path exists and is not a folder", path=args.plots)
-        if not os.path.isdir(parent):
-            raise InputError("the plots folder's parent does not exist", path=args.plots)
+def _check_outputs(args, files, folders) -> None:
+    """Refuse, before any work, outputs that cannot be written (docs/errors.md).
+
+    ``files`` (None entries skipped): a missing folder, a folder, an input, two naming one file;
+    ``folders``, pairs ``(path or None, what)``: a file at the path, a missing parent.
+    """
+    from laserpose.io.files import check_output_path
+    inputs = [p for p in (getattr(args, "cl_file", None), args.machine) if p]
+    files = [p for p in files if p]
+    for p in files:
+        check_output_path(p, inputs)
+    if len(set(map(os.path.abspath, files))) != len(files):
+        raise InputError("two outputs name the same file")
+    for path, what in folders:
+        if path and os.path.exists(path) and not os.path.isdir(path):
+            raise InputError(f"{what} path exists and is not a folder", path=path)
+        if path and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+            raise InputError(f"{what} folder's parent does not exist", path=path)
 
 
 def _write_pictures(ao, results, machine, report: str | None, plots: str | None) -> None:
@@ -238,10 +242,8 @@ def _write_pictures(ao, results, machine, report: str | None, plots: str | None)
 def cmd_compare(args) -> int:
     from laserpose.core.compare import compare_rows, contour_rows, run_both
     from laserpose.core.summary import summarize
-    from laserpose.io.files import atomic_outputs, check_output_path
-    if args.report:
-        check_output_path(args.report, [args.cl_file, args.machine])
-    _check_plots_dir(args)
+    from laserpose.io.files import atomic_outputs
+    _check_outputs(args, [args.report], [(args.plots, "plots")])
     machine, cl = _load_inputs(args)
     with stage("choosing poses (global and local)"):
         results = run_both(cl, machine, args.kinetic)
@@ -268,11 +270,7 @@ def cmd_demo(args) -> int:
 
     machine = _machine(args.machine)
     out = args.out
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise InputError("output path exists and is not a folder", path=out)
-    parent = os.path.dirname(os.path.abspath(out))
-    if not os.path.isdir(parent):
-        raise InputError("output folder's parent does not exist", path=out)
+    _check_outputs(args, [args.report], [(out, "output"), (args.plots, "plots")])
     os.makedirs(out, exist_ok=True)
     text = demo_csv_text()
     cl_path = os.path.join(out, "demo-loop.csv")
@@ -293,7 +291,6 @@ def cmd_demo(args) -> int:
             ao.write(os.path.join(out, f"{method}-axes.csv"), axes_csv_bytes(res))
             ao.write(os.path.join(out, f"{method}-summary.json"), summary_json_bytes(s))
         report = args.report or os.path.join(out, "report.html")
-        _check_plots_dir(args)
         _write_pictures(ao, results, machine, report, args.plots)
     for k, v in results.items():
         if isinstance(v, str):

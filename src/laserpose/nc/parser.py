@@ -77,8 +77,10 @@ import numpy as np
 from numba import njit
 
 from laserpose.errors import InputError
+from laserpose.machine.schema import DIALECTS as NC_DIALECTS
 
-DIALECTS = ("auto", "linuxcnc", "iso", "sinumerik")
+#: How a program may be read: as one of the dialects written, or ``auto`` (any of them).
+DIALECTS = ("auto", *NC_DIALECTS)
 INCH_MM = 25.4
 MARKERS = ("retract", "approach")
 
