@@ -248,15 +248,15 @@ def test_real_arc_senses_are_tangent(name):
 # The whole way: a real part in its own frame + a work offset -> poses that give back every CL point
 
 def _offset_for(cl):
-    """A work offset that puts the part in the middle of the preset's X/Y travel, its top 100 mm up."""
+    """A work offset that puts the part in the middle of the preset's X/Y travel, its top 150 mm up."""
     lo, hi = cl.xyz.min(axis=0), cl.xyz.max(axis=0)
-    return (float(2250.0 - 0.5 * (lo[0] + hi[0])), float(1250.0 - 0.5 * (lo[1] + hi[1])), float(100.0 - hi[2]))
+    return (float(2250.0 - 0.5 * (lo[0] + hi[0])), float(1250.0 - 0.5 * (lo[1] + hi[1])), float(150.0 - hi[2]))
 
 
-@pytest.mark.parametrize("name", [f for f in FILES if f != "nx_variable_contour_ust_a2.cls"])
+@pytest.mark.parametrize("name", FILES)
 def test_real_axes_csv_replays_every_cl_point(capsys, tmp_path, name):
     p = real(name)
-    text, cl, (pts, _, _) = read_both(name)
+    text, cl, (pts, _, fulls) = read_both(name)
     off = _offset_for(cl)
     axes = tmp_path / "a.csv"
     args = ["optimize", p, "--method", "local", "--axes-csv", axes, "--cl-frame", frame_of(name),
@@ -273,6 +273,13 @@ def test_real_axes_csv_replays_every_cl_point(capsys, tmp_path, name):
     ref = np.array([q[:3] for q in pts])
     np.testing.assert_allclose(tip, ref, rtol=0, atol=1e-6)      # the part frame: NC words and CSV stay there
     assert [int(r["contour"]) for r in rows] == list(cl.contour)
+    for f in fulls:       # each full circle's hole is in the program, whole, with its length
+        end = [q for q, pt in enumerate(pts) if pt[7] == f["end_line"]][0]
+        loop = tip[end - f["points"]:end + 1]
+        m = f["points"]
+        assert np.sum(np.linalg.norm(np.diff(loop, axis=0), axis=1)) == \
+            pytest.approx(2 * m * f["radius"] * math.sin(math.pi / m), rel=1e-6)
+        assert len({int(rows[q]["contour"]) for q in range(end - m, end + 1)}) == 1 and int(rows[end]["contour"]) >= 0
     # X/Y/Z travel was checked at part + offset (SPEC 10)
     for v, (lo, hi), o in zip((X, Y, Z), (ESAMO.x_mm, ESAMO.y_mm, ESAMO.z_mm), off):
         assert np.all(v + o >= lo - 1e-6) and np.all(v + o <= hi + 1e-6)

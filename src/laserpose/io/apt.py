@@ -23,7 +23,7 @@ import numpy as np
 
 from laserpose.core.model import CLData
 from laserpose.errors import InputError
-from laserpose.io.clcsv import check_axes, check_points, parse_number, split_lines
+from laserpose.io.clcsv import check_axes, check_points, parse_number
 
 INCH = 25.4
 UNITS = ("mm", "inch")
@@ -76,8 +76,8 @@ class AptOptions:
 # ----------------------------------------------------------------------------------------------
 # Statements
 
-def _statements(lines: list[str], skip: np.ndarray | None, path: str):
-    """(first line, statement) pairs of the lines not in ``skip``: continuations joined, comments dropped.
+def _statements(numbered, path: str):
+    """(first line, statement) pairs of ``(line number, text)`` pairs: continuations joined, comments dropped.
 
     ``$$`` starts a comment; a line ending in ``$`` continues the statement,
     or the comment it is in (Creo's ``$$-> CSYS / ... $``).
@@ -85,9 +85,7 @@ def _statements(lines: list[str], skip: np.ndarray | None, path: str):
     buf: list[str] = []
     start = 0
     in_comment = False
-    for no, raw in enumerate(lines, start=1):
-        if skip is not None and skip[no - 1]:
-            continue
+    for no, raw in numbered:
         if in_comment:
             in_comment = raw.rstrip().endswith("$")
             continue
@@ -137,34 +135,47 @@ def _numbers(rest: str, path: str, line: int, names: str | None = None) -> list[
             for q, v in enumerate(vals)]
 
 
+def _lines(text: str) -> list[str]:
+    """Lines as every editor counts them (LF only, a trailing CR dropped), like clcsv.split_lines, in C."""
+    if "\r" in text:                          # a CR alone inside a line stays, as there
+        text = text.replace("\r\n", "\n")
+        if text.endswith("\r"):
+            text = text[:-1]
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return lines
+
+
 def _bulk_gotos(lines: list[str]):
-    """Plain ``GOTO/`` lines, parsed in bulk: (mask of those lines, their values (m, 6), NaN-padded).
+    """Plain ``GOTO/`` lines, parsed in bulk: (indices of those lines, their values (m, 6), NaN-padded).
 
     A line is plain when it is ``GOTO/`` with 3 or 6 finite numbers and no
     ``$`` on it or at the end of the line before it. All other lines go
     through the statement path (which names errors by line).
     """
     import polars as pl
-    n = len(lines)
-    if n == 0:
-        return np.zeros(0, dtype=bool), np.zeros((0, 6))
+    if not lines:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 6))
     s = pl.Series("l", lines, dtype=pl.String)
     cont = s.str.strip_chars_end().str.ends_with("$").shift(1, fill_value=False)
     plain = s.str.starts_with("GOTO/") & ~s.str.contains("$", literal=True) & ~cont
     idx = np.flatnonzero(plain.to_numpy())
     if idx.size == 0:
-        return np.zeros(n, dtype=bool), np.zeros((0, 6))
-    body = s.gather(idx).str.slice(5).str.split(",")
-    cnt = body.list.len().to_numpy()
-    vals = np.full((idx.size, 6), np.nan)
-    for q in range(6):
-        col = body.list.get(q, null_on_oob=True).str.strip_chars().cast(pl.Float64, strict=False)
-        vals[:, q] = col.to_numpy()
-    ok = ((cnt == 3) & np.all(np.isfinite(vals[:, :3]), axis=1)) | \
-         ((cnt == 6) & np.all(np.isfinite(vals), axis=1))
-    mask = np.zeros(n, dtype=bool)
-    mask[idx[ok]] = True
-    return mask, vals[ok]
+        return idx, np.zeros((0, 6))
+    fields = [f"field_{q}" for q in range(6)]
+    df = (pl.DataFrame({"b": s.gather(idx).str.slice(5)}).lazy()
+          .select(pl.col("b").str.count_matches(",").alias("commas"),
+                  pl.col("b").str.split_exact(",", 5).alias("f"))
+          .unnest("f")
+          .with_columns([pl.col(f).str.strip_chars().cast(pl.Float64, strict=False) for f in fields])
+          .collect())
+    vals = df.select(fields).to_numpy().astype(float)
+    commas = df["commas"].to_numpy()
+    ok = ((commas == 2) & np.all(np.isfinite(vals[:, :3]), axis=1)) | \
+         ((commas == 5) & np.all(np.isfinite(vals), axis=1))
+    vals[commas == 2, 3:] = np.nan
+    return idx[ok], vals[ok]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -635,16 +646,18 @@ def parse_apt(text: str, path: str, options: AptOptions | None = None) -> CLData
     """
     opts = options or AptOptions()
     opts.check()
-    lines = split_lines(text)
+    lines = _lines(text)
     warnings = []
     if lines and _LISTING.match(lines[-1].strip()):
         warnings.append(f"{path}:{len(lines)}: '{lines[-1].strip()}' is the footer of an NX information "
                         "listing: ignored")
         lines = lines[:-1]
-    plain, vals = _bulk_gotos(lines)
-    stmts = list(_statements(lines, plain, path))
+    plain_idx, vals = _bulk_gotos(lines)
+    other = np.ones(len(lines), dtype=bool)
+    other[plain_idx] = False
+    stmts = list(_statements(((int(q) + 1, lines[q]) for q in np.flatnonzero(other)), path))
     rd = _Reader(path, opts, stmts)
-    plain_lines = np.flatnonzero(plain) + 1
+    plain_lines = plain_idx + 1
     # Walk the statements in order; the plain GOTOs between two of them go in bulk.
     pos = 0
     for line, stmt in stmts:
