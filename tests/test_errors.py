@@ -153,7 +153,7 @@ def as_unprivileged():
 
 
 def read_axes(path):
-    from laserpose.io.writers import read_axes_csv
+    from clirun import read_axes_csv
     return read_axes_csv(str(path))
 
 

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from clirun import read_axes_csv
 from energy_numpy import segment_terms
 
 from laserpose.cli import main
@@ -14,7 +15,6 @@ from laserpose.core.energy import Dynamics
 from laserpose.core.model import CLData
 from laserpose.core.program import optimize
 from laserpose.io.apt import parse_apt
-from laserpose.io.writers import read_axes_csv
 from laserpose.machine import load_machine
 from laserpose.nc.parser import parse_nc
 from laserpose.nc.post import DIALECTS, NCOptions, write_program

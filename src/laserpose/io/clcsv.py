@@ -800,9 +800,3 @@ def parse_cl_csv_fast(text: str | bytes, path: str) -> CLData | None:
         contour = np.zeros(n, dtype=np.int64)
         labels = ["0"]
     return CLData(xyz, axis, contour, labels, lines_a, path, normalized)
-
-
-def read_cl_csv(path: str) -> CLData:
-    """Read a CL CSV file (see :func:`parse_cl_csv`)."""
-    from laserpose.io.files import read_text_file
-    return parse_cl_csv(read_text_file(path, what="CL file"), path)

@@ -24,10 +24,6 @@ READERS: dict[str, tuple[Callable[..., CLData], tuple[str, ...]]] = {
 _APT_FIRST = re.compile(r"\s*(?:[A-Za-z][A-Za-z0-9_]*\s*/|PARTNO\b|PPRINT\b|TOOL PATH\s*/)", re.IGNORECASE)
 
 
-def register(name: str, parser: Callable[..., CLData], extensions: tuple[str, ...]) -> None:
-    READERS[name] = (parser, extensions)
-
-
 def looks_like_apt(text: str) -> bool:
     """Whether the first statement after blank lines and ``$$`` / ``#`` comments is APT's."""
     in_comment = False

@@ -22,17 +22,3 @@ def axes_csv_bytes(res: Result) -> bytes:
 def summary_json_bytes(summary: dict) -> bytes:
     """The summary as indented JSON (floats as Python's repr: they round-trip)."""
     return (json.dumps(summary, indent=2, allow_nan=False) + "\n").encode("utf-8")
-
-
-def read_axes_csv(path: str) -> dict[str, np.ndarray]:
-    """Read an axes CSV back (tests, verification): column name -> array."""
-    import csv
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    header, body = rows[0], rows[1:]
-    out = {}
-    for q, name in enumerate(header):
-        vals = [r[q] for r in body]
-        out[name] = np.array([int(v) for v in vals]) if name in ("index", "contour") else \
-            np.array([float(v) for v in vals])
-    return out

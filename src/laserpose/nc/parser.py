@@ -158,8 +158,8 @@ def _lex_kernel(buf, pow10, mant_max):
     """
     n = buf.shape[0]
     # Capacity per letter: every token starts with a letter, so the arrays never
-    # grow inside the loop (growing them there made the loop five times slower).
-    # A byte histogram first: a branch-free pass, twice as fast as testing each byte.
+    # grow inside the loop (growing there slows the loop down).
+    # A byte histogram first: a branch-free pass, faster than testing each byte.
     hist = np.zeros(256, np.int64)
     for i in range(n):
         hist[buf[i]] += 1
