@@ -333,12 +333,18 @@ APT_REFUSED_10 = [
     ("apt-frame-unreachable", "MSYS/0,0,0,0,1,0,1,0,0\nGOTO/2000,1200,100,0,0,-1\n", 2,
      ["MSYS at line 1", "--cl-frame absolute"]),
     ("apt-cycle-no-value", G + "CYCLE/DRILL,RTRCTO\nGOTO/2010,1200,100\n", 2, ["RTRCTO without a value"]),
+    ("apt-circle-start-at-centre", G + "CIRCLE/2000,1200,100,0,0,1\nGOTO/2000,1200,100\n", 2,
+     ["start is at its centre"]),
+    ("apt-arc-too-many-points", "GOTO/0,1e8,0,0,0,1\nCIRCLE/0,0,0,0,0,1\nGOTO/0,1e8,0\n", 2,
+     ["more than 1000000 points"], ["--arc-tol", "0.0001"]),
+    ("apt-from-wrong-count", "FROM/1,2\n" + G, 1, ["FROM needs 3 or 6 values, got 2"]),
 ]
 
 
-@pytest.mark.parametrize("case, text, line, phrases", APT_REFUSED_10, ids=[c[0] for c in APT_REFUSED_10])
-def test_apt_spec10_refused(capsys, tmp_path, case, text, line, phrases):
-    msg, path = refused(capsys, tmp_path, text)
+@pytest.mark.parametrize("case, text, line, phrases, extra", [(*c, ()) if len(c) == 4 else c for c in APT_REFUSED_10],
+                         ids=[c[0] for c in APT_REFUSED_10])
+def test_apt_spec10_refused(capsys, tmp_path, case, text, line, phrases, extra):
+    msg, path = refused(capsys, tmp_path, text, *extra)
     assert re.match(rf"laserpose: error: {re.escape(path)}:{line}(:\d+)?: ", msg), msg
     for p in phrases:
         assert p in msg, msg
@@ -355,6 +361,15 @@ OPTION_REFUSED = [
 def test_apt_options_refused(capsys, tmp_path, case, extra, phrase):
     msg, _ = refused(capsys, tmp_path, G, *extra)
     assert msg.startswith("laserpose: error: ") and phrase in msg, msg
+
+
+# case: `cli-bad-units` `cli-bad-cl-frame` `cli-arc-tol-not-a-number`
+@pytest.mark.parametrize("extra", [["--units", "feet"], ["--cl-frame", "wcs"], ["--arc-tol", "fine"]])
+def test_apt_option_values_are_usage_errors(capsys, tmp_path, extra):
+    cl = tmp_path / "p.apt"
+    cl.write_text(G)
+    code, _, err = cli(capsys, "optimize", cl, *extra)
+    assert code == 2 and f"argument {extra[0]}" in err and "Traceback" not in err
 
 
 # case: `machine-work-offset-bad`
