@@ -1,7 +1,7 @@
 """APT CL data as real CAM systems write it (SPEC 10; issue 12).
 
-The real files are read from ``<repo>/../shared/real-cases/cl/`` (sources in its
-SOURCES.md); the tests that need them skip where the folder is missing, except
+The real files are read from ``<repo>/../shared/real-cases/cl/`` (or where ``tests/realcases.py``
+finds them; sources in its SOURCES.md); the tests that need them skip where the folder is missing, except
 under ``CI=true``. Counts and coordinates are checked against the independent
 reader of ``tests/aptref.py``; poses by forward kinematics (SPEC 2, eq 5, 6,
 written out here); arcs by their circles; arc senses by tangent continuity.
@@ -19,13 +19,14 @@ import aptref
 import numpy as np
 import pytest
 from clirun import run_main as cli
+from realcases import real_cases_dir
 
 from laserpose.io.apt import AptOptions, parse_apt
 from laserpose.io.readers import format_of, read_cl
 from laserpose.machine import load_machine
 
 ROOT = Path(__file__).resolve().parents[1]
-REAL = ROOT.parent / "shared" / "real-cases" / "cl"
+REAL = (real_cases_dir() or ROOT.parent / "shared" / "real-cases") / "cl"
 ESAMO = load_machine("esamo-2545")
 FILES = ["creo_profile_circles.ncl", "nx_inch_contour_chamfer_5ax.cls", "nx_inch_variable_axis.cls",
          "nx_planar_contour_circle.cls", "nx_variable_contour_ust_a.cls", "nx_variable_contour_ust_a2.cls",
