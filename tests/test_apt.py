@@ -60,7 +60,7 @@ def read_both(name):
 
 @pytest.mark.parametrize("name", FILES)
 def test_real_counts_and_points_match_the_independent_reader(name):
-    text, cl, (pts, arcs, fulls) = read_both(name)
+    _, cl, (pts, arcs, fulls) = read_both(name)
     n, contours, via, n_arcs = aptref.counts(pts, arcs)
     assert (cl.n, len(cl.labels), int(np.sum(cl.contour < 0)), cl.info.get("apt_arcs", 0)) == \
         (n, contours, via, n_arcs)
@@ -92,7 +92,7 @@ def test_real_counts(name):
 def test_real_ust_a_needs_absolute_frame(capsys, tmp_path, name):
     """Their MSYS has Z = (0, 0, -1): in the MCS the tool points down; the error names MSYS and the option."""
     p = real(name)
-    code, out, err = cli(capsys, "optimize", p, "--axes-csv", tmp_path / "a.csv")
+    code, _, err = cli(capsys, "optimize", p, "--axes-csv", tmp_path / "a.csv")
     assert code == 2 and "Traceback" not in err
     line = err.strip().splitlines()[-1]
     assert re.match(rf"laserpose: error: {re.escape(str(p))}:11: tool axis \(0, 0, -1\)", line), line
@@ -219,7 +219,7 @@ def test_real_arc_senses_are_tangent(name):
     p = real(name)
     text = p.read_text("utf-8")
     cl = parse_apt(text, str(p))
-    pts, arcs, _ = aptref.read(text, "mcs")
+    _, arcs, _ = aptref.read(text, "mcs")
     P = cl.xyz
     decided_arcs = 0
     for arc in arcs:
@@ -257,12 +257,12 @@ def _offset_for(cl):
 @pytest.mark.parametrize("name", FILES)
 def test_real_axes_csv_replays_every_cl_point(capsys, tmp_path, name):
     p = real(name)
-    text, cl, (pts, _, fulls) = read_both(name)
+    _, cl, (pts, _, fulls) = read_both(name)
     off = _offset_for(cl)
     axes = tmp_path / "a.csv"
     args = ["optimize", p, "--method", "local", "--axes-csv", axes, "--cl-frame", frame_of(name),
             "--work-offset", ",".join(repr(v) for v in off)]
-    code, out, err = cli(capsys, *args)
+    code, _, err = cli(capsys, *args)
     assert code == 0, err
     with open(axes, newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -275,7 +275,7 @@ def test_real_axes_csv_replays_every_cl_point(capsys, tmp_path, name):
     np.testing.assert_allclose(tip, ref, rtol=0, atol=1e-6)      # the part frame: NC words and CSV stay there
     assert [int(r["contour"]) for r in rows] == list(cl.contour)
     for f in fulls:       # each full circle's hole is in the program, whole, with its length
-        end = [q for q, pt in enumerate(pts) if pt[7] == f["end_line"]][0]
+        end = next(q for q, pt in enumerate(pts) if pt[7] == f["end_line"])
         loop = tip[end - f["points"]:end + 1]
         m = f["points"]
         assert np.sum(np.linalg.norm(np.diff(loop, axis=0), axis=1)) == \

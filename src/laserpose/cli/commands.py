@@ -25,8 +25,8 @@ def _machine(spec: str):
 
 def _load_inputs(args):
     """The machine and the CL data of a command; the reader's warnings go to stderr."""
-    from laserpose.io.readers import read_cl
     from laserpose.io.apt import AptOptions
+    from laserpose.io.readers import read_cl
     machine = _with_work_offset(_machine(args.machine), args.work_offset)
     opts = AptOptions(units=args.units, cl_frame=args.cl_frame, arc_tol_mm=args.arc_tol)
     opts.check()

@@ -139,8 +139,7 @@ def _lines(text: str) -> list[str]:
     """Lines as every editor counts them (LF only, a trailing CR dropped), like clcsv.split_lines, in C."""
     if "\r" in text:                          # a CR alone inside a line stays, as there
         text = text.replace("\r\n", "\n")
-        if text.endswith("\r"):
-            text = text[:-1]
+        text = text.removesuffix("\r")
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()
@@ -222,7 +221,11 @@ def arc_points(start, end, centre, normal, radius, sense: int, tol: float):
     Returns
     -------
     pts : ndarray, shape (m, 3)
-        The inner points and then ``end`` itself; ``u`` (m,) their share of the sweep.
+        The inner points and then ``end`` itself.
+    u : ndarray, shape (m,)
+        Their share of the sweep (the last is 1).
+    sweep : float
+        Signed sweep, rad (positive counter-clockwise about ``normal``; +-2 pi for a full circle).
     """
     c = np.asarray(centre, float)
     n = np.asarray(normal, float)
@@ -238,7 +241,7 @@ def arc_points(start, end, centre, normal, radius, sense: int, tol: float):
     else:
         sweep = -2 * math.pi if full else (phi - 2 * math.pi if phi >= 0 else phi)
     step = 2.0 * math.acos(max(-1.0, 1.0 - tol / radius)) if radius > tol else math.pi
-    m = max(1, int(math.ceil(abs(sweep) / step - 1e-12)))
+    m = max(1, math.ceil(abs(sweep) / step - 1e-12))
     if full:
         m = max(m, 3)
     if m > _MAX_ARC_POINTS:
@@ -317,7 +320,7 @@ class _Reader:
             elif w == "FEDRAT" and slash:
                 mods = {a.upper() for a in _args(rest)}
                 if mods & {"IPM", "IPR"} and inch_feed is None:
-                    inch_feed = (line, sorted(mods & {"IPM", "IPR"})[0])
+                    inch_feed = (line, min(mods & {"IPM", "IPR"}))
                 if mods & {"MMPM", "MMPR"}:
                     mm_feed = line
         self.inferred_inch = False
@@ -571,10 +574,9 @@ class _Reader:
             self.trntyp(rest)
         elif w == "CYCLE" and slash:
             self.cycle(line, rest)
-        elif w == "LOADTL" or (w == "LOAD" and _args(rest)[0].upper() == "TOOL"):
-            self.reset_axis()
-        elif w == "MULTAX" and slash and _args(rest)[0].upper() == "OFF":
-            self.reset_axis()
+        elif (w == "LOADTL" or (w == "LOAD" and _args(rest)[0].upper() == "TOOL")
+              or (w == "MULTAX" and slash and _args(rest)[0].upper() == "OFF")):
+            self.reset_axis()                  # 3-value GOTOs fall back to the frame's +Z (SPEC 10)
         elif w in SILENT or w == "":
             return
         elif not _WORD.match(w):
