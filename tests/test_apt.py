@@ -430,3 +430,29 @@ def test_program_selects_g54_and_names_the_offset(capsys, tmp_path):
     assert "work offset G54 must hold X2000.0000 Y1200.0000 Z-200.0000 mm" in text
     lines = text.splitlines()
     assert "G54" in lines and lines.index("G54") < next(q for q, ln in enumerate(lines) if ln.startswith("G0"))
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_real_bulk_path_equals_statement_path(name):
+    """Lower-case ``goto/`` sends every GOTO through the per-statement path: the same CL data."""
+    p = real(name)
+    text = p.read_text("utf-8")
+    opts = AptOptions(cl_frame=frame_of(name))
+    bulk = parse_apt(text, str(p), opts)
+    slow = parse_apt(re.sub(r"(?m)^GOTO/", "goto/", text), str(p), opts)
+    for a, b in ((bulk.xyz, slow.xyz), (bulk.axis, slow.axis), (bulk.contour, slow.contour),
+                 (bulk.lines, slow.lines)):
+        assert np.array_equal(a, b)
+    assert bulk.warnings == slow.warnings
+
+
+# case: `apt-csys-local` `apt-tlaxis-in-frame`
+def test_csys_without_trntyp_world_is_a_frame_like_msys():
+    text = "CSYS/0,-1,0,10,1,0,0,20,0,0,1,30\nGOTO/1,0,0,1,0,0\nTLAXIS/0,1,0\nGOTO/2,0,0\n"
+    mcs = parse_apt(text, "p.apt")
+    ab = parse_apt(text, "p.apt", AptOptions(cl_frame="absolute"))
+    assert np.array_equal(mcs.xyz, [[1, 0, 0], [2, 0, 0]]) and np.array_equal(mcs.axis, [[1, 0, 0], [0, 1, 0]])
+    # columns X = (0, 1, 0), Y = (-1, 0, 0), Z = (0, 0, 1); origin (10, 20, 30)
+    np.testing.assert_allclose(ab.xyz, [[10, 21, 30], [10, 22, 30]], atol=1e-12)
+    np.testing.assert_allclose(ab.axis, [[0, 1, 0], [-1, 0, 0]], atol=1e-12)
+    assert any("CSYS" in w and "absolute frame" in w for w in ab.warnings)
