@@ -426,6 +426,10 @@ def main(argv=None) -> int:
     stages(warm, machine, 1)
     t_cold = time.perf_counter() - t_cold
     run_cli(warm, work, 1)
+    if "apt" in kinds:       # the APT reader's first call imports polars' string kernels
+        warm_apt = os.path.join(work, "warm.cls")
+        write_cl_apt(warm_apt, 2_000)
+        stages(warm_apt, machine, 1)
 
     rows = []
     small = os.path.join(work, "demo-100.csv")
