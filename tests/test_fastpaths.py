@@ -3,8 +3,8 @@
 * ``solver.global_kernel`` / ``local_kernel``: the energy (1e-9 relative) and the choices of a
   plain-Python pair-state dynamic programme written here from SPEC 3, 4 and 8, on random
   inputs with ragged candidate counts, rapid segments and infeasible segments.
-* ``clcsv.parse_cl_csv_fast``: the result of the precise parser, bit for bit, or None (the
-  precise parser then reads the file); its number parser is Python's ``float``, bit for bit.
+* ``clcsv.parse_cl_csv_fast`` (polars): the result of the precise parser, bit for bit, or None (the
+  precise parser then reads the file); its numbers are Python's ``float``, bit for bit.
 * ``kinematics.inverse`` (compiled) and ``energy.evaluate`` (compiled): the numbers of their
   whole-array numpy versions, bit for bit, and the same errors.
 """
@@ -26,7 +26,6 @@ from laserpose.core.kinematics import _inverse_numpy, inverse
 from laserpose.core.solver import global_kernel, local_kernel
 from laserpose.errors import InputError, PointError
 from laserpose.io import clcsv
-from laserpose.io.files import decode_utf8
 
 MODES = ("absolute", "positive", "signed")
 
@@ -257,30 +256,6 @@ def _bits(x):
     return struct.pack("<d", x)
 
 
-@pytest.fixture(scope="module")
-def number_parser():
-    from numba import njit
-
-    tables = clcsv._tables()
-
-    @njit
-    def parse_all(buf, starts, ends, out, st, p5hi, p5lo, p10, p2):
-        for k in range(starts.shape[0]):
-            s, v = clcsv._number(buf, starts[k], ends[k], p5hi, p5lo, p10, p2)
-            st[k] = s
-            out[k] = v
-
-    def run(tokens):
-        data = "\n".join(tokens).encode("ascii")
-        lens = np.array([len(t) for t in tokens], dtype=np.int64)
-        starts = np.concatenate([[0], np.cumsum(lens + 1)[:-1]]).astype(np.int64)
-        out = np.empty(len(tokens))
-        st = np.empty(len(tokens), dtype=np.int64)
-        parse_all(np.frombuffer(data, np.uint8), starts, starts + lens, out, st, *tables)
-        return st, out
-    return run
-
-
 def _random_tokens(rng: random.Random, k):
     from decimal import Decimal
     fixed = ["", ".", "+", "-", "e5", "1e", "1e+", ".e1", "1.", ".5", "-.5e-3", "+1.E+2", "1..2", "1e5.5", "0",
@@ -318,18 +293,28 @@ def _random_tokens(rng: random.Random, k):
     return out
 
 
-def test_number_parser_is_float_bit_for_bit(number_parser):
+def _token_file(tokens):
+    return "x,y,z,i,j,k\n" + "".join(f"{t},0,0,0,0,1\n" for t in tokens)
+
+
+def test_fast_numbers_are_float_bit_for_bit():
+    """Every finite number of the grammar, read by polars, is Python's float of it, bit for bit;
+    a token out of the grammar (or not finite) leaves the file to the precise parser."""
     rng = random.Random(11)
     tokens = _random_tokens(rng, 60000)
-    st, out = number_parser(tokens)
-    fast = 0
-    for tok, s, v in zip(tokens, st, out):
-        valid = clcsv._NUMBER.match(tok) is not None
-        assert (s != 2) == valid, tok
-        if s == 0:
-            fast += 1
-            assert _bits(v) == _bits(float(tok)), (tok, v, float(tok))
-    assert fast > 0.6 * len(tokens)     # most numbers do not need float()
+    good = [t for t in tokens if clcsv._NUMBER.match(t) and math.isfinite(float(t)) and abs(float(t)) <= 1e9]
+    fast = clcsv.parse_cl_csv_fast(_token_file(good), "n.csv")
+    assert fast is not None and len(good) > 0.5 * len(tokens)
+    assert [_bits(v) for v in fast.xyz[:, 0].tolist()] == [_bits(float(t)) for t in good]
+    for t in sorted(set(tokens) - set(good), key=tokens.index)[:400]:
+        text = _token_file(["1"] * 3 + [t] + ["2"])
+        try:
+            got = clcsv.parse_cl_csv_fast(text, "n.csv")
+        except InputError as exc:       # only the precise parser's own range error
+            assert "out of range" in str(exc), t
+            continue
+        if got is not None:
+            assert_same_cl(got, clcsv.parse_cl_csv_precise(text, "n.csv"))
 
 
 def _csv_text(rng: random.Random, n, *, header=True, comma=True, contour=False, extra=False, crlf=False,
@@ -388,38 +373,33 @@ FORMS = [dict(), dict(comma=False), dict(header=False), dict(header=False, comma
          dict(comments=False, precision=6), dict(precision=3, contour=True, crlf=True), dict(precision=22)]
 
 
+def _fast_form(form, text):
+    """The forms the fast parser reads itself: commas, no padded fields, no indented lines."""
+    f = FORMS[form]
+    return f.get("comma", True) and not f.get("spaces") and not any(
+        ln[:1] in (" ", "\t") for ln in text.split("\n"))
+
+
 @pytest.mark.parametrize("form", range(len(FORMS)))
 def test_fast_csv_equals_precise(form):
     rng = random.Random(100 + form)
     for n in (1, 7, 300):
         text = _csv_text(rng, n, **FORMS[form])
         fast = clcsv.parse_cl_csv_fast(text, "p.csv")
-        assert fast is not None, "the fast parser must read the common forms itself"
+        if fast is None:
+            assert not _fast_form(form, text), "the fast parser must read the common forms itself"
+            continue
         assert_same_cl(fast, clcsv.parse_cl_csv_precise(text, "p.csv"))
         assert_same_cl(clcsv.parse_cl_csv(text, "p.csv"), fast)
-        assert_same_cl(clcsv.parse_cl_csv_fast(text.encode("ascii"), "p.csv"), fast)
-        assert_same_cl(clcsv.parse_cl_csv_bytes(text.encode("ascii"), "p.csv"), fast)
 
 
-@pytest.mark.parametrize("parts", [2, 5, 64])
-def test_fast_csv_on_several_threads(monkeypatch, parts):
-    """The text cut in chunks at line ends, tokenized on threads: the same result."""
-    monkeypatch.setattr(clcsv, "_threads", lambda nbytes: parts)
-    rng = random.Random(300 + parts)
-    for form in FORMS:
-        text = _csv_text(rng, 400, **form)
-        fast = clcsv.parse_cl_csv_fast(text, "p.csv")
-        assert fast is not None
-        assert_same_cl(fast, clcsv.parse_cl_csv_precise(text, "p.csv"))
-        assert_same_cl(clcsv.parse_cl_csv_fast(text.encode("ascii"), "p.csv"), fast)
-    for edit in EDITS:
-        _errors_alike(edit(BASE))
-    # slow numbers and skipped lines in every chunk
+def test_fast_csv_with_comments_blank_lines_and_long_numbers():
+    """Lines polars skips (comments) or gives null rows (empty ones) keep their line numbers."""
     lines = BASE.split("\n")
-    text = "\n".join(ln if k % 97 else "# c\n\n " + ln.replace(",0.1,", ",0.1000000000000000000001,")
-                     for k, ln in enumerate(lines))
+    text = "\n".join(ln if k % 97 else "# c\n\n\r\n" + ln.replace(",0.1,", ",0.1000000000000000000001,")
+                     for k, ln in enumerate(lines)) + "\n\n"
     fast = clcsv.parse_cl_csv_fast(text, "p.csv")
-    assert fast is not None
+    assert fast is not None and fast.n == 4000
     assert_same_cl(fast, clcsv.parse_cl_csv_precise(text, "p.csv"))
 
 
@@ -442,19 +422,6 @@ def _errors_alike(text):
     assert err == perr
     if full is not None:
         assert_same_cl(full, precise)
-    # From the file's bytes: as the text decoded by io_util.decode_utf8 (which drops a BOM).
-    data = text.encode("utf-8", "surrogatepass")
-
-    def from_bytes(_, path):
-        return clcsv.parse_cl_csv_bytes(data, path)
-
-    def decoded(_, path):
-        return clcsv.parse_cl_csv_precise(decode_utf8(data, path), path)
-    got, gerr = run(from_bytes)
-    want, werr = run(decoded)
-    assert gerr == werr
-    if want is not None:
-        assert_same_cl(got, want)
     return fast, ferr, perr
 
 
@@ -512,24 +479,6 @@ def test_contour_labels_contiguity_message():
     assert fast is not None and fast.labels == ["A", "B"]
 
 
-@pytest.mark.parametrize("junk", [b"\xff", b"\xc3", b"\xef\xbb\xbf", b"\xc3\xa9"])
-def test_bytes_that_are_not_ascii_are_decoded_first(junk):
-    data = BASE.encode("ascii")
-    for where in (0, 15, len(data) // 2):
-        bad = data[:where] + junk + data[where:]
-        try:
-            want, werr = clcsv.parse_cl_csv_precise(decode_utf8(bad, "p.csv"), "p.csv"), None
-        except InputError as exc:
-            want, werr = None, str(exc)
-        try:
-            got, gerr = clcsv.parse_cl_csv_bytes(bad, "p.csv"), None
-        except InputError as exc:
-            got, gerr = None, str(exc)
-        assert gerr == werr
-        if want is not None:
-            assert_same_cl(got, want)
-
-
 def test_random_texts_fast_or_same():
     rng = random.Random(5)
     glitches = ["\x0c", "\r", "\t", " ", ",", ";", "#", "e", ".", "-", "\u00e9", "nan", "1e999", "\x1f", "0" * 25]
@@ -544,7 +493,8 @@ def test_random_texts_fast_or_same():
 def test_large_file_takes_the_fast_path(monkeypatch):
     rng = random.Random(9)
     text = _csv_text(rng, 5000, contour=True)
-    assert len(text) >= clcsv.FAST_MIN_CHARS
+    text = "\n".join(ln for ln in text.split("\n") if ln[:1] not in (" ", "\t"))   # (indented: precise)
+    assert len(text) >= clcsv.FAST_MIN_CHARS and "\n# note\n" in text and "\n\n" in text
     want = clcsv.parse_cl_csv_precise(text, "big.csv")
 
     def refuse(*a):
@@ -634,23 +584,3 @@ def test_compiled_step_lengths_are_numpy_s():
         want = np.sum((delta / 1000.0) ** 2, axis=1)
         want[0] = 0.0
         assert np.array_equal(want.view(np.uint8), _step_d2(xyz).view(np.uint8))
-
-
-def test_newline_count_is_str_count():
-    rng = random.Random(31)
-    for _ in range(400):
-        text = "".join(rng.choice("ab\n\n\t,\r") for _ in range(rng.randint(0, 120)))
-        a = rng.randint(0, len(text))
-        b = rng.randint(a, len(text))
-        assert clcsv._count_newlines(text, a, b) == text.count("\n", a, b)
-
-
-def test_str_kernels_unavailable_falls_back_to_bytes(monkeypatch):
-    """Should a numba release not compile the in-place str view, the parser reads a copy."""
-    text = _csv_text(random.Random(41), 300, contour=True)
-    want = clcsv.parse_cl_csv_precise(text, "p.csv")
-
-    def broken(*a):
-        raise TypeError("no str view")
-    monkeypatch.setattr(clcsv, "_count_newlines", broken)
-    assert_same_cl(clcsv.parse_cl_csv_fast(text, "p.csv"), want)
