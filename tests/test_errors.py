@@ -305,7 +305,7 @@ def test_local_stuck_message_is_true(capsys, tmp_path):
     assert "every pose sequence" not in err, err
 
 
-# --- known bugs in the CSV reader ---------------------------------------------------------------
+# --- huge and overflowing numbers in the CSV reader ----------------------------------------------
 
 def test_csv_overflowing_number_is_refused(capsys, tmp_path, outs):
     m = tmp_path / "free.toml"

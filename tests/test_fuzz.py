@@ -19,7 +19,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pytest
 from clirun import run_main
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -30,6 +29,7 @@ from laserpose.errors import InputError
 from laserpose.io import clcsv
 from laserpose.io.apt import parse_apt
 from laserpose.machine import load_machine, parse_machine_text
+from laserpose.nc.parser import parse_nc
 
 FUZZ = settings(max_examples=200, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
@@ -52,7 +52,7 @@ VALID_APT = ("$$ test\nPARTNO/FUZZ\nUNITS/MM\nFEDRAT/18000,MMPM\nTLAXIS/0.1,0,0.
              "GOTO/2000,1200,100\nGOTO/2010,$\n1200,100\nRAPID\nGOTO/2050,1250,150,0,0,1\n"
              "RAPID\nGOTO/2100,1300,100,0.1,0,0.99498743710662\nGOTO/2110,1300,100\nCUTCOM/OFF\nFINI\n")
 
-# Tokens that replace a field. Huge magnitudes are left to the known-bug tests below.
+# Tokens that replace a field.
 TOKENS = ["", " ", "nan", "NaN", "-nan", "inf", "-Infinity", "1e5", "-0", "0", "+1", "1.", ".5", "1E-3",
           "1e-300", "4.9e-324", "x", "X", "1.2.3", "0x10", "1_0", "+", "-", ".", "1e", "e5", "--1", "1e+",
           "\u0661\u0662", "\uff11", "\t", "#", ",", ";", "\"1\"", "'", "0.1000000000000000055511151231257827",
@@ -243,7 +243,6 @@ def _outcome(parser, text):
     return ("ok", cl)
 
 
-@pytest.mark.skipif(not hasattr(clcsv, "parse_cl_csv_precise"), reason="no fast CSV parser (yet)")
 @settings(FUZZ, max_examples=100)
 @given(text=big_texts())
 def test_csv_fast_parser_matches_precise(text):
@@ -266,8 +265,8 @@ MIDDLE_INSERTS = ["\n", "\n\n", "\n# comment\n", "#", "\r\n", "\r", " ", ",", "x
 
 
 @st.composite
-def texts_cut_near_chunk_bounds(draw):
-    """A large text with edits near the places where the threaded tokenizer splits it."""
+def texts_edited_inside(draw):
+    """A large text with a few edits (lines, comments, glitches) at places all through it."""
     base = draw(st.sampled_from([BIG, BIG_PLAIN]))
     text = base
     for _ in range(draw(st.integers(1, 3))):
@@ -281,14 +280,10 @@ def texts_cut_near_chunk_bounds(draw):
     return text
 
 
-@pytest.mark.skipif(not hasattr(clcsv, "THREAD_MIN_BYTES"), reason="no threaded CSV tokenizer (yet)")
 @settings(FUZZ, max_examples=100)
-@given(text=texts_cut_near_chunk_bounds())
-def test_csv_threaded_tokenizer_matches_precise(monkeypatch, text):
-    """The threaded tokenizer (texts of 4 MiB and more) on small texts: its threshold lowered and
-    eight CPUs pretended, so that a 100 kB text is cut into eight chunks."""
-    monkeypatch.setattr(clcsv, "THREAD_MIN_BYTES", 1 << 13)
-    monkeypatch.setattr(clcsv.os, "sched_getaffinity", lambda pid: set(range(8)))
+@given(text=texts_edited_inside())
+def test_csv_fast_parser_matches_precise_after_edits(text):
+    """Edits all through a large text (polars reads it, or leaves it to the precise parser)."""
     fast = _outcome(clcsv.parse_cl_csv, text)
     precise = _outcome(clcsv.parse_cl_csv_precise, text)
     assert fast[0] == precise[0], (fast, precise)
@@ -303,7 +298,6 @@ def test_csv_threaded_tokenizer_matches_precise(monkeypatch, text):
     assert a.labels == b.labels and a.normalized_axes == b.normalized_axes
 
 
-@pytest.mark.skipif(not hasattr(clcsv, "parse_cl_csv_fast"), reason="no fast CSV parser (yet)")
 @settings(FUZZ, max_examples=100)
 @given(number=VALID_NUMBERS)
 def test_csv_fast_parser_numbers_are_pythons_float(number):
@@ -413,13 +407,6 @@ def test_machine_mutations(text):
 # ----------------------------------------------------------------------------------------------
 # NC programs
 
-try:
-    from laserpose.nc.parser import parse_nc
-except ImportError:  # pragma: no cover - until the NC reader lands
-    parse_nc = None
-
-needs_ncparse = pytest.mark.skipif(parse_nc is None, reason="laserpose.nc.parser is not there yet")
-
 
 def _written_program(dialect="linuxcnc", block_numbers=False, retract=0.0):
     from laserpose.core.program import optimize
@@ -444,7 +431,6 @@ def check_program(prog):
             assert np.all(np.diff(arr) >= 0)
 
 
-@needs_ncparse
 @FUZZ
 @given(text=st.one_of(st.text(max_size=200),
                       st.lists(st.sampled_from(NC_TOKENS + [" ", "\n", "1", "2.5", "-"]), max_size=60)
@@ -455,7 +441,6 @@ def test_nc_random_text(text):
         check_program(prog)
 
 
-@needs_ncparse
 @FUZZ
 @given(base=st.sampled_from(NC_BASES), ops=edits(NC_TOKENS))
 def test_nc_mutations(base, ops):
@@ -511,12 +496,6 @@ def test_cli_fuzz_machine(capsys, tmp_path, text):
     check_cli(code, err)
 
 
-def _has_verify() -> bool:
-    import laserpose.cli.commands as cli_mod
-    return "verify" in getattr(cli_mod, "COMMANDS", {})
-
-
-@pytest.mark.skipif(not _has_verify(), reason="laserpose verify is not in the CLI yet")
 @FUZZ_CLI
 @given(ops=edits(NC_TOKENS))
 def test_cli_fuzz_verify(capsys, tmp_path, ops):

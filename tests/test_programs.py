@@ -216,3 +216,56 @@ def test_axes_csv_marks_via_points(tmp_path):
     assert main(["optimize", str(p), "--axes-csv", str(ax)]) == 0
     cols = read_axes_csv(str(ax))
     np.testing.assert_array_equal(cols["contour"], [0, 0, 0, -1, 1, 1])
+
+
+def _three_holes():
+    """Three small holes, the axis of the middle one mirrored in x: the rapid moves into and out
+    of it turn the head further than any step of a cut."""
+    from laserpose.core.demo import demo_loop
+    a = demo_loop(16)
+    b = a.copy()
+    b[:, 0] += 800.0
+    b[:, 3] *= -1.0
+    c = a.copy()
+    c[:, 1] += 500.0
+    pts = np.vstack([a, b, c])
+    contour = np.repeat([0, 1, 2], len(a))
+    return CLData.from_arrays(pts[:, :3], pts[:, 3:], contour=contour, labels=["a", "b", "c"])
+
+
+def test_summary_steps_and_swings_count_cutting_segments_only():
+    from laserpose.core.summary import summarize
+    cl = _three_holes()
+    res = optimize(cl, ESAMO, "global")
+    s = summarize(res)
+    # Written from SPEC 6 and 8: a cutting step arrives at a point of the same contour as the one
+    # before it (a repeated point makes no step).
+    p = np.arange(1, cl.n)
+    cut = p[(cl.contour[p] == cl.contour[p - 1]) & ~res.repeat[p]]
+    rapid = p[cl.contour[p] != cl.contour[p - 1]]
+    assert s["max_step_c_deg"] == float(np.abs(res.dc[cut]).max())
+    assert s["max_step_b_deg"] == float(np.abs(res.db[cut]).max())
+    assert s["swings"] == int(np.sum(np.abs(res.dc[cut]) > 90.0))
+    # The rapid moves turn the head further than any cut does: counting them would show.
+    assert np.abs(res.dc[rapid]).max() > s["max_step_c_deg"] + 30.0
+
+
+def test_summary_dwell_is_one_pierce_a_contour():
+    from laserpose.core.summary import summarize
+    m = ESAMO.with_changes(nc=ESAMO.nc.__class__(pierce_dwell_s=0.25))
+    s = summarize(optimize(_three_holes(), m, "global"))
+    assert s["dwell_time_s"] == 0.75
+    assert s["cycle_time_s"] > 0.0 and len(s["contours"]) == 3
+
+
+def test_a_step_of_60_degrees_in_c_is_no_swing():
+    """SPEC 6: a swing is a cutting step with |dC| > 90 deg; 60 deg is a big step, not a swing."""
+    from laserpose.core.summary import summarize
+    s10, c10 = math.sin(math.radians(10.0)), math.cos(math.radians(10.0))
+    axes = [[s10 * math.cos(math.radians(a)), s10 * math.sin(math.radians(a)), c10] for a in (0.0, 60.0, 60.0)]
+    cl = CLData.from_arrays(np.array([[2000.0, 1200.0, 100.0], [2050.0, 1200.0, 100.0], [2100.0, 1200.0, 100.0]]),
+                            np.array(axes))
+    s = summarize(optimize(cl, ESAMO, "global"))
+    assert s["max_step_c_deg"] == pytest.approx(60.0, abs=1e-6) and s["swings"] == 0
+    s = summarize(optimize(cl, ESAMO, "local"))
+    assert s["max_step_c_deg"] == pytest.approx(60.0, abs=1e-6) and s["swings"] == 0
