@@ -1,5 +1,3 @@
-import sys
+from laserpose.cli import script
 
-from laserpose.cli import main
-
-sys.exit(main())
+script()

@@ -1,19 +1,51 @@
 """The command line: ``laserpose optimize | compare | demo | verify`` (:mod:`.commands`).
 
-Importing this package changes nothing; :func:`main` (the ``laserpose`` script and
-``python -m laserpose``) first turns numpy's transparent huge pages off.
+Importing this package changes nothing. :func:`main` (a function: it returns the exit code and
+leaves the process as it found it) and :func:`script` (the ``laserpose`` program and ``python -m
+laserpose``) first take over the signals (:mod:`.signals`: from then on a Ctrl-C, even during
+the imports, ends the run cleanly at its next checkpoint) and turn numpy's transparent huge pages
+off.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI on ``argv`` (default: ``sys.argv[1:]``); returns the exit code (SPEC 7)."""
+def _run(argv):
     # Before numpy is imported: no transparent huge pages for numpy's big arrays. With the usual
     # kernel setting (THP "madvise", defrag "madvise") every 2 MiB fault may compact memory first,
     # which costs a large run more than 4 KiB pages do (benchmarks/README.md). A value the user has set is kept.
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
-    from laserpose.cli.commands import main as run
+    from laserpose.cli.commands import run
     return run(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI on ``argv`` (default: ``sys.argv[1:]``); returns the exit code (SPEC 7)."""
+    from laserpose.cli.signals import install_signal_handlers
+    restore = install_signal_handlers()   # before the heavy imports (numpy, numba, polars)
+    try:
+        return _run(argv)
+    finally:
+        restore()
+
+
+def script() -> None:
+    """The ``laserpose`` program: :func:`main`, then exit at once with its code.
+
+    The signals stay noted (and ignored) to the very end: a signal after the run's last checkpoint
+    (its outputs are in place) changes nothing, where Python's shutdown, which puts the default
+    handlers back, would die of it with nothing said. Skipping that shutdown (all threads are done,
+    output streams are flushed) also saves freeing a large run's memory piece by piece.
+    """
+    from laserpose.cli.signals import install_signal_handlers
+    install_signal_handlers()
+    code = _run(None)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)

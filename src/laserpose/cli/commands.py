@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
 from laserpose import __version__
@@ -173,7 +174,8 @@ def cmd_optimize(args) -> int:
     from laserpose.io.files import atomic_outputs
     from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
 
-    _check_outputs(args, [args.nc, args.axes_csv, args.summary_json, args.report], [(args.plots, "plots")])
+    _check_outputs(args, [("--nc", args.nc), ("--axes-csv", args.axes_csv), ("--summary-json", args.summary_json),
+                          ("--report", args.report)], [args.cl_file, args.machine])
     machine, cl = _load_inputs(args)
     results = None
     with stage(f"choosing poses ({args.method})"):
@@ -206,44 +208,50 @@ def cmd_optimize(args) -> int:
     return 0
 
 
-def _check_outputs(args, files, folders) -> None:
-    """Refuse, before any work, outputs that cannot be written (docs/errors.md).
-
-    ``files`` (None entries skipped): a missing folder, a folder, an input, two naming one file;
-    ``folders``, pairs ``(path or None, what)``: a file at the path, a missing parent.
-    """
-    from laserpose.io.files import check_output_path
-    inputs = [p for p in (getattr(args, "cl_file", None), args.machine) if p]
-    files = [p for p in files if p]
-    for p in files:
-        check_output_path(p, inputs)
-    if len(set(map(os.path.abspath, files))) != len(files):
+def _check_outputs(args, named: list[tuple[str, str | None]], inputs: list[str]) -> None:
+    """Refuse bad output paths before any work (docs/errors.md): each named output, the figures
+    of ``--plots``, and two outputs that are one file (other spellings and links included)."""
+    from laserpose.io.files import check_output_path, output_target
+    paths = []
+    for option, path in named:
+        if path is not None:
+            check_output_path(path, inputs, option)
+            paths.append(path)
+    plots = getattr(args, "plots", None)
+    if plots is not None:
+        from laserpose.report.png import PLOT_FILES
+        if plots == "":
+            raise InputError("--plots: empty path (leave the option out to skip the figures)")
+        if os.path.exists(plots) and not os.path.isdir(plots):
+            raise InputError("plots path exists and is not a folder", path=plots)
+        if not os.path.isdir(os.path.dirname(os.path.abspath(plots))):
+            raise InputError("the plots folder's parent does not exist", path=plots)
+        for name in PLOT_FILES:
+            p = os.path.join(plots, name)
+            if os.path.isdir(plots):
+                check_output_path(p, inputs, "--plots")
+            paths.append(p)
+    if len(set(map(output_target, paths))) != len(paths):
         raise InputError("two outputs name the same file")
-    for path, what in folders:
-        if path and os.path.exists(path) and not os.path.isdir(path):
-            raise InputError(f"{what} path exists and is not a folder", path=path)
-        if path and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
-            raise InputError(f"{what} folder's parent does not exist", path=path)
 
 
 def _write_pictures(ao, results, machine, report: str | None, plots: str | None) -> None:
-    """HTML report (into the same atomic batch) and PNG figures."""
+    """HTML report and PNG figures, into the batch ``ao`` of the run's other outputs."""
     if report:
         from laserpose.report.html import write_report
         with stage("writing the HTML report"):
             ao.write(report, write_report(results, machine).encode("utf-8"))
     if plots:
         from laserpose.report.png import write_plots
-        os.makedirs(plots, exist_ok=True)
         with stage("drawing the PNG figures"):
-            write_plots(results, machine, plots)
+            write_plots(results, machine, plots, outputs=ao)
 
 
 def cmd_compare(args) -> int:
     from laserpose.core.compare import compare_rows, contour_rows, run_both
     from laserpose.core.summary import summarize
     from laserpose.io.files import atomic_outputs
-    _check_outputs(args, [args.report], [(args.plots, "plots")])
+    _check_outputs(args, [("--report", args.report)], [args.cl_file, args.machine])
     machine, cl = _load_inputs(args)
     with stage("choosing poses (global and local)"):
         results = run_both(cl, machine, args.kinetic)
@@ -268,16 +276,29 @@ def cmd_demo(args) -> int:
     from laserpose.io.files import atomic_outputs
     from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
 
-    machine = _machine(args.machine)
     out = args.out
-    _check_outputs(args, [args.report], [(out, "output"), (args.plots, "plots")])
-    os.makedirs(out, exist_ok=True)
+    if out == "":
+        raise InputError("--out: empty path")
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise InputError("output path exists and is not a folder", path=out)
+    parent = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(parent):
+        raise InputError("output folder's parent does not exist", path=out)
+    names = ["demo-loop.csv"] + [f"{m}{ext}" for m in ("global", "local")
+                                 for ext in (".ngc", "-axes.csv", "-summary.json")]
+    report = args.report or os.path.join(out, "report.html")
+    inside = [os.path.join(out, n) for n in names + ([] if args.report else ["report.html"])]
+    _check_outputs(args, [("--out", p) for p in inside if os.path.isdir(out)] + [("--report", args.report)],
+                   [args.machine])
+    machine = _machine(args.machine)
     text = demo_csv_text()
     cl_path = os.path.join(out, "demo-loop.csv")
     cl = parse_cl_csv(text, cl_path)
-    results = run_both(cl, machine, args.kinetic)
+    with stage("choosing poses (global and local)"):
+        results = run_both(cl, machine, args.kinetic)
     sums = {}
     with atomic_outputs() as ao:
+        ao.folder(out)   # a folder made here goes again if the run fails or is interrupted
         ao.write(cl_path, text.encode())
         for method, res in results.items():
             if isinstance(res, str):
@@ -290,7 +311,6 @@ def cmd_demo(args) -> int:
             ao.write(nc_path, data)
             ao.write(os.path.join(out, f"{method}-axes.csv"), axes_csv_bytes(res))
             ao.write(os.path.join(out, f"{method}-summary.json"), summary_json_bytes(s))
-        report = args.report or os.path.join(out, "report.html")
         _write_pictures(ao, results, machine, report, args.plots)
     for k, v in results.items():
         if isinstance(v, str):
@@ -316,33 +336,25 @@ def cmd_verify(args) -> int:
 COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo, "verify": cmd_verify}
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 ok, 1 internal, 2 input/usage, 3 verify)."""
-    from laserpose.cli.signals import install_signal_handlers
-    from laserpose.io.files import interrupted
+def run(argv: list[str] | None = None) -> int:
+    """Run the CLI with the signals already taken over (:func:`laserpose.cli.main`); returns the
+    exit code (0 ok, 1 internal, 2 input/usage, 3 verify, 128 + N after signal N)."""
+    from laserpose.io.files import Interrupted, checkpoint, interrupting_signal
     note_first_compile()
-    restore = install_signal_handlers()
     try:
-        return _run(_parser().parse_args(argv), interrupted)
-    finally:
-        restore()
-
-
-def _run(args, interrupted) -> int:
-    try:
-        code = COMMANDS[args.command](args)
-        if interrupted():
-            raise KeyboardInterrupt
-        return code
+        checkpoint()   # a signal during the imports
+        args = _parser().parse_args(argv)
+        return COMMANDS[args.command](args)
     except InputError as exc:
         print(f"laserpose: error: {exc}", file=sys.stderr)
         return 2
     except VerifyError as exc:
         print(f"laserpose: verify: {exc}", file=sys.stderr)
         return 3
-    except KeyboardInterrupt:
-        print("laserpose: interrupted; no output written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:   # Interrupted at a checkpoint, or a KeyboardInterrupt of ours
+        signum = exc.signum if isinstance(exc, Interrupted) else (interrupting_signal() or signal.SIGINT)
+        print(f"laserpose: interrupted ({signal.Signals(signum).name}); no output written", file=sys.stderr)
+        return 128 + signum
     except Exception as exc:  # an internal failure, not the user's input
         if os.environ.get("LASERPOSE_DEBUG"):
             raise

@@ -21,7 +21,8 @@ a background thread so that a single long call (a numba kernel) still shows
 life, and leaves one line ``laserpose: <stage>: done in 3.2 s``. The display
 library (rich) is imported only when something is shown, so importing this
 module costs nothing at CLI start-up; without rich installed the stages run
-silently. Only the outermost of nested stages is displayed.
+silently. Only the outermost of nested stages is displayed. Every stage is a signal checkpoint
+(:func:`laserpose.io.files.checkpoint`) where it starts and where it ends.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ import threading
 import time
 from contextlib import contextmanager
 from typing import Iterator, TextIO
+
+from laserpose.io.files import checkpoint
 
 #: Seconds a stage runs before it is shown.
 DEFAULT_DELAY = 1.0
@@ -196,6 +199,7 @@ def stage(description: str, total: int | None = None, *, delay: float = DEFAULT_
     if enabled is None:
         enabled = _is_terminal(stream)
     depth = getattr(_nesting, "depth", 0)
+    checkpoint()
     st = Stage(description, total, delay, stream, enabled and depth == 0, leave)
     _nesting.depth = depth + 1
     try:
@@ -208,6 +212,7 @@ def stage(description: str, total: int | None = None, *, delay: float = DEFAULT_
         st._close(ok=True)
     finally:
         _nesting.depth = depth
+    checkpoint()
 
 
 _compile_note = {"installed": False, "said": False}

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -208,6 +209,37 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool]]] = {
 }
 _OPTIONAL_TABLES = {"nc"}
 
+#: Largest magnitude of any number in a machine file, in the key's unit (as for CL coordinates):
+#: beyond it squares and sums in the model overflow, and no machine has such a value.
+MAX_MAGNITUDE = 1e9
+#: Tighter upper bounds, in the key's unit, and why (docs/choices.md). The retract is also bounded
+#: by the X/Y/Z travel (:func:`parse_machine`).
+UPPER_BOUNDS = {
+    "kinematics.l1_mm": (1e4, "a head offset of more than 10 m"),
+    "kinematics.l2_mm": (1e4, "a head offset of more than 10 m"),
+    "kinematics.singular_tol_deg": (1.0, "a tool axis tilted by more than 1 degree is no vertical axis: "
+                                         "its C matters"),
+    "dynamics.feed_mm_min": (1e6, "a feed of more than 1e6 mm/min (16.7 m/s)"),
+    "dynamics.rapid_mm_min": (1e6, "a feed of more than 1e6 mm/min (16.7 m/s)"),
+    "dynamics.k_dl_mm_per_rad": (1e5, "more than 100 m of path per radian"),
+    "dynamics.mass_b_kg": (1e6, "more than 1000 t"),
+    "dynamics.mass_c_kg": (1e6, "more than 1000 t"),
+    "dynamics.inertia_b_kgm2": (1e6, "more than 1e6 kg m^2"),
+    "dynamics.inertia_c_kgm2": (1e6, "more than 1e6 kg m^2"),
+    "dynamics.torque_b_max_nm": (1e6, "more than 1e6 N m"),
+    "dynamics.torque_c_max_nm": (1e6, "more than 1e6 N m"),
+    "dynamics.k_e_b_nms": (1e6, "more than 1e6 N m s/rad"),
+    "dynamics.k_e_c_nms": (1e6, "more than 1e6 N m s/rad"),
+    "nc.pierce_dwell_s": (60.0, "a pierce dwell of more than a minute; ms for s?"),
+    "nc.retract_mm": (1e4, "a retract of more than 10 m"),
+    "nc.clearance_mm": (1e4, "a clearance of more than 10 m"),
+    "nc.tool": (99999, "a tool number of more than 5 digits"),
+    "cut.tip_tol_mm": (1.0, "a tip more than 1 mm off the cut is no cut"),
+    "cut.axis_tol_deg": (1.0, "a beam more than 1 degree off its axis"),
+}
+#: One M code: the laser is switched by it alone (``M3``, ``M03``, ``m7``).
+_M_CODE = re.compile(r"[Mm]\d+")
+
 
 def _is_num(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -228,17 +260,23 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
             bad(f"unknown output {v!r} (one of: {', '.join(OUTPUTS)})")
         if (key.startswith("nc.laser") or check == "line") and any(ch in v for ch in "\r\n"):
             bad("must be one line")
+        if key.startswith("nc.laser") and not _M_CODE.fullmatch(v.strip()):
+            bad(f"must be one M code (such as 'M3'), got {v!r}: other words on the laser line "
+                "(a G94, an S power) would change the program's modes unseen")
         return v
     if kind == "num":
         if not _is_num(v):
             bad(f"must be a number, got {type(v).__name__}")
-        v = float(v)
+        v = _float(v, bad)
         if not math.isfinite(v):
             bad("must be finite")
         if check == ">0" and not v > 0:
             bad(f"must be positive, got {v:g}")
         if check == ">=0" and not v >= 0:
             bad(f"must not be negative, got {v:g}")
+        hi, why = UPPER_BOUNDS.get(key, (MAX_MAGNITUDE, ""))
+        if abs(v) > hi:
+            bad(f"{v:g} is out of range (|value| <= {hi:g}" + (f": {why}" if why else "") + ")")
         return v
     if kind == "int":
         if not isinstance(v, int) or isinstance(v, bool):
@@ -247,28 +285,29 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
             bad(f"must be 1 or -1, got {v}")
         if check == ">=0" and v < 0:
             bad(f"must not be negative, got {v}")
+        hi, why = UPPER_BOUNDS.get(key, (MAX_MAGNITUDE, ""))
+        if abs(v) > hi:
+            bad(f"{str(v)[:12]} is out of range (|value| <= {hi:g}" + (f": {why}" if why else "") + ")")
         return v
     if kind == "vec5":
         if not isinstance(v, list) or len(v) != 5 or not all(_is_num(x) for x in v):
             bad("must be a list of five numbers [X, Y, Z, B, C] (NC words: mm, deg)")
-        if not all(math.isfinite(float(x)) for x in v):
-            bad("must be finite")
-        return tuple(float(x) for x in v)
+        return _vector(v, bad)
     if kind == "vec3":
         if not isinstance(v, list) or len(v) != 3 or not all(_is_num(x) for x in v):
             bad("must be a list of three numbers [x, y, z]")
-        if not all(math.isfinite(float(x)) for x in v):
-            bad("must be finite")
-        return tuple(float(x) for x in v)
+        return _vector(v, bad)
     # range
     if not isinstance(v, list) or len(v) != 2:
         bad("must be a list of two numbers [min, max]")
     for x in v:
         if not _is_num(x):
             bad(f"must hold numbers, got {type(x).__name__}")
-    lo, hi = float(v[0]), float(v[1])
+    lo, hi = _float(v[0], bad), _float(v[1], bad)
     if not (math.isfinite(lo) and math.isfinite(hi)):
         bad("limits must be finite")
+    if max(abs(lo), abs(hi)) > MAX_MAGNITUDE:
+        bad(f"limits [{lo:g}, {hi:g}] are out of range (|value| <= {MAX_MAGNITUDE:g})")
     if lo > hi:
         bad(f"min {lo:g} is greater than max {hi:g}")
     if check == "b" and not (-180.0 < lo and hi < 180.0):
@@ -277,6 +316,40 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
         bad(f"a C range of {hi - lo:g} degrees is more than {MAX_C_SPAN_DEG:g} (20 turns); "
             "no head has one, and every turn adds two candidates a point")
     return (lo, hi)
+
+
+def _check_together(values: dict, path: str) -> None:
+    """Rules between keys: a retract and a clearance within the travel, two different laser codes."""
+    r = values.get("nc.retract_mm", 0.0)
+    spans = [(hi - lo, a) for a in ("x", "y", "z") for lo, hi in [values.get(f"limits.{a}_mm", (-_INF, _INF))]]
+    span, axis = min(spans)
+    if r > span:
+        raise InputError(f"a retract of {r:g} mm is longer than the {axis.upper()} travel ({span:g} mm)",
+                         path=path, key="nc.retract_mm")
+    c = values.get("nc.clearance_mm", 0.0)
+    if c > span:
+        raise InputError(f"a clearance of {c:g} mm is longer than the {axis.upper()} travel ({span:g} mm)",
+                         path=path, key="nc.clearance_mm")
+    on, off = values.get("nc.laser_on", "M3"), values.get("nc.laser_off", "M5")
+    if int(on.strip()[1:]) == int(off.strip()[1:]):
+        raise InputError(f"laser on and laser off are the same M code ({on!r}, {off!r})", path=path,
+                         key="nc.laser_off")
+
+
+def _vector(v, bad) -> tuple:
+    out = tuple(_float(x, bad) for x in v)
+    if not all(math.isfinite(x) for x in out):
+        bad("must be finite")
+    if max(map(abs, out)) > MAX_MAGNITUDE:
+        bad(f"{max(map(abs, out)):g} is out of range (|value| <= {MAX_MAGNITUDE:g})")
+    return out
+
+
+def _float(v, bad) -> float:
+    try:
+        return float(v)
+    except OverflowError:   # a TOML integer beyond the largest double
+        bad(f"must be finite ({str(v)[:12]}... is too large)")
 
 
 def parse_machine(data: dict, path: str) -> Machine:
@@ -294,7 +367,9 @@ def parse_machine(data: dict, path: str) -> Machine:
     InputError
         Naming the key: unknown or missing keys, wrong types, non-finite
         numbers, min > max, B limits outside (-180, 180), non-positive feed,
-        k_dl, inertia, torque or k_e, negative masses or tolerances.
+        k_dl, inertia, torque or k_e, negative masses or tolerances, values
+        beyond :data:`MAX_MAGNITUDE` or :data:`UPPER_BOUNDS`, a retract longer
+        than a travel, laser codes that are not one M code each or are equal.
     """
     values: dict[str, object] = {}
     for top, v in data.items():
@@ -316,6 +391,7 @@ def parse_machine(data: dict, path: str) -> Machine:
             full = f"{table}.{k}" if table else k
             if required and full not in values:
                 raise InputError("missing required key", path=path, key=full)
+    _check_together(values, path)
 
     g = values.get
     free = (-_INF, _INF)

@@ -240,7 +240,8 @@ def _path3d(methods, name, path, out):
     return _finish(fig, path, out)
 
 
-def write_plots(results: dict, machine, out_dir: str, *, max_points: int = MAX_PNG_POINTS) -> list[str]:
+def write_plots(results: dict, machine, out_dir: str, *, max_points: int = MAX_PNG_POINTS,
+                outputs=None) -> list[str]:
     """Write the report's figures as PNG files for documents.
 
     Parameters
@@ -257,6 +258,9 @@ def write_plots(results: dict, machine, out_dir: str, *, max_points: int = MAX_P
         leaves none of them half written.
     max_points : int, optional
         Most points per line series before thinning (min/max per bucket).
+    outputs : laserpose.io.files.AtomicOutputs, optional
+        The batch the figures join (the CLI's, with the run's other outputs: all or none of
+        them appear); default: a batch of their own, committed here.
 
     Returns
     -------
@@ -269,14 +273,16 @@ def write_plots(results: dict, machine, out_dir: str, *, max_points: int = MAX_P
     methods = feasible_methods(results)
     if not methods or methods[-1][0] != "global":
         raise ValueError("the global result is required")
-    os.makedirs(out_dir, exist_ok=True)
     name = os.path.basename(methods[-1][1].cl.path) or "program"
     if isinstance(results.get("local"), str):
         name += " (local method infeasible)"
     paths = [os.path.join(out_dir, f) for f in PLOT_FILES]
+    from contextlib import nullcontext
+
     from laserpose.io.files import atomic_outputs
 
-    with matplotlib.rc_context(_STYLE), atomic_outputs() as out:
+    with matplotlib.rc_context(_STYLE), (nullcontext(outputs) if outputs is not None else atomic_outputs()) as out:
+        out.folder(out_dir)
         _angles(methods, machine, name, paths[0], max_points, out)
         _energy(methods, name, paths[1], max_points, out)
         _speed(methods, name, paths[2], max_points, out)

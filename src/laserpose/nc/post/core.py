@@ -17,6 +17,14 @@ from laserpose.core.energy import CUT
 from laserpose.core.program import Result
 
 
+#: Longest line written, characters without the newline: LinuxCNC's interpreter refuses a line
+#: of 253 or more ("Command too long", rs274 of LinuxCNC 2.9), the shortest limit of the dialects.
+#: Comments are cut to it; every other line is far shorter (bounded numbers, one M code each).
+MAX_LINE = 250
+#: F words are written with 4 decimals: one must not round to 0, nor outgrow the formatter.
+MIN_F, MAX_F = 0.5e-4, 1e14
+
+
 @dataclass(frozen=True)
 class Dialect:
     """How one controller family writes the parts that differ."""
@@ -31,8 +39,12 @@ class Dialect:
     end: tuple[str, ...] = ()
 
     def comment(self, text: str) -> str:
-        """A comment line; parentheses in the text are replaced (no nesting in LinuxCNC)."""
+        """A comment line of at most :data:`MAX_LINE` characters (a longer text is cut, ending in
+        ``...``); parentheses in the text are replaced (no nesting in LinuxCNC)."""
         text = text.replace("(", "[").replace(")", "]").replace("\n", " ").replace("\r", " ")
+        room = MAX_LINE - len(self.comment_open) - len(self.comment_close)
+        if len(text) > room:
+            text = text[:room - 3] + "..."
         return f"{self.comment_open}{text}{self.comment_close}"
 
 
@@ -143,6 +155,56 @@ class _Blocks:
         return b"".join(pieces)
 
 
+def check_machine_values(res: Result, opts: NCOptions) -> None:
+    """Refuse, naming the machine key and the CL line, a program that a machine value makes
+    unwritable: a G93 F word out of range (a feed so low that F rounds to 0, a segment so short that
+    F overflows), a retract or approach that leaves the X/Y/Z travel (SPEC 8).
+
+    Raises
+    ------
+    InputError
+        ``machine-file: key 'KEY': ... at CL-file:LINE ...``.
+    """
+    from laserpose.core.kinematics import TRAVEL_TOL
+    from laserpose.errors import InputError
+    cl, m = res.cl, res.machine
+    nop = res.plan.node_of_point
+    rapid_in = (res.plan.kind[nop] != CUT) & ~res.repeat
+    rapid_in[0] = False
+    r = opts.retract_mm
+    t = res.time - (res.plan.extra_time[nop] if r > 0 else 0.0)
+    blocks = ~res.repeat & (t > 0)
+    blocks[0] = False
+    with np.errstate(divide="ignore"):
+        f = np.where(blocks, 60.0 / np.where(blocks, t, 1.0), 1.0)
+    bad = np.flatnonzero((f < MIN_F) | (f >= MAX_F))
+    if bad.size:
+        p = int(bad[0])
+        key = "dynamics.rapid_mm_min" if rapid_in[p] else "dynamics.feed_mm_min"
+        why = "rounds to 0 at 4 decimals: raise the feed" if f[p] < MIN_F else \
+            f"is beyond what a G93 F word holds (< {MAX_F:g}): the segment is too short for its feed"
+        raise InputError(f"the move to {cl.path}:{int(cl.lines[p])} takes {t[p]:.6g} s, so its G93 F word "
+                         f"60/t = {f[p]:.6g} {why}", path=m.source or m.name, key=key)
+    if r <= 0 or cl.n < 2:
+        return
+    if m.rapid_mm_min / r >= MAX_F:
+        raise InputError(f"a retract of {r:g} mm at {m.rapid_mm_min:g} mm/min is too short for a G93 F word",
+                         path=m.source or m.name, key="nc.retract_mm")
+    leave = np.r_[rapid_in[1:], False] & (cl.contour >= 0)   # a contour's last point: retract
+    arrive = rapid_in & (cl.contour >= 0)                      # a contour's first point: approach
+    lifted = np.flatnonzero(leave | arrive)
+    xyz = np.column_stack([res.X[lifted], res.Y[lifted], res.Z[lifted]]) + r * cl.axis[lifted]
+    for a, ((lo, hi), travel, off) in enumerate(zip(m.part_limits(), (m.x_mm, m.y_mm, m.z_mm), m.work_offset_mm)):
+        out = np.flatnonzero((xyz[:, a] < lo - TRAVEL_TOL) | (xyz[:, a] > hi + TRAVEL_TOL))
+        if out.size:
+            k = int(out[0])
+            p = int(lifted[k])
+            what = "retract from" if leave[p] else "approach to"
+            raise InputError(f"the {what} {cl.path}:{int(cl.lines[p])} along the tool axis takes "
+                             f"{'XYZ'[a]} to {xyz[k, a] + off:.4f} mm, outside the {'XYZ'[a]} travel "
+                             f"[{travel[0]:g}, {travel[1]:g}] mm", path=m.source or m.name, key="nc.retract_mm")
+
+
 def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     """The NC program of a result, as bytes.
 
@@ -156,6 +218,7 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     cl = res.cl
     m = res.machine
     c = dialect.comment
+    check_machine_values(res, opts)
     out = _Blocks((res.X, res.Y, res.Z, res.B, res.C), res.time)
     for text in dialect.start:
         out.line(text)

@@ -1,0 +1,500 @@
+"""Robustness, round 2 (issue 13; rows in docs/errors.md, ids in the ``# case:`` lines here).
+
+Outputs that never harm what they replace, all outputs or none, and signals (Ctrl-C among them)
+that end a run at any moment with exit 128 + N, one line and nothing left behind.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clirun import run_main as cli
+from test_errors import GOOD_CSV, KEEP, Outputs, as_unprivileged, assert_refused, temp_files, where
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _env():
+    env = dict(os.environ)
+    env.pop("LASERPOSE_DEBUG", None)
+    return env
+
+
+def _popen(argv, cwd):
+    return subprocess.Popen([sys.executable, "-m", "laserpose", *map(str, argv)], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=_env())
+
+
+def left_behind(folder) -> list[str]:
+    """laserpose's temporary files and replaced-file backups left in a folder."""
+    return sorted(n for n in os.listdir(folder) if n.startswith(".laserpose-"))
+
+
+@pytest.fixture
+def part(tmp_path):
+    p = tmp_path / "part.csv"
+    p.write_text(GOOD_CSV)
+    return p
+
+
+# ----------------------------------------------------------------------------------------------
+# Outputs that harm nothing
+
+# case: `out-device` `out-fifo`
+@pytest.mark.parametrize("kind", ["device", "fifo"])
+def test_output_that_is_no_regular_file_is_refused(capsys, tmp_path, part, kind):
+    """``--nc /dev/null`` (as root) replaced the device with a regular file; the same for a FIFO.
+    Only regular files are replaced: anything else is refused before any work, left as it was."""
+    node = tmp_path / "node"
+    if kind == "device":
+        try:
+            os.mknod(node, stat.S_IFCHR | 0o666, os.makedev(1, 3))   # a second /dev/null
+        except PermissionError:
+            pytest.skip("mknod needs root")
+    else:
+        os.mkfifo(node)
+    before = os.lstat(node)
+    code, _, err = cli(capsys, "optimize", part, "--nc", node)
+    assert_refused(code, err, where(node), "not a regular file")
+    after = os.lstat(node)
+    assert stat.S_IFMT(after.st_mode) == stat.S_IFMT(before.st_mode) and after.st_ino == before.st_ino
+    assert left_behind(tmp_path) == []
+
+
+# case: `out-symlink`
+def test_symlinked_output_replaces_its_target(capsys, tmp_path, part):
+    """A symbolic link as output: the link stays, its target gets the new program (it kept the old
+    one while the link was replaced by a file)."""
+    target_dir = tmp_path / "programs"
+    target_dir.mkdir()
+    target = target_dir / "real.ngc"
+    target.write_bytes(KEEP)
+    link = tmp_path / "current.ngc"
+    link.symlink_to(target)
+    code, _, err = cli(capsys, "optimize", part, "--nc", link)
+    assert code == 0, err
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert target.read_bytes().startswith(b"(laserpose")
+    assert left_behind(tmp_path) == [] and left_behind(target_dir) == []
+    # a dangling link: its target is created
+    target.unlink()
+    code, _, err = cli(capsys, "optimize", part, "--nc", link)
+    assert code == 0, err
+    assert link.is_symlink() and target.read_bytes().startswith(b"(laserpose")
+
+
+# case: `out-keeps-mode`
+@pytest.mark.parametrize("mode", [0o640, 0o444, 0o600])
+def test_replaced_output_keeps_its_mode(capsys, tmp_path, part, mode):
+    """A replaced output keeps the mode of the file it replaces (a 0444 file became 0644). Root may
+    replace a read-only file (as ``cp`` does); a user without write permission is refused, next test."""
+    out = tmp_path / "out.ngc"
+    out.write_bytes(KEEP)
+    out.chmod(mode)
+    code, _, err = cli(capsys, "optimize", part, "--nc", out)
+    assert code == 0, err
+    assert out.read_bytes() != KEEP
+    assert stat.S_IMODE(out.stat().st_mode) == mode
+
+
+# case: `out-read-only`
+def test_read_only_output_is_refused_without_write_permission(tmp_path, part):
+    prefix = as_unprivileged()
+    out = tmp_path / "out.ngc"
+    out.write_bytes(KEEP)
+    out.chmod(0o444)
+    os.chmod(tmp_path, 0o777)
+    r = subprocess.run([*prefix, sys.executable, "-m", "laserpose", "optimize", str(part), "--nc", str(out)],
+                       capture_output=True, text=True, env=_env(), timeout=120)
+    assert_refused(r.returncode, r.stderr, where(out), "read-only")
+    assert out.read_bytes() == KEEP and stat.S_IMODE(out.stat().st_mode) == 0o444
+
+
+# case: `out-trailing-slash`
+def test_output_path_ending_in_slash_is_refused_before_anything_moves(capsys, tmp_path, part):
+    """``--nc good.ngc --axes-csv bad.csv/ --summary-json s.json`` exited 2 but moved good.ngc into
+    place. A path ending in '/' names a folder: refused before any work; nothing moves."""
+    o = Outputs(tmp_path)
+    bad = str(tmp_path / "bad.csv") + "/"
+    code, _, err = cli(capsys, "optimize", part, "--nc", o.nc, "--axes-csv", bad, "--summary-json", o.json)
+    assert_refused(code, err, where(bad), "ends with '/'")
+    o.assert_untouched()
+    assert not (tmp_path / "bad.csv").exists()
+
+
+# case: `out-rename-fails`
+@pytest.mark.parametrize("failing", [1, 2, 3])
+def test_outputs_appear_all_together_or_not_at_all(capsys, tmp_path, part, monkeypatch, failing):
+    """The k-th rename of a commit fails (a path that cannot be renamed onto): every output is as
+    it was before the run -- replaced files have their old content back, new ones are gone -- and
+    neither temporary files nor backups are left."""
+    import laserpose.io.files as files
+    o = Outputs(tmp_path)
+    o.csv.write_bytes(KEEP)
+    real = os.replace
+    calls = []
+
+    def replace(src, dst):
+        if os.path.basename(str(src)).endswith(".tmp"):
+            calls.append(dst)
+            if len(calls) == failing:
+                raise OSError(18, "Invalid cross-device link")
+        return real(src, dst)
+
+    monkeypatch.setattr(files.os, "replace", replace)
+    code, _, err = cli(capsys, "optimize", part, *o.args())
+    assert_refused(code, err, None, "cannot move the output into place")
+    assert o.nc.read_bytes() == KEEP and o.csv.read_bytes() == KEEP and not o.json.exists()
+    assert left_behind(tmp_path) == []
+
+
+# case: `out-empty-path`
+@pytest.mark.parametrize("option", ["--nc", "--axes-csv", "--summary-json", "--report", "--plots"])
+def test_empty_output_path_is_refused(capsys, part, option):
+    """``--nc ''`` was silently ignored (no program written, exit 0)."""
+    code, _, err = cli(capsys, "optimize", part, option, "")
+    assert_refused(code, err, None, option, "empty path")
+
+
+# case: `plots-overwrites-input`
+def test_plots_never_overwrite_an_input(capsys, tmp_path):
+    """``--plots DIR`` overwrote an input named like a figure (``DIR/energy.png``)."""
+    d = tmp_path / "figs"
+    d.mkdir()
+    cl = d / "energy.png"
+    cl.write_text(GOOD_CSV)
+    code, _, err = cli(capsys, "optimize", cl, "--format", "csv", "--plots", d)
+    assert_refused(code, err, where(cl), "overwrite the input")
+    assert cl.read_text() == GOOD_CSV and sorted(os.listdir(d)) == ["energy.png"]
+
+
+# case: `plots-in-batch`
+def test_figures_belong_to_the_run_s_batch(capsys, tmp_path, part, monkeypatch):
+    """``--plots`` committed its PNGs in a batch of their own: a run that failed afterwards left the
+    figures behind (and a new plots folder). Now they appear with the other outputs or not at all."""
+    import laserpose.io.files as files
+    real = os.replace
+
+    def replace(src, dst):
+        if str(dst).endswith(".ngc"):
+            raise OSError(18, "Invalid cross-device link")
+        return real(src, dst)
+
+    monkeypatch.setattr(files.os, "replace", replace)
+    figs = tmp_path / "figs"
+    code, _, err = cli(capsys, "optimize", part, "--nc", tmp_path / "o.ngc", "--plots", figs)
+    assert_refused(code, err, None, "cannot move the output into place")
+    assert not figs.exists(), os.listdir(figs)
+    assert left_behind(tmp_path) == []
+
+
+# ----------------------------------------------------------------------------------------------
+# Signals
+
+def _caught(pid: int) -> int:
+    """The SigCgt mask of a process (0 once it is gone)."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("SigCgt:"):
+                    return int(line.split()[1], 16)
+    except OSError:
+        return 0
+    return 0
+
+
+def wait_for_handlers(proc, timeout: float = 10.0) -> float:
+    """Wait until laserpose has taken over the signals (SIGHUP caught: Python leaves it alone, laserpose
+    notes it); returns the monotonic time then. Where it never does (an old laserpose), after
+    ``timeout`` s."""
+    bit = 1 << (signal.SIGHUP - 1)
+    end = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < end:
+        if _caught(proc.pid) & bit:
+            break
+        time.sleep(0.0005)
+    return time.monotonic()
+
+
+def _check_interrupted(proc, sig, folder, out, err):
+    assert proc.returncode == 128 + sig, f"exit {proc.returncode}: {err!r}"
+    assert "Traceback" not in err and "Error" not in err, err
+    assert err.splitlines() == [f"laserpose: interrupted ({signal.Signals(sig).name}); no output written"], err
+    assert os.listdir(folder) == [], f"left behind: {os.listdir(folder)}"
+
+
+@pytest.fixture(scope="module")
+def mid_input(tmp_path_factory):
+    from laserpose.core.demo import demo_csv_text
+    p = tmp_path_factory.mktemp("mid") / "MID.csv"
+    p.write_text(demo_csv_text(30_000))
+    return p
+
+
+# case: `interrupt-other-signals`
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGUSR1, signal.SIGALRM, signal.SIGTERM],
+                         ids=["SIGHUP", "SIGUSR1", "SIGALRM", "SIGTERM"])
+def test_other_signals_while_writing_leave_nothing(tmp_path, mid_input, sig):
+    """SIGHUP, SIGUSR1 or SIGALRM while the outputs are written left a ``.laserpose-*.tmp``: every
+    signal that would end the process ends the run cleanly, exit 128 + N."""
+    work = tmp_path / "w"
+    work.mkdir()
+    proc = _popen(["optimize", mid_input, "--nc", "o.ngc", "--axes-csv", "a.csv"], work)
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline:
+        if any(n.startswith(".laserpose-") for n in os.listdir(work)):
+            proc.send_signal(sig)
+            break
+    out, err = proc.communicate(timeout=120)
+    _check_interrupted(proc, sig, work, out, err)
+
+
+# case: `interrupt-demo`
+def test_interrupted_demo_leaves_no_folder(tmp_path):
+    """``demo --out NEW`` interrupted left an empty NEW: the folder is made with the outputs and goes
+    again with them."""
+    new = tmp_path / "NEW"
+    proc = _popen(["demo", "--out", new], tmp_path)
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline:
+        if new.exists():
+            proc.send_signal(signal.SIGINT)
+            break
+        time.sleep(0.0005)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (out, err)
+    assert not new.exists(), os.listdir(new)
+    assert sorted(os.listdir(tmp_path)) == []
+
+
+# case: `interrupt-import`
+def test_ctrl_c_during_the_imports(tmp_path, part):
+    """Ctrl-C while numpy, numba and the kernels are imported printed a traceback. Moments from the
+    one laserpose takes over the signals on, through the imports (the first 0.3 s)."""
+    rng = random.Random(13)
+    for k in range(5):
+        work = tmp_path / f"w{k}"
+        work.mkdir()
+        proc = _popen(["optimize", part, "--nc", "o.ngc"], work)
+        wait_for_handlers(proc)
+        time.sleep(rng.uniform(0.0, 0.3))
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+        _check_interrupted(proc, signal.SIGINT, work, out, err)
+
+
+MILLION = 1_000_000
+
+
+@pytest.fixture(scope="module")
+def million_csv(tmp_path_factory):
+    """The demo loop with a million points, written in about a second (fixed decimals, bulk)."""
+    from laserpose.core.demo import demo_loop
+    from laserpose.io.textfmt import fixed_lines
+    pts = demo_loop(MILLION)
+    p = tmp_path_factory.mktemp("million") / "M.csv"
+    p.write_bytes(b"x,y,z,i,j,k\n" + fixed_lines([b"", b",", b",", b",", b",", b","], pts, [6, 6, 6, 9, 9, 9]))
+    return p
+
+
+# case: `interrupt-anywhere`
+def test_ctrl_c_at_20_random_moments_of_a_million_point_run(tmp_path, million_csv):
+    """SIGINT with the default handler while a numba kernel ran crashed (SystemError, exit 1) or
+    segfaulted (exit 139), and could hang the run. Here a 1e6-point ``optimize`` writing all three
+    outputs is interrupted at 20 random moments spread over the whole run, from the moment laserpose
+    takes over the signals to the moment its outputs appear (measured by one uninterrupted run):
+    reading, the kinematics and solver kernels, writing and verifying, the commit. Every time: exit
+    130, one line, nothing left. A run whose outputs all appeared before the signal (a run faster
+    than the measured one) is no interruption; it must be complete, and another moment is drawn in
+    the first half of the run (at most 5 times)."""
+    def start(work):
+        work.mkdir()
+        return _popen(["optimize", million_csv, "--nc", "o.ngc", "--axes-csv", "a.csv", "--summary-json",
+                       "s.json"], work)
+
+    spans = []
+    for r in range(2):   # the first run also warms the page cache
+        ref = tmp_path / f"ref{r}"
+        proc = start(ref)
+        t0 = wait_for_handlers(proc)
+        while proc.poll() is None and not (ref / "s.json").exists():
+            time.sleep(0.002)
+        spans.append(time.monotonic() - t0)
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+    span = min(spans)
+    rng = np.random.default_rng(13)
+    moments = list((np.arange(20) + rng.random(20)) / 20 * span)   # one in each twentieth of the run
+    late = 0
+    k = 0
+    while moments:
+        at = moments.pop(0)
+        work = tmp_path / f"run{k}"
+        k += 1
+        proc = start(work)
+        t = wait_for_handlers(proc)
+        time.sleep(max(0.0, t + at - time.monotonic()))
+        proc.send_signal(signal.SIGINT)
+        # all outputs there right after the signal: their commit came first (an ignored signal
+        # in mid-run would leave them to appear much later)
+        committed = sorted(os.listdir(work)) == ["a.csv", "o.ngc", "s.json"]
+        try:
+            out, err = proc.communicate(timeout=300)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            pytest.fail(f"the run hung after SIGINT at {at:.2f} s")
+        if proc.returncode == 0 and committed:
+            late += 1
+            assert late <= 5, f"runs keep finishing before the signal (runs of {spans} s)"
+            moments.append(rng.random() * span / 2)
+            continue
+        assert proc.returncode == 130, f"SIGINT at {at:.2f} s of {spans} s: exit {proc.returncode}: {err!r}"
+        _check_interrupted(proc, signal.SIGINT, work, out, err)
+
+
+# ----------------------------------------------------------------------------------------------
+# Machine files: bounds of the existing keys, one M code per laser switch
+
+from test_errors import PRESET_TOML, toml_with  # noqa: E402
+
+
+def _machine_run(capsys, tmp_path, toml, cl_text=GOOD_CSV, *extra):
+    cl = tmp_path / "part.csv"
+    cl.write_text(cl_text)
+    m = tmp_path / "machine.toml"
+    m.write_text(toml)
+    o = Outputs(tmp_path)
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, *o.args(), *extra)
+    return code, err, m, o
+
+
+def _assert_key_refused(code, err, m, key, *phrases):
+    import re
+    assert_refused(code, err, where(m) + re.escape(f"key '{key}': "), *phrases)
+
+
+NUMERIC_KEYS = ["l1_mm", "l2_mm", "singular_tol_deg", "feed_mm_min", "k_dl_mm_per_rad", "mass_b_kg", "mass_c_kg",
+                "inertia_b_kgm2", "inertia_c_kgm2", "torque_b_max_nm", "torque_c_max_nm", "k_e_b_nms", "k_e_c_nms"]
+_TABLE = {"l1_mm": "kinematics", "l2_mm": "kinematics", "singular_tol_deg": "kinematics"}
+
+
+# case: `machine-overflow`
+@pytest.mark.parametrize("value", ["1e160", "1e300", "1" + "0" * 320], ids=["1e160", "1e300", "int-1e320"])
+@pytest.mark.parametrize("key", NUMERIC_KEYS)
+def test_absurd_machine_numbers_are_refused_naming_the_key(capsys, tmp_path, key, value):
+    """``k_dl_mm_per_rad >= 1e160``, a TOML integer over 1.8e308: exit 1 (OverflowError); masses,
+    inertias, torques of 1e300 were accepted. Every number is bounded (docs/choices.md)."""
+    code, err, m, o = _machine_run(capsys, tmp_path, toml_with(**{key: value}))
+    _assert_key_refused(code, err, m, f"{_TABLE.get(key, 'dynamics')}.{key}", "out of range" if len(value) < 10
+                        else "too large")
+    o.assert_untouched()
+
+
+# case: `machine-singular-tol-large`
+@pytest.mark.parametrize("tol", ["90", "1.5"])
+def test_singular_tolerance_is_bounded(capsys, tmp_path, tol):
+    """``singular_tol_deg = 90`` made every pose B = 0 with energy 0 (and verify passed it)."""
+    code, err, m, o = _machine_run(capsys, tmp_path, toml_with(singular_tol_deg=tol))
+    _assert_key_refused(code, err, m, "kinematics.singular_tol_deg", "<= 1")
+    code, err, m, o = _machine_run(capsys, tmp_path, toml_with(singular_tol_deg="1.0"))
+    assert code == 0, err
+
+
+# case: `machine-nc-laser-not-m-code` `machine-nc-laser-same`
+@pytest.mark.parametrize("line, key, phrase", [
+    ('laser_on = "M3 G94"', "nc.laser_on", "one M code"),
+    ('laser_on = "G94 M3"', "nc.laser_on", "one M code"),
+    ('laser_off = "M5 S0"', "nc.laser_off", "one M code"),
+    ('laser_on = "M62 P1"', "nc.laser_on", "one M code"),
+    ('laser_off = "M03"', "nc.laser_off", "same M code"),
+])
+def test_laser_codes_are_one_m_code_each(capsys, tmp_path, line, key, phrase):
+    """``[nc] laser_on = "M3 G94"`` was accepted and made contours 2 onward run at 1000 mm/min
+    (G94 on the laser line, unseen by the G93 blocks after it)."""
+    code, err, m, o = _machine_run(capsys, tmp_path, PRESET_TOML + f"\n[nc]\n{line}\n")
+    _assert_key_refused(code, err, m, key, phrase)
+    o.assert_untouched()
+
+
+# case: `machine-nc-dwell-huge` `machine-nc-retract-huge`
+@pytest.mark.parametrize("line, key, phrase", [
+    ("pierce_dwell_s = 1e300", "nc.pierce_dwell_s", "out of range"),
+    ("pierce_dwell_s = 61", "nc.pierce_dwell_s", "<= 60"),
+    ("retract_mm = 1e300", "nc.retract_mm", "out of range"),
+    ("retract_mm = 1001", "nc.retract_mm", "longer than the Z travel (1000 mm)"),
+])
+def test_absurd_dwell_and_retract_are_refused(capsys, tmp_path, line, key, phrase):
+    """``pierce_dwell_s = 1e300`` wrote a 300-character dwell line that LinuxCNC refuses; a retract
+    of 1e300 mm (or beyond the travel) was accepted."""
+    code, err, m, o = _machine_run(capsys, tmp_path, PRESET_TOML + f"\n[nc]\n{line}\n")
+    _assert_key_refused(code, err, m, key, phrase)
+    o.assert_untouched()
+
+
+TWO_CONTOURS = ("x,y,z,i,j,k,contour\n"
+                + "".join(f"{x},{y},100,0.1,0,0.99498743710662,{c}\n"
+                          for c, y0 in (("a", 1200), ("b", 1300)) for x, y in ((2000, y0), (2010, y0), (2020, y0 + 5))))
+
+
+# case: `machine-nc-retract-leaves-travel`
+def test_retract_out_of_travel_names_the_machine_key(capsys, tmp_path):
+    """``retract_mm = 150`` took Z to 1045 mm at a contour end; the message blamed line 12 of the NC
+    program (``o.ngc:12: Z ... outside``), a file that is never written. Now: the machine key and
+    the CL line."""
+    code, err, m, o = _machine_run(capsys, tmp_path, PRESET_TOML + "\n[nc]\nretract_mm = 150\n", TWO_CONTOURS)
+    _assert_key_refused(code, err, m, "nc.retract_mm", "part.csv:4", "Z travel [0, 1000]")
+    assert "ngc" not in err
+    o.assert_untouched()
+    code, err, m, o = _machine_run(capsys, tmp_path, PRESET_TOML + "\n[nc]\nretract_mm = 50\n", TWO_CONTOURS)
+    assert code == 0, err
+
+
+# case: `machine-feed-tiny` `segment-too-short-for-f`
+def test_f_words_out_of_range_name_the_feed_and_the_line(capsys, tmp_path):
+    """A tiny feed made every G93 F round to 0: ``o.ngc:9:55: F0 in inverse-time mode`` (exit 3,
+    blaming the program); a segment of 1e-13 mm gave an F beyond the formatter (exit 1)."""
+    code, err, m, o = _machine_run(capsys, tmp_path, toml_with(feed_mm_min="1e-7"))
+    _assert_key_refused(code, err, m, "dynamics.feed_mm_min", "part.csv:2", "rounds to 0")
+    o.assert_untouched()
+    near = "2000,1200,100,0.1,0,0.99498743710662\n2000.0000000000002,1200,100,0.1,0,0.99498743710662\n"
+    code, err, m, o = _machine_run(capsys, tmp_path, PRESET_TOML, near)
+    _assert_key_refused(code, err, m, "dynamics.feed_mm_min", "part.csv:2", "too short")
+    o.assert_untouched()
+
+
+# case: `nc-line-length`
+def test_every_line_fits_linuxcnc(capsys, tmp_path):
+    """A long CL path, machine name or contour label in a comment made lines of more than 255
+    characters: LinuxCNC refuses the whole program ("Command too long"), verify said OK."""
+    from rs274 import RS274, run_rs274
+    deep = tmp_path
+    for k in range(3):
+        deep = deep / (f"folder{k}-" + "d" * 90)
+    deep.mkdir(parents=True)
+    label = "L" * 300
+    cl = deep / ("part-" + "p" * 120 + ".csv")
+    cl.write_text("x,y,z,i,j,k,contour\n" + "".join(
+        f"{x},1200,100,0.1,0,0.99498743710662,{label}{c}\n" for c in "ab" for x in (2000, 2010, 2020)))
+    m = tmp_path / "m.toml"
+    m.write_text(toml_with(name='"' + "N" * 300 + '"') + "\n[nc]\npierce_dwell_s = 60\nretract_mm = 5\n")
+    for dialect in ("linuxcnc", "iso", "sinumerik"):
+        nc = tmp_path / f"o-{dialect}.ngc"
+        code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--nc", nc, "--dialect", dialect,
+                           "--block-numbers")
+        assert code == 0, err
+        lines = nc.read_text().splitlines()
+        assert max(map(len, lines)) <= 250, max(lines, key=len)
+        assert any(line.endswith("...)") or line.endswith("...") for line in lines)
+        if dialect == "linuxcnc" and RS274:
+            assert len(run_rs274(nc)) > 0
