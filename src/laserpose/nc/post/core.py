@@ -194,7 +194,7 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
     arrive = rapid_in & (cl.contour >= 0)                      # a contour's first point: approach
     lifted = np.flatnonzero(leave | arrive)
     xyz = np.column_stack([res.X[lifted], res.Y[lifted], res.Z[lifted]]) + r * cl.axis[lifted]
-    for a, ((lo, hi), travel, off) in enumerate(zip(m.part_limits(), (m.x_mm, m.y_mm, m.z_mm), m.work_offset_mm)):
+    for a, ((lo, hi), travel, off) in enumerate(zip(m.part_limits, (m.x_mm, m.y_mm, m.z_mm), m.work_offset_mm)):
         out = np.flatnonzero((xyz[:, a] < lo - TRAVEL_TOL) | (xyz[:, a] > hi + TRAVEL_TOL))
         if out.size:
             k = int(out[0])
