@@ -478,7 +478,7 @@ def test_parse_speed_one_million_blocks():
     rng = np.random.default_rng(0)
     v = np.column_stack([rng.uniform(0, 4500, n), rng.uniform(0, 2500, n), rng.uniform(0, 1000, n),
                          rng.uniform(-135, 135, n), rng.uniform(-360, 360, n), rng.uniform(1, 1e5, n)])
-    body = fixed_lines([b"G1 X", b" Y", b" Z", b" B", b" C", b" F"], v, [4, 4, 4, 5, 5, 4]).decode()
+    body = fixed_lines([b"G1 X", b" Y", b" Z", b" B", b" C", b" F"], v, [4, 4, 4, 5, 5, 4])[0].tobytes().decode()
     text = "G21 G90 G94\nG0 X1 Y2 Z3 B4 C5\nM3\nG93\n" + body + "M5\nG94\nM2\n"
     parse_nc(text[:5000].rsplit("\n", 1)[0] + "\nM2\n", "warm.ngc")
     best = math.inf

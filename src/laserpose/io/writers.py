@@ -12,11 +12,12 @@ AXES_HEADER = ["index", "contour", "x_mm", "y_mm", "z_mm", "b_deg", "c_deg", "en
 
 
 def axes_csv_bytes(res: Result) -> bytes:
-    """One row a CL point in input order; floats round-trip exactly."""
-    from laserpose.io.textfmt import roundtrip_csv_bytes
+    """One row a CL point in input order; floats as their shortest round-trip text (polars)."""
+    import polars as pl
     cols = [np.arange(res.cl.n, dtype=np.int64), res.cl.contour.astype(np.int64),
             res.X, res.Y, res.Z, res.B, res.C, res.energy, res.time]
-    return roundtrip_csv_bytes(AXES_HEADER, cols)
+    frame = pl.DataFrame(dict(zip(AXES_HEADER, cols)))
+    return frame.write_csv(None, separator=",", line_terminator="\n", quote_style="never").encode("ascii")
 
 
 def summary_json_bytes(summary: dict) -> bytes:

@@ -132,7 +132,7 @@ class _Blocks:
 
     def text(self) -> bytes:
         """The whole program: one bulk format, then views of it between the other lines."""
-        from laserpose.io.textfmt import fixed_lines_masked
+        from laserpose.io.textfmt import fixed_lines
         body = memoryview(b"")
         ends = np.zeros(1, dtype=np.int64)
         if self._n:
@@ -140,7 +140,7 @@ class _Blocks:
             present = np.ones(values.shape, dtype=bool)
             # (not np.isnan(..., out=present[:, 6]): numpy 2.4 gives wrong values into a strided bool out)
             present[:, 6] = ~np.isnan(values[:, 6])
-            buf, ends = fixed_lines_masked(_PREFIXES, values, _DECIMALS, present, buffer=True)
+            buf, ends = fixed_lines(_PREFIXES, values, _DECIMALS, present)
             del values, present
             body = memoryview(buf)   # slices of a memoryview copy nothing; join copies once
         pieces: list = []
