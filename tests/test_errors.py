@@ -1180,14 +1180,6 @@ def test_main_after_an_interrupted_main(tmp_path, big_csv):
 # ----------------------------------------------------------------------------------------------
 # verify PROGRAM CL_FILE (exit 3 out of tolerance, 2 unreadable)
 
-def _has_verify() -> bool:
-    import laserpose.cli.commands as cli_mod
-    return "verify" in getattr(cli_mod, "COMMANDS", {})
-
-
-needs_verify = pytest.mark.skipif(not _has_verify(), reason="laserpose verify is not in the CLI yet")
-
-
 @pytest.fixture
 def written(capsys, tmp_path):
     cl = tmp_path / "part.csv"
@@ -1198,14 +1190,12 @@ def written(capsys, tmp_path):
     return cl, nc
 
 
-@needs_verify
 def test_verify_accepts_written_program(capsys, written):
     cl, nc = written
     code, out, err = cli(capsys, "verify", nc, cl)
     assert code == 0, err
 
 
-@needs_verify
 def test_verify_out_of_tolerance_exits_3(capsys, tmp_path, written):
     cl, nc = written
     lines = nc.read_text().splitlines()
@@ -1227,7 +1217,6 @@ VERIFY_UNREADABLE = [
 ]
 
 
-@needs_verify
 @pytest.mark.parametrize("case, data, line", VERIFY_UNREADABLE, ids=[c[0] for c in VERIFY_UNREADABLE])
 def test_verify_unreadable_program_exits_2(capsys, tmp_path, written, case, data, line):
     cl, _ = written
@@ -1246,7 +1235,6 @@ VERIFY_MISMATCH = [
 ]
 
 
-@needs_verify
 @pytest.mark.parametrize("case, how, phrase", VERIFY_MISMATCH, ids=[c[0] for c in VERIFY_MISMATCH])
 def test_verify_mismatch_exits_3(capsys, tmp_path, written, case, how, phrase):
     """Readable programs that do not run the CL data within tolerance: exit 3, the last stderr
@@ -1282,7 +1270,6 @@ VERIFY_USAGE = [
 ]
 
 
-@needs_verify
 @pytest.mark.parametrize("case, extra, code_expected, named", VERIFY_USAGE, ids=[c[0] for c in VERIFY_USAGE])
 def test_verify_bad_options(capsys, written, case, extra, code_expected, named):
     cl, nc = written
@@ -1293,14 +1280,12 @@ def test_verify_bad_options(capsys, written, case, extra, code_expected, named):
     assert last.startswith("laserpose") and "error: " in last and named in last, err
 
 
-@needs_verify
 def test_verify_program_is_a_directory(capsys, tmp_path, written):
     cl, _ = written
     code, _, err = cli(capsys, "verify", tmp_path, cl)
     assert_refused(code, err, where(tmp_path), "directory")
 
 
-@needs_verify
 def test_verify_unreadable_cl_file_exits_2(capsys, tmp_path, written):
     _, nc = written
     cl = tmp_path / "missing.csv"
@@ -1308,7 +1293,6 @@ def test_verify_unreadable_cl_file_exits_2(capsys, tmp_path, written):
     assert_refused(code, err, where(cl), "not found")
 
 
-@needs_verify
 def test_verify_in_a_real_run(tmp_path, written):
     cl, nc = written
     r = run_py("verify", nc, cl)
@@ -1351,3 +1335,59 @@ def test_docs_table_matches_tests():
     in_tests = _ids_in_tests()
     assert in_docs - in_tests == set(), "rows in docs/errors.md without a test"
     assert in_tests - in_docs == set(), "tested cases missing from docs/errors.md"
+
+
+def _docs_rows() -> dict[str, tuple[str, str]]:
+    """Case id -> (Input column, Outcome column) of every row of docs/errors.md."""
+    rows = {}
+    for line in DOCS.read_text("utf-8").splitlines():
+        m = re.match(r"^\| `([a-z0-9-]+)` \| (.*) \| (.*) \|$", line)
+        if m:
+            rows[m.group(1)] = (m.group(2).replace("\\|", "|"), m.group(3).replace("\\|", "|"))
+    return rows
+
+
+def _literals(cell: str) -> list[str]:
+    """Backticked values of an Input cell that stand for literal input (no prose, no placeholder)."""
+    return [t for t in re.findall(r"`([^`]+)`", cell) if len(t) > 1 and " " not in t and "..." not in t]
+
+
+def _table_cases():
+    """(id, exit code, phrases of the message, literal input text) of every table-driven case."""
+    import test_apt
+    out = []
+    for case, data, _, _, phrases, _ in CSV_REFUSED:
+        out.append((case, 2, phrases, data.decode("latin-1")))
+    for case, text, key, phrases in MACHINE_REFUSED:     # (the input: a change to the preset)
+        out.append((case, 2, phrases + ([key.rsplit(".", 1)[-1]] if key else []), None))
+    for case, text, _, _, phrases in APT_REFUSED:
+        out.append((case, 2, phrases, text))
+    for case, text, _, phrases, *extra in test_apt.APT_REFUSED_10:
+        out.append((case, 2, phrases, " ".join([text, *(extra[0] if extra else ())])))
+    for case, argv, option in USAGE_REFUSED + test_apt.OPTION_REFUSED:
+        out.append((case, 2, [option], " ".join(map(str, argv))))
+    for case, args, code, option in VERIFY_USAGE:
+        out.append((case, code, [option], " ".join(args)))
+    for case, _, phrase in VERIFY_MISMATCH:
+        out.append((case, 3, [phrase], None))
+    return out
+
+
+def test_docs_rows_say_what_the_tests_check():
+    """Each table-driven case's row names its outcome, the message phrases its test checks and the
+    literal input the test feeds (so a row cannot drift from its test and keep its id)."""
+    rows = _docs_rows()
+    wrong = []
+    for case, code, phrases, data in _table_cases():
+        given, outcome = rows[case]
+        said = outcome.lower()
+        if code == 2 and not any(w in said for w in ("refused", "systemexit(2)", "exit 2", "usage")):
+            wrong.append((case, "outcome does not say refused / exit 2"))
+        if code == 3 and "exit 3" not in said and "out of tolerance" not in said and "fails" not in said:
+            wrong.append((case, "outcome does not say exit 3"))
+        wrong += [(case, f"phrase {p!r} not in the row") for p in phrases
+                  if p.lower() not in (given + " " + outcome).lower() and not p.isdigit()]
+        if data is not None:
+            wrong += [(case, f"input {t!r} not in the test's input") for t in _literals(given)
+                      if t not in data and t.strip("'\"") not in data]
+    assert wrong == []

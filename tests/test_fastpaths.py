@@ -317,6 +317,20 @@ def test_fast_numbers_are_float_bit_for_bit():
             assert_same_cl(got, clcsv.parse_cl_csv_precise(text, "n.csv"))
 
 
+def test_polars_cast_reads_the_grammar_as_float():
+    """The other polars number path (io.apt's bulk GOTO fields: strip, cast to Float64): a finite
+    number of the grammar is float() bit for bit; anything else is null or not finite, which that
+    path leaves to parse_number (and so to the one grammar, clcsv._NUMBER)."""
+    import polars as pl
+    tokens = _random_tokens(random.Random(12), 20000)
+    got = pl.Series(tokens, dtype=pl.String).str.strip_chars().cast(pl.Float64, strict=False).to_list()
+    for t, g in zip(tokens, got):
+        if clcsv._NUMBER.match(t.strip()) and math.isfinite(float(t)):
+            assert g is not None and _bits(g) == _bits(float(t)), t
+        else:
+            assert g is None or not math.isfinite(g), t
+
+
 def _csv_text(rng: random.Random, n, *, header=True, comma=True, contour=False, extra=False, crlf=False,
               comments=True, spaces=False, precision=17):
     rows = []

@@ -822,7 +822,7 @@ def _two_contours():
 @pytest.mark.parametrize("dialect", ["linuxcnc", "iso", "sinumerik"])
 @pytest.mark.parametrize("retract", [0.0, 5.0])
 def test_programs_written_by_laserpose_verify(dialect, retract):
-    post = pytest.importorskip("laserpose.nc.post")
+    from laserpose.nc import post
     from laserpose.core.program import optimize
     m = MACHINE.with_changes(nc=NCSettings(dialect=dialect, retract_mm=retract, pierce_dwell_s=0.25))
     cl = _two_contours()

@@ -3,9 +3,10 @@
 ``verify_program_numpy`` below is the verifier as it was before the single
 compiled pass (:func:`laserpose.nc.verify._replay_kernel`): vectorized numpy,
 forward kinematics by :func:`laserpose.core.kinematics.forward`. It is kept here,
-frozen, as the reference: every report field of the fast path must equal it
-(floats to 1e-9 relative; NaN where it has NaN), on programs laserpose writes
-in the three dialects and on broken ones. ``parse_nc`` of the bytes must give
+frozen, as the reference, with its own constants, problem list, tolerance checks
+and report record (nothing from ``laserpose.nc.verify``): every report field of
+the fast path must equal it (floats to 1e-9 relative; NaN where it has NaN), on
+programs laserpose writes in the three dialects and on broken ones. ``parse_nc`` of the bytes must give
 the same program, or the same error, as ``parse_nc`` of the text.
 """
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -23,11 +25,74 @@ from laserpose.core.model import CLData
 from laserpose.errors import InputError
 from laserpose.machine import Machine, NCSettings
 from laserpose.nc.parser import NCProgram, parse_nc
-from laserpose.nc.verify import EXTRA, MARKER, SLACK, VerifyReport, _check_tolerances, _Problems, verify_program
+from laserpose.nc.verify import VerifyReport, verify_program
 
 # ---------------------------------------------------------------------------
 # the reference: the numpy verifier (frozen copy)
 # ---------------------------------------------------------------------------
+
+MAX_LISTED = 20                 # problems of one kind spelled out
+SLACK = 1e-9                    # mm and deg on both tolerances
+MARKER, EXTRA = -1, -2          # match of a retract/approach block, of a block left over
+
+
+@dataclass
+class RefReport:
+    """The reference's report: the fields of a VerifyReport, by the same names."""
+
+    ok: bool
+    problems: list
+    max_tip_mm: float
+    max_axis_deg: float
+    block_times: np.ndarray
+    total_time_s: float
+    n_blocks: int
+    n_points: int
+    n_needed: int
+    match: np.ndarray
+    tip_mm: np.ndarray
+    axis_deg: np.ndarray
+    out_of_limits: np.ndarray
+    laser_wrong: np.ndarray
+    dwell_time_s: float
+    tol_mm: float
+    tol_deg: float
+    program: str
+    cl_path: str
+    machine: str
+
+
+def _check_tolerances(tol_mm, tol_deg, machine: Machine):
+    for name, v in (("--tol-mm", tol_mm), ("--tol-deg", tol_deg)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise InputError(f"{name} must be a number, got {v!r}")
+        if not math.isfinite(v) or v < 0:
+            raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
+    if tol_deg < machine.singular_tol_deg:
+        raise InputError(f"--tol-deg {tol_deg:g} is below the machine's singular_tol_deg "
+                         f"{machine.singular_tol_deg:g} deg: the pose of a vertical tool axis may "
+                         f"differ from its CL axis by that much (SPEC 2)")
+
+
+class _Problems:
+    """Problems by kind with their NC lines, sorted by line; MAX_LISTED of a kind, then a count."""
+
+    def __init__(self):
+        self.items = []
+
+    def add_many(self, lines, texts_of, kind):
+        lines = np.asarray(lines)
+        for k in range(min(len(lines), MAX_LISTED)):
+            self.items.append((int(lines[k]), len(self.items), texts_of(k)))
+        if len(lines) > MAX_LISTED:
+            self.items.append((int(lines[MAX_LISTED]), len(self.items),
+                               f"line {int(lines[MAX_LISTED])} and after: {len(lines) - MAX_LISTED} more {kind}"))
+
+    def add(self, line, text):
+        self.items.append((int(line), len(self.items), text))
+
+    def sorted(self):
+        return [t for _, _, t in sorted(self.items)]
 
 @njit
 def _dev(tip, ax, b, xyz, caxis, p):
@@ -79,8 +144,8 @@ def _angle_deg(a, b):
 
 
 def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 0.001,
-                         tol_deg: float = 0.001) -> VerifyReport:
-    """The verifier as it was (numpy); the same arguments and report as :func:`verify_program`."""
+                         tol_deg: float = 0.001) -> RefReport:
+    """The verifier as it was (numpy); the same arguments and report fields as :func:`verify_program`."""
     _check_tolerances(tol_mm, tol_deg, machine)
     tol_mm, tol_deg = float(tol_mm), float(tol_deg)
     m = nc.n_blocks
@@ -207,7 +272,7 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
     # Block times.
     times = _block_times(nc, pose, tip, machine)
     problems = probs.sorted()
-    return VerifyReport(
+    return RefReport(
         ok=not problems, problems=problems, max_tip_mm=max_tip, max_axis_deg=max_axis,
         block_times=times, total_time_s=float(times.sum()), n_blocks=m, n_points=n,
         n_needed=n_needed, match=match, tip_mm=tip_dev, axis_deg=axis_dev,
@@ -263,7 +328,7 @@ _ARRAYS = ("match", "out_of_limits", "laser_wrong")
 _FLOAT_ARRAYS = ("block_times", "tip_mm", "axis_deg")
 
 
-def assert_same_report(fast: VerifyReport, ref: VerifyReport):
+def assert_same_report(fast: VerifyReport, ref: RefReport):
     """Every field equal; floats to 1e-9 relative (deviations near 0 to 1e-9 absolute), NaN where NaN."""
     for f in _EXACT:
         assert getattr(fast, f) == getattr(ref, f), f
@@ -276,7 +341,8 @@ def assert_same_report(fast: VerifyReport, ref: VerifyReport):
         a, b = getattr(fast, f), getattr(ref, f)
         assert a.shape == b.shape, f
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True, err_msg=f)
-    assert fast.format() == ref.format() and fast.summary_line() == ref.summary_line()
+    fields = set(_FLOATS + _EXACT + _ARRAYS + _FLOAT_ARRAYS)
+    assert fields == set(RefReport.__dataclass_fields__) == set(VerifyReport.__dataclass_fields__)
 
 
 def both(text, cl, machine=MACHINE, dialect="auto", **tol):
@@ -323,7 +389,7 @@ def _loops(k=4, npts=40, seed=0):
 
 def _written(dialect, retract=0.0, block_numbers=False, rapid="g1", cl=None):
     """A program laserpose writes for ``cl``: (text, CL data, machine, plan result)."""
-    post = pytest.importorskip("laserpose.nc.post")
+    from laserpose.nc import post
     from laserpose.core.program import optimize
     m = MACHINE.with_changes(nc=NCSettings(dialect=dialect, retract_mm=retract, pierce_dwell_s=0.25))
     cl = _loops() if cl is None else cl
