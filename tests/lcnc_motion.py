@@ -520,6 +520,19 @@ def motion_targets(text: str) -> list[tuple[int, dict[str, float]]]:
     return out
 
 
+def block_times(text: str) -> dict[int, float | None]:
+    """Programmed time (s) of each motion block: 60 / F under G93, else None."""
+    g93, out = False, {}
+    for n, ln in enumerate(text.splitlines(), 1):
+        w = _words(ln)
+        g = {v for k, v in w if k == "G"}
+        g93 = (g93 or 93.0 in g) and 94.0 not in g
+        if any(k in "XYZBC" for k, _ in w):
+            f = [v for k, v in w if k == "F"]
+            out[n] = 60.0 / f[0] if g93 and f and 0.0 not in g else None
+    return out
+
+
 def home_at(m: SimMachine, pose: dict[str, float]) -> dict[str, float]:
     """Joint positions of the NC pose ``pose`` (X Y Z B C words of a program).
 

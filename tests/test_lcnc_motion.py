@@ -86,11 +86,14 @@ def _assert_ran_to_end(c: Case) -> None:
     assert r.errors == [], f"{c.name}: LinuxCNC error channel: {r.errors}"
     assert r.finished, f"{c.name}: the program did not run to its end"
     assert r.sample_gaps == 0 and r.overruns == 0, (r.sample_gaps, r.overruns)
-    # every motion block ran, in order, and the machine stopped at the last pose
+    # every motion block ran, in order (one shorter than 3 servo cycles may pass between
+    # two samples), and the machine stopped at the last pose
     ran = r.line[np.r_[True, np.diff(r.line) != 0]]
-    blocks = [n for n, _ in c.targets]
-    seen = [n for n in ran if n in set(blocks)]
-    assert seen == blocks, f"{c.name}: motion lines {seen} != program blocks {blocks}"
+    times = lm.block_times(c.text)
+    seen = [n for n in ran if n in times]
+    assert seen == sorted(set(seen)), f"{c.name}: motion lines out of order: {seen}"
+    missed = [n for n in times if n not in seen and (times[n] is None or times[n] >= 3 * r.period_s)]
+    assert not missed, f"{c.name}: blocks at lines {missed} never ran"
     end = lm.home_at(c.machine, c.targets[-1][1])
     np.testing.assert_allclose(r.joints[-1], [end[a] for a in "XYZBC"], atol=1e-6)
 
@@ -171,4 +174,5 @@ def test_harness_reads_laser_state_and_path_tolerance():
     assert lm.blend_tolerance("G1 X1", ["G64 P0.5"]) == 0.5
     assert lm.blend_tolerance("G61\nG1 X1") == 0.0
     assert [n for n, _ in lm.motion_targets(text)] == [2, 5, 7, 9]
+    assert lm.block_times(text) == {2: None, 5: 0.6, 7: 0.6, 9: 60 / 9}
     assert lm.motion_targets(text)[-1][1] == {"X": 4.0, "Y": 2.0, "Z": 3.0, "B": 4.0, "C": 5.0}
