@@ -24,13 +24,15 @@ API
     ``errors`` (error channel), ``finished`` (ran to its end), and per servo
     cycle: ``joints`` (n, 5: X Y Z B C joint commands, mm / deg),
     ``world`` (n, 3: LinuxCNC's own X Y Z), ``line`` (program line of the
-    motion, already shifted by ``JOINT_LAG`` to match the joints), ``laser`` (the
-    line lies between a laser-on and a laser-off word of the program).
+    motion, already shifted by ``JOINT_LAG`` to match the joints; 0 between motions),
+    ``laser`` (the line lies between a laser-on and a laser-off word of the program; between
+    motions: as for the next one).
 ``tip_and_axis(joints, machine)``
     Forward kinematics of the sampled joints (SPEC 2 with ``b_direction``,
     ``c_direction``; for 5axiskins pivot = joint + (0, 0, l2)).
-``polyline_distance(points, vertices)``
-    Distance of each point from a polyline (the CL chords).
+``polyline_distance(points, vertices)``, ``polyline_nearest``
+    Distance of each point from a polyline (the CL chords, or the sampled tip path), and the
+    nearest segment.
 
 Pitfalls handled here (see docs/linuxcnc.md): ``rtapi_app`` refuses plain root
 (``RTAPI_UID``, its own FIFO folder), the ``linuxcnc`` script without a
@@ -379,9 +381,15 @@ def _read_samples(path: Path, period: float, program: Path, errors: list[str],
     # the joint commands lag motion.program-line by JOINT_LAG cycles
     line = d[:, 9].astype(int)
     line = np.concatenate([line[:1].repeat(min(JOINT_LAG, len(line))), line])[:len(line)]
+    # between motions (line 0: at rest, M3/M5 run then) the laser is as for the next motion,
+    # so that the cut starts at rest on its first CL point
+    laser = laser_lines(program.read_text())
+    moving = np.flatnonzero(line != 0)
+    nxt = moving[np.minimum(np.searchsorted(moving, np.arange(len(line))), len(moving) - 1)] \
+        if len(moving) else np.zeros(len(line), dtype=np.int64)
     return ProgramRun(program=program, errors=errors, messages=messages, finished=finished,
                       period_s=period, joints=d[:, 1:6], world=d[:, 6:9],
-                      line=line, laser=laser_lines(program.read_text())[line],
+                      line=line, laser=laser[line[nxt]] if len(line) else np.zeros(0, bool),
                       sample_gaps=gaps, overruns=overruns)
 
 
@@ -567,17 +575,26 @@ def tip_and_axis(joints: np.ndarray, m: SimMachine) -> tuple[np.ndarray, np.ndar
     return tip, axis
 
 
-def polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Distance (mm) of each of ``points`` (n, 3) from the polyline ``vertices`` (k, 3)."""
+def polyline_nearest(points: np.ndarray, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (mm) of each of ``points`` (n, 3) from the polyline ``vertices`` (k, 3), and the
+    index of the nearest segment (vertices i, i + 1; the first of equals)."""
     p = np.asarray(points, dtype=float)
     v = np.asarray(vertices, dtype=float)
     best = np.full(len(p), np.inf)
-    for a, b in itertools.pairwise(v):
+    seg = np.zeros(len(p), dtype=np.int64)
+    for i, (a, b) in enumerate(itertools.pairwise(v)):
         d = b - a
         dd = float(d @ d)
         u = np.clip(((p - a) @ d) / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(p))
-        best = np.minimum(best, np.linalg.norm(p - (a + u[:, None] * d), axis=1))
-    return best
+        dist = np.linalg.norm(p - (a + u[:, None] * d), axis=1)
+        closer = dist < best
+        best[closer], seg[closer] = dist[closer], i
+    return best, seg
+
+
+def polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Distance (mm) of each of ``points`` (n, 3) from the polyline ``vertices`` (k, 3)."""
+    return polyline_nearest(points, vertices)[0]
 
 
 def blend_tolerance(text: str, mdi: list[str] = ()) -> float | None:
