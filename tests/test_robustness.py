@@ -303,7 +303,8 @@ def million_csv(tmp_path_factory):
     from laserpose.io.textfmt import fixed_lines
     pts = demo_loop(MILLION)
     p = tmp_path_factory.mktemp("million") / "M.csv"
-    p.write_bytes(b"x,y,z,i,j,k\n" + fixed_lines([b"", b",", b",", b",", b",", b","], pts, [6, 6, 6, 9, 9, 9]))
+    text, _ = fixed_lines([b"", b",", b",", b",", b",", b","], pts, [6, 6, 6, 9, 9, 9])
+    p.write_bytes(b"x,y,z,i,j,k\n" + text.tobytes())
     return p
 
 
