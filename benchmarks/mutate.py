@@ -1,6 +1,6 @@
 """A small mutation run over the core's key lines: does a wrong formula make a test fail?
 
-    python benchmarks/mutate.py                 # every mutant (10-30 minutes on 2 cores)
+    python benchmarks/mutate.py                 # every mutant (20-40 minutes on 2 cores)
     python benchmarks/mutate.py --only kappa    # the mutants whose name holds "kappa"
     python benchmarks/mutate.py --list
 
@@ -8,7 +8,8 @@ Each mutant is one textual change of one line of ``src/laserpose`` (a sign, a fa
 comparison, a mask), applied to a copy of the source tree in a temporary folder; the tests that
 cover that line then run against the copy (``PYTHONPATH``). A mutant is *killed* when they fail,
 and *survives* when they pass. The score is killed / all. Run on demand, not in CI: each mutant
-recompiles the numba kernels of the file it changes.
+compiles the kernels afresh (a numba cache of its own: a cached kernel does not notice that a
+helper it inlined from another file changed).
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ MUTANTS = [
      "v = abs(cdeg[c] - cdeg[prev])", "tests/test_solver.py tests/test_fastpaths.py"),
     ("step length in mm", "core/program.py", "dx = (xyz[p, 0] - xyz[p - 1, 0]) / 1000.0",
      "dx = (xyz[p, 0] - xyz[p - 1, 0])", "tests/test_programs.py tests/test_energy.py tests/test_demo.py"),
-    ("summary steps count rapid moves", "core/summary.py", "return (res.plan.kind[nop] == CUT) & ~res.repeat & (nop > 0)",
+    ("summary steps count rapid moves", "core/summary.py",
+     "return (res.plan.kind[nop] == CUT) & ~res.repeat & (nop > 0)",
      "return ~res.repeat & (nop > 0)", "tests/test_programs.py tests/test_demo.py"),
     ("summary swings at 45 deg", "core/summary.py", "SWING_DEG = 90.0", "SWING_DEG = 45.0",
      "tests/test_programs.py tests/test_demo.py"),
@@ -67,16 +69,16 @@ def run_mutant(tree: Path, mutant) -> tuple[bool, float]:
     text = path.read_text()
     if text.count(old) != 1:
         raise SystemExit(f"mutant {name!r}: the line is not in {rel} once (the source changed?)")
-    stat = path.stat()
     path.write_text(text.replace(old, new))
     t0 = time.perf_counter()
+    cache = tempfile.mkdtemp(prefix="numba-", dir=tree.parent)
     try:
-        env = dict(os.environ, PYTHONPATH=str(tree))
+        env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=cache)
         r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:randomly", "-p", "no:cacheprovider",
                             *tests.split()], cwd=ROOT, env=env, capture_output=True, text=True)
     finally:
         path.write_text(text)
-        os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))   # the numba cache of the file stays valid
+        shutil.rmtree(cache, ignore_errors=True)
     return r.returncode != 0, time.perf_counter() - t0
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 
 import numpy as np
@@ -16,8 +17,9 @@ def axes_csv_bytes(res: Result) -> bytes:
     import polars as pl
     cols = [np.arange(res.cl.n, dtype=np.int64), res.cl.contour.astype(np.int64),
             res.X, res.Y, res.Z, res.B, res.C, res.energy, res.time]
-    frame = pl.DataFrame(dict(zip(AXES_HEADER, cols)))
-    return frame.write_csv(None, separator=",", line_terminator="\n", quote_style="never").encode("ascii")
+    out = io.BytesIO()
+    pl.DataFrame(dict(zip(AXES_HEADER, cols))).write_csv(out, line_terminator="\n", quote_style="never")
+    return out.getvalue()
 
 
 def summary_json_bytes(summary: dict) -> bytes:
