@@ -144,21 +144,41 @@ def check_outputs(cl_path, nc, axes, summary, machine, method, mode):
     tip, ax = forward(a["x_mm"], a["y_mm"], a["z_mm"], B, C, machine.l1_mm, machine.l2_mm)
     assert np.max(np.abs(tip - np.array(xyz))) <= 1e-9
     assert np.max(np.abs(ax - np.array(axis))) <= 1e-12
-    # the NC program: a rapid to point 0, then one G1 per later point (no repeats here) at
-    # F = 60 / t_s in G93, with 4 / 5 decimals
+    # the NC program (SPEC 6, 8, 9 and issue 10's way into and out of the cut): a G0 to point 0's
+    # pose lifted by [nc] clearance_mm (10) along its tool axis, a G1 descent at the rapid feed to
+    # point 0, then for every later point its segment's blocks in G93 -- the last one at the
+    # point's pose, the inner ones (linearisation) before it -- whose times 60 / F sum to t_s;
+    # last the retract to the clearance. 4 / 5 decimals, no exponents.
     text = nc.read_text()
     assert "G93" in text
     assert not re.search(r"F-?\d+(\.\d+)?[eE]", text)
     moves = read_nc_moves(nc)
-    assert moves[0][0] == "G0"
-    feeds = [mv for mv in moves[1:] if "F" in mv[1]]
-    assert len(moves) - 1 == n - 1 and len(feeds) == n - 1
-    for q, (g, w) in enumerate(moves):
-        for key, col, dec in (("X", "x_mm", 4), ("Y", "y_mm", 4), ("Z", "z_mm", 4), ("B", "b_deg", 5),
-                              ("C", "c_deg", 5)):
-            assert w[key] == pytest.approx(a[col][q], abs=0.6 * 10 ** -dec), (q, key)
-        if q > 0:
-            assert w["F"] == pytest.approx(60.0 / a["segment_time_s"][q], abs=6e-5 + 1e-9 * w["F"]), q
+    keys = (("X", "x_mm", 4), ("Y", "y_mm", 4), ("Z", "z_mm", 4), ("B", "b_deg", 5), ("C", "c_deg", 5))
+    t_clear = 10.0 / (machine.rapid_mm_min / 60.0)
+
+    def at(w, q, lift=0.0):
+        return all(w[key] == pytest.approx(a[col][q] + (lift * axis[q][k] if k < 3 else 0.0),
+                                           abs=0.6 * 10 ** -dec) for k, (key, col, dec) in enumerate(keys))
+
+    assert moves[0][0] == "G0" and at(moves[0][1], 0, 10.0)
+    assert moves[1][0] == "G1" and at(moves[1][1], 0)
+    assert 60.0 / moves[1][1]["F"] == pytest.approx(t_clear, rel=1e-7)
+    assert moves[-1][0] == "G1" and at(moves[-1][1], n - 1, 10.0)
+    k = 2
+    for q in range(1, n):
+        t = dt = 0.0
+        while True:
+            g, w = moves[k]
+            assert g == "G1" and "F" in w, (q, k)
+            t += 60.0 / w["F"]
+            dt += 60.0 / w["F"] ** 2 * 6e-5      # F is written with 4 decimals
+            k += 1
+            if at(w, q):
+                break
+        assert t == pytest.approx(a["segment_time_s"][q], abs=dt + 1e-12), q
+    assert k == len(moves) - 1
+    assert s["blocks"] == len(moves) and s["inserted_blocks"] == len(moves) - (n - 1) - 3
+    assert s["output"] == "joint"
     return s, a
 
 
@@ -172,6 +192,9 @@ def test_optimize_writes_consistent_outputs(tmp_path, demo_file, esamo, method, 
                "--axes-csv", str(axes), "--summary-json", str(summary)])
     assert rc == 0
     s, _ = check_outputs(demo_file, nc, axes, summary, esamo, method, mode)
+    if method == "global":   # its pairs are admissible: every block within tolerance (local swings)
+        assert s["max_tip_deviation_mm"] <= 0.01 and s["max_axis_deviation_deg"] <= 0.05
+        assert s["inserted_blocks"] > 0
     out = capsys.readouterr().out
     assert f"{s['total_energy_j']:.3f}" in out
 
@@ -222,7 +245,10 @@ def test_repeated_point_writes_no_block(tmp_path, esamo):
     a = read_axes(axes)
     assert a["energy_j"][3] == 0.0 and a["segment_time_s"][3] == 0.0
     assert a["b_deg"][3] == a["b_deg"][2] and a["c_deg"][3] == a["c_deg"][2]
-    assert len(read_nc_moves(nc)) == 5          # G0 + 4 G1 for 6 rows, one a repeat
+    s = json.loads(summary.read_text())
+    # G0 above point 0, the descent, 4 segments for 6 rows (one a repeat) and their inner blocks,
+    # the retract
+    assert len(read_nc_moves(nc)) == 3 + 4 + s["inserted_blocks"]
     s = json.loads(summary.read_text())
     r = ref.program_energy(xyz, axis, [0] * 6, np.radians(a["b_deg"]), np.radians(a["c_deg"]), esamo)
     assert s["total_energy_j"] == pytest.approx(r["total"], rel=1e-9)

@@ -158,7 +158,7 @@ def read_axes(path):
 
 
 def g1_blocks(nc_text: str) -> list[str]:
-    return [ln for ln in nc_text.splitlines() if ln.startswith("G1")]
+    return [ln for ln in nc_text.splitlines() if ln.startswith("G1 ")]   # not G17
 
 
 def motion_and_m_lines(nc_text: str) -> list[str]:
@@ -472,12 +472,13 @@ def test_written_program_failing_verification_moves_nothing(capsys, tmp_path, mo
     o = Outputs(tmp_path)
     good = lcli._nc_bytes
 
-    def nudged(res, args, machine):
-        lines = good(res, args, machine).split(b"\n")
+    def nudged(res, args, machine, lin):
+        data, n_blocks = good(res, args, machine, lin)
+        lines = data.split(b"\n")
         k = next(i for i, t in enumerate(lines) if t.startswith(b"G1 X"))
         x = float(lines[k].split(b" ")[1][1:])
         lines[k] = lines[k].replace(b"X%.4f" % x, b"X%.4f" % (x + 0.01), 1)
-        return b"\n".join(lines)
+        return b"\n".join(lines), n_blocks
 
     monkeypatch.setattr(lcli, "_nc_bytes", nudged)
     code, out, err = cli(capsys, "optimize", cl, *o.args())
@@ -579,7 +580,9 @@ def test_success_replaces_an_existing_output(capsys, tmp_path, outs):
     assert code == 0, err
     assert err == ""
     assert outs.nc.read_bytes() != KEEP
-    assert outs.nc.read_text().count("\nG1 ") == 2
+    # the descent from the clearance, the two segments (their blocks) and the retract (issue 10)
+    s = json.loads(outs.json.read_text())
+    assert outs.nc.read_text().count("\nG1 ") == 2 + 2 + s["inserted_blocks"]
     assert outs.csv.exists() and outs.json.exists()
     assert temp_files(outs.folder) == []
 
@@ -809,7 +812,8 @@ def test_accept_one_point(capsys, tmp_path):
     assert ax["energy_j"][0] == 0.0 and ax["segment_time_s"][0] == 0.0
     assert s["points"] == 1 and s["total_energy_j"] == 0.0 and s["cycle_time_s"] == 0.0
     assert s["max_step_b_deg"] == 0.0 and s["max_step_c_deg"] == 0.0 and s["swings"] == 0
-    assert g1_blocks(nc) == []
+    # one point: the G0 above it at the clearance, the G1 descent, the G1 retract (issue 10)
+    assert len(g1_blocks(nc)) == 2 and g1_blocks(nc)[1].endswith("(retract to clearance)")
     assert sum(ln.startswith("G0 ") for ln in nc.splitlines()) == 1
 
 
@@ -890,7 +894,9 @@ def test_accept_rotation_on_the_spot(capsys, tmp_path):
     expect_t = ESAMO.k_dl_si * math.hypot(db, dc) / ESAMO.feed_si
     assert ax["segment_time_s"][2] == pytest.approx(expect_t, rel=1e-12)
     assert ax["energy_j"][2] > 0
-    assert len(g1_blocks(nc)) == 2
+    # two segments, the descent and the retract (issue 10); in joint mode the turn on the spot
+    # is linearised (the pivot swings round the tip), the straight segment is not
+    assert len(g1_blocks(nc)) == 2 + 2 + s["inserted_blocks"] and s["inserted_blocks"] > 0
     assert s["max_step_c_deg"] == pytest.approx(abs(math.degrees(dc)), rel=1e-12)
 
 

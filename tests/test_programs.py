@@ -194,7 +194,10 @@ def test_verifier_catches_one_pose_altered(tmp_path, capsys):
     assert main(["verify", str(nc), str(cl_path)]) == 0
     good = nc.read_text().splitlines()
     k = next(i for i, ln in enumerate(good) if ln.startswith("G1 X")) + 7
-    for word, delta in (("X", 0.01), ("C", 0.01)):
+    # line k may be an inner block of a linearised segment (SPEC 9), checked against its chord
+    # with the [cut] tolerances 0.01 mm / 0.05 deg: the changes exceed those (X by 3 x, C moves
+    # the tip by about (L1 + L2 sin B) x 0.12 deg = 0.8 mm)
+    for word, delta in (("X", 0.03), ("C", 0.12)):
         lines = list(good)
         parts = lines[k].split()
         q = next(i for i, w in enumerate(parts) if w.startswith(word))

@@ -89,6 +89,7 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--axes-csv", metavar="OUT", help="write the axes CSV")
     o.add_argument("--summary-json", metavar="OUT", help="write the summary JSON")
     _nc_options(o)
+    _between_options(o)
     _report_options(o)
 
     c = sub.add_parser("compare", help="both methods side by side (the paper's table)")
@@ -105,11 +106,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="tool-axis tolerance, degrees (default 0.001, at least the machine's singular_tol_deg)")
     v.add_argument("--dialect", choices=READ_DIALECTS, default=None,
                    help="how to read dwell words (default: the machine file's [nc] dialect)")
+    _between_options(v)
 
     d = sub.add_parser("demo", help="the paper-like demo loop: comparison and all outputs")
     d.add_argument("--out", default="laserpose-demo", metavar="DIR")
     d.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH")
     d.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute")
+    _between_options(d)
     _report_options(d, default_note=" (default: DIR/report.html)")
     return ap
 
@@ -118,6 +121,40 @@ def _report_options(p: argparse.ArgumentParser, default_note: str = "") -> None:
     p.add_argument("--report", metavar="OUT.html",
                    help="write an interactive HTML report of both methods" + default_note)
     p.add_argument("--plots", metavar="DIR", help="write the report's figures as PNG files into DIR")
+
+
+def _between_options(p: argparse.ArgumentParser) -> None:
+    """SPEC 9: output mode and the tolerances between the CL points."""
+    p.add_argument("--output", choices=("joint", "tcp"), default=None,
+                   help="X Y Z words: the pivot (joint) or the tool tip (tcp, for tool-centre-point "
+                        "control); default the machine's [nc] output, else joint")
+    p.add_argument("--tip-tol", type=float, default=None, metavar="MM",
+                   help="tip tolerance between the CL points, mm (default the machine's [cut] tip_tol_mm, 0.01)")
+    p.add_argument("--axis-tol", type=float, default=None, metavar="DEG",
+                   help="tool-axis tolerance between the CL points, deg (default [cut] axis_tol_deg, 0.05)")
+
+
+def _between(args, machine) -> tuple[str, float, float]:
+    """Output mode and the tip / axis tolerances of a command (options over the machine file)."""
+    import math
+    out = getattr(args, "output", None) or machine.nc.output
+    tols = []
+    for opt, v, default in (("--tip-tol", getattr(args, "tip_tol", None), machine.cut.tip_tol_mm),
+                            ("--axis-tol", getattr(args, "axis_tol", None), machine.cut.axis_tol_deg)):
+        if v is None:
+            v = default
+        elif not (math.isfinite(v) and v > 0):
+            raise InputError(f"{opt} must be a finite number > 0, got {v!r}")
+        tols.append(float(v))
+    return out, tols[0], tols[1]
+
+
+def _linearise(res, args, measure: bool = False):
+    """The linearisation of a result's cutting segments (SPEC 9) by the command's options."""
+    from laserpose.core.linearise import linearise_result
+    from laserpose.core.summary import cutting_mask
+    out, tip, ax = _between(args, res.machine)
+    return linearise_result(res, out, tip, ax, measure=measure, cutting=cutting_mask(res))
 
 
 def _nc_options(p: argparse.ArgumentParser) -> None:
@@ -150,19 +187,31 @@ def _dialect_name(args, machine) -> str:
     return getattr(args, "dialect", None) or machine.nc.dialect
 
 
-def _nc_bytes(res, args, machine) -> bytes:
-    from laserpose.nc.post import DIALECTS, NCOptions, write_program
-    nc = machine.nc
-    opts = NCOptions(rapid=getattr(args, "rapid", "g1"), block_numbers=getattr(args, "block_numbers", False),
-                     laser_on=nc.laser_on, laser_off=nc.laser_off, pierce_dwell_s=nc.pierce_dwell_s,
-                     retract_mm=nc.retract_mm)
-    return write_program(res, DIALECTS[_dialect_name(args, machine)], opts)
+def _program(res, args, machine, lin):
+    """The program's blocks (``.text()`` formats them, ``.n`` counts the motion blocks)."""
+    from laserpose.nc.post import DIALECTS, NCOptions, program_blocks
+    opts = NCOptions.of(machine, rapid=getattr(args, "rapid", "g1"), output=lin.output,
+                        tip_tol_mm=lin.tip_tol_mm)
+    return program_blocks(res, DIALECTS[_dialect_name(args, machine)], opts, lin)
 
 
-def _check_nc(data: bytes, res, out_path: str, args) -> None:
-    """Replay the program just written against its CL data before it is moved into place."""
+def _nc_bytes(res, args, machine, lin) -> tuple[bytes, int]:
+    """The NC program as bytes, and its number of motion blocks."""
+    from laserpose.nc.post.core import _number
+    blocks = _program(res, args, machine, lin)
+    text = blocks.text()
+    if getattr(args, "block_numbers", False):
+        from laserpose.nc.post import DIALECTS
+        text = b"\n".join(_number(text[:-1].split(b"\n"), DIALECTS[_dialect_name(args, machine)])) + b"\n"
+    return text, blocks.n
+
+
+def _check_nc(data: bytes, res, out_path: str, args, lin) -> None:
+    """Replay the program just written against its CL data (between the blocks too) before it
+    is moved into place."""
     from laserpose.nc.checks import check_written_program
-    check_written_program(data, res, out_path, _dialect_name(args, res.machine))
+    check_written_program(data, res, out_path, _dialect_name(args, res.machine), lin.output, lin.tip_tol_mm,
+                          lin.axis_tol_deg)
 
 
 def cmd_optimize(args) -> int:
@@ -170,13 +219,14 @@ def cmd_optimize(args) -> int:
 
     from laserpose.core.compare import run_both
     from laserpose.core.program import optimize
-    from laserpose.core.summary import summarize
+    from laserpose.core.summary import between_summary, summarize
     from laserpose.io.files import atomic_outputs
     from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
 
     _check_outputs(args, [("--nc", args.nc), ("--axes-csv", args.axes_csv), ("--summary-json", args.summary_json),
                           ("--report", args.report)], [args.cl_file, args.machine])
     machine, cl = _load_inputs(args)
+    _between(args, machine)     # bad tolerances: refused before the solve
     results = None
     with stage(f"choosing poses ({args.method})"):
         if args.report or args.plots:
@@ -188,18 +238,23 @@ def cmd_optimize(args) -> int:
             res = optimize(cl, machine, args.method, args.kinetic)
     # The axes CSV (polars, outside the GIL) and the summary (numpy) are made while the NC program
     # is written and verified.
+    with stage("linearising the cutting segments"):
+        lin = _linearise(res, args, measure=bool(args.report))
     with ThreadPoolExecutor(max_workers=2) as pool, atomic_outputs() as ao:
         axes = pool.submit(axes_csv_bytes, res) if args.axes_csv else None
         summary = pool.submit(summarize, res)
         if args.nc:
             with stage("writing and verifying the NC program"):
-                data = _nc_bytes(res, args, machine)
+                data, n_blocks = _nc_bytes(res, args, machine, lin)
                 ao.write(args.nc, data)   # to its temporary file while it is verified; moved only after
-                _check_nc(data, res, args.nc, args)
+                _check_nc(data, res, args.nc, args, lin)
+        else:
+            n_blocks = _program(res, args, machine, lin).n
         if axes is not None:
             with stage("writing the axes CSV"):
                 ao.write(args.axes_csv, axes.result())
         s = summary.result()
+        s.update(between_summary(lin, n_blocks))
         if args.summary_json:
             ao.write(args.summary_json, summary_json_bytes(s))
         if results is not None:
@@ -271,7 +326,7 @@ def cmd_compare(args) -> int:
 def cmd_demo(args) -> int:
     from laserpose.core.compare import compare_rows, run_both
     from laserpose.core.demo import demo_csv_text
-    from laserpose.core.summary import summarize
+    from laserpose.core.summary import between_summary, summarize
     from laserpose.io.clcsv import parse_cl_csv
     from laserpose.io.files import atomic_outputs
     from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
@@ -291,6 +346,7 @@ def cmd_demo(args) -> int:
     _check_outputs(args, [("--out", p) for p in inside if os.path.isdir(out)] + [("--report", args.report)],
                    [args.machine])
     machine = _machine(args.machine)
+    _between(args, machine)
     text = demo_csv_text()
     cl_path = os.path.join(out, "demo-loop.csv")
     cl = parse_cl_csv(text, cl_path)
@@ -303,11 +359,13 @@ def cmd_demo(args) -> int:
         for method, res in results.items():
             if isinstance(res, str):
                 continue
+            lin = _linearise(res, args, measure=True)
+            data, n_blocks = _nc_bytes(res, args, machine, lin)
             s = summarize(res)
+            s.update(between_summary(lin, n_blocks))
             sums[method] = s
-            data = _nc_bytes(res, args, machine)
             nc_path = os.path.join(out, f"{method}.ngc")
-            _check_nc(data, res, nc_path, args)
+            _check_nc(data, res, nc_path, args, lin)
             ao.write(nc_path, data)
             ao.write(os.path.join(out, f"{method}-axes.csv"), axes_csv_bytes(res))
             ao.write(os.path.join(out, f"{method}-summary.json"), summary_json_bytes(s))
@@ -327,7 +385,9 @@ def cmd_verify(args) -> int:
     from laserpose.nc.verify import verify_file
     machine, cl = _load_inputs(args)
     tol_deg = args.tol_deg if args.tol_deg is not None else max(0.001, machine.singular_tol_deg)
-    rep = verify_file(args.program, cl, machine, args.tol_mm, tol_deg, dialect=args.dialect)
+    output, tip_tol, axis_tol = _between(args, machine)
+    rep = verify_file(args.program, cl, machine, args.tol_mm, tol_deg, dialect=args.dialect, output=output,
+                      tip_tol=tip_tol, axis_tol=axis_tol)
     print(rep.format())
     rep.check()
     return 0

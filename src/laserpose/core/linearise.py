@@ -24,6 +24,9 @@ from laserpose.core.tracking import MAX_DC, U_ONE, arc_angle, lowbit, nearest_po
 MAX_LEVELS = 16
 SAMPLES = 32                 # v = k/32 (SPEC 9)
 CHECK_SAMPLES = 64           # verify and tests: v = k/64 with 5 % slack
+#: a block whose analytic bound is below this share of both tolerances is not sampled: its bound
+#: stands for its deviation
+EXACT_SHARE = 0.01
 
 # status of a segment
 OK, SWING, UNSPLIT = 0, 1, 2
@@ -210,7 +213,7 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
         Eq-12 rotary length factor, mm/rad.
     measure : bool
         Sample every block's deviation; else only those whose analytic bound
-        (:func:`deviation_bound`) exceeds a thousandth of a tolerance, the others reporting that bound.
+        (:func:`deviation_bound`) exceeds ``EXACT_SHARE`` of a tolerance, the others reporting that bound.
 
     Returns
     -------
@@ -259,8 +262,7 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
         e1 = axis_angle(sb1 * math.cos(q1[4]), sb1 * math.sin(q1[4]), math.cos(q1[3]), a1[0], a1[1], a1[2])
         eax = max(e0, e1)
         btip, bax = deviation_bound(q0[3], q0[4], q1[3], q1[4], 0.0, 1.0, theta, l1, l2, tcp, eax)
-        if btip <= tip_tol and bax <= axis_tol and not (measure or btip > 1e-3 * tip_tol
-                                                         or bax > 1e-3 * axis_tol):
+        if not measure and btip <= EXACT_SHARE * tip_tol and bax <= EXACT_SHARE * axis_tol:
             dev[s, 0] = btip
             dev[s, 1] = bax
             dev[s, 2] = btip

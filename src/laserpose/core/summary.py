@@ -88,3 +88,12 @@ def summarize(res: Result) -> dict:
     }
     out.update(cl.info)
     return out
+
+
+def between_summary(lin, blocks: int) -> dict:
+    """SPEC 9's summary keys: the output mode, motion blocks written, blocks the linearisation
+    inserted, and the largest tip / axis deviation of the laser-on blocks as written."""
+    return {"output": lin.output, "blocks": int(blocks), "inserted_blocks": lin.inserted_blocks,
+            "max_tip_deviation_mm": lin.max_tip_deviation_mm,
+            "max_axis_deviation_deg": lin.max_axis_deviation_deg,
+            "tip_tol_mm": lin.tip_tol_mm, "axis_tol_deg": lin.axis_tol_deg}

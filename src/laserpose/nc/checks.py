@@ -5,7 +5,8 @@ from __future__ import annotations
 from laserpose.errors import VerifyError
 
 
-def check_written_program(data: bytes, res, out_path: str, dialect: str) -> None:
+def check_written_program(data: bytes, res, out_path: str, dialect: str, output: str = "joint",
+                          tip_tol: float | None = None, axis_tol: float | None = None) -> None:
     """Parse the program text and replay forward kinematics against the CL data.
 
     Parameters
@@ -19,6 +20,9 @@ def check_written_program(data: bytes, res, out_path: str, dialect: str) -> None
         Where the program goes, for messages.
     dialect : str
         The program's dialect (``linuxcnc``, ``iso``, ``sinumerik``).
+    output, tip_tol, axis_tol
+        The program's mode and the tolerances it was linearised to (SPEC 9): every laser-on
+        block is checked between its ends too.
 
     Raises
     ------
@@ -31,6 +35,7 @@ def check_written_program(data: bytes, res, out_path: str, dialect: str) -> None
     m = res.machine
     prog = parse_nc(data, out_path, dialect=dialect, laser_on=m.nc.laser_on,
                     laser_off=m.nc.laser_off)
-    rep = verify_program(prog, res.cl, m, tol_deg=max(0.001, m.singular_tol_deg))
+    rep = verify_program(prog, res.cl, m, tol_deg=max(0.001, m.singular_tol_deg), output=output,
+                         tip_tol=tip_tol, axis_tol=axis_tol)
     if not rep.ok:
         raise VerifyError(f"{out_path}: the written program fails verification: " + "; ".join(rep.problems[:3]))

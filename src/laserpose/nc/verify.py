@@ -18,6 +18,17 @@ is matched to the point after them. Blocks left over when the CL points are
 used up, and CL points (other than repeats) left without a block, are
 problems.
 
+Between the blocks (SPEC 9)
+---------------------------
+A laser-on block inside a contour whose end is not the next CL point p (within the point
+tolerances) but lies on the chord from p-1 to p (within the tip tolerance) is an *inner* block of
+segment p (``match`` -3 - p): it must come after the block before it on that chord and its tool
+axis must be a(u) there. Every laser-on block is checked between its ends against its segment:
+the tip within ``tip_tol`` of the chord and the axis within ``axis_tol`` of a(u), sampled at
+v = k/64 with 5 % slack (an analytic bound from the B, C changes skips the sampling where it
+proves the block within). X Y Z words are the tip in ``tcp`` mode, the pivot in ``joint`` mode;
+B and C words are NC values (direction x model angle).
+
 Laser
 -----
 A block matched to CL point p arrives from point p-1 (a skipped repeat is
@@ -50,18 +61,34 @@ import numpy as np
 from numba import njit
 
 from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL
+from laserpose.core.linearise import (
+    CHECK_SAMPLES,
+    EXACT_SHARE,
+    axis_angle,
+    block_deviation,
+    chord_distance,
+    deviation_bound,
+)
 from laserpose.core.model import CLData
+from laserpose.core.tracking import arc_angle, slerp, track
 from laserpose.errors import InputError, VerifyError
 from laserpose.machine import Machine
 from laserpose.nc.parser import NCProgram, read_nc
 
 #: At most this many problems of one kind are listed; the rest are counted.
 MAX_LISTED = 20
+#: Slack of the between-block check (SPEC 9: checks use v = k/64 and allow 5 %).
+BETWEEN_SLACK = 1.05
 #: Slack on both tolerances (mm, deg) for floating-point rounding: a singular
 #: pose off its CL axis by exactly singular_tol_deg must pass tol_deg = singular_tol_deg.
 SLACK = 1e-9
 
 MARKER, EXTRA = -1, -2
+
+
+def _nanmax(a) -> float:
+    a = np.asarray(a, float)
+    return float(np.nanmax(a)) if a.size and not np.isnan(a).all() else 0.0
 
 
 @dataclass
@@ -127,6 +154,12 @@ class VerifyReport:
     dwell_time_s: float = 0.0
     tol_mm: float = 0.001
     tol_deg: float = 0.001
+    between_tip_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    between_axis_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    swings: int = 0
+    output: str = "joint"
+    tip_tol: float = 0.01
+    axis_tol: float = 0.05
     program: str = ""
     cl_path: str = ""
     machine: str = ""
@@ -153,6 +186,10 @@ class VerifyReport:
             head,
             f"  max tip deviation   {self.max_tip_mm:.6f} mm   (tolerance {self.tol_mm:g} mm)",
             f"  max axis deviation  {self.max_axis_deg:.6f} deg  (tolerance {self.tol_deg:g} deg)",
+            f"  between the blocks' ends ({self.output}): tip {_nanmax(self.between_tip_mm):.6f} mm "
+            f"(tolerance {self.tip_tol:g} mm), axis {_nanmax(self.between_axis_deg):.6f} deg "
+            f"(tolerance {self.axis_tol:g} deg)" + (f", {self.swings} swing(s) checked at their ends"
+                                                    if self.swings else ""),
             f"  time                {self.total_time_s:.6f} s in motion blocks"
             + (f", {self.dwell_time_s:.6f} s dwell" if self.dwell_time_s else ""),
         ]
@@ -195,6 +232,10 @@ _LIMIT = 0x1F << _LIMIT_SHIFT
 _OFF = 1 << 10
 _CUT_OFF = 1 << 11
 _MOVE_ON = 1 << 12
+_BETWEEN = 1 << 13      # between its ends, out of the tip / axis tolerance of its CL segment
+_CHORD = 1 << 14        # an inner block off its segment's chord
+_ORDER = 1 << 15        # an inner block not after the one before it on the chord
+_SWING = 1 << 16        # out of tolerance between its ends, its pair not admissible (a swing)
 
 
 @njit(cache=True, error_model="numpy")
@@ -212,9 +253,35 @@ def _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p):
     return d, ang
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, p, tol_mm, tol_deg):
+    d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p)
+    return d <= tol_mm and ang <= tol_deg
+
+
+@njit(cache=True, error_model="numpy")
+def _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, tol_deg, tip_tol):
+    """The segment q (>= p, past repeats) of which a laser-on block not at CL point p is an inner
+    block: on the chord into q within ``tip_tol``, q - 1 and q of one contour; else -1."""
+    n = xyz.shape[0]
+    if p <= 0 or p >= n or _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, p, tol_mm, tol_deg):
+        return -1
+    q = p
+    while q < n and repeat[q]:
+        q += 1
+    if q >= n or contour[q] < 0 or contour[q] != contour[q - 1]:
+        return -1
+    if _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, q, tol_mm, tol_deg):
+        return -1
+    if chord_distance(tx, ty, tz, xyz[q - 1], xyz[q]) > tip_tol:
+        return -1
+    return q
+
+
 @njit(cache=True, error_model="numpy")
 def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxis, contour, l1, l2,
-                   lim, tol_mm, tol_deg, k_dl, rapid):
+                   lim, tol_mm, tol_deg, k_dl, rapid, tcp, bdir, cdir, tip_tol, axis_tol, singular_tol,
+                   allow_swings, between_check):
     """One pass over the blocks: kinematics, matching, deviations, limits, laser and times.
 
     Parameters
@@ -235,6 +302,19 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
         Tolerances, ``SLACK`` included.
     k_dl, rapid : float
         Eq-12 rotary length factor (m/rad) and rapid feed (m/s).
+    tcp : bool
+        X Y Z words are the tip (SPEC 9 ``tcp``), else the pivot.
+    bdir, cdir : int
+        NC value = direction x model angle (SPEC 9).
+    tip_tol, axis_tol : float
+        Between-block tolerances, mm and rad, slack included (SPEC 9: v = k/64, 5 %).
+    singular_tol : float
+        rad.
+    allow_swings : bool
+        A laser-on block out of tolerance between its ends whose pair is not admissible
+        (tracking from its start pose does not reach its end pose) passes, checked at its ends.
+    between_check : bool
+        Check between the ends and take inner blocks (else block ends only, as before SPEC 9).
 
     Returns
     -------
@@ -258,6 +338,15 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
     """
     m = pose.shape[0]
     n = xyz.shape[0]
+    qa = np.zeros(5)       # the block's start and end (words, model rad) for the between check
+    qb = np.zeros(5)
+    no_knots = np.empty(0, np.int64)
+    no_f = np.empty(0)
+    seg_p = -1             # the CL segment the last cutting block lay on, and its u there
+    seg_u = 0.0
+    prev_err = 0.0         # axis error at the previous block's end
+    n_swing = 0
+    between = np.full((m, 2), np.nan)   # tip (mm), axis (deg) between the ends: sampled, or a bound
     repeat = np.zeros(n, np.bool_)
     for q in range(1, n):
         repeat[q] = (xyz[q, 0] == xyz[q - 1, 0] and xyz[q, 1] == xyz[q - 1, 1] and xyz[q, 2] == xyz[q - 1, 2]
@@ -267,7 +356,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
     tip_dev = np.empty(m)
     axis_dev = np.empty(m)
     times = np.empty(m)
-    flags = np.zeros(m, np.uint16)
+    flags = np.zeros(m, np.uint32)
     any_flags = 0
     max_tip = 0.0
     max_axis = 0.0
@@ -281,13 +370,18 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
     ptx = pty = ptz = 0.0
     for b in range(m):
         x, y, z, bd, cd = pose[b, 0], pose[b, 1], pose[b, 2], pose[b, 3], pose[b, 4]
-        br = math.radians(bd)
+        br = math.radians(bd)          # NC values (limits)
         cr = math.radians(cd)
+        mbr = br if bdir == 1 else -br  # model angles (kinematics)
+        mcr = cr if cdir == 1 else -cr
         # eq 5, 6 in the operation order of kinematics.forward
-        sb, cb, sc, cc = math.sin(br), math.cos(br), math.sin(cr), math.cos(cr)
-        tx = x - l2 * sb * cc - l1 * sc
-        ty = y - l2 * sb * sc + l1 * cc
-        tz = z - l2 * cb
+        sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
+        if tcp:
+            tx, ty, tz = x, y, z
+        else:
+            tx = x - l2 * sb * cc - l1 * sc
+            ty = y - l2 * sb * sc + l1 * cc
+            tz = z - l2 * cb
         a0, a1, a2 = sb * cc, sb * sc, cb
         f = 0
         for a in range(5):
@@ -307,6 +401,11 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
             n_extra += 1
             if first_extra < 0:
                 first_extra = b
+        elif between_check and laser[b] and _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p,
+                                                      tol_mm, tol_deg, tip_tol) > 0:
+            # an inner block of segment q (SPEC 9 linearisation); repeats before q have no block
+            p = _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, tol_deg, tip_tol)
+            mb = -3 - p
         else:
             if repeat[p]:
                 d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p)
@@ -320,7 +419,35 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
             p += 1
         match[b] = mb
         cutting = False
-        if mb >= 0:
+        inner = mb <= -3
+        seg = -3 - mb if inner else mb
+        u_end = 1.0
+        end_err = 0.0
+        if inner:
+            tip_dev[b] = np.nan
+            axis_dev[b] = np.nan
+            cutting = True
+            p0 = xyz[seg - 1]
+            p1 = xyz[seg]
+            dxv = p1[0] - p0[0]
+            dyv = p1[1] - p0[1]
+            dzv = p1[2] - p0[2]
+            dd = dxv * dxv + dyv * dyv + dzv * dzv
+            th = arc_angle(caxis[seg - 1], caxis[seg])
+            if dd > 1e-6:        # where the block is along the chord, by its tip ...
+                u_end = ((tx - p0[0]) * dxv + (ty - p0[1]) * dyv + (tz - p0[2]) * dzv) / dd
+            elif th > 1e-9:      # ... or, turning on the spot, by its axis along a(u)
+                ca = caxis[seg - 1]
+                u_end = axis_angle(a0, a1, a2, ca[0], ca[1], ca[2]) / th
+            else:
+                u_end = 0.5
+            rx, ry, rz = slerp(caxis[seg - 1], caxis[seg], th, min(1.0, max(0.0, u_end)))
+            end_err = axis_angle(a0, a1, a2, rx, ry, rz)
+            if end_err > axis_tol:
+                f |= _CHORD
+            if seg == seg_p and u_end <= seg_u or u_end <= 0.0 or u_end >= 1.0:
+                f |= _ORDER
+        elif mb >= 0:
             d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, mb)
             tip_dev[b] = d
             axis_dev[b] = ang
@@ -332,6 +459,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
                 f |= _OFF
             k = contour[mb]
             cutting = mb > 0 and contour[mb - 1] == k and k >= 0
+            end_err = math.radians(ang) if math.isfinite(ang) else 0.0
         else:
             tip_dev[b] = np.nan
             axis_dev[b] = np.nan
@@ -340,6 +468,46 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
                 f |= _CUT_OFF
             elif not cutting and laser[b]:
                 f |= _MOVE_ON
+        # between the block's ends (SPEC 9), for a cutting block after a block on the same segment
+        # or at its start point
+        qb[0], qb[1], qb[2], qb[3], qb[4] = x, y, z, mbr, mcr
+        if between_check and cutting and b > 0 and laser[b] and (f & _UNKNOWN) == 0:
+            ua = seg_u if seg_p == seg else 0.0
+            p0 = xyz[seg - 1]
+            p1 = xyz[seg]
+            th = arc_angle(caxis[seg - 1], caxis[seg])
+            ub = min(1.0, max(0.0, u_end))
+            bt, ba = deviation_bound(qa[3], qa[4], qb[3], qb[4], ua, ub, th, l1, l2, tcp, max(prev_err, end_err))
+            between[b, 0] = bt
+            between[b, 1] = math.degrees(ba)
+            if not (bt <= EXACT_SHARE * tip_tol and ba <= EXACT_SHARE * axis_tol):
+                dt, da = block_deviation(qa, qb, ua, ub, p0, p1, caxis[seg - 1], caxis[seg], th, l1, l2, tcp,
+                                         CHECK_SAMPLES)
+                if not (dt <= tip_tol and da <= axis_tol):
+                    swing = False
+                    if ua == 0.0 and ub == 1.0 and not inner:
+                        _, b1, c1, c_reg, fl = track(caxis[seg - 1], caxis[seg], qa[3], qa[4], singular_tol,
+                                                     qb[4], no_knots, no_f, no_f)
+                        tolc = math.radians(1e-6)
+                        if fl & 1:
+                            swing = not (qb[3] == 0.0 and abs(qb[4] - c_reg) <= 0.5 * math.pi)
+                        else:
+                            swing = not (abs(b1 - qb[3]) <= tolc and abs(c1 - qb[4]) <= tolc)
+                    if swing:
+                        n_swing += 1
+                        if not allow_swings:
+                            f |= _SWING
+                    else:
+                        f |= _BETWEEN
+                between[b, 0] = dt
+                between[b, 1] = math.degrees(da)
+        if inner:
+            seg_p = seg
+            seg_u = u_end
+        else:
+            seg_p = -1
+        prev_err = end_err
+        qa[0], qa[1], qa[2], qa[3], qa[4] = qb[0], qb[1], qb[2], qb[3], qb[4]
         flags[b] = f
         any_flags |= f
 
@@ -375,7 +543,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
         px, py, pz, pb, pc = x, y, z, bd, cd
         ptx, pty, ptz = tx, ty, tz
     return (match, tip_dev, axis_dev, times, flags, repeat, p, any_flags, max_tip, max_axis, n_marker,
-            n_extra, first_extra)
+            n_extra, first_extra, between, n_swing)
 
 
 def _check_tolerances(tol_mm, tol_deg, machine: Machine):
@@ -414,7 +582,8 @@ class _Problems:
 
 
 def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 0.001,
-                   tol_deg: float = 0.001) -> VerifyReport:
+                   tol_deg: float = 0.001, output: str | None = None, tip_tol: float | None = None,
+                   axis_tol: float | None = None, allow_swings: bool = True) -> VerifyReport:
     """Replay an NC program against CL data and a machine.
 
     Parameters
@@ -432,6 +601,18 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     tol_deg : float, optional
         Largest tool-axis deviation allowed, degrees (default 0.001); at
         least ``machine.singular_tol_deg``.
+    output : str, optional
+        ``joint`` (X Y Z words are the pivot) or ``tcp`` (the tip); default the machine's.
+    tip_tol, axis_tol : float, optional
+        Between the ends of every laser-on block (SPEC 9, v = k/64, 5 % slack): the tip within
+        ``tip_tol`` mm of its CL segment's chord, the axis within ``axis_tol`` degrees of a(u).
+        Both None (the default here): block ends only, as before SPEC 9 (the CLI's ``verify`` and the
+        check of written programs pass the machine's ``[cut]`` tolerances). A laser-on block whose end is no CL point must lie on the
+        chord of the segment into the next one (within ``tip_tol``), after the block before it.
+    allow_swings : bool, optional
+        A block out of tolerance between its ends whose pair is not admissible (the tracked pose at
+        its end is not its end pose: a swing) is checked at its ends only (counted in
+        ``swings``). Default True until the methods use admissible pairs only (issue 11).
 
     Returns
     -------
@@ -445,6 +626,10 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     """
     _check_tolerances(tol_mm, tol_deg, machine)
     tol_mm, tol_deg = float(tol_mm), float(tol_deg)
+    output = output or machine.nc.output
+    between_check = tip_tol is not None or axis_tol is not None
+    tip_tol = machine.cut.tip_tol_mm if tip_tol is None else float(tip_tol)
+    axis_tol = machine.cut.axis_tol_deg if axis_tol is None else float(axis_tol)
     m = nc.n_blocks
     n = cl.n
     pose = np.ascontiguousarray(np.asarray(nc.pose, float).reshape(m, 5))
@@ -461,13 +646,15 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
     contour = np.asarray(cl.contour, np.int64)
     (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
-     n_extra, first_extra) = _replay_kernel(
+     n_extra, first_extra, between, n_swing) = _replay_kernel(
         pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
         np.asarray(nc.feed, float), np.asarray(nc.inch, bool), np.asarray(nc.marker, bool), laser,
         np.ascontiguousarray(np.asarray(cl.xyz, float).reshape(n, 3)),
         np.ascontiguousarray(np.asarray(cl.axis, float).reshape(n, 3)), contour,
         float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK,
-        float(machine.k_dl_si), float(machine.rapid_si))
+        float(machine.k_dl_si), float(machine.rapid_si), output == "tcp", int(machine.b_direction),
+        int(machine.c_direction), tip_tol * BETWEEN_SLACK + SLACK, math.radians(axis_tol * BETWEEN_SLACK) + SLACK,
+        math.radians(machine.singular_tol_deg), bool(allow_swings), between_check)
 
     def blocks(mask):
         # only offending programs pay for a search of the flags
@@ -484,6 +671,25 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         f"line {line[off[k]]}: tip {tip_dev[off[k]]:.6f} mm and tool axis {axis_dev[off[k]]:.6f} deg "
         f"from {cl_where(int(match[off[k]]))} (tolerance {tol_mm:g} mm, {tol_deg:g} deg)"),
         "blocks out of tolerance")
+
+    def seg_of(b):
+        return int(-3 - match[b]) if match[b] <= -3 else int(match[b])
+
+    for mask, what in ((_BETWEEN, "out of tolerance between its ends"),
+                       (_SWING, "a swing: its end is not the pose tracking reaches (not admissible)")):
+        bad = blocks(mask)
+        probs.add_many(line[bad], lambda k, bad=bad, what=what: (
+            f"line {line[bad[k]]}: {what}: tip {between[bad[k], 0]:.6f} mm off the chord, tool axis "
+            f"{between[bad[k], 1]:.6f} deg off a(u) of the CL segment into {cl_where(seg_of(bad[k]))} "
+            f"(tolerance {tip_tol:g} mm, {axis_tol:g} deg)"), f"blocks {what}")
+    chord = blocks(_CHORD)
+    probs.add_many(line[chord], lambda k: (
+        f"line {line[chord[k]]}: an inner block off its CL segment (into {cl_where(seg_of(chord[k]))}): its "
+        f"tool axis is more than {axis_tol:g} deg from a(u) there"), "inner blocks off their segment")
+    order = blocks(_ORDER)
+    probs.add_many(line[order], lambda k: (
+        f"line {line[order[k]]}: an inner block out of order on the chord of the CL segment into "
+        f"{cl_where(seg_of(order[k]))} (not after the block before it)"), "inner blocks out of order")
 
     # Block count.
     if n_extra:
@@ -547,11 +753,14 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         n_needed=n_needed, match=match, tip_mm=tip_dev, axis_deg=axis_dev,
         out_of_limits=out_blocks.astype(np.int64), laser_wrong=laser_wrong.astype(np.int64),
         dwell_time_s=nc.dwell_time_s, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
-        cl_path=cl.path, machine=machine.name)
+        cl_path=cl.path, machine=machine.name, between_tip_mm=between[:, 0], between_axis_deg=between[:, 1],
+        swings=int(n_swing), output=output, tip_tol=tip_tol, axis_tol=axis_tol)
 
 
 def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float = 0.001,
-                tol_deg: float = 0.001, dialect: str | None = None) -> VerifyReport:
+                tol_deg: float = 0.001, dialect: str | None = None, output: str | None = None,
+                tip_tol: float | None = None, axis_tol: float | None = None,
+                allow_swings: bool = True) -> VerifyReport:
     """Read an NC file and verify it (what ``laserpose verify PROGRAM CL_FILE`` runs).
 
     Parameters
@@ -581,4 +790,4 @@ def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float =
     _check_tolerances(tol_mm, tol_deg, machine)
     nc = read_nc(program_path, dialect=dialect or machine.nc.dialect, laser_on=machine.nc.laser_on,
                  laser_off=machine.nc.laser_off)
-    return verify_program(nc, cl, machine, tol_mm, tol_deg)
+    return verify_program(nc, cl, machine, tol_mm, tol_deg, output, tip_tol, axis_tol, allow_swings)

@@ -37,6 +37,15 @@ class Dialect:
     preamble: tuple[str, ...] = ()
     postamble: tuple[str, ...] = ()
     end: tuple[str, ...] = ()
+    work_offset: str = "G54"
+    #: the header's path tolerance (SPEC 9: set to the tip tolerance), or None where the dialect
+    #: has no program word for it
+    path_tolerance: Callable[[float], str] | None = None
+    #: tool-centre-point control on / off (SPEC 9); ``{tool}`` is replaced by ``[nc] tool``
+    tcp_on: tuple[str, ...] = ()
+    tcp_off: tuple[str, ...] = ()
+    #: comment naming what a tcp program needs where the dialect writes no wrapper
+    tcp_note: str = ""
 
     def comment(self, text: str) -> str:
         """A comment line of at most :data:`MAX_LINE` characters (a longer text is cut, ending in
@@ -59,6 +68,27 @@ class NCOptions:
     pierce_dwell_s: float = 0.0
     retract_mm: float = 0.0
     header: tuple[str, ...] = field(default_factory=tuple)
+    output: str = "joint"        # joint (X Y Z = pivot) or tcp (X Y Z = tip), SPEC 9
+    tool: int = 1
+    tcp_on: str | None = None    # None: the dialect's wrapper
+    tcp_off: str | None = None
+    clearance_mm: float = 0.0    # approach from / retract to this far along the tool axis
+    park: tuple[float, ...] | None = None
+    tip_tol_mm: float = 0.01     # the header's path tolerance
+    b_direction: int = 1         # NC value = direction x model angle (SPEC 9)
+    c_direction: int = 1
+
+    @classmethod
+    def of(cls, machine, **changes) -> NCOptions:
+        """The options of a machine's ``[nc]``, ``[cut]`` and ``[kinematics]`` tables, with changes."""
+        nc = machine.nc
+        base = {"laser_on": nc.laser_on, "laser_off": nc.laser_off, "pierce_dwell_s": nc.pierce_dwell_s,
+                "retract_mm": nc.retract_mm, "output": nc.output, "tool": nc.tool, "tcp_on": nc.tcp_on,
+                "tcp_off": nc.tcp_off, "clearance_mm": nc.clearance_mm, "park": nc.park,
+                "tip_tol_mm": machine.cut.tip_tol_mm, "b_direction": machine.b_direction,
+                "c_direction": machine.c_direction}
+        base.update(changes)
+        return cls(**base)
 
 
 POSE_DECIMALS = (4, 4, 4, 5, 5)
@@ -91,6 +121,16 @@ class _Blocks:
         """Rows ``G<g> X Y Z B C [F]`` of the CL points ``sel``; ``feed`` None: ``F = 60 / time``
         (G93), NaN: no F word."""
         self._add(g, np.asarray(sel, dtype=np.int64), feed, len(sel))
+
+    def rows(self, g: int, poses: np.ndarray, feeds: np.ndarray) -> None:
+        """Rows of explicit poses (k, 5) with their F words (k,)."""
+        poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 5)
+        self._add(g, poses, np.asarray(feeds, dtype=float), len(poses))
+
+    @property
+    def n(self) -> int:
+        """Motion blocks so far."""
+        return self._n
 
     def row(self, g: int, pose, feed: float, note: str | None) -> None:
         """One row of an explicit pose (5 values), with an optional trailing comment."""
@@ -205,21 +245,41 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
                              f"[{travel[0]:g}, {travel[1]:g}] mm", path=m.source or m.name, key="nc.retract_mm")
 
 
-def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
-    """The NC program of a result, as bytes.
+def write_program(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> bytes:
+    """The NC program of a result, as bytes (see :func:`program_blocks`)."""
+    out = program_blocks(res, dialect, opts, lin)
+    text = out.text()
+    if opts.block_numbers:
+        text = b"\n".join(_number(text[:-1].split(b"\n"), dialect)) + b"\n"
+    return text
 
-    G0 to the pose of point 0, laser on (and pierce dwell), G93, then one
-    ``G1 X Y Z B C F`` block per later point with ``F = 60 / t_s`` (block time
-    t_s in s, SPEC 6), repeated points without a block; between contours:
-    laser off, retract, rapid blocks through the via points, approach, laser
-    on (SPEC 8). X, Y, Z with 4 decimals, B and C with 5, F with 4. All
-    motion blocks are formatted in one bulk call.
+
+def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> _Blocks:
+    """The program of a result, collected (formatted by ``.text()``; ``.n`` motion blocks).
+
+    Preamble (``G17 G40 G49 G80 G90 G94 G21`` or the dialect's, the work offset, the path
+    tolerance), tool-centre-point control in ``tcp`` mode (SPEC 9), then: orient above point 0 at
+    ``clearance_mm`` along its tool axis (``G0``), ``G93``, descend at the rapid feed, laser on
+    (and pierce dwell), one ``G1 X Y Z B C F`` block per later point with ``F = 60 / t_s`` (block
+    time t_s in s, SPEC 6) -- or, for a segment that ``lin`` (:class:`laserpose.core.linearise.
+    Linearisation`) split, its blocks with F = 60 / block time -- repeated points without a block;
+    between contours: laser off, retract, rapid blocks through the via points, approach, laser on
+    (SPEC 8); at the end laser off, retract to the clearance and the optional park pose. X Y Z
+    are the pivot (``joint``) or the tip (``tcp``); B and C are NC values (direction x model
+    angle). X, Y, Z with 4 decimals, B and C with 5, F with 4. All motion blocks are formatted in
+    one bulk call.
     """
     cl = res.cl
     m = res.machine
     c = dialect.comment
     check_machine_values(res, opts)
-    out = _Blocks((res.X, res.Y, res.Z, res.B, res.C), res.time)
+    tcp = opts.output == "tcp"
+    bd, cd = opts.b_direction, opts.c_direction
+    from laserpose.core.linearise import end_words
+    wx, wy, wz = end_words(res, opts.output)
+    wb = res.B if bd == 1 else res.B * bd
+    wc = res.C if cd == 1 else res.C * cd
+    out = _Blocks((wx, wy, wz, wb, wc), res.time)
     for text in dialect.start:
         out.line(text)
     out.line(c(f"laserpose {__version__}: machine {m.name}, method {res.method}, kinetic {res.mode}"))
@@ -229,11 +289,27 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     for h in opts.header:
         out.line(c(h))
     off = getattr(m, "work_offset_mm", (0.0, 0.0, 0.0))
-    out.line(c(f"X Y Z are in the part frame: work offset G54 must hold X{off[0]:.4f} Y{off[1]:.4f} "
-               f"Z{off[2]:.4f} mm (SPEC 10)"))
+    out.line(c(f"X Y Z are in the part frame: work offset {dialect.work_offset} must hold "
+               f"X{off[0]:.4f} Y{off[1]:.4f} Z{off[2]:.4f} mm (SPEC 10)"))
+    if tcp:
+        out.line(c("output tcp: X Y Z are the tool tip; the controller must keep the tip on each block's "
+                   "line and interpolate B and C linearly" + (f" ({dialect.tcp_note})" if dialect.tcp_note else "")))
+    else:
+        out.line(c("output joint: X Y Z are the pivot point, B C the head angles, all five interpolated "
+                   "linearly (no tool-tip kinematics)"))
+    out.line(c("C must be a non-wrapping axis (no modulo, no shortest-path rollover): the program's "
+               "C winding is the optimisation"))
+    if bd != 1 or cd != 1:
+        out.line(c(f"B and C words are NC values: B = {bd:d} x model B, C = {cd:d} x model C"))
     for text in dialect.preamble:
         out.line(text)
-    out.line("G54")
+    out.line(dialect.work_offset)
+    if dialect.path_tolerance is not None:
+        out.line(dialect.path_tolerance(opts.tip_tol_mm))
+    if tcp:
+        on = (opts.tcp_on,) if opts.tcp_on is not None else dialect.tcp_on
+        for text in on:
+            out.line(text.replace("{tool}", str(opts.tool)))
 
     nop = res.plan.node_of_point
     # A repeat of a contour's first point shares that node's arriving kind but is no rapid move.
@@ -246,8 +322,8 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
     g_rapid = 0 if opts.rapid == "g0" else 1
 
     def pose(p, lift=0.0):
-        """The pose of point p, X/Y/Z moved ``lift`` mm along its tool axis (retract, approach)."""
-        v = np.array([res.X[p], res.Y[p], res.Z[p], res.B[p], res.C[p]])
+        """The pose words of point p, X/Y/Z moved ``lift`` mm along its tool axis (retract, approach)."""
+        v = np.array([wx[p], wy[p], wz[p], wb[p], wc[p]])
         if lift:
             v[:3] += lift * axis[p]
         return v
@@ -260,20 +336,45 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
         if opts.pierce_dwell_s > 0:
             out.line(dialect.dwell(opts.pierce_dwell_s))
 
+    # Segments that linearisation split: their blocks replace the one block of their end point.
+    split = {}
+    if lin is not None:
+        for k in np.flatnonzero(lin.nblk > 1):
+            split[int(lin.seg[k])] = int(k)
+    split_points = np.array(sorted(split), dtype=np.int64)
+    scale = np.array([1.0, 1.0, 1.0, 180.0 / np.pi * bd, 180.0 / np.pi * cd])
+
+    def cutting(p, q):
+        """Blocks of the cutting points p .. q-1 (keep mask), split segments spliced in."""
+        lo, hi = np.searchsorted(split_points, [p, q])
+        for s in split_points[lo:hi]:
+            out.points(1, np.flatnonzero(keep[p:s]) + p)
+            rows = lin.blocks_of(split[int(s)])
+            out.rows(1, rows[:, 1:6] * scale, 60.0 / rows[:, 6])
+            p = int(s) + 1
+        if q > p:
+            out.points(1, np.flatnonzero(keep[p:q]) + p)
+
     out.line(c(f"start: point 0, contour {cl.labels[cl.contour[0]]!r}" if cl.contour[0] >= 0
                else "start: via point"))
-    out.points(0, np.zeros(1, dtype=np.int64), np.nan)
+    h = opts.clearance_mm
+    if h > 0:
+        out.row(0, pose(0, h), np.nan, c("approach from clearance"))
+        out.line("G93")
+        rapid_block(pose(0), h / rapid_s, "")
+    else:
+        out.points(0, np.zeros(1, dtype=np.int64), np.nan)
+        out.line("G93")
     laser = cl.contour[0] >= 0
     if laser:
         laser_on()
-    out.line("G93")
     n = cl.n
     # Runs of cutting segments, and the rapid moves between them.
     starts = np.flatnonzero(kind[1:] != CUT) + 1
     p = 1
     for q in list(starts) + [n]:
         if q > p:   # cutting blocks p .. q-1
-            out.points(1, np.flatnonzero(keep[p:q]) + p)
+            cutting(p, q)
         if q == n:
             break
         # A rapid move into point q (laser off; retract / approach around contours).
@@ -299,12 +400,18 @@ def write_program(res: Result, dialect: Dialect, opts: NCOptions) -> bytes:
         p = q + 1
     if laser:
         out.line(opts.laser_off)
+    if h > 0:
+        rapid_block(pose(n - 1, h), h / rapid_s, "retract to clearance")
+    if opts.park is not None:
+        park = np.asarray(opts.park, dtype=float)
+        out.row(0, park, np.nan, c("retract: park"))
+    if tcp:
+        offs = (opts.tcp_off,) if opts.tcp_off is not None else dialect.tcp_off
+        for text in offs:
+            out.line(text)
     for text in (*dialect.postamble, *dialect.end):
         out.line(text)
-    text = out.text()
-    if opts.block_numbers:
-        text = b"\n".join(_number(text[:-1].split(b"\n"), dialect)) + b"\n"
-    return text
+    return out
 
 
 def _number(lines: list[bytes], dialect: Dialect) -> list[bytes]:
