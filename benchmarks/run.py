@@ -11,7 +11,10 @@ For every synthetic path kind and size N it writes a CL CSV (not timed), then ti
 process and after a warm-up that loads the compiled kernels, each stage of ``laserpose
 optimize`` (best of ``--repeat`` runs): reading the CSV, building the plan (inverse kinematics
 and the nodes), the global solve, the local solve, evaluating the chosen poses, writing the NC
-program, verifying it (re-parse and replay), writing the axes CSV. Then it runs the whole
+program, verifying it (re-parse and replay), writing the axes CSV; and, of SPEC 9, tracking every
+candidate pair of every cutting segment (one track per segment and B sign), linearising the chosen
+poses (``--output joint|tcp``) and, in ``verify``, the check between the blocks; ``blocks`` is the
+number of motion blocks written. Then it runs the whole
 command ``laserpose optimize CL --nc OUT --axes-csv OUT`` as a subprocess (wall clock from
 start-up, best of ``--repeat``; peak resident memory of that process from ``os.wait4``).
 
@@ -44,7 +47,8 @@ import numpy as np
 
 SIZES = (1_000, 10_000, 100_000, 1_000_000)
 KINDS = ("demo", "trim", "program", "apt")
-STAGES = ("read", "plan_ik", "global", "local", "evaluate", "write_nc", "verify", "axes_csv")
+STAGES = ("read", "plan_ik", "global", "local", "evaluate", "track", "linearise", "write_nc", "verify", "axes_csv")
+OUTPUT = "joint"         # --output: the NC programs' mode (SPEC 9)
 
 # ---------------------------------------------------------------------------------------------
 # Synthetic CL data
@@ -170,6 +174,23 @@ def best_of(fn, repeat: int):
     return best, out
 
 
+def track_all_pairs(cl, plan, machine):
+    """SPEC 9 tracking for every candidate pair of every cutting segment: one track per segment and
+    B sign of its start (a track does not depend on the C winding it starts from), end poses only."""
+    from laserpose.core.energy import CUT
+    from laserpose.core.tracking import track_ends
+    seg = np.flatnonzero(plan.kind == CUT)
+    seg = seg[seg > 0]
+    ax = cl.axis[plan.first_point]
+    a0 = np.repeat(ax[seg - 1], 2, axis=0)
+    a1 = np.ascontiguousarray(np.repeat(ax[seg], 2, axis=0))
+    beta = np.arctan2(np.hypot(a0[:, 0], a0[:, 1]), a0[:, 2])
+    sign = np.tile([1.0, -1.0], len(seg))
+    c0 = np.where(sign > 0, np.arctan2(a0[:, 1], a0[:, 0]), np.arctan2(-a0[:, 1], -a0[:, 0]))
+    return track_ends(np.ascontiguousarray(a0), a1, sign * beta, c0, math.radians(machine.singular_tol_deg),
+                      np.full(len(c0), np.nan))
+
+
 def stages(path: str, machine, repeat: int) -> dict:
     """Seconds of each stage of ``optimize`` (best of ``repeat``), in this process."""
     import argparse as ap
@@ -185,10 +206,14 @@ def stages(path: str, machine, repeat: int) -> dict:
     t["global"], choice = best_of(lambda: choose(plan, machine, "global", "absolute"), repeat)
     t["local"], _ = best_of(lambda: choose(plan, machine, "local", "absolute"), repeat)
     t["evaluate"], res = best_of(lambda: result_of(cl, plan, machine, choice, "global", "absolute"), repeat)
+    t["track"], _ = best_of(lambda: track_all_pairs(cl, plan, machine), repeat)
     # What cmd_optimize does for --nc (its private helpers, with the default options).
-    args = ap.Namespace(dialect=None, rapid="g1", block_numbers=False)
-    t["write_nc"], data = best_of(lambda: cli._nc_bytes(res, args, machine), repeat)
-    t["verify"], _ = best_of(lambda: cli._check_nc(data, res, path + ".ngc", args), repeat)
+    args = ap.Namespace(dialect=None, rapid="g1", block_numbers=False, output=OUTPUT, tip_tol=None, axis_tol=None)
+    t["linearise"], lin = best_of(lambda: cli._linearise(res, args), repeat)
+    t["write_nc"], (data, n_blocks) = best_of(lambda: cli._nc_bytes(res, args, machine, lin), repeat)
+    t["verify"], _ = best_of(lambda: cli._check_nc(data, res, path + ".ngc", args, lin), repeat)
+    t["blocks"] = n_blocks
+    t["inserted_blocks"] = lin.inserted_blocks
     t["axes_csv"], _ = best_of(lambda: axes_csv_bytes(res), repeat)
     t["points"] = cl.n
     t["nodes"] = plan.n_nodes
@@ -218,7 +243,7 @@ def run_cli(path: str, out_dir: str, repeat: int) -> dict:
     """Wall clock from start-up, CPU and peak RSS of ``laserpose optimize`` (best of ``repeat``)."""
     nc = os.path.join(out_dir, "out.ngc")
     axes = os.path.join(out_dir, "out-axes.csv")
-    cmd = [sys.executable, "-m", "laserpose", "optimize", path, "--nc", nc, "--axes-csv", axes]
+    cmd = [sys.executable, "-m", "laserpose", "optimize", path, "--nc", nc, "--axes-csv", axes, "--output", OUTPUT]
     so, se = os.path.join(out_dir, "stdout"), os.path.join(out_dir, "stderr")
     runs = []
     for _ in range(repeat):
@@ -381,11 +406,12 @@ def machine_info() -> str:
 
 
 def print_table(rows: list[dict]) -> None:
-    head = ["path", "N", "read", "plan+IK", "global", "local", "evaluate", "write NC", "verify", "axes CSV",
-            "CLI wall", "CLI cpu", "CLI peak MB", "CLI us/pt"]
+    head = ["path", "N", "read", "plan+IK", "global", "local", "evaluate", "track", "linearise", "write NC",
+            "verify", "axes CSV", "blocks", "CLI wall", "CLI cpu", "CLI peak MB", "CLI us/pt"]
     out = [head]
     for r in rows:
-        out.append([r["kind"], f"{r['points']:,}", *(fmt_s(r[s]) for s in STAGES), fmt_s(r["cli_wall_s"]),
+        out.append([r["kind"], f"{r['points']:,}", *(fmt_s(r[s]) for s in STAGES), f"{r['blocks']:,}",
+                    fmt_s(r["cli_wall_s"]),
                     fmt_s(r["cli_cpu_s"]), f"{r['cli_peak_rss_bytes'] / 2**20:.0f}", f"{r['cli_wall_s'] / r['points'] * 1e6:.2f}"])
     widths = [max(len(row[q]) for row in out) for q in range(len(head))]
     lines = ["| " + " | ".join(c.ljust(widths[q]) if q == 0 else c.rjust(widths[q]) for q, c in enumerate(row))
@@ -405,7 +431,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="OUT", help="also write the numbers as JSON")
     ap.add_argument("--keep", metavar="DIR", help="write the CL files into DIR and keep them")
     ap.add_argument("--apt-read", action="store_true", help="only time reading APT files (see apt above)")
+    ap.add_argument("--output", choices=("joint", "tcp"), default="joint",
+                    help="mode of the NC programs (SPEC 9; default joint)")
     args = ap.parse_args(argv)
+    global OUTPUT
+    OUTPUT = args.output
     sizes = [int(float(s)) for s in args.sizes.split(",") if s]
     kinds = [k for k in args.kinds.split(",") if k]
 

@@ -112,7 +112,9 @@ def _assert_tip_on_path(c: Case, tip_tol: float) -> dict[str, float]:
         f"{c.name}: tip {dev[worst]:.4f} mm from the CL path at laser-on sample {worst} "
         f"(line {r.line[r.laser][worst]}), allowed {tip_tol} + P {p}")
     # every CL point is reached, in order
-    near = np.array([np.min(np.linalg.norm(tip - q, axis=1)) for q in c.cl[:, :3]])
+    # (distance to the sampled path, not to the nearest sample: at full feed the tip moves 0.3 mm
+    # a servo period, and linearised programs pass their CL points without stopping)
+    near = lm.polyline_distance(c.cl[:, :3], tip)
     at = np.array([np.argmin(np.linalg.norm(tip - q, axis=1)) for q in c.cl[:, :3]])
     assert near.max() <= bound, f"{c.name}: CL point {np.argmax(near)} missed by {near.max():.4f} mm"
     assert np.all(np.diff(at) >= 0), f"{c.name}: CL points reached out of order: {at}"
@@ -124,12 +126,14 @@ def test_joint_program_runs_to_its_end_on_trivkins(trivkins_cases):
 
 
 def test_joint_program_tip_within_its_block_deviation_plus_blend_tolerance(trivkins_cases):
-    """Today's joint program: the tip tolerance is the program's own largest block
-    deviation, from a dense replay of its blocks interpolated in the joints (SPEC 9)."""
+    """The joint program: the tip tolerance is the program's own largest block deviation, from a
+    dense replay of its blocks interpolated in the joints (SPEC 9)."""
     c = trivkins_cases["global"]
     replay = lm.joint_replay(c.machine, c.cut_targets())
     own = float(lm.polyline_distance(replay, c.cl[:, :3]).max())
-    assert 0.05 < own < 0.5      # the demo's joint blocks leave the chord (issue 10)
+    # the demo's joint program is linearised to [cut] tip_tol_mm = 0.01 (issue 10 item 3; before,
+    # its blocks left the chord by 0.17 mm)
+    assert own <= 0.01 * 1.05
     _assert_tip_on_path(c, own)
 
 

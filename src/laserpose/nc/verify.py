@@ -347,6 +347,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
     prev_err = 0.0         # axis error at the previous block's end
     n_swing = 0
     between = np.full((m, 2), np.nan)   # tip (mm), axis (deg) between the ends: sampled, or a bound
+    chord_end = np.full(m, np.nan)      # a cutting block's end: its distance from its segment's chord
     repeat = np.zeros(n, np.bool_)
     for q in range(1, n):
         repeat[q] = (xyz[q, 0] == xyz[q - 1, 0] and xyz[q, 1] == xyz[q - 1, 1] and xyz[q, 2] == xyz[q - 1, 2]
@@ -460,6 +461,8 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
             k = contour[mb]
             cutting = mb > 0 and contour[mb - 1] == k and k >= 0
             end_err = math.radians(ang) if math.isfinite(ang) else 0.0
+            if between_check and cutting:
+                chord_end[b] = chord_distance(tx, ty, tz, xyz[mb - 1], xyz[mb])
         else:
             tip_dev[b] = np.nan
             axis_dev[b] = np.nan
@@ -543,7 +546,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
         px, py, pz, pb, pc = x, y, z, bd, cd
         ptx, pty, ptz = tx, ty, tz
     return (match, tip_dev, axis_dev, times, flags, repeat, p, any_flags, max_tip, max_axis, n_marker,
-            n_extra, first_extra, between, n_swing)
+            n_extra, first_extra, between, n_swing, chord_end)
 
 
 def _check_tolerances(tol_mm, tol_deg, machine: Machine):
@@ -646,7 +649,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
     contour = np.asarray(cl.contour, np.int64)
     (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
-     n_extra, first_extra, between, n_swing) = _replay_kernel(
+     n_extra, first_extra, between, n_swing, chord_end) = _replay_kernel(
         pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
         np.asarray(nc.feed, float), np.asarray(nc.inch, bool), np.asarray(nc.marker, bool), laser,
         np.ascontiguousarray(np.asarray(cl.xyz, float).reshape(n, 3)),
@@ -667,10 +670,16 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         + " not known yet (no word for it before this block)"), "blocks with an unknown axis")
 
     off = blocks(_OFF)
+
+    def chord_text(b):
+        d = chord_end[b]
+        return "" if not np.isfinite(d) else (f"; off the chord of its CL segment by {d:.6f} mm "
+                                              f"(tolerance {tip_tol:g} mm)")
+
     probs.add_many(line[off], lambda k: (
         f"line {line[off[k]]}: tip {tip_dev[off[k]]:.6f} mm and tool axis {axis_dev[off[k]]:.6f} deg "
-        f"from {cl_where(int(match[off[k]]))} (tolerance {tol_mm:g} mm, {tol_deg:g} deg)"),
-        "blocks out of tolerance")
+        f"from {cl_where(int(match[off[k]]))} (tolerance {tol_mm:g} mm, {tol_deg:g} deg)"
+        + chord_text(off[k])), "blocks out of tolerance")
 
     def seg_of(b):
         return int(-3 - match[b]) if match[b] <= -3 else int(match[b])
