@@ -25,6 +25,7 @@ from laserpose.report.data import (
     Line,
     axis_length,
     axis_points,
+    decimate,
     decimation_note,
     feasible_methods,
     path_points,
@@ -196,6 +197,32 @@ footer { color: #6b7686; font-size: 13px; padding: 8px 0 30px; }
 # --------------------------------------------------------------------------
 # Figures (plotly)
 # --------------------------------------------------------------------------
+
+def _fig_between(go, make_subplots, lins, max_points):
+    """Tip deviation of each cutting segment as one block and as written, and its blocks (SPEC 9)."""
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08,
+                        subplot_titles=("largest tip deviation from the chord, one block (dotted) and as "
+                                        "written (solid) [mm]", "blocks written for the segment"))
+    for method, lin in lins:
+        keep = decimate(lin.dev[:, 0], max_points)
+        x = lin.seg[keep].astype(float)
+        color = METHOD_COLORS[method]
+        fig.add_trace(go.Scatter(x=x, y=lin.dev[keep, 0], mode="lines", name=f"{METHOD_NAMES[method]}: one block",
+                                 legendgroup=method, line=dict(color=color, width=1.5, dash="dot"),
+                                 hovertemplate=f"{method} one block: %{{y:.4f}} mm<extra></extra>"), row=1, col=1)
+        fig.add_trace(go.Scatter(x=x, y=lin.dev[keep, 2], mode="lines", name=f"{METHOD_NAMES[method]}: as written",
+                                 legendgroup=method, line=dict(color=color, width=2),
+                                 hovertemplate=f"{method} written: %{{y:.4f}} mm<extra></extra>"), row=1, col=1)
+        fig.add_trace(go.Scatter(x=x, y=lin.nblk[keep], mode="markers", name=f"{METHOD_NAMES[method]}: blocks",
+                                 legendgroup=method, showlegend=False, marker=dict(size=5, color=color),
+                                 hovertemplate=f"{method}: %{{y}} blocks<extra></extra>"), row=2, col=1)
+    tol = lins[0][1].tip_tol_mm
+    fig.add_hline(y=tol, line=dict(color=LIMIT_COLOR, dash="dash", width=1), row=1, col=1)
+    fig.update_yaxes(type="log", row=1, col=1)
+    _base_layout(fig, 560, "Between the points: the tip against the straight cut")
+    fig.update_xaxes(title_text="CL point index (end of the segment)", row=2, col=1)
+    return fig
+
 
 def _hover_text(labels: np.ndarray | None, idx: np.ndarray, x: np.ndarray) -> np.ndarray | None:
     """Hover labels aligned with a Line's x (which may hold inserted gaps)."""
@@ -482,6 +509,12 @@ def build_report(results: dict, machine, *, title: str | None = None,
     labels = point_labels(cl) if (len(cl.labels) > 1 or n_via) else None
     name = os.path.basename(cl.path) if cl.path else "program"
     page_title = title or f"laserpose report: {name}"
+    from laserpose.core.linearise import linearise_result
+    from laserpose.core.summary import cutting_mask
+    out = machine.nc.output
+    lins = [(m, linearise_result(r, out, machine.cut.tip_tol_mm, machine.cut.axis_tol_deg, measure=True,
+                                 cutting=cutting_mask(r))) for m, r in methods]
+    added = dict(lins)["global"].inserted_blocks
 
     figs = [
         ("angles", _fig_angles(go, make_subplots, methods, machine, labels, max_points),
@@ -499,6 +532,12 @@ def build_report(results: dict, machine, *, title: str | None = None,
          "Signed angular speeds ω<sub>B</sub> and ω<sub>C</sub> of each segment at constant feed "
          "(eq 13, 14), and the elapsed time. Large angular moves lengthen a segment (eq 12), so swings "
          "also cost time: the end of the bottom curve is the cycle time."),
+        ("between", _fig_between(go, make_subplots, lins, max_points),
+         f"SPEC 9: every cutting segment is cut as a straight line from CL point to CL point. Top: how "
+         f"far the tip leaves that line if the segment were one block ({_esc(out)} output, the controller "
+         f"interpolating the axes linearly), and as written, after laserpose split it (dashed: the tip "
+         f"tolerance {lins[0][1].tip_tol_mm:g} mm). Bottom: blocks written for each segment (1 = none "
+         f"added; {added} added in all by the global method). A swing stays one block, far out."),
         ("path", _fig_path(go, methods, max_3d_points),
          "The CL points in work coordinates, coloured by contour; grey lines are the tool axis "
          "(pointing from the cut point to the head) every few points, dashed lines rapid moves. "
