@@ -8,9 +8,10 @@ import math
 import re
 
 import numpy as np
-import pytest
-
 import paths
+import pytest
+from rs274 import require_rs274, run_rs274
+
 from laserpose.cli import main
 from laserpose.core.demo import demo_cl
 from laserpose.core.linearise import linearise_result
@@ -20,7 +21,6 @@ from laserpose.core.summary import between_summary, cutting_mask, summarize
 from laserpose.nc.parser import parse_nc
 from laserpose.nc.post import DIALECTS, NCOptions, program_blocks
 from laserpose.nc.verify import verify_program
-from rs274 import require_rs274, run_rs274
 
 TIP, AX = 0.01, 0.05
 
@@ -207,3 +207,18 @@ def test_cli_tolerance_options(tmp_path, capsys):
     capsys.readouterr()
     assert main(["verify", str(tmp_path / "0.05.ngc"), str(cl), "--tip-tol", "0.005"]) == 3
     assert main(["verify", str(tmp_path / "0.05.ngc"), str(cl), "--tip-tol", "0.05"]) == 0
+
+
+def test_report_between_figure(demo_global):
+    """The report's figure holds each cutting segment's deviation as one block and as written, and
+    its blocks (issue 10 item 3)."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    from laserpose.report.html import _fig_between
+    lin = linearise_result(demo_global, "joint", TIP, AX, measure=True, cutting=cutting_mask(demo_global))
+    fig = _fig_between(go, make_subplots, [("global", lin)], 10_000)
+    one, written, blocks = fig.data
+    assert max(one.y) == pytest.approx(0.1718, abs=0.002) and max(written.y) <= TIP
+    np.testing.assert_array_equal(one.x, lin.seg)
+    assert sum(blocks.y) == lin.cutting_blocks == 100 + lin.inserted_blocks

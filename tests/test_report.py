@@ -108,7 +108,9 @@ def test_report_is_self_contained(reports):
         assert not re.search(r"<script[^>]*\ssrc=", text)
         assert not re.search(r"<link[^>]*\shref=", text)
         assert "@import" not in text
-        assert len(re.findall(r'class="plotly-graph-div"', text)) == 4
+        # angles, energy, speed, between the points (issue 10), path
+        assert len(re.findall(r'class="plotly-graph-div"', text)) == 5
+        assert 'id="fig-between"' in text
 
 
 def test_report_holds_the_comparison_table_and_machine(reports, cases, machine):
@@ -217,7 +219,7 @@ def test_report_renders_in_chromium(name, reports, cases, chromium, tmp_path):
     (tmp_path / f"{name}.png").write_bytes(page.screenshot)
     assert page.severe == [], page.severe
     assert page.errors == [], page.errors
-    assert page.values["n"] == 4 and page.values["drawn"] == 4
+    assert page.values["n"] == 5 and page.values["drawn"] == 5     # with the between figure (issue 10)
     assert page.values["gl"] >= 1, "no WebGL canvas for the 3D view"
     assert "WebGL is not supported" not in page.text
 

@@ -60,6 +60,15 @@ class RefReport:
     program: str
     cl_path: str
     machine: str
+    # SPEC 9's check between the blocks: off where verify_program is given no tip/axis tolerance
+    # (as in every call here; tests/test_between.py checks it), so no deviation, no swing, and the
+    # machine's mode and [cut] tolerances reported
+    between_tip_mm: np.ndarray
+    between_axis_deg: np.ndarray
+    swings: int
+    output: str
+    tip_tol: float
+    axis_tol: float
 
 
 def _check_tolerances(tol_mm, tol_deg, machine: Machine):
@@ -278,7 +287,9 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
         n_needed=n_needed, match=match, tip_mm=tip_dev, axis_deg=axis_dev,
         out_of_limits=out_blocks.astype(np.int64), laser_wrong=laser_wrong.astype(np.int64),
         dwell_time_s=nc.dwell_time_s, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
-        cl_path=cl.path, machine=machine.name)
+        cl_path=cl.path, machine=machine.name, between_tip_mm=np.full(m, np.nan),
+        between_axis_deg=np.full(m, np.nan), swings=0, output=machine.nc.output, tip_tol=machine.cut.tip_tol_mm,
+        axis_tol=machine.cut.axis_tol_deg)
 
 
 def _block_times(nc: NCProgram, pose, tip, machine: Machine) -> np.ndarray:
@@ -323,9 +334,9 @@ from test_verify import MACHINE, POSES, _two_contours, cl_of, program  # noqa: E
 
 _FLOATS = ("max_tip_mm", "max_axis_deg", "total_time_s", "dwell_time_s")
 _EXACT = ("ok", "problems", "n_blocks", "n_points", "n_needed", "tol_mm", "tol_deg", "program", "cl_path",
-          "machine")
+          "machine", "swings", "output", "tip_tol", "axis_tol")
 _ARRAYS = ("match", "out_of_limits", "laser_wrong")
-_FLOAT_ARRAYS = ("block_times", "tip_mm", "axis_deg")
+_FLOAT_ARRAYS = ("block_times", "tip_mm", "axis_deg", "between_tip_mm", "between_axis_deg")
 
 
 def assert_same_report(fast: VerifyReport, ref: RefReport):
