@@ -748,6 +748,7 @@ USAGE_REFUSED = [
     ("cli-bad-format", ["optimize", "{cl}", "--format", "dxf"], "--format"),
     ("cli-bad-dialect", ["optimize", "{cl}", "--dialect", "fanuc"], "--dialect"),
     ("cli-bad-rapid", ["optimize", "{cl}", "--rapid", "g2"], "--rapid"),
+    ("cli-bad-output", ["optimize", "{cl}", "--output", "pivot"], "--output"),
     ("cli-option-without-value", ["optimize", "{cl}", "--nc"], "--nc"),
     ("cli-unknown-command", ["frobnicate", "{cl}"], "frobnicate"),
     ("cli-no-command", [], "COMMAND"),
@@ -770,6 +771,29 @@ def test_usage_refused(capsys, tmp_path, outs, case, argv, named):
     assert named in last, err
     assert err.startswith("usage: ")
     outs.assert_untouched()
+
+
+# case: `cli-tip-tol-zero` `cli-axis-tol-nan` `verify-tip-tol-negative`
+BETWEEN_REFUSED = [
+    ("cli-tip-tol-zero", ["optimize", "{cl}", "--tip-tol", "0"], "--tip-tol"),
+    ("cli-axis-tol-nan", ["demo", "--out", "{dir}", "--axis-tol", "nan"], "--axis-tol"),
+    ("verify-tip-tol-negative", ["verify", "{nc}", "{cl}", "--tip-tol", "-0.01"], "--tip-tol"),
+]
+
+
+@pytest.mark.parametrize("case, argv, named", BETWEEN_REFUSED, ids=[c[0] for c in BETWEEN_REFUSED])
+def test_between_tolerances_refused(capsys, tmp_path, outs, case, argv, named):
+    """SPEC 9's tolerances must be finite and > 0: one line naming the option, exit 2, nothing written."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    nc = tmp_path / "p.ngc"
+    nc.write_bytes(KEEP)
+    argv = [a.format(cl=cl, dir=tmp_path / "demo", nc=nc) for a in argv]
+    argv += outs.args() if argv[0] == "optimize" else []
+    code, out, err = cli(capsys, *argv)
+    assert_refused(code, err, "", f"{named} must be a finite number > 0")
+    outs.assert_untouched()
+    assert not (tmp_path / "demo").exists() and nc.read_bytes() == KEEP
 
 
 def test_usage_refused_in_a_real_run(tmp_path):
