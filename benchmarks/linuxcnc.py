@@ -51,6 +51,13 @@ def laser_on_time(r: lm.ProgramRun) -> float:
     return 0.0 if len(k) == 0 else (k[-1] - k[0] + 1) * r.period_s
 
 
+#: (mode, preset, kinematics, work offset mm): joint programs on trivkins with the paper's machine;
+#: tcp programs on 5axiskins with its sample's preset, the demo part moved into its +-500 mm travel
+#: by the work offset.
+MODES = [("joint", "esamo-2545", "trivkins", (0.0, 0.0, 0.0)),
+         ("tcp", "linuxcnc-5axiskins", "5axiskins", (-2000.0, -1200.0, -100.0))]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", help="also write the rows as JSON to this file")
@@ -63,24 +70,28 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     work = Path(a.keep or tempfile.mkdtemp(prefix="laserpose-lcnc-"))
     work.mkdir(parents=True, exist_ok=True)
-    modes = [("joint", "esamo-2545", "trivkins", [])]
     rows = []
-    for mode, machine, kins, extra in modes:
+    for mode, machine, kins, offset in MODES:
         out = work / mode
-        code = laserpose(["demo", "--out", str(out), "--machine", str(_machine_file(machine)), *extra])
+        # demo takes the work offset from the machine file ([work] offset_mm, SPEC 10)
+        machine_file = work / f"{machine}.toml"
+        machine_file.write_text(_machine_file(machine).read_text()
+                                + f"\n[work]\noffset_mm = [{', '.join(repr(v) for v in offset)}]\n")
+        code = laserpose(["demo", "--out", str(out), "--machine", str(machine_file), "--output", mode])
         if code != 0:
             raise SystemExit(f"laserpose demo ({mode}) exited {code}")
-        m = lm.SimMachine.from_machine_file(_machine_file(machine), kins, linear_acc=a.lin_acc)
+        m = lm.SimMachine.from_machine_file(machine_file, kins, linear_acc=a.lin_acc)
         names = ["global", "local"]
         progs = [out / f"{n}.ngc" for n in names]
         first = lm.motion_targets(progs[0].read_text())[0][1]
-        runs = lm.run_programs(progs, m, out / "run", home=lm.home_at(m, first), timeout=120)
+        runs = lm.run_programs(progs, m, out / "run", home=lm.home_at(m, first, offset), timeout=120,
+                               mdi=[["G64", lm.work_offset_mdi(offset)]] * len(progs))
         cl = _cl_points(out / "demo-loop.csv")
         for n, p, r in zip(names, progs, runs):
             s = json.loads((out / f"{n}-summary.json").read_text())
             text = p.read_text()
             tip, _ = lm.tip_and_axis(r.joints[r.laser], m)
-            dev = lm.polyline_distance(tip, cl[:, :3]) if len(tip) else np.array([np.nan])
+            dev = lm.polyline_distance(tip, cl[:, :3] + offset) if len(tip) else np.array([np.nan])
             rows.append({
                 "program": n, "mode": mode, "lin_acc_mm_s2": a.lin_acc, "machine": machine, "kins": kins,
                 "blocks": len(lm.motion_targets(text)),

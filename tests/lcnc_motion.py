@@ -27,6 +27,8 @@ API
     motion, already shifted by ``JOINT_LAG`` to match the joints; 0 between motions),
     ``laser`` (the line lies between a laser-on and a laser-off word of the program; between
     motions: as for the next one).
+``home_at(machine, pose, offset)``, ``work_offset_mdi(offset)``
+    Joint positions of a program's pose; the MDI that sets the work offset (G54).
 ``tip_and_axis(joints, machine)``
     Forward kinematics of the sampled joints (SPEC 2 with ``b_direction``,
     ``c_direction``; for 5axiskins pivot = joint + (0, 0, l2)).
@@ -541,19 +543,25 @@ def block_times(text: str) -> dict[int, float | None]:
     return out
 
 
-def home_at(m: SimMachine, pose: dict[str, float]) -> dict[str, float]:
-    """Joint positions of the NC pose ``pose`` (X Y Z B C words of a program).
+def home_at(m: SimMachine, pose: dict[str, float], offset=(0.0, 0.0, 0.0)) -> dict[str, float]:
+    """Joint positions of the NC pose ``pose`` (X Y Z B C words of a program, in the part frame
+    that the work offset ``offset`` (mm, in G54) places in the machine's).
 
     ``5axiskins`` (LinuxCNC's inverse, src/emc/kinematics/5axiskins.c with W =
     0): joint = tip - L (sinB cosC, sinB sinC, 1 - cosB), L = pivot length.
     """
-    j = {a: float(pose[a]) for a in "XYZBC"}
+    j = {a: float(pose[a]) + (float(offset["XYZ".index(a)]) if a in "XYZ" else 0.0) for a in "XYZBC"}
     if m.kins == "5axiskins":
         b, c = math.radians(j["B"]), math.radians(j["C"])
         j["X"] -= m.l2 * math.sin(b) * math.cos(c)
         j["Y"] -= m.l2 * math.sin(b) * math.sin(c)
         j["Z"] -= m.l2 * (1.0 - math.cos(b))
     return j
+
+
+def work_offset_mdi(offset) -> str:
+    """The MDI command that puts the work offset ``offset`` (mm) into G54."""
+    return "G10 L2 P1 X{} Y{} Z{}".format(*(repr(float(v)) for v in offset))
 
 
 def tip_and_axis(joints: np.ndarray, m: SimMachine) -> tuple[np.ndarray, np.ndarray]:

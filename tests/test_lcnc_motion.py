@@ -1,18 +1,22 @@
 """laserpose's programs on LinuxCNC 2.9's own task and motion controller (issue 10, item 6).
 
-Written by the CLI, run headless in real time by the interpreter, trajectory
-planner and motion controller of ``linuxcnc-uspace`` (tests/lcnc_motion.py),
-the joints sampled at the servo period and replayed through the machine's
-forward kinematics (SPEC 2).  Few, short programs (slices of the demo loop),
-one LinuxCNC session per kinematics: each program runs in real time.
+Written by the CLI, run headless in real time by the interpreter, trajectory planner and motion
+controller of ``linuxcnc-uspace`` (tests/lcnc_motion.py), the joints sampled at the servo period
+and replayed through the machine's forward kinematics (SPEC 2 with its b/c directions).
+``joint`` programs run on trivkins XYZBC with the ESAMO-2545's limits, ``tcp`` programs on
+5axiskins with the ``linuxcnc-5axiskins`` preset. Few, short paths (a slice of the demo loop, a
+tilt within one segment, a pass 0.3 deg from the pole), one LinuxCNC session per kinematics:
+each program runs in real time.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import lcnc_motion as lm
 import numpy as np
+import paths
 import pytest
 
 import laserpose.machine
@@ -21,12 +25,20 @@ from laserpose.core.demo import demo_loop
 
 PRESETS = Path(laserpose.machine.__file__).with_name("presets")
 
-#: The slice of the demo loop the programs cut: 16 points, about 1.1 s of cutting.
-SLICE = slice(0, 16)
+#: The tip tolerance the programs are linearised to (SPEC 9's default), mm.
+TIP_TOL = 0.01
 
-#: Rounding of the samples (halsampler prints 6 decimals: 1e-6 deg at 800 mm
-#: is 1.4e-5 mm) and of the replay: the slack on top of a tolerance, mm.
+#: Rounding of the samples (halsampler prints 6 decimals: 1e-6 deg at 800 mm is 1.4e-5 mm) and
+#: of the words (4 decimals): the slack on top of a tolerance, mm.
 SLACK_MM = 1e-4
+
+
+def _paths() -> dict[str, np.ndarray]:
+    """CL points (x y z i j k) of the short paths the programs cut."""
+    demo = demo_loop()[:16]                                 # about 1.1 s of cutting
+    return {"demo": demo,
+            "tilt": np.column_stack(paths.tilt_in_one_segment()),
+            "pole": np.column_stack(paths.near_pole(0.3))}
 
 
 def _write_cl(path: Path, pts: np.ndarray) -> Path:
@@ -35,19 +47,24 @@ def _write_cl(path: Path, pts: np.ndarray) -> Path:
     return path
 
 
-def _optimize(cl: Path, nc: Path, *args: str) -> str:
-    code = main(["optimize", str(cl), "--nc", str(nc), *args])
-    assert code == 0, f"laserpose optimize exited {code}"
-    return nc.read_text()
-
-
 class Case:
-    """A program, its CL points, the MDI run before it and its LinuxCNC run."""
+    """A program written by the CLI, its CL points, the controller's set-up and its LinuxCNC run."""
 
-    def __init__(self, name: str, text: str, cl: np.ndarray, machine: lm.SimMachine,
-                 mdi: list[str]):
-        self.name, self.text, self.cl, self.machine, self.mdi = name, text, cl, machine, mdi
-        self.targets = lm.motion_targets(text)
+    def __init__(self, name: str, d: Path, cl: np.ndarray, machine_file: Path, kins: str,
+                 output: str, offset: np.ndarray):
+        self.name, self.cl, self.offset = name, cl, offset
+        self.nc = d / f"{name}-{output}.ngc"
+        args = ["optimize", str(_write_cl(d / f"{name}.csv", cl)), "--nc", str(self.nc),
+                "--machine", str(machine_file), "--output", output, "--tip-tol", str(TIP_TOL),
+                "--work-offset=" + ",".join(repr(float(v)) for v in offset)]
+        code = main(args)
+        assert code == 0, f"laserpose {' '.join(args)} exited {code}"
+        self.text = self.nc.read_text()
+        self.machine = lm.SimMachine.from_machine_file(machine_file, kins)
+        # the controller: LinuxCNC's start-up blending (the program sets its own G64 P) and
+        # the work offset in G54, as the program's header asks
+        self.mdi = ["G64", lm.work_offset_mdi(offset)]
+        self.targets = lm.motion_targets(self.text)
         self.run: lm.ProgramRun | None = None
 
     def cut_targets(self) -> list[dict[str, float]]:
@@ -56,29 +73,39 @@ class Case:
         first = next(i for i, (n, _) in enumerate(self.targets) if laser[n])
         return [self.targets[first - 1][1]] + [t for n, t in self.targets[first:] if laser[n]]
 
+    def joints_at(self, pose: dict[str, float]) -> dict[str, float]:
+        """Joint positions of an NC pose (part-frame words + the work offset)."""
+        return lm.home_at(self.machine, pose, self.offset)
 
-def _session(cases: list[Case], workdir: Path) -> None:
-    m = cases[0].machine
-    runs = lm.run_programs([workdir / f"{c.name}.ngc" for c in cases], m, workdir / "run",
-                           home=lm.home_at(m, cases[0].targets[0][1]), mdi=[c.mdi for c in cases])
+
+def _session(cases: list[Case], workdir: Path) -> dict[str, Case]:
+    runs = lm.run_programs([c.nc for c in cases], cases[0].machine, workdir / "run",
+                           home=cases[0].joints_at(cases[0].targets[0][1]), mdi=[c.mdi for c in cases])
     for c, r in zip(cases, runs):
         c.run = r
+    return {c.name: c for c in cases}
 
 
 @pytest.fixture(scope="module")
-def trivkins_cases(tmp_path_factory):
-    """Joint programs on trivkins XYZBC with the ESAMO-2545 machine's limits."""
+def joint_cases(tmp_path_factory):
+    """Joint programs on trivkins XYZBC with the ESAMO-2545's limits."""
     lm.require_linuxcnc()
-    d = tmp_path_factory.mktemp("lcnc-trivkins")
-    machine_file = PRESETS / "esamo-2545.toml"
-    m = lm.SimMachine.from_machine_file(machine_file, "trivkins")
-    pts = demo_loop()[SLICE]
-    cl = _write_cl(d / "slice.csv", pts)
-    text = _optimize(cl, d / "global.ngc", "--machine", str(machine_file))
-    # today's joint program sets no path tolerance: the controller does (MDI)
-    cases = [Case("global", text, pts, m, ["G64 P0.01"])]
-    _session(cases, d)
-    return {c.name: c for c in cases}
+    d = tmp_path_factory.mktemp("lcnc-joint")
+    return _session([Case(n, d, cl, PRESETS / "esamo-2545.toml", "trivkins", "joint", np.zeros(3))
+                     for n, cl in _paths().items()], d)
+
+
+@pytest.fixture(scope="module")
+def tcp_cases(tmp_path_factory):
+    """Tcp programs on 5axiskins with the linuxcnc-5axiskins preset; each path moved into its
+    +-500 mm travel by the work offset (G54)."""
+    lm.require_linuxcnc()
+    d = tmp_path_factory.mktemp("lcnc-tcp")
+    cases = []
+    for n, cl in _paths().items():
+        offset = -np.round(cl[:, :3].mean(axis=0))        # the part's middle at the machine's zero
+        cases.append(Case(n, d, cl, PRESETS / "linuxcnc-5axiskins.toml", "5axiskins", "tcp", offset))
+    return _session(cases, d)
 
 
 def _assert_ran_to_end(c: Case) -> None:
@@ -86,55 +113,86 @@ def _assert_ran_to_end(c: Case) -> None:
     assert r.errors == [], f"{c.name}: LinuxCNC error channel: {r.errors}"
     assert r.finished, f"{c.name}: the program did not run to its end"
     assert r.sample_gaps == 0 and r.overruns == 0, (r.sample_gaps, r.overruns)
-    # every motion block ran, in order (one shorter than 3 servo cycles may pass between
-    # two samples), and the machine stopped at the last pose
+    # every motion block ran, in order, and the machine stopped at the program's last pose. Not
+    # seen in the samples may be: a block shorter than 3 servo cycles, and one that moves no
+    # rotary axis and lies on a line with the next (LinuxCNC's "naive CAM detector" joins such
+    # blocks within G64's Q tolerance, which defaults to P)
     ran = r.line[np.r_[True, np.diff(r.line) != 0]]
     times = lm.block_times(c.text)
     seen = [n for n in ran if n in times]
     assert seen == sorted(set(seen)), f"{c.name}: motion lines out of order: {seen}"
-    missed = [n for n in times if n not in seen and (times[n] is None or times[n] >= 3 * r.period_s)]
+    poses = dict(c.targets)
+    lines = [n for n, _ in c.targets]
+    missed = [n for i, n in enumerate(lines) if n not in seen and i > 0
+              and (times[n] is None or times[n] >= 3 * r.period_s)
+              and not (poses[n]["B"] == poses[lines[i - 1]]["B"] and poses[n]["C"] == poses[lines[i - 1]]["C"]
+                       and i + 1 < len(lines))]
     assert not missed, f"{c.name}: blocks at lines {missed} never ran"
-    end = lm.home_at(c.machine, c.targets[-1][1])
+    assert seen[-1] == lines[-1], f"{c.name}: the last block (line {lines[-1]}) never ran"
+    end = c.joints_at(c.targets[-1][1])
     np.testing.assert_allclose(r.joints[-1], [end[a] for a in "XYZBC"], atol=1e-6)
 
 
-def _assert_tip_on_path(c: Case, tip_tol: float) -> dict[str, float]:
+def _assert_tip_on_path(c: Case, tip_tol: float) -> None:
     """Laser on, the tip keeps within tip_tol + P of the CL chords and passes every CL point."""
     r = c.run
     p = lm.blend_tolerance(c.text, c.mdi)
-    assert p is not None and p > 0, f"{c.name}: no path tolerance G64 P set"
+    assert p is not None and p > 0, f"{c.name}: the program sets no path tolerance G64 P"
     bound = tip_tol + p + SLACK_MM
     tip, _ = lm.tip_and_axis(r.joints[r.laser], c.machine)
-    assert len(tip) > 0.5 / r.period_s, f"{c.name}: only {len(tip)} laser-on samples"
-    dev = lm.polyline_distance(tip, c.cl[:, :3])
+    assert len(tip) > 0.3 / r.period_s, f"{c.name}: only {len(tip)} laser-on samples"
+    cl = c.cl[:, :3] + c.offset
+    dev = lm.polyline_distance(tip, cl)
     worst = int(np.argmax(dev))
     assert dev[worst] <= bound, (
-        f"{c.name}: tip {dev[worst]:.4f} mm from the CL path at laser-on sample {worst} "
-        f"(line {r.line[r.laser][worst]}), allowed {tip_tol} + P {p}")
-    # every CL point is reached, in order
-    # (distance to the sampled path, not to the nearest sample: at full feed the tip moves 0.3 mm
-    # a servo period, and linearised programs pass their CL points without stopping)
-    near = lm.polyline_distance(c.cl[:, :3], tip)
-    at = np.array([np.argmin(np.linalg.norm(tip - q, axis=1)) for q in c.cl[:, :3]])
+        f"{c.name}: tip {dev[worst]:.4f} mm from the CL path at line {r.line[r.laser][worst]} "
+        f"(laser-on sample {worst}), allowed {tip_tol} + P {p}")
+    # every CL point is reached, in order (by the tip's path through the samples, 1 ms apart)
+    near, at = lm.polyline_nearest(cl, tip)
     assert near.max() <= bound, f"{c.name}: CL point {np.argmax(near)} missed by {near.max():.4f} mm"
     assert np.all(np.diff(at) >= 0), f"{c.name}: CL points reached out of order: {at}"
-    return {"max_dev": float(dev.max()), "median_dev": float(np.median(dev)), "bound": bound}
 
 
-def test_joint_program_runs_to_its_end_on_trivkins(trivkins_cases):
-    _assert_ran_to_end(trivkins_cases["global"])
+NAMES = ["demo", "tilt", "pole"]
 
 
-def test_joint_program_tip_within_its_block_deviation_plus_blend_tolerance(trivkins_cases):
-    """The joint program: the tip tolerance is the program's own largest block deviation, from a
-    dense replay of its blocks interpolated in the joints (SPEC 9)."""
-    c = trivkins_cases["global"]
+@pytest.mark.parametrize("name", NAMES)
+def test_joint_program_runs_to_its_end_on_trivkins(joint_cases, name):
+    _assert_ran_to_end(joint_cases[name])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_joint_program_keeps_the_tip_within_tolerance_plus_blend(joint_cases, name):
+    c = joint_cases[name]
+    # as written, its blocks interpolated in the joints (SPEC 9) keep within the tolerance (5 %
+    # slack, as verify's); on LinuxCNC the blends add at most P
     replay = lm.joint_replay(c.machine, c.cut_targets())
-    own = float(lm.polyline_distance(replay, c.cl[:, :3]).max())
-    # the demo's joint program is linearised to [cut] tip_tol_mm = 0.01 (issue 10 item 3; before,
-    # its blocks left the chord by 0.17 mm)
-    assert own <= 0.01 * 1.05
-    _assert_tip_on_path(c, own)
+    assert lm.polyline_distance(replay, c.cl[:, :3]).max() <= 1.05 * TIP_TOL
+    _assert_tip_on_path(c, TIP_TOL)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_tcp_program_runs_to_its_end_on_5axiskins(tcp_cases, name):
+    _assert_ran_to_end(tcp_cases[name])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_tcp_program_keeps_the_tip_within_tolerance_plus_blend(tcp_cases, name):
+    _assert_tip_on_path(tcp_cases[name], TIP_TOL)
+
+
+def test_5axiskins_replay_is_linuxcncs_own_kinematics(tcp_cases):
+    """The harness's forward kinematics of the sampled joints (SPEC 2, b_direction -1, pivot =
+    joint + (0, 0, l2)) is LinuxCNC's own tip, axis.*.pos-cmd: the joint interpolator outputs
+    the average (p[k-1] + 4 p[k] + p[k+1]) / 6 of the planner's points, JOINT_LAG cycles late
+    (measured; 1.3e-4 mm left where C turns fast, since it averages joints, not tips)."""
+    for c in tcp_cases.values():
+        r, lag = c.run, lm.JOINT_LAG
+        tip, _ = lm.tip_and_axis(r.joints[lag + 1:], c.machine)
+        w = r.world
+        smooth = (w[:-2] + 4.0 * w[1:-1] + w[2:]) / 6.0        # centred on cycle k + 1
+        n = min(len(tip), len(smooth))
+        assert np.abs(tip[:n] - smooth[:n]).max() < 1e-3, c.name
 
 
 # --- the harness's own reading of programs and kinematics (no LinuxCNC needed) ---
@@ -180,3 +238,42 @@ def test_harness_reads_laser_state_and_path_tolerance():
     assert [n for n, _ in lm.motion_targets(text)] == [2, 5, 7, 9]
     assert lm.block_times(text) == {2: None, 5: 0.6, 7: 0.6, 9: 60 / 9}
     assert lm.motion_targets(text)[-1][1] == {"X": 4.0, "Y": 2.0, "Z": 3.0, "B": 4.0, "C": 5.0}
+
+
+SAMPLE_5AXIS = Path("/usr/share/doc/linuxcnc/examples/sample-configs/sim/axis/vismach/5axis/bridgemill/5axis.ini")
+
+
+def _ini_values(path: Path) -> dict[tuple[str, str], str]:
+    """[SECTION] KEY = value of a LinuxCNC INI file (the first of repeated keys)."""
+    out, section = {}, ""
+    for raw in path.read_text().splitlines():
+        ln = raw.split("#", 1)[0].strip()
+        if ln.startswith("[") and ln.endswith("]"):
+            section = ln[1:-1]
+        elif "=" in ln:
+            k, v = (t.strip() for t in ln.split("=", 1))
+            out.setdefault((section, k), v)
+    return out
+
+
+def test_5axiskins_preset_is_linuxcncs_sample():
+    """The linuxcnc-5axiskins preset against the bridge-mill sample that linuxcnc-uspace installs:
+    X/Y its joints' limits, Z its joint Z limits + the pivot length (the pivot Z), B its B axis."""
+    if not SAMPLE_5AXIS.exists():
+        lm.require_linuxcnc()
+        msg = f"{SAMPLE_5AXIS} (LinuxCNC's sample configurations) is missing"
+        if os.environ.get("CI") == "true":
+            pytest.fail(msg + " -- required when CI=true", pytrace=False)
+        pytest.skip(msg)
+    ini = _ini_values(SAMPLE_5AXIS)
+    assert ini[("KINS", "KINEMATICS")].split()[0] == "5axiskins"
+    m = lm.SimMachine.from_machine_file(PRESETS / "linuxcnc-5axiskins.toml", "5axiskins")
+    assert (m.l1, m.l2, m.b_direction, m.c_direction) == (0.0, 250.0, -1, 1)   # 5axisgui pivot_len 250
+
+    def lim(section):
+        return float(ini[(section, "MIN_LIMIT")]), float(ini[(section, "MAX_LIMIT")])
+    for n, a in enumerate("XYZ"):
+        assert m.joints_xyz[a] == lim(f"JOINT_{n}")              # pivot - (0, 0, L) for Z
+        assert (m.axes[a].lo, m.axes[a].hi) == lim(f"AXIS_{a}")  # the tip: LinuxCNC's X Y Z
+    assert (m.axes["B"].lo, m.axes["B"].hi) == lim("AXIS_B") == lim("JOINT_3")
+    assert (m.axes["C"].lo, m.axes["C"].hi) == (-360.0, 360.0)  # the sample's +-36000 is beyond 20 turns
