@@ -101,6 +101,14 @@ def test_infeasible_segments_are_flagged(weak):
     assert float(s["wc"]) == pytest.approx(1.0, rel=1e-12)
 
 
+def test_torque_exactly_zero_is_feasible():
+    """SPEC 3: infeasible only where a torque is below zero. Powers of two make the B torque
+    exactly 0 (L = k_dl |dB| = 0.125 m, omega_B = F dB / L = 1 rad/s, M_Bmax = k_EB = 1)."""
+    L, wb, wc, E, Wf, ok = segment(0.0, 0.25, 0.0, 0.5, 0.5, 0.06, 0.4, 1.0, 5.0, 1.0, 1.0)
+    assert (L, wb, wc) == (0.125, 1.0, 0.0) and Wf == 0.0 and ok
+    assert not segment(0.0, 0.25, 0.0, 0.5, 0.5, 0.06, 0.4, 0.999, 5.0, 1.0, 1.0)[5]
+
+
 def test_zero_length_segment_is_zero(esamo):
     s = segment_terms(0.0, 0.0, 0.0, esamo.feed_si, Dynamics.of(esamo))
     for key in ("L", "t", "wb", "wc", "E", "Wf"):
