@@ -127,8 +127,8 @@ def main():
                     elif started or run["errors"]:
                         break
                     now = time.monotonic()
-                    if not started and now - t0 > 5:
-                        raise RuntimeError(f"program {n} did not start within 5 s")
+                    if not started and now - t0 > 30:     # a busy machine
+                        raise RuntimeError(f"program {n} did not start within 30 s")
                     if s.task_state != linuxcnc.STATE_ON:
                         raise RuntimeError(f"machine left STATE_ON during program {n}")
                     if now - t0 > TIMEOUT:
