@@ -5,12 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from laserpose.machine import load_machine
+from laserpose.machine import CutSettings, load_machine
 
 
 @pytest.fixture(scope="session")
 def esamo():
-    """The built-in preset: the paper's ESAMO-2545 (section 5.1)."""
+    """The built-in preset, the paper's ESAMO-2545 (section 5.1), under the paper's model: swings
+    allowed (``[cut] allow_swings``, SPEC 9). The tests of the paper's numbers and of SPEC 3-8's
+    exactness use it and the machines made from it."""
+    return load_machine("esamo-2545").with_changes(cut=CutSettings(allow_swings=True))
+
+
+@pytest.fixture(scope="session")
+def esamo_strict():
+    """The built-in preset as it is: admissible pairs and reconfigurations (SPEC 9)."""
     return load_machine("esamo-2545")
 
 

@@ -189,7 +189,7 @@ def check_outputs(cl_path, nc, axes, summary, machine, method, mode):
 def test_optimize_writes_consistent_outputs(tmp_path, demo_file, esamo, method, mode, capsys):
     nc, axes, summary = outputs(tmp_path)
     rc = main(["optimize", str(demo_file), "--method", method, "--kinetic", mode, "--nc", str(nc),
-               "--axes-csv", str(axes), "--summary-json", str(summary)])
+               "--axes-csv", str(axes), "--summary-json", str(summary), "--allow-swings"])
     assert rc == 0
     s, _ = check_outputs(demo_file, nc, axes, summary, esamo, method, mode)
     if method == "global":   # its pairs are admissible: every block within tolerance (local swings)
@@ -359,7 +359,7 @@ def test_compare_shows_local_infeasible_and_goes_on(tmp_path, capsys):
 
 def test_demo_writes_its_files(tmp_path, capsys, esamo):
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out)]) == 0
+    assert main(["demo", "--out", str(out), "--allow-swings"]) == 0
     names = sorted(os.listdir(out))
     assert names == sorted(["demo-loop.csv", "report.html"] + [f"{m}{s}" for m in ("global", "local")
                                                 for s in (".ngc", "-axes.csv", "-summary.json")])
@@ -372,6 +372,34 @@ def test_demo_writes_its_files(tmp_path, capsys, esamo):
     assert g["total_energy_j"] <= 0.75 * loc["total_energy_j"]
     printed = capsys.readouterr().out
     assert "reduction" in printed
+
+
+def test_demo_by_default_reconfigures_local_and_prints_the_papers_table(tmp_path, capsys):
+    """SPEC 9 by default: global neither swings nor reconfigures, local reconfigures once (where
+    the paper's local swings); the paper's comparison (--allow-swings) is printed too."""
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out)]) == 0
+    g = json.loads((out / "global-summary.json").read_text())
+    loc = json.loads((out / "local-summary.json").read_text())
+    assert (g["swings"], g["reconfigurations"], g["reconfigure_points"]) == (0, 0, [])
+    assert (loc["swings"], loc["reconfigurations"]) == (0, 1) and loc["allow_swings"] is False
+    (p,) = loc["reconfigure_points"]
+    a = read_axes(out / "local-axes.csv")
+    assert p["contour"] == 0 and 0 < p["index"] < len(a["index"]) - 1
+    # the row of the point holds the pose after it, its energy and time count the re-pose
+    assert abs(a["c_deg"][p["index"]] - p["c_before_deg"]) > 300.0
+    assert loc["total_energy_j"] == pytest.approx(float(np.sum(a["energy_j"])), rel=1e-12)
+    assert loc["cycle_time_s"] == pytest.approx(float(np.sum(a["segment_time_s"])), rel=1e-12)
+    text = (out / "local.ngc").read_text()
+    assert f"reconfigure at point {p['index']}" in text and "reconfigure: approach" in text
+    printed = capsys.readouterr().out
+    tables = printed.split("the paper's model (--allow-swings)")
+    assert len(tables) == 2
+    row = lambda t, name: re.search(rf"(?m)^{re.escape(name)}\s+(.*)$", t).group(1).split()  # noqa: E731
+    assert row(tables[0], "reconfigurations") == ["1", "0"] and row(tables[0], "swings (|dC| > 90 deg)") == ["0", "0"]
+    assert row(tables[1], "swings (|dC| > 90 deg)") == ["1", "0"]
+    # the paper's 31 %
+    assert row(tables[1], "total energy [J]")[2] == "31.4"
 
 
 def test_python_dash_m_end_to_end(tmp_path, demo_file, esamo):

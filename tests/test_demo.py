@@ -16,10 +16,41 @@ from laserpose.core.summary import summarize
 
 @pytest.fixture(scope="module")
 def results():
+    """Both methods on the demo under the paper's model (``allow_swings``)."""
+    from laserpose.machine import CutSettings, load_machine
+    m = load_machine("esamo-2545").with_changes(cut=CutSettings(allow_swings=True))
+    cl = demo_cl()
+    return m, cl, {k: optimize(cl, m, k) for k in ("global", "local")}
+
+
+@pytest.fixture(scope="module")
+def strict():
+    """Both methods on the demo by default: admissible pairs, reconfigurations (SPEC 9)."""
     from laserpose.machine import load_machine
     m = load_machine("esamo-2545")
     cl = demo_cl()
     return m, cl, {k: optimize(cl, m, k) for k in ("global", "local")}
+
+
+def test_by_default_global_neither_swings_nor_reconfigures_local_reconfigures_where_it_swung(results, strict):
+    m, cl, res = strict
+    g, loc = summarize(res["global"]), summarize(res["local"])
+    assert g["swings"] == 0 and g["reconfigurations"] == 0
+    # global's poses are those of the paper's model (its optimum makes no swing)
+    assert g["total_energy_j"] == pytest.approx(summarize(results[2]["global"])["total_energy_j"], rel=1e-12)
+    assert loc["swings"] == 0 and loc["reconfigurations"] == 1
+    # the paper's local swings into point s; the default one reconfigures at s - 1, at the C limit
+    paper = results[2]["local"]
+    s = int(np.flatnonzero(np.abs(paper.dc) > 90.0)[0])
+    (point,) = loc["reconfigure_points"]
+    assert point["index"] == s - 1 and point["contour"] == 0
+    assert point["c_before_deg"] == pytest.approx(paper.C[s - 1], abs=1e-9)
+    assert point["c_before_deg"] < -350.0
+    # after it, every step is small; the axes CSV row of the point holds the pose after it
+    assert np.max(np.abs(res["local"].dc)) < 10.0
+    assert abs(res["local"].C[s - 1] - point["c_before_deg"]) > 90.0
+    # the local energy counts the re-pose: more than the paper's local with its swing
+    assert loc["total_energy_j"] > summarize(paper)["total_energy_j"]
 
 
 def test_demo_loop_shape():

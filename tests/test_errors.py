@@ -172,7 +172,8 @@ def motion_and_m_lines(nc_text: str) -> list[str]:
 MACHINE_C_0_10 = toml_with(c_deg="[0.0, 10.0]")
 MACHINE_B_10_20 = toml_with(b_deg="[10.0, 20.0]")
 # M_max / k_E far below F / k_dl = 2 rad/s on both axes: any rotation is infeasible.
-MACHINE_WEAK = toml_with(torque_b_max_nm="0.1", torque_c_max_nm="0.1")
+# (the paper's model, SPEC 3-8 alone: these rows are about torque, not about swings)
+MACHINE_WEAK = toml_with(torque_b_max_nm="0.1", torque_c_max_nm="0.1") + "\n[cut]\nallow_swings = true\n"
 
 ROT = "2010,1200,100,0,0.1,0.99498743710662"   # P1's point, tool axis turned by 90 deg about Z
 
@@ -273,7 +274,39 @@ def test_local_infeasible_is_refused(capsys, tmp_path, outs):
     outs.assert_untouched()
 
 
-MACHINE_C_SLOW = toml_with(torque_c_max_nm="2.5")   # M_Cmax/k_EC = 1.39 rad/s: no 360 deg swing on a short step
+# M_Cmax/k_EC = 1.39 rad/s: no 360 deg swing on a short step (the paper's model, where local swings)
+MACHINE_C_SLOW = toml_with(torque_c_max_nm="2.5") + "\n[cut]\nallow_swings = true\n"
+
+
+def helix_csv(wind_deg: float) -> str:
+    """A helix whose tool axis (30 deg tilt) winds ``wind_deg`` from azimuth 0, 5 deg a point."""
+    rows = []
+    for q in range(int(wind_deg / 5) + 1):
+        a = math.radians(5.0 * q)
+        rows.append(f"{2000 + 200 * math.cos(a)!r},{1200 + 200 * math.sin(a)!r},{q * 0.5!r},"
+                    f"{0.5 * math.cos(a)!r},{0.5 * math.sin(a)!r},{math.sqrt(0.75)!r}")
+    return "\n".join(rows) + "\n"
+
+
+# case: `no-sequence-with-reconfigurations`
+def test_no_sequence_even_with_reconfigurations(capsys, tmp_path, outs):
+    """SPEC 9: B limits [5, 135] deg forbid the vertical re-pose, so an 800 deg winding (C range
+    720 deg) has no admissible sequence even with reconfigurations; both methods refuse it naming
+    the contour and a CL line; --allow-swings (the paper's model) runs it."""
+    cl = tmp_path / "helix.csv"
+    cl.write_text(helix_csv(800.0))
+    m = tmp_path / "machine.toml"
+    m.write_text(toml_with(b_deg="[5.0, 135.0]"))
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
+    line = int(re.search(r"helix\.csv:(\d+):", err).group(1))
+    assert_refused(code, err, where(cl, line), "global: no admissible, feasible candidate sequence in contour '0'",
+                   "even with reconfigurations", "last CL line reached")
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local", *outs.args())
+    line = int(re.search(r"helix\.csv:(\d+):", err).group(1))
+    assert_refused(code, err, where(cl, line), "local: no admissible, feasible step in contour '0'")
+    outs.assert_untouched()
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--allow-swings")
+    assert code == 0, err
 
 
 def test_local_stuck_where_global_is_not(capsys, tmp_path, outs):
@@ -655,6 +688,10 @@ MACHINE_REFUSED = [
      ["negative"]),
     ("machine-nc-park-four", PRESET_TOML + "\n[nc]\npark = [0, 0, 900, 0]\n", "nc.park", ["five numbers"]),
     ("machine-nc-park-nan", PRESET_TOML + "\n[nc]\npark = [0, 0, nan, 0, 0]\n", "nc.park", ["finite"]),
+    ("machine-cut-allow-swings-not-bool", PRESET_TOML + "\n[cut]\nallow_swings = 1\n", "cut.allow_swings",
+     ["true or false"]),
+    ("machine-cut-reconfigure-zero", PRESET_TOML + "\n[cut]\nreconfigure_mm = 0.0\n", "cut.reconfigure_mm",
+     ["positive"]),
 ]
 
 

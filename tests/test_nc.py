@@ -9,10 +9,10 @@ from rs274 import require_rs274, run_rs274, run_rs274_events
 from laserpose.core.demo import demo_cl
 from laserpose.core.model import CLData
 from laserpose.core.program import optimize
-from laserpose.machine import load_machine
+from laserpose.machine import CutSettings, load_machine
 from laserpose.nc.post import DIALECTS, NCOptions, write_program
 
-MACHINE = load_machine()
+MACHINE = load_machine().with_changes(cut=CutSettings(allow_swings=True))   # the paper's model
 
 
 def expected_moves(res):

@@ -30,9 +30,9 @@ from laserpose.core.program import build_plan, choose, optimize, result_of
 from laserpose.core.solver import global_kernel
 from laserpose.core.summary import summarize
 from laserpose.errors import InfeasibleError, InputError
-from laserpose.machine import load_machine
+from laserpose.machine import CutSettings, load_machine
 
-ESAMO = load_machine("esamo-2545")
+ESAMO = load_machine("esamo-2545").with_changes(cut=CutSettings(allow_swings=True))   # the paper's model
 MACHINES = {
     "esamo": ESAMO,
     # Kinetic energy outweighs friction: the pair state of the exact method matters.
@@ -390,7 +390,7 @@ def test_totals_are_sums_of_point_energies(prog, mname, mode, method, seed):
     plan = plan_or_reject(cl, m)
     dyn = Dynamics.of(m)
     try:
-        choice = choose(plan, m, method, mode)
+        choice, _ = choose(plan, m, method, mode)
     except InfeasibleError:
         # a random sequence stands in: totals must add up for any sequence
         choice = (np.random.default_rng(seed).random(plan.n_nodes) * plan.cands.counts).astype(np.int64)

@@ -24,7 +24,7 @@ from laserpose.core.compare import compare_rows, run_both
 from laserpose.core.demo import demo_cl, demo_loop
 from laserpose.core.model import CLData
 from laserpose.core.summary import summarize
-from laserpose.machine import load_machine
+from laserpose.machine import CutSettings, load_machine
 from laserpose.report.data import decimate, split_line, swing_points
 from laserpose.report.html import write_report
 from laserpose.report.png import PLOT_FILES, write_plots
@@ -56,7 +56,7 @@ def multi_cl(n: int = 60) -> CLData:
 
 @pytest.fixture(scope="module")
 def machine():
-    return load_machine()
+    return load_machine().with_changes(cut=CutSettings(allow_swings=True))   # the paper's model
 
 
 @pytest.fixture(scope="module")

@@ -583,7 +583,7 @@ def azimuth_path(azimuths, beta=20.0, step=30.0):
 
 
 def run_local(machine, plan):
-    return list(solve_local(plan.cands, plan.kind, plan.d2, plan.feed, Dynamics.of(machine)))
+    return list(solve_local(plan.cands, plan.kind, plan.d2, plan.feed, Dynamics.of(machine))[0])
 
 
 def test_local_flips_b_when_c_reaches_the_limit(esamo):

@@ -19,16 +19,22 @@ from laserpose.core.program import METHODS
 from laserpose.errors import InputError, VerifyError
 
 
-def _machine(spec: str):
+def _machine(spec: str, allow_swings: bool = False):
+    """The machine; ``--allow-swings`` sets ``[cut] allow_swings`` (the paper's model, SPEC 9)."""
+    from dataclasses import replace
+
     from laserpose.machine import load_machine
-    return load_machine(spec)
+    m = load_machine(spec)
+    if allow_swings and not m.cut.allow_swings:
+        m = m.with_changes(cut=replace(m.cut, allow_swings=True))
+    return m
 
 
 def _load_inputs(args):
     """The machine and the CL data of a command; the reader's warnings go to stderr."""
     from laserpose.io.apt import AptOptions
     from laserpose.io.readers import read_cl
-    machine = _with_work_offset(_machine(args.machine), args.work_offset)
+    machine = _with_work_offset(_machine(args.machine, args.allow_swings), args.work_offset)
     opts = AptOptions(units=args.units, cl_frame=args.cl_frame, arc_tol_mm=args.arc_tol)
     opts.check()
     with stage("reading CL file"):
@@ -72,6 +78,13 @@ def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
                    help="APT values under NX MSYS: kept in the MCS (default) or mapped to the absolute frame")
     p.add_argument("--arc-tol", type=float, default=0.005, metavar="MM",
                    help="largest distance of an APT arc's chords from the arc, mm (default 0.005)")
+    _swing_option(p)
+
+
+def _swing_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-swings", action="store_true",
+                   help="the paper's model: cutting segments may swing the head with the laser on, no "
+                        "reconfiguration (default: the machine file's [cut] allow_swings, else off)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -113,6 +126,7 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--machine", default="esamo-2545", metavar="NAME|PATH")
     d.add_argument("--kinetic", choices=KINETIC_MODES, default="absolute")
     _between_options(d)
+    _swing_option(d)
     _report_options(d, default_note=" (default: DIR/report.html)")
     return ap
 
@@ -180,7 +194,7 @@ def _short_summary(s: dict) -> str:
     return (f"{s['method']}: {s['points']} points, energy {s['total_energy_j']:.3f} J "
             f"(friction {s['friction_energy_j']:.3f}, kinetic {s['kinetic_energy_j']:.3f}), "
             f"cycle time {s['cycle_time_s']:.3f} s, largest step B {s['max_step_b_deg']:.3f} deg, "
-            f"C {s['max_step_c_deg']:.3f} deg, swings {s['swings']}")
+            f"C {s['max_step_c_deg']:.3f} deg, swings {s['swings']}, reconfigurations {s['reconfigurations']}")
 
 
 def _dialect_name(args, machine) -> str:
@@ -345,7 +359,7 @@ def cmd_demo(args) -> int:
     inside = [os.path.join(out, n) for n in names + ([] if args.report else ["report.html"])]
     _check_outputs(args, [("--out", p) for p in inside if os.path.isdir(out)] + [("--report", args.report)],
                    [args.machine])
-    machine = _machine(args.machine)
+    machine = _machine(args.machine, args.allow_swings)
     _between(args, machine)
     text = demo_csv_text()
     cl_path = os.path.join(out, "demo-loop.csv")
@@ -375,7 +389,17 @@ def cmd_demo(args) -> int:
             sums[k] = v
     print(f"laserpose demo: a closed loop of {cl.n} CL points on a domed part "
           f"(like Wu, Deng, Hu 2013, Fig. 4), machine {machine.name}")
+    if not machine.cut.allow_swings:
+        print("no swing with the laser on (SPEC 9): admissible pairs, reconfigurations where needed")
     print(_fmt_table(compare_rows(sums)))
+    if not machine.cut.allow_swings:
+        # the paper's comparison, its model exactly: local swings where the default one reconfigures
+        paper = _machine(args.machine, True)
+        both = run_both(cl, paper, args.kinetic)
+        print()
+        print("the paper's model (--allow-swings): swings with the laser on allowed, no reconfiguration")
+        print(_fmt_table(compare_rows({k: (summarize(v) if not isinstance(v, str) else v)
+                                       for k, v in both.items()})))
     print(f"wrote {out}/: demo-loop.csv, report.html, and for each method: METHOD.ngc, METHOD-axes.csv, "
           "METHOD-summary.json" + (f"; figures in {args.plots}/" if args.plots else ""))
     return 0

@@ -13,7 +13,7 @@ def compare_rows(summaries: dict) -> list[list[str]]:
     spec = [("total energy [J]", "total_energy_j", "{:.3f}"), ("friction energy [J]", "friction_energy_j", "{:.3f}"),
             ("kinetic energy [J]", "kinetic_energy_j", "{:.3f}"), ("cycle time [s]", "cycle_time_s", "{:.3f}"),
             ("largest |dB| [deg]", "max_step_b_deg", "{:.3f}"), ("largest |dC| [deg]", "max_step_c_deg", "{:.3f}"),
-            ("swings (|dC| > 90 deg)", "swings", "{:d}")]
+            ("swings (|dC| > 90 deg)", "swings", "{:d}"), ("reconfigurations", "reconfigurations", "{:d}")]
     for label, key, fmt in spec:
         g = glo[key]
         if isinstance(loc, str):
@@ -23,7 +23,7 @@ def compare_rows(summaries: dict) -> list[list[str]]:
         if isinstance(lv, float) and lv != 0:
             red = f"{100.0 * (lv - g) / lv:.1f} %"
         else:
-            red = "n/a" if key != "swings" else ""
+            red = "n/a" if key not in ("swings", "reconfigurations") else ""
         rows.append([label, fmt.format(lv), fmt.format(g), red])
     return rows
 
@@ -33,10 +33,10 @@ def run_both(cl, machine, mode):
     plan = build_plan(cl, machine)
     results = {"global": optimize(cl, machine, "global", mode, plan=plan)}
     try:
-        choice = choose(plan, machine, "local", mode)
-        results["local"] = result_of(cl, plan, machine, choice, "local", mode)
+        choice, pre = choose(plan, machine, "local", mode)
+        results["local"] = result_of(cl, plan, machine, choice, "local", mode, pre)
     except InfeasibleError as exc:
-        err = node_error(cl, plan, exc)
+        err = node_error(cl, plan, exc, not machine.cut.allow_swings)
         results["local"] = f"infeasible at line {err.line}"
     return results
 

@@ -463,10 +463,20 @@ def linearise_result(res, output: str = "joint", tip_tol_mm: float = 0.01, axis_
         q[:, j, 2] = z[idx]
         q[:, j, 3] = np.radians(res.B[idx])
         q[:, j, 4] = np.radians(res.C[idx])
+    ts = res.time[seg]
+    rc = res.reconf
+    if len(rc):
+        # a segment into a reconfiguration point ends in the pose before it, in its own time (SPEC 9)
+        k = np.searchsorted(seg, rc.point)
+        if output != "tcp":
+            q[k, 1, 0], q[k, 1, 1], q[k, 1, 2] = rc.X, rc.Y, rc.Z
+        q[k, 1, 3], q[k, 1, 4] = rc.b, rc.c
+        ts = ts.copy()
+        ts[k] -= rc.time
     c = np.ascontiguousarray
     nblk, status, dev, first, rows = linearise(
         c(cl.xyz[prev]), c(cl.xyz[seg]), c(cl.axis[prev]), c(cl.axis[seg]), c(q[:, 0]), c(q[:, 1]),
-        c(res.time[seg]), float(m.l1_mm), float(m.l2_mm), output == "tcp", float(tip_tol_mm),
+        c(ts), float(m.l1_mm), float(m.l2_mm), output == "tcp", float(tip_tol_mm),
         math.radians(axis_tol_deg), math.radians(m.singular_tol_deg), float(m.k_dl_mm_per_rad), bool(measure))
     dev[:, 1] = np.degrees(dev[:, 1])
     dev[:, 3] = np.degrees(dev[:, 3])

@@ -14,9 +14,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, evaluate
+from laserpose.core.admissible import admissible_kernel
+from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, KINETIC_MODES
 from laserpose.core.kinematics import Candidates, inverse
 from laserpose.core.model import CLData
+from laserpose.core.reconfigure import Reconfigurations, evaluate_with, reconfigurations, repose_table, solve_lex
 from laserpose.core.solver import solve_global, solve_local
 from laserpose.errors import InfeasibleError, InputError, PointError
 
@@ -40,6 +42,8 @@ class Plan:
         Arriving segment: CUT/RAPID, squared tip-path length (m^2), feed (m/s),
         retract and approach time (s).
     cands : Candidates
+    xyz, axis : ndarray, shape (n_nodes, 3)
+        CL point (mm) and unit tool axis of every node.
     """
 
     node_of_point: np.ndarray
@@ -49,6 +53,8 @@ class Plan:
     feed: np.ndarray
     extra_time: np.ndarray
     cands: Candidates
+    xyz: np.ndarray
+    axis: np.ndarray
 
     @property
     def n_nodes(self) -> int:
@@ -161,7 +167,8 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
             msg += (" (travel in the part frame: the machine's limits minus the work offset "
                     f"({', '.join(f'{v:g}' for v in machine.work_offset_mm)}) mm)")
         raise _line_error(cl, int(first_point[exc.index]), msg) from None
-    return Plan(node_of_point, first_point, kind, d2, feed, extra, cands)
+    return Plan(node_of_point, first_point, kind, d2, feed, extra, cands, np.ascontiguousarray(xyz, dtype=float),
+                np.ascontiguousarray(axis, dtype=float))
 
 
 @dataclass
@@ -196,10 +203,12 @@ class Result:
     db: np.ndarray
     dc: np.ndarray
     evaluation: Evaluation
+    reconf: Reconfigurations
 
 
-def node_error(cl: CLData, plan: Plan, exc: InfeasibleError) -> InputError:
-    """An InputError naming the contour and the last CL line reached."""
+def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = False) -> InputError:
+    """An InputError naming the contour and the last CL line reached (``admissible``: the
+    methods used admissible pairs and reconfigurations, SPEC 9)."""
     node = exc.index
     p = int(plan.first_point[node])
     reached = int(plan.first_point[node - 1]) if node > 0 else p
@@ -207,7 +216,18 @@ def node_error(cl: CLData, plan: Plan, exc: InfeasibleError) -> InputError:
     where = f"contour {cl.labels[k]!r}" if k >= 0 else "a rapid move"
     if plan.kind[node] == RAPID and k >= 0:
         where = f"the rapid move into contour {cl.labels[k]!r}"
-    if exc.method == "local":
+    if admissible and plan.kind[node] == CUT:
+        why = ("is a swing with the laser on (not admissible by SPEC 9: the tracked pose misses it, or it "
+               "leaves the B, C or X/Y/Z limits between the points) or needs a torque M_max - k_E*|w| "
+               "below zero")
+        if exc.method == "local":
+            what = (f"local: no admissible, feasible step in {where}, even with a reconfiguration at the "
+                    f"point before: every step into this point {why}")
+        else:
+            what = (f"global: no admissible, feasible candidate sequence in {where}, even with "
+                    f"reconfigurations: every pose sequence has a segment that {why}")
+        what += " (--allow-swings is the paper's model)"
+    elif exc.method == "local":
         what = (f"local: no feasible step in {where}: from the pose the baseline chose at the last line "
                 f"reached, every candidate of this point needs a segment whose torque M_max - k_E*|w| is "
                 f"below zero (the global method may still find a sequence)")
@@ -218,22 +238,89 @@ def node_error(cl: CLData, plan: Plan, exc: InfeasibleError) -> InputError:
                       path=cl.path, line=int(cl.lines[p]))
 
 
-def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "absolute") -> np.ndarray:
-    """Chosen candidate index per node by ``method`` (raises InfeasibleError)."""
+def _limits(machine: Machine):
+    """X, Y, Z travel (mm, 6 values) and B, C limits (rad) as the kernels take them."""
+    x_lim, y_lim, z_lim = machine.part_limits     # travel in the part frame (SPEC 10)
+    lim = np.array([*x_lim, *y_lim, *z_lim], dtype=float)
+    return (lim, np.radians(np.array(machine.model_b_deg, dtype=float)),
+            np.radians(np.array(machine.model_c_deg, dtype=float)))
+
+
+def admissible_pairs(plan: Plan, machine: Machine):
+    """``(adm, aoff)``: the admissible cutting pairs of the plan (SPEC 9), as the solvers take them."""
+    lim, blim, clim = _limits(machine)
+    adm, aoff, _ = admissible_kernel(plan.cands.offsets, plan.cands.b, plan.cands.c, plan.kind.astype(np.int8),
+                                     plan.xyz, plan.axis, np.radians(machine.singular_tol_deg), machine.l1_mm,
+                                     machine.l2_mm, lim, blim, clim)
+    return adm, aoff
+
+
+def interior_nodes(plan: Plan) -> np.ndarray:
+    """Nodes inside a contour (arrived at and left by a cutting segment): where the head may
+    reconfigure (SPEC 9)."""
+    inner = np.zeros(plan.n_nodes, dtype=bool)
+    inner[:-1] = (plan.kind[:-1] == CUT) & (plan.kind[1:] == CUT)
+    return inner
+
+
+def _repose_table(plan: Plan, machine: Machine, mode: str):
+    lim, blim, _ = _limits(machine)
+    return repose_table(plan.cands.offsets, plan.cands.b, plan.cands.c, plan.xyz, plan.axis, interior_nodes(plan),
+                        machine.reconfigure_mm, machine.l1_mm, machine.l2_mm, lim, blim, machine.rapid_si,
+                        Dynamics.of(machine).vector(), KINETIC_MODES.index(mode))
+
+
+def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "absolute"):
+    """Chosen candidates by ``method`` (raises InfeasibleError).
+
+    Unless ``machine.cut.allow_swings`` (the paper's model), cutting segments take admissible
+    pairs only and the head may reconfigure (SPEC 9): ``global`` first solves without a
+    reconfiguration (0 is the fewest), and only where that fails minimises (count, W_total).
+
+    Returns
+    -------
+    choice : ndarray of int64
+        Candidate index per node (after a reconfiguration there).
+    pre : ndarray of int64 or None
+        Candidate before a reconfiguration (-1 where none); None when there is none.
+    """
     dyn = Dynamics.of(machine)
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}")
+    if machine.cut.allow_swings:
+        if method == "global":
+            return solve_global(plan.cands, plan.kind, plan.d2, plan.feed, dyn, mode)[0], None
+        return solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn)[0], None
+    adm, aoff = admissible_pairs(plan, machine)
     if method == "global":
-        return solve_global(plan.cands, plan.kind, plan.d2, plan.feed, dyn, mode)[0]
-    if method == "local":
-        return solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn)
-    raise ValueError(f"unknown method {method!r}")
+        try:
+            return solve_global(plan.cands, plan.kind, plan.d2, plan.feed, dyn, mode, adm, aoff)[0], None
+        except InfeasibleError:
+            pass
+        roff, rw = _repose_table(plan, machine, mode)
+        choice, pre, _, _ = solve_lex(plan.cands, plan.kind, plan.d2, plan.feed, dyn, mode, adm, aoff, roff, rw)
+    else:
+        # local's re-poses are chosen by |C| alone; the table only says which are possible
+        roff, rw = _repose_table(plan, machine, "absolute")
+        choice, pre = solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn, adm, aoff, roff, rw)
+    return choice, (pre if (pre >= 0).any() else None)
 
 
 def result_of(cl: CLData, plan: Plan, machine: Machine, choice: np.ndarray, method: str,
-              mode: str) -> Result:
-    """Expand a node choice to per-point poses and energies."""
+              mode: str, pre: np.ndarray | None = None) -> Result:
+    """Expand a node choice (and the candidates before reconfigurations, ``pre``, see
+    :func:`choose`) to per-point poses and energies."""
     idx = plan.cands.offsets[:-1] + choice
     cb, cc = plan.cands.b[idx], plan.cands.c[idx]
-    ev = evaluate(plan.kind, plan.d2, plan.feed, plan.extra_time, cb, cc, Dynamics.of(machine), mode)
+    dyn = Dynamics.of(machine)
+    if pre is None:
+        rc = Reconfigurations.none()
+    else:
+        lim, blim, _ = _limits(machine)
+        rc = reconfigurations(plan.cands, plan.first_point, plan.xyz, plan.axis, pre, choice,
+                              machine.reconfigure_mm, machine.l1_mm, machine.l2_mm, lim, blim, machine.rapid_si,
+                              dyn, mode)
+    ev = evaluate_with(plan.kind, plan.d2, plan.feed, plan.extra_time, cb, cc, dyn, mode, rc)
     nop = plan.node_of_point
     repeat = np.ones(cl.n, dtype=bool)
     repeat[plan.first_point] = False
@@ -258,7 +345,7 @@ def result_of(cl: CLData, plan: Plan, machine: Machine, choice: np.ndarray, meth
         time=per_point(ev.time), rapid=(ev.rapid[nop] & ~repeat) if any_repeat else ev.rapid,
         repeat=repeat,
         rapid_energy=per_point(ev.rapid_energy), wb=per_point(ev.wb), wc=per_point(ev.wc),
-        db=per_point(np.degrees(ev.db)), dc=per_point(np.degrees(ev.dc)), evaluation=ev)
+        db=per_point(np.degrees(ev.db)), dc=per_point(np.degrees(ev.dc)), evaluation=ev, reconf=rc)
 
 
 def optimize(cl: CLData, machine: Machine, method: str = "global", mode: str = "absolute",
@@ -273,7 +360,7 @@ def optimize(cl: CLData, machine: Machine, method: str = "global", mode: str = "
     if plan is None:
         plan = build_plan(cl, machine)
     try:
-        choice = choose(plan, machine, method, mode)
+        choice, pre = choose(plan, machine, method, mode)
     except InfeasibleError as exc:
-        raise node_error(cl, plan, exc) from None
-    return result_of(cl, plan, machine, choice, method, mode)
+        raise node_error(cl, plan, exc, not machine.cut.allow_swings) from None
+    return result_of(cl, plan, machine, choice, method, mode, pre)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from laserpose.core.admissible import pair_layout
 from laserpose.core.energy import Dynamics, kappa, mode_code, segment
 from laserpose.core.kinematics import Candidates
 from laserpose.errors import InfeasibleError
@@ -70,7 +71,7 @@ def _take(v, best, thr, arg, a):
 # the same bits and the same choices.
 
 @njit(cache=True, inline="always")
-def _table4(op, oc, cb, cc, d2i, feedi, kdl, jb, jc, mb, mc, keb, kec, DB, DC, E2, EX2, W):
+def _table4(op, oc, cb, cc, d2i, feedi, kdl, jb, jc, mb, mc, keb, kec, DB, DC, E2, EX2, W, adm, ao):
     """E and Wf of the 4 x 4 segments into a node.
 
     Parameters
@@ -82,9 +83,11 @@ def _table4(op, oc, cb, cc, d2i, feedi, kdl, jb, jc, mb, mc, keb, kec, DB, DC, E
     DB, DC : float64[16]
         Scratch: the angle steps, so that the segments are one loop over contiguous arrays.
     E2, EX2, W : float64[16], float64[64], float64[16]
-        Out: E by ``q = b * 4 + c``, E expanded, and Wf, inf where infeasible. An inf Wf makes
-        every sum through the segment inf, so the minimum needs no feasibility branch and
-        still gets the D (inf) and pointer (-1) the general path gives such a segment.
+        Out: E by ``q = b * 4 + c``, E expanded, and Wf, inf where infeasible or not admissible.
+        An inf Wf makes every sum through the segment inf, so the minimum needs no feasibility
+        branch and still gets the D (inf) and pointer (-1) the general path gives such a segment.
+    adm, ao : bool[:], int
+        Admissibility of the pairs (SPEC 9), pair q at ``ao + q``.
     """
     for b in range(4):
         ub = np.uint64(op + b)
@@ -99,7 +102,7 @@ def _table4(op, oc, cb, cc, d2i, feedi, kdl, jb, jc, mb, mc, keb, kec, DB, DC, E
         q = np.uint64(uq)
         _, _, _, e, wf, ok = segment(d2i, DB[q], DC[q], feedi, kdl, jb, jc, mb, mc, keb, kec)
         E2[q] = e
-        W[q] = wf if ok else np.inf
+        W[q] = wf if ok and adm[np.uint64(ao) + q] else np.inf
         for k in range(4):
             EX2[q * np.uint64(4) + np.uint64(k)] = e
 
@@ -161,7 +164,7 @@ def _expand(D, DX):
 
 
 @njit(cache=True, inline="always")
-def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
+def _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, mode):
     """Body of :func:`global_kernel`, inlined into one kernel per kinetic mode (literal ``mode``)."""
     n = offsets.shape[0] - 1
     kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
@@ -206,7 +209,8 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
         if kind[i] == 0:
             ka = K[i - 2] if pair else 1
             if kp == 4 and kc == 4 and (ka == 4 or not pair):
-                _table4(op, oc, cb, cc, d2[i], feed[i], kdl, jb, jc, mb, mc, keb, kec, DB, DC, E2, EX2, W)
+                _table4(op, oc, cb, cc, d2[i], feed[i], kdl, jb, jc, mb, mc, keb, kec, DB, DC, E2, EX2, W,
+                        adm, aoff[i])
                 if pair:
                     if not expanded:
                         _expand(D, DX)
@@ -234,7 +238,7 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
                                          kdl, jb, jc, mb, mc, keb, kec)
                         q = np.uint64(b * kc + c)
                         E2[q] = e
-                        if not ok:
+                        if not (ok and adm[np.uint64(aoff[i]) + q]):
                             D2[q] = inf
                             ptr[base + q] = -1
                             continue
@@ -339,24 +343,32 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, mode):
 # One compiled kernel per kinetic mode: with ``mode`` a literal, kappa has no branch left in
 # the inner loops. error_model="numpy": see energy.segment.
 @njit(cache=True, error_model="numpy")
-def _global_absolute(offsets, cb, cc, kind, d2, feed, dyn):
-    return _global(offsets, cb, cc, kind, d2, feed, dyn, 0)
+def _global_absolute(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff):
+    return _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, 0)
 
 
 @njit(cache=True, error_model="numpy")
-def _global_positive(offsets, cb, cc, kind, d2, feed, dyn):
-    return _global(offsets, cb, cc, kind, d2, feed, dyn, 1)
+def _global_positive(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff):
+    return _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, 1)
 
 
 @njit(cache=True, error_model="numpy")
-def _global_signed(offsets, cb, cc, kind, d2, feed, dyn):
-    return _global(offsets, cb, cc, kind, d2, feed, dyn, 2)
+def _global_signed(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff):
+    return _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, 2)
 
 
 _GLOBAL_KERNELS = (_global_absolute, _global_positive, _global_signed)
 
 
-def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode):
+@njit(cache=True)
+def all_admissible(offsets, kind):
+    """The mask of :func:`global_kernel` with every cutting pair admissible (the paper's model,
+    SPEC 3-8 alone): ``(adm, aoff)``."""
+    aoff, tot = pair_layout(offsets, kind)
+    return np.ones(tot + 1, np.bool_), aoff
+
+
+def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode, adm=None, aoff=None):
     """Exact minimum of W_total over all candidate sequences.
 
     A plain function choosing the kernel of ``mode``, so that a run compiles only the kernel
@@ -376,6 +388,10 @@ def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode):
         k_dl, J_B, J_Cz, M_Bmax, M_Cmax, k_EB, k_EC (SI).
     mode : int
         0 absolute, 1 positive, 2 signed.
+    adm : bool[:], optional
+        Admissibility of the cutting pairs (SPEC 9): the pair (candidate b of node i-1, c of
+        node i) of a CUT node i at ``aoff[i] + b * K[i] + c``. None: all (the paper's model).
+    aoff : int64[n], optional
 
     Returns
     -------
@@ -384,22 +400,55 @@ def global_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode):
     total : float
         W_total of that sequence, J.
     fail : int
-        -1, or the first node that no feasible sequence reaches.
+        -1, or the first node that no feasible (and admissible) sequence reaches.
     """
-    return _GLOBAL_KERNELS[mode](offsets, cb, cc, kind, d2, feed, dyn)
+    if adm is None:
+        adm, aoff = all_admissible(offsets, kind)
+    return _GLOBAL_KERNELS[mode](offsets, cb, cc, kind, d2, feed, dyn, adm, aoff)
+
+
+@njit(cache=True, inline="always")
+def _local_step(i, prev, offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff):
+    """SPEC 4's step rule into node i from candidate ``prev`` (a flat index): the feasible (and on a
+    cutting segment admissible) candidate with the least |dB| + |dC| in degrees, earlier on ties.
+    Returns the candidate index within node i, or -1."""
+    kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
+    best = np.inf
+    arg = -1
+    o = offsets[i]
+    kc = offsets[i + 1] - o
+    p0 = prev - offsets[i - 1]
+    for c in range(kc):
+        if kind[i] == 0 and not adm[aoff[i] + p0 * kc + c]:
+            continue
+        _, _, _, e, wf, ok = segment(d2[i], cb[o + c] - cb[prev], cc[o + c] - cc[prev], feed[i], kdl, jb, jc, mb, mc, keb, kec)
+        if not ok:
+            continue
+        v = abs(bdeg[o + c] - bdeg[prev]) + abs(cdeg[o + c] - cdeg[prev])
+        if v < best:
+            best = v
+            arg = c
+    return arg
 
 
 @njit(cache=True, error_model="numpy")
-def local_kernel(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn):
-    """The baseline (SPEC 4): start rule, then least |dB| + |dC| (degrees) per step.
+def local_kernel_rc(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff, roff, rw, rule):
+    """The baseline with admissible pairs and SPEC 9's reconfiguration rule.
 
-    Arguments as :func:`global_kernel`, plus ``bdeg``, ``cdeg``: the candidate
-    angles in degrees. Returns ``(choice, fail)``; ``fail`` is -1 or the first
-    node with no feasible candidate.
+    SPEC 4's start and step rules, a cutting step taking only admissible, feasible candidates.
+    Where none is left at node i: if node i-1 is interior to its contour (``roff[i-1] >= 0``), the
+    head reconfigures there to the candidate (other than the current one, with a possible re-pose)
+    of least |C| from which node i has one; if node i-1 starts its contour, that start pose is
+    chosen again instead: the one of least |C| (reached by a feasible rapid move, unless it is
+    node 0) from which node i has one. Ties: canonical order. ``rule`` False: neither (SPEC 4).
+
+    Returns ``(choice, pre, fail)`` as :func:`laserpose.core.reconfigure.lex_kernel`; ``fail`` is
+    -1 or the first node that has no candidate even so.
     """
     n = offsets.shape[0] - 1
     kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
     choice = np.zeros(n, np.int64)
+    pre = np.full(n, -1, np.int64)
     o0 = offsets[0]
     any_pos = False
     for c in range(o0, offsets[1]):
@@ -417,25 +466,68 @@ def local_kernel(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn):
     choice[0] = arg
     prev = o0 + arg
     for i in range(1, n):
-        best = np.inf
-        arg = -1
-        for c in range(offsets[i], offsets[i + 1]):
-            _, _, _, e, wf, ok = segment(d2[i], cb[c] - cb[prev], cc[c] - cc[prev], feed[i],
-                             kdl, jb, jc, mb, mc, keb, kec)
-            if not ok:
-                continue
-            v = abs(bdeg[c] - bdeg[prev]) + abs(cdeg[c] - cdeg[prev])
-            if v < best:
-                best = v
-                arg = c - offsets[i]
+        arg = _local_step(i, prev, offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff)
+        if arg < 0 and kind[i] == 0 and rule:
+            j = i - 1
+            oj = offsets[j]
+            kj = offsets[i] - oj
+            cur = prev - oj
+            best = np.inf
+            alt = -1
+            if kind[j] == 0:
+                # reconfigure at node j (interior: its arriving and leaving segments cut)
+                if roff[j] >= 0:
+                    for p in range(kj):
+                        if p == cur or rw[roff[j] + cur * kj + p] == np.inf:
+                            continue
+                        if abs(cdeg[oj + p]) < best and _local_step(
+                                i, oj + p, offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff) >= 0:
+                            best = abs(cdeg[oj + p])
+                            alt = p
+                    if alt >= 0:
+                        pre[j] = cur
+            else:
+                # node j starts its contour: choose its start pose again
+                for p in range(kj):
+                    if abs(cdeg[oj + p]) >= best:
+                        continue
+                    if j > 0:
+                        q = offsets[j - 1] + choice[j - 1]
+                        _, _, _, e, wf, ok = segment(d2[j], cb[oj + p] - cb[q], cc[oj + p] - cc[q], feed[j],
+                                         kdl, jb, jc, mb, mc, keb, kec)
+                        if not ok:
+                            continue
+                    if _local_step(i, oj + p, offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff) >= 0:
+                        best = abs(cdeg[oj + p])
+                        alt = p
+            if alt >= 0:
+                choice[j] = alt
+                prev = oj + alt
+                arg = _local_step(i, prev, offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff)
         if arg < 0:
-            return choice, i
+            return choice, pre, i
         choice[i] = arg
         prev = offsets[i] + arg
-    return choice, -1
+    return choice, pre, -1
 
 
-def solve_global(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str = "absolute"):
+@njit(cache=True, error_model="numpy")
+def local_kernel(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn):
+    """The baseline (SPEC 4): start rule, then least |dB| + |dC| (degrees) per step.
+
+    Arguments as :func:`global_kernel`, plus ``bdeg``, ``cdeg``: the candidate
+    angles in degrees. Returns ``(choice, fail)``; ``fail`` is -1 or the first
+    node with no feasible candidate. Every pair admissible, no reconfiguration
+    (the paper's model): :func:`local_kernel_rc` with those inputs.
+    """
+    adm, aoff = all_admissible(offsets, kind)
+    roff = np.full(offsets.shape[0] - 1, -1, np.int64)
+    choice, pre, fail = local_kernel_rc(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff, roff,
+                                        np.empty(0), False)
+    return choice, fail
+
+
+def solve_global(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str = "absolute", adm=None, aoff=None):
     """Exact minimum-energy candidate sequence (SPEC 4 ``global``, eq 22).
 
     Parameters
@@ -448,6 +540,8 @@ def solve_global(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str = "
     dyn : Dynamics
     mode : str
         Kinetic mode.
+    adm, aoff : ndarray, optional
+        Admissible cutting pairs (:func:`global_kernel`); None: all (the paper's model).
 
     Returns
     -------
@@ -459,27 +553,36 @@ def solve_global(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str = "
     Raises
     ------
     InfeasibleError
-        When every sequence needs an infeasible segment.
+        When every sequence needs an infeasible (or inadmissible) segment.
     """
     if int(np.max(np.diff(cands.offsets), initial=0)) > np.iinfo(np.int16).max:
         raise ValueError("too many candidates per point")
-    choice, total, fail = global_kernel(cands.offsets, cands.b, cands.c, np.ascontiguousarray(kind, np.int8),
-                                        np.ascontiguousarray(d2, float), np.ascontiguousarray(feed, float),
-                                        dyn.vector(), mode_code(mode))
+    kind = np.ascontiguousarray(kind, np.int8)
+    choice, total, fail = global_kernel(cands.offsets, cands.b, cands.c, kind, np.ascontiguousarray(d2, float),
+                                        np.ascontiguousarray(feed, float), dyn.vector(), mode_code(mode), adm, aoff)
     if fail >= 0:
         raise InfeasibleError(fail, "global")
     return choice, float(total)
 
 
-def solve_local(cands: Candidates, kind, d2, feed, dyn: Dynamics):
-    """The baseline sequence (SPEC 4 ``local``); same arguments as :func:`solve_global`.
+def solve_local(cands: Candidates, kind, d2, feed, dyn: Dynamics, adm=None, aoff=None, roff=None, rw=None):
+    """The baseline sequence (SPEC 4 ``local``, SPEC 9's rule with ``adm``); arguments as
+    :func:`solve_global`, plus ``roff``, ``rw`` (the re-pose table of
+    :func:`laserpose.core.reconfigure.repose_table`; None: no reconfiguration).
 
-    Returns the chosen candidate index within each node; raises
-    :class:`InfeasibleError` at the first node with no feasible step.
+    Returns ``(choice, pre)``: the chosen candidate index within each node, and the one before
+    a reconfiguration there (-1: none); raises :class:`InfeasibleError` at the first node with
+    no feasible (admissible) step.
     """
-    choice, fail = local_kernel(cands.offsets, cands.b, cands.c, np.degrees(cands.b), np.degrees(cands.c),
-                                np.ascontiguousarray(kind, np.int8), np.ascontiguousarray(d2, float),
-                                np.ascontiguousarray(feed, float), dyn.vector())
+    kind = np.ascontiguousarray(kind, np.int8)
+    rule = roff is not None
+    if adm is None:
+        adm, aoff = all_admissible(cands.offsets, kind)
+    if roff is None:
+        roff, rw = np.full(len(kind), -1, np.int64), np.empty(0)
+    choice, pre, fail = local_kernel_rc(cands.offsets, cands.b, cands.c, np.degrees(cands.b), np.degrees(cands.c),
+                                        kind, np.ascontiguousarray(d2, float), np.ascontiguousarray(feed, float),
+                                        dyn.vector(), adm, aoff, roff, rw, rule)
     if fail >= 0:
         raise InfeasibleError(fail, "local")
-    return choice
+    return choice, pre

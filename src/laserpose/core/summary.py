@@ -50,10 +50,19 @@ def _per_contour(res: Result, cut: np.ndarray) -> list[dict]:
     swings = np.bincount(idx, weights=(c_cut & (np.abs(res.dc[inside]) > SWING_DEG)).astype(float),
                          minlength=k)
     max_b, max_c = peak(res.db), peak(res.dc)
+    reconf = np.bincount(cl.contour[res.reconf.point], minlength=k)
     return [{"index": q, "label": label, "points": int(points[q]), "total_energy_j": float(energy[q]),
              "cycle_time_s": float(time[q]), "max_step_b_deg": float(max_b[q]),
-             "max_step_c_deg": float(max_c[q]), "swings": int(swings[q])}
+             "max_step_c_deg": float(max_c[q]), "swings": int(swings[q]), "reconfigurations": int(reconf[q])}
             for q, label in enumerate(cl.labels)]
+
+
+def reconfigure_points(res: Result) -> list[dict]:
+    """SPEC 9's ``reconfigure_points``: contour, axes-CSV index and the pose before, per
+    reconfiguration."""
+    rc = res.reconf
+    return [{"contour": int(res.cl.contour[p]), "index": int(p), "b_before_deg": float(b), "c_before_deg": float(c)}
+            for p, b, c in zip(rc.point, rc.B, rc.C)]
 
 
 def summarize(res: Result) -> dict:
@@ -66,7 +75,8 @@ def summarize(res: Result) -> dict:
     cut = cutting_mask(res)
     rapid_e = float(res.rapid_energy.sum())
     contours = _per_contour(res, cut)
-    dwell = res.machine.nc.pierce_dwell_s * len(cl.labels)
+    # the laser goes on at every contour start and after every reconfiguration
+    dwell = res.machine.nc.pierce_dwell_s * (len(cl.labels) + len(res.reconf))
     out = {
         "laserpose_version": __version__,
         "method": res.method,
@@ -78,6 +88,9 @@ def summarize(res: Result) -> dict:
         "kinetic_energy_j": float(res.kinetic.sum()),
         "cycle_time_s": float(res.time.sum()),
         **_steps(res, cut),
+        "allow_swings": bool(res.machine.cut.allow_swings),
+        "reconfigurations": len(res.reconf),
+        "reconfigure_points": reconfigure_points(res),
         "kinetic_mode": res.mode,
         "normalized_axes": int(cl.normalized_axes),
         "singular_points": int(res.plan.cands.singular[res.plan.node_of_point].sum()),

@@ -190,7 +190,18 @@ def track(a0, a1, b0, c0, singular_tol, c_end, ku, kb, kc):
 
 @njit(cache=True, inline="always")
 def _closed_form(a0, a1, theta, b0, c0, singular_tol):
-    """End pose of a track whose arc keeps away from the pole: ``(ok, B1, C1)``.
+    """End pose of a track whose arc keeps away from the pole: ``(ok, B1, C1)``
+    (:func:`closed_arc`, then :func:`closed_end`)."""
+    ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
+    if not ok:
+        return False, 0.0, 0.0
+    b1, c1 = closed_end(a1, b0, c0, d, beta1)
+    return True, b1, c1
+
+
+@njit(cache=True, inline="always")
+def closed_arc(a0, a1, theta, singular_tol):
+    """Whether the tracks of a segment have a closed form, and its shared terms: ``(ok, d, beta1)``.
 
     Along a great-circle arc shorter than half a turn the azimuth moves monotonically by less than
     half a turn, so by the principal value of its change. A step of angular length l at least
@@ -198,7 +209,8 @@ def _closed_form(a0, a1, theta, b0, c0, singular_tol):
     nearest pose of a step that C does not halve is always on the same branch (same B sign, C
     continuous): the end pose is that branch's. ok is False where the arc comes within
     ``max(2 singular_tol, theta / 2048)`` of the pole (1/64 of the arc over 32) or the azimuth change
-    is within 1e-6 rad of half a turn: the caller steps then.
+    is within 1e-6 rad of half a turn: the caller steps then. ``d`` is the azimuth change (rad),
+    ``beta1`` the polar angle of a1; both serve the tracks of either B sign (:func:`closed_end`).
     """
     r0 = math.hypot(a0[0], a0[1])          # sines of the end polar angles
     r1 = math.hypot(a1[0], a1[1])
@@ -219,7 +231,12 @@ def _closed_form(a0, a1, theta, b0, c0, singular_tol):
     d = math.atan2(a0[0] * a1[1] - a0[1] * a1[0], a0[0] * a1[0] + a0[1] * a1[1])
     if abs(d) > math.pi - 1e-6:
         return False, 0.0, 0.0
-    beta1 = math.atan2(r1, a1[2])
+    return True, d, math.atan2(r1, a1[2])
+
+
+@njit(cache=True, inline="always")
+def closed_end(a1, b0, c0, d, beta1):
+    """End pose (B1, C1) of the closed-form track from (b0, c0) (see :func:`closed_arc`)."""
     if b0 > 0.0:
         b1 = beta1
         c01 = math.atan2(a1[1], a1[0])
@@ -227,7 +244,7 @@ def _closed_form(a0, a1, theta, b0, c0, singular_tol):
         b1 = -beta1
         c01 = math.atan2(-a1[1], -a1[0])
     m = math.floor((c0 + d - c01) / TWO_PI + 0.5)
-    return True, b1, c01 + TWO_PI * m
+    return b1, c01 + TWO_PI * m
 
 
 @njit(cache=True)

@@ -3,6 +3,7 @@ section 5 (:mod:`.schema`) and the built-in presets (``presets/*.toml``)."""
 
 from laserpose.machine.schema import (
                                       DIALECTS,
+                                      CutSettings,
                                       PRESETS,
                                       Machine,
                                       NCSettings,
@@ -11,4 +12,4 @@ from laserpose.machine.schema import (
                                       parse_machine_text,
 )
 
-__all__ = ["DIALECTS", "PRESETS", "Machine", "NCSettings", "load_machine", "parse_machine", "parse_machine_text"]
+__all__ = ["CutSettings", "DIALECTS", "PRESETS", "Machine", "NCSettings", "load_machine", "parse_machine", "parse_machine_text"]

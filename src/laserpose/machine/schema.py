@@ -44,10 +44,13 @@ class NCSettings:
 
 @dataclass(frozen=True)
 class CutSettings:
-    """The optional ``[cut]`` table (SPEC 9): tolerances of the blocks between the CL points."""
+    """The optional ``[cut]`` table (SPEC 9): tolerances of the blocks between the CL points, the
+    paper's model (swings allowed) and the retract of a reconfiguration."""
 
     tip_tol_mm: float = 0.01
     axis_tol_deg: float = 0.05
+    allow_swings: bool = False            # the paper's model: no admissibility, no reconfiguration
+    reconfigure_mm: float | None = None   # retract of a reconfiguration; None: [nc] clearance_mm
 
 
 def _model_range(lim, direction):
@@ -106,6 +109,14 @@ class Machine:
     def model_c_deg(self) -> tuple[float, float]:
         """C limits as model angles."""
         return _model_range(self.c_deg, self.c_direction)
+
+    @property
+    def reconfigure_mm(self) -> float:
+        """Retract of a reconfiguration (SPEC 9): ``[cut] reconfigure_mm``, default
+        ``[nc] clearance_mm`` (default 10 mm)."""
+        if self.cut.reconfigure_mm is not None:
+            return self.cut.reconfigure_mm
+        return self.nc.clearance_mm if self.nc.clearance_mm > 0 else 10.0
 
     @property
     def feed_si(self) -> float:
@@ -202,12 +213,14 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool]]] = {
     "cut": {
         "tip_tol_mm": ("num", ">0", False),
         "axis_tol_deg": ("num", ">0", False),
+        "allow_swings": ("bool", "", False),
+        "reconfigure_mm": ("num", ">0", False),
     },
     "work": {
         "offset_mm": ("vec3", "", False),    # where the part frame sits in machine coordinates (SPEC 10)
     },
 }
-_OPTIONAL_TABLES = {"nc"}
+_OPTIONAL_TABLES = {"nc", "cut"}
 
 #: Largest magnitude of any number in a machine file, in the key's unit (as for CL coordinates):
 #: beyond it squares and sums in the model overflow, and no machine has such a value.
@@ -236,6 +249,7 @@ UPPER_BOUNDS = {
     "nc.tool": (99999, "a tool number of more than 5 digits"),
     "cut.tip_tol_mm": (1.0, "a tip more than 1 mm off the cut is no cut"),
     "cut.axis_tol_deg": (1.0, "a beam more than 1 degree off its axis"),
+    "cut.reconfigure_mm": (1e4, "a retract of more than 10 m"),
 }
 #: One M code: the laser is switched by it alone (``M3``, ``M03``, ``m7``).
 _M_CODE = re.compile(r"[Mm]\d+")
@@ -249,6 +263,10 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
     def bad(msg):
         raise InputError(msg, path=path, key=key)
 
+    if kind == "bool":
+        if not isinstance(v, bool):
+            bad(f"must be true or false, got {type(v).__name__}")
+        return v
     if kind == "str":
         if not isinstance(v, str):
             bad(f"must be a string, got {type(v).__name__}")
@@ -402,7 +420,8 @@ def parse_machine(data: dict, path: str) -> Machine:
         retract_mm=g("nc.retract_mm", 0.0), output=g("nc.output", "joint"), tool=g("nc.tool", 1),
         tcp_on=g("nc.tcp_on"), tcp_off=g("nc.tcp_off"), clearance_mm=g("nc.clearance_mm", 10.0),
         park=g("nc.park"))
-    cut = CutSettings(tip_tol_mm=g("cut.tip_tol_mm", 0.01), axis_tol_deg=g("cut.axis_tol_deg", 0.05))
+    cut = CutSettings(tip_tol_mm=g("cut.tip_tol_mm", 0.01), axis_tol_deg=g("cut.axis_tol_deg", 0.05),
+                      allow_swings=g("cut.allow_swings", False), reconfigure_mm=g("cut.reconfigure_mm"))
     return Machine(
         name=g("name", os.path.splitext(os.path.basename(path))[0]),
         l1_mm=g("kinematics.l1_mm"), l2_mm=g("kinematics.l2_mm"),

@@ -755,6 +755,14 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
 
     probs.add_many(line[move_on], on_text, "moves with the laser on")
 
+    if not machine.cut.allow_swings:
+        bad = _inadmissible(pose, match, laser, flags, contour, cl, machine, tol_deg)
+        probs.add_many(line[bad], lambda k: (
+            f"line {line[bad[k]]}: laser on through a block that is not admissible (SPEC 9: from B "
+            f"{pose[bad[k] - 1, 3]:.5f} C {pose[bad[k] - 1, 4]:.5f} the tracked tool axis does not reach its "
+            f"B {pose[bad[k], 3]:.5f} C {pose[bad[k], 4]:.5f}, or leaves a limit between the points: a swing "
+            f"with the beam on; --allow-swings checks block ends only)"), "inadmissible laser-on blocks")
+
     problems = probs.sorted()
     return VerifyReport(
         ok=not problems, problems=problems, max_tip_mm=float(max_tip), max_axis_deg=float(max_axis),
@@ -764,6 +772,32 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         dwell_time_s=nc.dwell_time_s, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
         cl_path=cl.path, machine=machine.name, between_tip_mm=between[:, 0], between_axis_deg=between[:, 1],
         swings=int(n_swing), output=output, tip_tol=tip_tol, axis_tol=axis_tol)
+
+
+def _inadmissible(pose, match, laser, flags, contour, cl: CLData, machine: Machine, tol_deg: float) -> np.ndarray:
+    """Laser-on cutting blocks (matched to CL point p from p-1, both of one contour, arriving from
+    the block before) whose pose pair is not admissible (SPEC 9), the tracked end within
+    ``tol_deg`` of the written one (its angles are rounded)."""
+    from laserpose.core.admissible import block_admissible
+    b = np.flatnonzero(laser & (match > 0) & ((flags & _UNKNOWN) == 0))
+    b = b[b > 0]
+    if b.size:
+        p = match[b]
+        b = b[(contour[p] >= 0) & (contour[p - 1] == contour[p]) & ((flags[b - 1] & _UNKNOWN) == 0)]
+    if b.size == 0:
+        return b
+    p = match[b]
+    xyz = np.asarray(cl.xyz, float)
+    ax = np.asarray(cl.axis, float)
+    rad = np.radians
+    lim = np.array([*machine.x_mm, *machine.y_mm, *machine.z_mm], float)
+    ok = block_admissible(np.ascontiguousarray(ax[p - 1]), np.ascontiguousarray(ax[p]),
+                          np.ascontiguousarray(xyz[p - 1]), np.ascontiguousarray(xyz[p]),
+                          rad(pose[b - 1, 3]), rad(pose[b - 1, 4]), rad(pose[b, 3]), rad(pose[b, 4]),
+                          math.radians(tol_deg), math.radians(machine.singular_tol_deg), float(machine.l1_mm),
+                          float(machine.l2_mm), lim, rad(np.array(machine.b_deg, float)),
+                          rad(np.array(machine.c_deg, float)))
+    return b[~ok]
 
 
 def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float = 0.001,

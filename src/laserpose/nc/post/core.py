@@ -7,6 +7,7 @@ take a Python loop.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -15,6 +16,7 @@ import numpy as np
 from laserpose import __version__
 from laserpose.core.energy import CUT
 from laserpose.core.program import Result
+from laserpose.core.reconfigure import repose_blocks
 
 
 #: Longest line written, characters without the newline: LinuxCNC's interpreter refuses a line
@@ -372,8 +374,46 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
     # Runs of cutting segments, and the rapid moves between them.
     starts = np.flatnonzero(kind[1:] != CUT) + 1
     p = 1
+    rc = res.reconf
+    rc_at = {int(pt): k for k, pt in enumerate(rc.point)}
+
+    def reconfigure(pt):
+        """The segment into point pt, ending in the pose before (as linearised, if it was split);
+        laser off, retract, re-pose about the retracted tip, approach, laser on (SPEC 9)."""
+        k = rc_at[pt]
+        if pt in split:
+            rows = lin.blocks_of(split[pt])
+            out.rows(1, rows[:, 1:6] * scale, 60.0 / rows[:, 6])
+        else:
+            xyz0 = cl.xyz[pt] if tcp else (rc.X[k], rc.Y[k], rc.Z[k])
+            out.row(1, [*xyz0, bd * rc.B[k], cd * rc.C[k]], 60.0 / (res.time[pt] - rc.time[k]), None)
+        out.line(opts.laser_off)
+        out.line(c(f"reconfigure at point {pt}: laser off, retract {m.reconfigure_mm:g} mm, B to 0, C "
+                   f"{cd * rc.C[k]:.5f} to {wc[pt]:.5f}, B to {wb[pt]:.5f} about the retracted tip, approach"))
+        # joint mode: each turn split so that the retracted tip stays within the tip tolerance;
+        # tcp mode: the controller holds the tip, one block a turn
+        poses, times, what = repose_blocks(*cl.xyz[pt], *axis[pt], rc.b[k], rc.c[k], np.radians(res.B[pt]),
+                                           np.radians(res.C[pt]), m.reconfigure_mm, m.l1_mm, m.l2_mm,
+                                           m.rapid_si, m.k_dl_si, math.inf if tcp else opts.tip_tol_mm)
+        if tcp:
+            poses[:, :3] = cl.xyz[pt] + m.reconfigure_mm * axis[pt]
+            poses[-1, :3] = cl.xyz[pt]
+        poses[:, 3] *= bd
+        poses[:, 4] *= cd
+        # every block says so: verify matches blocks whose comment holds "retract" or "approach"
+        # to no CL point
+        for pose_k, t, label in zip(poses, times, what):
+            note = label if label in ("retract", "approach") else f"retracted, {label}"
+            out.row(1, pose_k, 60.0 / t, c(f"reconfigure: {note}"))
+        out.line(c(f"reconfigure at point {pt}: done, laser on"))
+        laser_on()
+
     for q in list(starts) + [n]:
-        if q > p:   # cutting blocks p .. q-1
+        if q > p:   # cutting blocks p .. q-1, a reconfiguration at some of them
+            for pt in [pt for pt in rc_at if p <= pt < q] if rc_at else ():
+                cutting(p, pt)
+                reconfigure(pt)
+                p = pt + 1
             cutting(p, q)
         if q == n:
             break
