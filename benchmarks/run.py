@@ -175,20 +175,10 @@ def best_of(fn, repeat: int):
 
 
 def track_all_pairs(cl, plan, machine):
-    """SPEC 9 tracking for every candidate pair of every cutting segment: one track per segment and
-    B sign of its start (a track does not depend on the C winding it starts from), end poses only."""
-    from laserpose.core.energy import CUT
-    from laserpose.core.tracking import track_ends
-    seg = np.flatnonzero(plan.kind == CUT)
-    seg = seg[seg > 0]
-    ax = cl.axis[plan.first_point]
-    a0 = np.repeat(ax[seg - 1], 2, axis=0)
-    a1 = np.ascontiguousarray(np.repeat(ax[seg], 2, axis=0))
-    beta = np.arctan2(np.hypot(a0[:, 0], a0[:, 1]), a0[:, 2])
-    sign = np.tile([1.0, -1.0], len(seg))
-    c0 = np.where(sign > 0, np.arctan2(a0[:, 1], a0[:, 0]), np.arctan2(-a0[:, 1], -a0[:, 0]))
-    return track_ends(np.ascontiguousarray(a0), a1, sign * beta, c0, math.radians(machine.singular_tol_deg),
-                      np.full(len(c0), np.nan))
+    """SPEC 9 tracking for every candidate pair of every cutting segment: the admissibility mask the
+    solvers use (one track per segment and B sign, winding by shift, limits along the track)."""
+    from laserpose.core.program import admissible_pairs
+    return admissible_pairs(plan, machine)
 
 
 def stages(path: str, machine, repeat: int) -> dict:
@@ -203,9 +193,10 @@ def stages(path: str, machine, repeat: int) -> dict:
     t = {}
     t["read"], cl = best_of(lambda: read_cl(path, None, machine), repeat)
     t["plan_ik"], plan = best_of(lambda: build_plan(cl, machine), repeat)
-    t["global"], choice = best_of(lambda: choose(plan, machine, "global", "absolute"), repeat)
+    t["global"], (choice, pre) = best_of(lambda: choose(plan, machine, "global", "absolute"), repeat)
     t["local"], _ = best_of(lambda: choose(plan, machine, "local", "absolute"), repeat)
-    t["evaluate"], res = best_of(lambda: result_of(cl, plan, machine, choice, "global", "absolute"), repeat)
+    t["evaluate"], res = best_of(lambda: result_of(cl, plan, machine, choice, "global", "absolute", pre),
+                                 repeat)
     t["track"], _ = best_of(lambda: track_all_pairs(cl, plan, machine), repeat)
     # What cmd_optimize does for --nc (its private helpers, with the default options).
     args = ap.Namespace(dialect=None, rapid="g1", block_numbers=False, output=OUTPUT, tip_tol=None, axis_tol=None)
@@ -517,8 +508,9 @@ def main(argv=None) -> int:
     checks = []
     big = [r for r in rows if r["points"] >= 1_000_000]
     for r in big:
-        checks.append((f"global solve, {r['kind']} N={r['points']:,} ({r['candidates'] / r['nodes']:.1f} "
-                       f"candidates/point) <= 0.5 s", r["global"], r["global"] <= 0.5))
+        checks.append((f"global solve with tracking (SPEC 9), {r['kind']} N={r['points']:,} "
+                       f"({r['candidates'] / r['nodes']:.1f} candidates/point) <= 1 s", r["global"],
+                       r["global"] <= 1.0))
         checks.append((f"local solve faster than global, {r['kind']}", r["local"], r["local"] < r["global"]))
         checks.append((f"whole CLI, {r['kind']} N={r['points']:,} <= 5 s wall", r["cli_wall_s"],
                        r["cli_wall_s"] <= 5.0))

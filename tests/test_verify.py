@@ -21,12 +21,15 @@ from hypothesis import strategies as st
 from laserpose.core.kinematics import forward
 from laserpose.core.model import CLData
 from laserpose.errors import InputError, VerifyError
-from laserpose.machine import NCSettings, load_machine
+from laserpose.machine import CutSettings, NCSettings, load_machine
 from laserpose.nc import parser as ncparse
 from laserpose.nc.parser import LexError, parse_nc, read_nc, scan_line
 from laserpose.nc.verify import MAX_LISTED, verify_file, verify_program
 
-MACHINE = load_machine("esamo-2545")   # L1 300, L2 800, X [0,4500] Y [0,2500] Z [0,1000], B +-135, C +-360
+# L1 300, L2 800, X [0,4500] Y [0,2500] Z [0,1000], B +-135, C +-360; the paper's model (swings
+# allowed: blocks are checked at their ends, as these tests are about; SPEC 9's admissibility check
+# of laser-on blocks is tested in test_no_swing_replay.py)
+MACHINE = load_machine("esamo-2545").with_changes(cut=CutSettings(allow_swings=True))
 L1, L2 = MACHINE.l1_mm, MACHINE.l2_mm
 
 
