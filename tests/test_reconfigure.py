@@ -284,3 +284,20 @@ def test_interior_nodes_are_inside_contours():
 
     P.kind = kind
     assert list(np.flatnonzero(interior_nodes(P))) == [1, 6, 7]
+
+
+def test_report_and_compare_mark_the_reconfigurations(esamo_strict):
+    """compare's table has a reconfigurations row; the HTML report marks each one (C before and
+    after, in the angle plot and the 3D path) and counts them beside the swings."""
+    from laserpose.core.compare import compare_rows, run_both
+    from laserpose.core.demo import demo_cl
+    from laserpose.report.html import write_report
+    results = run_both(demo_cl(), esamo_strict, "absolute")
+    sums = {k: summarize(v) for k, v in results.items()}
+    rows = {r[0]: r[1:] for r in compare_rows(sums)}
+    assert rows["reconfigurations"][:2] == ["1", "0"] and rows["swings (|dC| > 90 deg)"][:2] == ["0", "0"]
+    html = write_report(results, esamo_strict)
+    assert html.count("local: reconfiguration (laser off)") == 1
+    assert html.count("local reconfigurations (laser off)") == 1
+    assert "global: reconfiguration" not in html
+    assert "swings 0 · reconfigurations 1" in html and "swings 0 · reconfigurations 0" in html

@@ -86,7 +86,7 @@ def _contour_table(sums: dict, limit: int = MAX_CONTOUR_ROWS) -> tuple[str, int]
     methods = ["local", "global"] if isinstance(loc, dict) else ["global"]
     cols = [("energy [J]", "total_energy_j", "{:.3f}"), ("time [s]", "cycle_time_s", "{:.3f}"),
             ("max |ΔB| [deg]", "max_step_b_deg", "{:.3f}"), ("max |ΔC| [deg]", "max_step_c_deg", "{:.3f}"),
-            ("swings", "swings", "{:d}")]
+            ("swings", "swings", "{:d}"), ("reconfigurations", "reconfigurations", "{:d}")]
     span = len(methods)
     head1 = ['<th class="l" rowspan="2">contour</th><th class="l" rowspan="2">label</th>'
              '<th rowspan="2">points</th>']
@@ -306,6 +306,17 @@ def _fig_angles(go, make_subplots, methods, machine, labels, max_points):
                 legendgroup=method + "-swing", line=dict(color=SWING_COLOR, width=4),
                 marker=dict(size=9, color=SWING_COLOR, symbol="x"),
                 hovertemplate=f"{method} swing: C %{{y:.3f}}°<extra></extra>"), row=2, col=1)
+        rc = res.reconf
+        if len(rc):
+            # laser off at the point: C before and after the re-pose, at the point's index
+            pts = rc.point[:MAX_SWING_MARKS]
+            xs = np.column_stack([pts, pts, np.full(len(pts), np.nan)]).ravel()
+            ys = np.column_stack([rc.C[:MAX_SWING_MARKS], res.C[pts], np.full(len(pts), np.nan)]).ravel()
+            fig.add_trace(go.Scatter(
+                x=xs, y=ys, mode="lines+markers", name=f"{method}: reconfiguration (laser off)",
+                legendgroup=method + "-reconf", line=dict(color=METHOD_COLORS[method], width=3, dash="dot"),
+                marker=dict(size=10, color=METHOD_COLORS[method], symbol="diamond", line=dict(color="#000", width=1)),
+                hovertemplate=f"{method} reconfiguration at point %{{x}}: C %{{y:.3f}}°<extra></extra>"), row=2, col=1)
     lo, hi = machine.c_deg
     for v, name in ((lo, "C min"), (hi, "C max")):
         if math.isfinite(v):
@@ -433,6 +444,17 @@ def _fig_path(go, methods, max_points):
             customdata=np.column_stack([both, res.C[both]]),
             hovertemplate=(f"{method} swing at point %{{customdata[0]}}<br>C %{{customdata[1]:.2f}}°"
                            "<extra></extra>")))
+    for method, res in methods:
+        pts = res.reconf.point[:MAX_SWING_MARKS]
+        if not len(pts):
+            continue
+        fig.add_trace(go.Scatter3d(
+            x=xyz[pts, 0], y=xyz[pts, 1], z=xyz[pts, 2], mode="markers",
+            name=f"{method} reconfigurations (laser off)",
+            marker=dict(size=9, color=METHOD_COLORS[method], symbol="diamond", line=dict(color="#000", width=1)),
+            customdata=np.column_stack([pts, res.reconf.C[:MAX_SWING_MARKS], res.C[pts]]),
+            hovertemplate=(f"{method} reconfiguration at point %{{customdata[0]}}<br>C %{{customdata[1]:.2f}}° "
+                           "to %{customdata[2]:.2f}°<extra></extra>")))
     fig.update_layout(
         template="plotly_white", height=660, margin=dict(l=0, r=0, t=50, b=0),
         title=dict(text="Path (CL points) and tool axes", x=0.01, font=dict(size=16)),
@@ -461,12 +483,14 @@ def _cards(sums: dict, local_msg: str | None) -> str:
     out = ['<div class="cards">']
     out.append(f'<div class="card global"><div class="k">global: total energy</div>'
                f'<div class="v">{glo["total_energy_j"]:.3f} J</div>'
-               f'<div class="s">cycle {glo["cycle_time_s"]:.3f} s · swings {glo["swings"]}</div></div>')
+               f'<div class="s">cycle {glo["cycle_time_s"]:.3f} s · swings {glo["swings"]} · '
+               f'reconfigurations {glo["reconfigurations"]}</div></div>')
     loc = sums.get("local")
     if isinstance(loc, dict):
         out.append(f'<div class="card local"><div class="k">local: total energy</div>'
                    f'<div class="v">{loc["total_energy_j"]:.3f} J</div>'
-                   f'<div class="s">cycle {loc["cycle_time_s"]:.3f} s · swings {loc["swings"]}</div></div>')
+                   f'<div class="s">cycle {loc["cycle_time_s"]:.3f} s · swings {loc["swings"]} · '
+                   f'reconfigurations {loc["reconfigurations"]}</div></div>')
         out.append(f'<div class="card gain"><div class="k">global saves</div>'
                    f'<div class="v">{_reduction(loc["total_energy_j"], glo["total_energy_j"])}</div>'
                    f'<div class="s">of the energy; cycle time '
