@@ -13,7 +13,8 @@ programs on ``trivkins`` XYZBC with the limits of ``esamo-2545``, tcp programs o
 ``5axiskins`` with the ``linuxcnc-5axiskins`` preset), samples the joints at the servo period
 and prints a markdown table: laserpose's cycle time (the sum of the programmed G93 block
 times), LinuxCNC's motion time of the laser-on part and of the whole program, and the largest
-distance of the tip (forward kinematics of the sampled joints) from the CL chords, laser on.
+distance of the tip (forward kinematics of the sampled joints) from the CL chords and angle of
+the tool axis from the reference axis (``lcnc_motion.axis_deviation``), laser on.
 docs/linuxcnc.md holds the table and what it shows.
 """
 
@@ -90,8 +91,10 @@ def main(argv: list[str] | None = None) -> int:
         for n, p, r in zip(names, progs, runs):
             s = json.loads((out / f"{n}-summary.json").read_text())
             text = p.read_text()
-            tip, _ = lm.tip_and_axis(r.joints[r.laser], m)
-            dev = lm.polyline_distance(tip, cl[:, :3] + offset) if len(tip) else np.array([np.nan])
+            tip, axis = lm.tip_and_axis(r.joints[r.laser], m)
+            moved = np.column_stack([cl[:, :3] + offset, cl[:, 3:]])
+            dev = lm.polyline_distance(tip, moved[:, :3]) if len(tip) else np.array([np.nan])
+            adev = lm.axis_deviation(tip, axis, moved) if len(tip) else np.array([np.nan])
             rows.append({
                 "program": n, "mode": mode, "lin_acc_mm_s2": a.lin_acc, "machine": machine, "kins": kins,
                 "blocks": len(lm.motion_targets(text)),
@@ -100,17 +103,18 @@ def main(argv: list[str] | None = None) -> int:
                 "linuxcnc_laser_on_s": laser_on_time(r),
                 "linuxcnc_whole_s": r.motion_time_s,
                 "max_tip_dev_mm": float(dev.max()),
+                "max_axis_dev_deg": float(adev.max()),
                 "errors": r.errors, "finished": r.finished,
             })
     print("| program | mode | machine (kinematics) | X/Y/Z acc mm/s² | motion blocks | G64 P "
           "| laserpose cycle time s | LinuxCNC laser on s | ratio | LinuxCNC whole program s "
-          "| max tip deviation mm | errors |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| max tip deviation mm | max axis deviation ° | errors |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for w in rows:
         print(f"| {w['program']} | {w['mode']} | {w['machine']} ({w['kins']}) | {w['lin_acc_mm_s2']:g} | {w['blocks']} "
               f"| {w['g64_p'] if w['g64_p'] is not None else 'none'} | {w['laserpose_cycle_time_s']:.3f} "
               f"| {w['linuxcnc_laser_on_s']:.3f} | {w['linuxcnc_laser_on_s'] / w['laserpose_cycle_time_s']:.2f} "
-              f"| {w['linuxcnc_whole_s']:.3f} | {w['max_tip_dev_mm']:.3f} "
+              f"| {w['linuxcnc_whole_s']:.3f} | {w['max_tip_dev_mm']:.3f} | {w['max_axis_dev_deg']:.3f} "
               f"| {'; '.join(w['errors']) or ('none' if w['finished'] else 'did not finish')} |")
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1))

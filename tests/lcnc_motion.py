@@ -631,3 +631,26 @@ def joint_replay(m: SimMachine, targets: list[dict[str, float]], per_block: int 
     v = np.linspace(0.0, 1.0, per_block + 1)[:, None]
     dense = np.concatenate([q[i] + v * (q[i + 1] - q[i]) for i in range(len(q) - 1)])
     return tip_and_axis(dense, m)[0]
+
+
+def axis_deviation(tip: np.ndarray, axis: np.ndarray, cl: np.ndarray) -> np.ndarray:
+    """Angle (deg) between each sampled tool axis and the reference axis of SPEC 9,
+    slerp(a0, a1, u), at the u where its tip projects onto its nearest CL chord.
+
+    ``cl``: CL points (k, 6), x y z and the tool axis (any length).
+    """
+    p = np.asarray(cl[:, :3], dtype=float)
+    a = np.asarray(cl[:, 3:], dtype=float)
+    a = a / np.linalg.norm(a, axis=1)[:, None]
+    _, seg = polyline_nearest(tip, p)
+    d = p[seg + 1] - p[seg]
+    u = np.clip(np.einsum("ij,ij->i", tip - p[seg], d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1)
+    a0, a1 = a[seg], a[seg + 1]
+    theta = np.arccos(np.clip(np.einsum("ij,ij->i", a0, a1), -1.0, 1.0))
+    s = np.sin(theta)
+    small = s < 1e-12
+    w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * theta) / np.where(small, 1.0, s))
+    w1 = np.where(small, u, np.sin(u * theta) / np.where(small, 1.0, s))
+    ref = w0[:, None] * a0 + w1[:, None] * a1
+    ref /= np.linalg.norm(ref, axis=1)[:, None]
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", axis, ref), -1.0, 1.0)))

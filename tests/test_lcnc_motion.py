@@ -277,3 +277,12 @@ def test_5axiskins_preset_is_linuxcncs_sample():
         assert (m.axes[a].lo, m.axes[a].hi) == lim(f"AXIS_{a}")  # the tip: LinuxCNC's X Y Z
     assert (m.axes["B"].lo, m.axes["B"].hi) == lim("AXIS_B") == lim("JOINT_3")
     assert (m.axes["C"].lo, m.axes["C"].hi) == (-360.0, 360.0)  # the sample's +-36000 is beyond 20 turns
+
+
+def test_harness_axis_deviation_against_slerp():
+    b = np.radians([0.0, 20.0, 20.0])
+    cl = np.column_stack([[0.0, 10.0, 30.0], np.zeros(3), np.zeros(3), 2 * np.sin(b), np.zeros(3), 2 * np.cos(b)])
+    tips = np.array([[5.0, 0.0, 0.0], [5.0, 0.3, 0.0], [20.0, 0.0, 0.1], [2.5, 0.0, 0.0]])
+    tilt = np.radians([10.0, 11.0, 20.0, 5.0 + 0.5])      # slerp: 10 deg at u = 0.5, 5 at u = 0.25
+    axes = np.column_stack([np.sin(tilt), np.zeros(4), np.cos(tilt)])
+    np.testing.assert_allclose(lm.axis_deviation(tips, axes, cl), [0.0, 1.0, 0.0, 0.5], atol=1e-9)
