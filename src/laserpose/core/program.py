@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from laserpose.core.admissible import admissible_kernel
-from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, KINETIC_MODES
+from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, mode_code
 from laserpose.core.kinematics import Candidates, inverse
 from laserpose.core.model import CLData
 from laserpose.core.reconfigure import Reconfigurations, evaluate_with, reconfigurations, repose_table, solve_lex
@@ -267,7 +267,7 @@ def _repose_table(plan: Plan, machine: Machine, mode: str):
     lim, blim, _ = _limits(machine)
     return repose_table(plan.cands.offsets, plan.cands.b, plan.cands.c, plan.xyz, plan.axis, interior_nodes(plan),
                         machine.reconfigure_mm, machine.l1_mm, machine.l2_mm, lim, blim, machine.rapid_si,
-                        Dynamics.of(machine).vector(), KINETIC_MODES.index(mode))
+                        Dynamics.of(machine).vector(), mode_code(mode))
 
 
 def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "absolute"):

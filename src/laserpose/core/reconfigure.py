@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from laserpose.core.energy import KINETIC_MODES, Dynamics, Evaluation, evaluate, kappa, segment
+from laserpose.core.energy import Dynamics, Evaluation, evaluate, kappa, mode_code, segment
 from laserpose.core.kinematics import Candidates
 from laserpose.core.solver import _thr
 from laserpose.errors import InfeasibleError
@@ -479,7 +479,7 @@ def solve_lex(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str, adm, 
     """
     choice, pre, count, total, fail = lex_kernel(cands.offsets, cands.b, cands.c, np.ascontiguousarray(kind, np.int8),
                                                  np.ascontiguousarray(d2, float), np.ascontiguousarray(feed, float),
-                                                 dyn.vector(), KINETIC_MODES.index(mode), adm, aoff, roff, rw)
+                                                 dyn.vector(), mode_code(mode), adm, aoff, roff, rw)
     if fail >= 0:
         raise InfeasibleError(fail, "global")
     return choice, pre, int(count), float(total)
@@ -536,7 +536,7 @@ def reconfigurations(cands: Candidates, first_point, xyz, axis, pre, choice, r_m
     wf = np.empty(len(nodes))
     kin = np.empty(len(nodes))
     t = np.empty(len(nodes))
-    code = KINETIC_MODES.index(mode)
+    code = mode_code(mode)
     v = dyn.vector()
     for k, p in enumerate(nodes):
         wf[k], kin[k], t[k], _ = repose(*xyz[p], *axis[p], cands.b[q0[k]], cands.c[q0[k]], cands.b[q1[k]],
