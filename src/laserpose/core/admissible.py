@@ -107,7 +107,7 @@ def _knots_ok(p0, p1, n, ku, kb, kc, l1, l2, lim, blim):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _row(a0, a1, p0, p1, theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, lim, blim, ku, kb, kc):
     """The track of one segment from (B0, C0) and what admissibility needs of it.
 
@@ -121,8 +121,9 @@ def _row(a0, a1, p0, p1, theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, 
     flags : int
     cmin, cmax : float
         Least and largest tracked C minus C0 (the C limits are checked per winding).
-    ku, kb, kc : ndarray
-        The knot buffers (reallocated when a track needs more).
+    need : int
+        0, or the knots a stepped track needs when the buffers ``ku, kb, kc`` hold fewer (the
+        caller grows them and calls again).
     """
     closed = arc_ok and abs(B0) > singular_tol
     b1 = 0.0
@@ -139,22 +140,19 @@ def _row(a0, a1, p0, p1, theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, 
         sgn = 1.0 if B0 > 0.0 else -1.0
         ok = (_b_inside(a0, a1, theta, sgn, blim)
               and _box_ok(p0, p1, a0, a1, theta, sgn, abs(c1 - C0), l1, l2, lim))
+    need = 0
     if not ok:
         # the knots themselves (SPEC 9 asks that every tracked pose lies inside)
-        while True:
-            nk, b1, c1, creg, flags = track(a0, a1, B0, C0, singular_tol, math.nan, ku, kb, kc)
-            if nk <= ku.shape[0]:
-                break
-            ku = np.empty(nk, np.int64)
-            kb = np.empty(nk)
-            kc = np.empty(nk)
+        nk, b1, c1, creg, flags = track(a0, a1, B0, C0, singular_tol, math.nan, ku, kb, kc)
+        if nk > ku.shape[0]:
+            return False, b1, c1, creg, flags, 0.0, 0.0, nk
         cmin = 0.0
         cmax = 0.0
         for k in range(nk):
             cmin = min(cmin, kc[k] - C0)
             cmax = max(cmax, kc[k] - C0)
         ok = (flags & JUMP) == 0 and _knots_ok(p0, p1, nk, ku, kb, kc, l1, l2, lim, blim)
-    return ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc
+    return ok, b1, c1, creg, flags, cmin, cmax, need
 
 
 @njit(cache=True, inline="always")
@@ -235,9 +233,13 @@ def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, li
                 while g < kp and cb[op + g] == B0:
                     g += 1
             tracks += 1
-            ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc = _row(
-                a0, a1, xyz[i - 1], xyz[i], theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, lim, blim,
-                ku, kb, kc)
+            while True:
+                ok, b1, c1, creg, flags, cmin, cmax, need = _row(
+                    a0, a1, xyz[i - 1], xyz[i], theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, lim, blim,
+                    ku, kb, kc)
+                if need == 0:
+                    break
+                ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
             if ok:
                 for s in range(a, g):
                     if not (_in(cmin + cc[op + s], clim[0], clim[1], ANGLE_TOL)
@@ -285,8 +287,12 @@ def block_admissible(a0s, a1s, p0s, p1s, B0s, C0s, B1s, C1s, end_tol, singular_t
         C0 = C0s[r]
         if abs(B0) <= singular_tol:
             B0 = 0.0                # (a rounded B of a singular pose)
-        ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc = _row(
-            a0, a1, p0s[r], p1s[r], theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, lim, blim, ku, kb, kc)
+        while True:
+            ok, b1, c1, creg, flags, cmin, cmax, need = _row(
+                a0, a1, p0s[r], p1s[r], theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, lim, blim, ku, kb, kc)
+            if need == 0:
+                break
+            ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
         B1 = B1s[r] if abs(B1s[r]) > singular_tol else 0.0
         out[r] = (ok and _in(cmin + C0, clim[0], clim[1], ANGLE_TOL) and _in(cmax + C0, clim[0], clim[1], ANGLE_TOL)
                   and _hit(flags, b1, c1, creg, 0.0, B1, C1s[r], end_tol))
