@@ -27,9 +27,15 @@ from laserpose.nc.parser import parse_nc
 WORD = re.compile(r"([XYZBCF])(-?\d+(?:\.\d*)?)")
 
 
-def laser_on_blocks(text: str, laser_on="M3", laser_off="M5"):
-    """[(start pose, end pose, CL point)] of the laser-on motion blocks that end at a CL point."""
+def laser_on_blocks(text: str, laser_on="M3", laser_off="M5", cl=None, machine=None, output="joint"):
+    """[(pose at the CL point before, end pose, CL point)] of the laser-on motion blocks that end at
+    a CL point. Without ``cl`` every block but the retract/approach ones ends at the next CL point
+    (programs that are not linearised); with it (linearised programs) a block ends at the next CL
+    point where its tip (reference forward kinematics; the X Y Z words in tcp mode) is within
+    1e-3 mm of it and its tool axis within 1e-3 deg, and the blocks between are the segment's inner
+    blocks."""
     pose = [math.nan] * 5
+    start = list(pose)
     laser = False
     point = -1
     out = []
@@ -48,19 +54,37 @@ def laser_on_blocks(text: str, laser_on="M3", laser_off="M5"):
             if mt and mt.group(1) != "F":
                 pose["XYZBC".index(mt.group(1))] = float(mt.group(2))
         if "retract" in comment or "approach" in comment:
-            continue                    # laserpose's retract/approach blocks reach no CL point
+            start = list(pose)          # laserpose's retract/approach blocks reach no CL point
+            continue
+        if cl is not None and point >= 0:
+            if point + 1 >= cl.n:
+                continue
+            X, Y, Z, B, C = pose
+            if output == "tcp":
+                tip, ax = (X, Y, Z), ref.forward_tip_axis(0, 0, 0, math.radians(B), math.radians(C), 0, 0)[1]
+            else:
+                tip, ax = ref.forward_tip_axis(X, Y, Z, math.radians(B), math.radians(C), machine.l1_mm, machine.l2_mm)
+            q = cl.xyz[point + 1]
+            d = math.dist(tip, q)
+            ang = math.degrees(math.acos(min(1.0, sum(a * b for a, b in zip(ax, cl.axis[point + 1])))))
+            if not (d <= 1e-3 and ang <= 1e-3):
+                continue                # an inner block of the segment
         point += 1
         if laser and point > 0:
-            out.append((before, list(pose), point))
+            out.append((start, list(pose), point))
+        start = list(pose)
+    if cl is not None:
+        assert point == cl.n - 1, (point, cl.n)     # every CL point reached, in order
     return out
 
 
-def inadmissible(text: str, cl: CLData, machine):
+def inadmissible(text: str, cl: CLData, machine, linearised: bool = False, output: str = "joint"):
     """CL points reached by a laser-on block whose pose pair SPEC 9 does not admit."""
     tol = math.radians(machine.singular_tol_deg)
     lim = ref._limits(machine)
     bad = []
-    for (X0, Y0, Z0, B0, C0), (X1, Y1, Z1, B1, C1), p in laser_on_blocks(text):
+    blocks = laser_on_blocks(text, cl=cl if linearised else None, machine=machine, output=output)
+    for (X0, Y0, Z0, B0, C0), (X1, Y1, Z1, B1, C1), p in blocks:
         a0, a1 = tuple(cl.axis[p - 1]), tuple(cl.axis[p])
         b0 = 0.0 if abs(math.radians(B0)) <= tol else math.radians(B0)
         knots, c_reg, jump = track_ref(a0, a1, b0, math.radians(C0), tol)
@@ -135,3 +159,24 @@ def test_the_replay_sees_the_swings_of_the_papers_model(esamo):
         # each named line is a laser-on block that arrives at a swing point
         assert all(lines[k - 1].startswith("G1") for k in named) and len(named) == len(bad)
         assert verify_program(parse_nc(text.encode(), name), cl, free).ok
+
+
+@pytest.mark.parametrize("output", ["joint", "tcp"])
+@pytest.mark.parametrize("method", ["global", "local"])
+def test_written_programs_of_the_cli_have_no_inadmissible_block(tmp_path, esamo_strict, output, method):
+    """The real path: ``optimize --nc`` (linearised in joint mode, tool tip words in tcp mode), then
+    the replay of the file."""
+    from laserpose.cli import main
+    cl = helix(800.0)
+    csv = tmp_path / "helix.csv"
+    csv.write_text("x,y,z,i,j,k\n" + "".join(",".join(repr(float(v)) for v in (*p, *a)) + "\n"
+                                             for p, a in zip(cl.xyz, cl.axis)))
+    nc = tmp_path / "h.ngc"
+    assert main(["optimize", str(csv), "--method", method, "--output", output, "--nc", str(nc)]) == 0
+    text = nc.read_text()
+    cl2 = CLData.from_arrays(cl.xyz, cl.axis)
+    assert inadmissible(text, cl2, esamo_strict, linearised=True, output=output) == []
+    n_rc = text.count("reconfigure: approach")
+    assert n_rc == (1 if method == "global" else 2)
+    blocks = laser_on_blocks(text, cl=cl2, machine=esamo_strict, output=output)
+    assert len(blocks) == cl.n - 1         # every cutting segment, laser on (after each re-pose too)
