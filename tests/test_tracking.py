@@ -134,3 +134,24 @@ def test_pole_pass_follows_c():
                                                   abs=0.01)
     assert np.max(np.abs(np.diff(kc))) <= math.radians(5.0) + 1e-12
     assert len(ku) > 65                      # steps were halved where C turns fast
+
+
+def test_continuous_pose_is_the_refined_track():
+    """Where track finds the end in closed form, the tracked pose at any u (the tracking refined to
+    include u, linearise.pose_at) is the continuous branch (tracking.continuous_pose)."""
+    from laserpose.core.linearise import pose_at
+    from laserpose.core.tracking import arc_angle, continuous_pose
+    rng = np.random.default_rng(17)
+    used = 0
+    for a0, a1, b0, c0, _ in _pairs(23, 400):
+        e, f = np.empty(0, np.int64), np.empty(0)
+        if b0 == 0.0 or not track(a0, a1, b0, c0, TOL, math.nan, e, f, f)[4] & CLOSED_FORM:
+            continue
+        used += 1
+        ku, kb, kc, *_ = _knots(a0, a1, b0, c0, math.nan)
+        th = arc_angle(a0, a1)
+        for u in rng.integers(1, U_ONE, 5):
+            b, c = pose_at(a0, a1, th, TOL, ku, kb, kc, len(ku), int(u))
+            bc, cc = continuous_pose(a0, a1, th, b0, c0, u / U_ONE)
+            assert bc == pytest.approx(b, abs=1e-12) and cc == pytest.approx(c, abs=1e-9)
+    assert used > 100

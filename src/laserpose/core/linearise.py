@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from laserpose.core.tracking import MAX_DC, U_ONE, arc_angle, lowbit, nearest_pose, slerp, track
+from laserpose.core.tracking import CLOSED_FORM, MAX_DC, U_ONE, arc_angle, continuous_pose, lowbit, nearest_pose, slerp, track
 
 MAX_LEVELS = 16
 SAMPLES = 32                 # v = k/32 (SPEC 9)
@@ -72,22 +72,31 @@ def axis_angle(x0, y0, z0, x1, y1, z1):
 
 
 @njit(cache=True, inline="always")
-def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err):
+def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err, end_tip_err=0.0):
     """Upper bounds of a block's tip (mm) and axis (rad) deviation, from its B, C changes alone.
 
-    The tip (or axis) as a function of v deviates from its own chord by at most max|f''| / 8, and
-    |d^2 a / dv^2| <= (|dB| + |dC|)^2 for a(B, C) with B, C linear in v; the L1 term adds L1 dC^2.
-    The reference axis (a great-circle arc of angle theta (ub - ua)) deviates from its chord by
-    theta^2 (ub - ua)^2 / 8. ``end_axis_err`` (rad) bounds how far the block's end axes are off
-    a(ua), a(ub) (a singular pose: up to singular_tol). Angles are bounded by pi/2 times the
-    chord distances.
+    The tip (or axis) as a function of v deviates from the line through its ends by at most
+    max|f''| / 8. For a(B, C) with B, C linear in v, a'' = a_BB dB^2 + 2 a_BC dB dC + a_CC dC^2 with
+    |a_BB| = 1, |a_BC| = |cos B| <= 1, |a_CC| = |sin B|, so |a''| <= dB^2 + 2 |dB dC| + dC^2 max|sin B|
+    (max over the block: 1 where B passes +-90 deg, else at an end); the L1 term adds L1 dC^2. The
+    reference axis (a great-circle arc of angle theta (ub - ua)) deviates from its chord by
+    theta^2 (ub - ua)^2 / 8. ``end_axis_err`` (rad) and ``end_tip_err`` (mm) bound how far the
+    block's ends are off a(ua), a(ub) and off the chord (a singular pose; rounded words). Angles are
+    bounded by pi/2 times the chord distances.
     """
     db = abs(b1 - b0)
     dc = abs(c1 - c0)
-    s = (db + dc) * (db + dc)
-    tip = 0.0 if tcp else (l2 * s + l1 * dc * dc) / 8.0
+    half = 0.5 * math.pi
+    lo = min(b0, b1)
+    hi = max(b0, b1)
+    if (lo <= half and hi >= half) or (lo <= -half and hi >= -half):
+        sin_max = 1.0
+    else:
+        sin_max = max(abs(math.sin(b0)), abs(math.sin(b1)))
+    s = db * db + 2.0 * db * dc + dc * dc * sin_max
+    tip = end_tip_err if tcp else (l2 * s + l1 * dc * dc) / 8.0 + end_tip_err
     w = theta * (ub - ua)
-    ax = 0.5 * math.pi * (s + w * w) / 8.0 + end_axis_err
+    ax = half * (s + w * w) / 8.0 + end_axis_err
     return tip, ax
 
 
@@ -275,8 +284,11 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
         dev[s, 3] = da
         if dt <= tip_tol and da <= axis_tol:
             continue
-        # track from q0 (knots), the end pose must be q1 (SPEC 9 admissibility, limits aside)
-        while True:
+        # track from q0, the end pose must be q1 (SPEC 9 admissibility, limits aside); knots only
+        # where the arc comes near the pole (else the tracked poses are the continuous branch)
+        n, b1, c1, c_reg, fl = track(a0, a1, q0[3], q0[4], singular_tol, q1[4], ku[:0], kb[:0], kc[:0])
+        closed = (fl & CLOSED_FORM) != 0
+        while not closed:
             n, b1, c1, c_reg, fl = track(a0, a1, q0[3], q0[4], singular_tol, q1[4], ku, kb, kc)
             if n <= cap:
                 break
@@ -316,7 +328,9 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
                 dt = dev[s, 0]
                 da = dev[s, 1]
             else:
-                dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES)
+                dt, da = deviation_bound(qa[3], qa[4], qb[3], qb[4], fa, fb, theta, l1, l2, tcp, eax)
+                if measure or not (dt <= tip_tol and da <= axis_tol):
+                    dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES)
             if (dt <= tip_tol and da <= axis_tol) or lev == MAX_LEVELS:
                 if not (dt <= tip_tol and da <= axis_tol):
                     failed = True
@@ -333,7 +347,10 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
                 worst_a = max(worst_a, da)
                 continue
             um = (ua + ub) // 2
-            bm, cm = pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, um)
+            if closed:
+                bm, cm = continuous_pose(a0, a1, theta, q0[3], q0[4], um / U_ONE)
+            else:
+                bm, cm = pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, um)
             xm, ym, zm = _pose_words(p0, p1, um / U_ONE, bm, cm, l1, l2, tcp)
             sp += 1                       # right half first: the left comes off the stack first
             st_u[sp, 0] = um

@@ -279,3 +279,20 @@ def track_ends(a0s, a1s, b0s, c0s, singular_tol, c_ends):
         _, b1[r], c1[r], cr[r], fl[r] = track(a0s[r], a1s[r], b0s[r], c0s[r], singular_tol, c_ends[r],
                                               ku, kf, kf)
     return b1, c1, cr, fl
+
+
+@njit(cache=True, inline="always")
+def continuous_pose(a0, a1, theta, b0, c0, u):
+    """The tracked pose (B, C) at u of a track that :func:`track` finds in closed form (its
+    ``CLOSED_FORM`` flag): the branch of the start pose (b0, c0), C continuous along the azimuth
+    (which moves by the principal value of its change over any part of the arc)."""
+    x, y, z = slerp(a0, a1, theta, u)
+    beta = math.atan2(math.hypot(x, y), z)
+    if b0 > 0.0:
+        cs = math.atan2(y, x)
+    else:
+        beta = -beta
+        cs = math.atan2(-y, -x)
+    d = math.atan2(a0[0] * y - a0[1] * x, a0[0] * x + a0[1] * y)
+    m = math.floor((c0 + d - cs) / TWO_PI + 0.5)
+    return beta, cs + TWO_PI * m

@@ -480,7 +480,9 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
             p1 = xyz[seg]
             th = arc_angle(caxis[seg - 1], caxis[seg])
             ub = min(1.0, max(0.0, u_end))
-            bt, ba = deviation_bound(qa[3], qa[4], qb[3], qb[4], ua, ub, th, l1, l2, tcp, max(prev_err, end_err))
+            terr = max(chord_distance(ptx, pty, ptz, p0, p1), chord_distance(tx, ty, tz, p0, p1))
+            bt, ba = deviation_bound(qa[3], qa[4], qb[3], qb[4], ua, ub, th, l1, l2, tcp, max(prev_err, end_err),
+                                     terr)
             between[b, 0] = bt
             between[b, 1] = math.degrees(ba)
             if not (bt <= EXACT_SHARE * tip_tol and ba <= EXACT_SHARE * axis_tol):

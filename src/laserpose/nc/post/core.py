@@ -247,6 +247,36 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
                              f"[{travel[0]:g}, {travel[1]:g}] mm", path=m.source or m.name, key="nc.retract_mm")
 
 
+def _cutting_rows(lin, cut: np.ndarray, words: tuple, time: np.ndarray, bd: int, cd: int):
+    """Rows (X Y Z B C words) and F words of every cutting point's blocks, in program order:
+    ``(offs, rows, feeds)``, the blocks of point p at ``offs[p]:offs[p + 1]``."""
+    n = len(cut)
+    k_of = np.full(n, -1, dtype=np.int64)
+    k_of[lin.seg] = np.arange(len(lin.seg))
+    cnt = cut.astype(np.int64)
+    has = cut & (k_of >= 0)
+    cnt[has] = lin.nblk[k_of[has]]
+    offs = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(cnt, out=offs[1:])
+    point = np.repeat(np.arange(n), cnt)
+    within = np.arange(len(point)) - offs[point]
+    k = k_of[point]
+    split = (k >= 0) & (lin.nblk[np.maximum(k, 0)] > 1)
+    rows = np.empty((len(point), 5))
+    feeds = np.empty(len(point))
+    plain = point[~split]
+    for a in range(5):
+        rows[~split, a] = words[a][plain]
+    feeds[~split] = 60.0 / time[plain]
+    r = lin.first[k[split]] + within[split]
+    src = lin.rows[r]
+    rows[split, :3] = src[:, 1:4]
+    rows[split, 3] = np.degrees(src[:, 4]) * bd
+    rows[split, 4] = np.degrees(src[:, 5]) * cd
+    feeds[split] = 60.0 / src[:, 6]
+    return offs, rows, feeds
+
+
 def write_program(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> bytes:
     """The NC program of a result, as bytes (see :func:`program_blocks`)."""
     out = program_blocks(res, dialect, opts, lin)
@@ -338,24 +368,19 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
         if opts.pierce_dwell_s > 0:
             out.line(dialect.dwell(opts.pierce_dwell_s))
 
-    # Segments that linearisation split: their blocks replace the one block of their end point.
-    split = {}
-    if lin is not None:
-        for k in np.flatnonzero(lin.nblk > 1):
-            split[int(lin.seg[k])] = int(k)
-    split_points = np.array(sorted(split), dtype=np.int64)
-    scale = np.array([1.0, 1.0, 1.0, 180.0 / np.pi * bd, 180.0 / np.pi * cd])
+    # Segments that linearisation split: their blocks replace the one block of their end point. The
+    # cutting rows of the whole program are gathered once (a million split segments: no Python loop).
+    split_rows = None
+    if lin is not None and np.any(lin.nblk > 1):
+        split_rows = _cutting_rows(lin, keep & (kind == CUT), (wx, wy, wz, wb, wc), res.time, bd, cd)
 
     def cutting(p, q):
         """Blocks of the cutting points p .. q-1 (keep mask), split segments spliced in."""
-        lo, hi = np.searchsorted(split_points, [p, q])
-        for s in split_points[lo:hi]:
-            out.points(1, np.flatnonzero(keep[p:s]) + p)
-            rows = lin.blocks_of(split[int(s)])
-            out.rows(1, rows[:, 1:6] * scale, 60.0 / rows[:, 6])
-            p = int(s) + 1
-        if q > p:
+        if split_rows is None:
             out.points(1, np.flatnonzero(keep[p:q]) + p)
+            return
+        offs, rows, feeds = split_rows
+        out.rows(1, rows[offs[p]:offs[q]], feeds[offs[p]:offs[q]])
 
     out.line(c(f"start: point 0, contour {cl.labels[cl.contour[0]]!r}" if cl.contour[0] >= 0
                else "start: via point"))
