@@ -95,3 +95,44 @@ def test_issue_numbers(esamo):
     assert out["demo"] == pytest.approx(0.172, abs=0.001)
     assert out["tilt"] == pytest.approx(10.8, abs=0.2)
     assert out["pole"] > 1.0
+
+
+@pytest.mark.parametrize("tcp", [False, True])
+def test_deviation_bound_holds(tcp, esamo):
+    """The analytic bound that lets blocks skip sampling is at least the densely sampled deviation
+    (random blocks of a segment: ends on the chord, B and C anywhere, big and small steps)."""
+    from laserpose.core.linearise import block_deviation, deviation_bound
+    from laserpose.core.tracking import arc_angle
+    rng = np.random.default_rng(4)
+    l1, l2 = esamo.l1_mm, esamo.l2_mm
+    tight = 0
+    for _ in range(400):
+        p0 = rng.uniform(0, 100, 3)
+        p1 = p0 + rng.normal(size=3) * rng.choice([0.01, 1.0, 30.0])
+        ua, ub = sorted(rng.uniform(0, 1, 2))
+        b0 = rng.uniform(-2.5, 2.5)
+        c0 = rng.uniform(-7, 7)
+        step = rng.choice([1e-4, 1e-2, 0.3])
+        b1, c1 = b0 + rng.normal() * step, c0 + rng.normal() * step
+        sb0, sb1 = math.sin(b0), math.sin(b1)
+        ax0 = np.array([sb0 * math.cos(c0), sb0 * math.sin(c0), math.cos(b0)])
+        ax1 = np.array([sb1 * math.cos(c1), sb1 * math.sin(c1), math.cos(b1)])
+        a0, a1 = ax0, ax1             # the block runs the whole reference arc between its end axes
+        words = []
+        for u, b, c in ((ua, b0, c0), (ub, b1, c1)):
+            tip = p0 + u * (p1 - p0)
+            if tcp:
+                words.append([*tip, b, c])
+            else:
+                sb = math.sin(b)
+                words.append([tip[0] + l2 * sb * math.cos(c) + l1 * math.sin(c),
+                              tip[1] + l2 * sb * math.sin(c) - l1 * math.cos(c), tip[2] + l2 * math.cos(b), b, c])
+        q0, q1 = np.array(words[0]), np.array(words[1])
+        th = arc_angle(a0, a1)
+        dt, da = block_deviation(q0, q1, 0.0, 1.0, p0 + ua * (p1 - p0), p0 + ub * (p1 - p0), a0, a1, th, l1, l2,
+                                 tcp, 512)
+        bt, ba = deviation_bound(b0, c0, b1, c1, 0.0, 1.0, th, l1, l2, tcp, 0.0, 0.0)
+        assert dt <= bt * (1 + 1e-9) + 1e-9 and da <= ba * (1 + 1e-9) + 1e-12
+        tight += dt > 0.5 * bt
+    if not tcp:
+        assert tight > 100             # and close: within a factor 2 on most blocks

@@ -78,7 +78,9 @@ def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err, en
     The tip (or axis) as a function of v deviates from the line through its ends by at most
     max|f''| / 8. For a(B, C) with B, C linear in v, a'' = a_BB dB^2 + 2 a_BC dB dC + a_CC dC^2 with
     |a_BB| = 1, |a_BC| = |cos B| <= 1, |a_CC| = |sin B|, so |a''| <= dB^2 + 2 |dB dC| + dC^2 max|sin B|
-    (max over the block: 1 where B passes +-90 deg, else at an end); the L1 term adds L1 dC^2. The
+    (max over the block: 1 where B passes +-90 deg, else at an end). The tip adds the side offset
+    L1 e(C), e = (sin C, -cos C, 0), whose e'' is orthogonal to a_CC: its C part is
+    dC^2 sqrt(L2^2 sin^2 B + L1^2). The
     reference axis (a great-circle arc of angle theta (ub - ua)) deviates from its chord by
     theta^2 (ub - ua)^2 / 8. ``end_axis_err`` (rad) and ``end_tip_err`` (mm) bound how far the
     block's ends are off a(ua), a(ub) and off the chord (a singular pose; rounded words). Angles are
@@ -94,7 +96,9 @@ def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err, en
     else:
         sin_max = max(abs(math.sin(b0)), abs(math.sin(b1)))
     s = db * db + 2.0 * db * dc + dc * dc * sin_max
-    tip = end_tip_err if tcp else (l2 * s + l1 * dc * dc) / 8.0 + end_tip_err
+    # the tip: f = L2 a + L1 e(C), e = (sin C, -cos C, 0); the C parts L2 a_CC and L1 e'' are orthogonal
+    c_part = dc * dc * math.sqrt(l2 * l2 * sin_max * sin_max + l1 * l1)
+    tip = end_tip_err if tcp else (l2 * (db * db + 2.0 * db * dc) + c_part) / 8.0 + end_tip_err
     w = theta * (ub - ua)
     ax = half * (s + w * w) / 8.0 + end_axis_err
     return tip, ax
@@ -330,7 +334,10 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
             else:
                 dt, da = deviation_bound(qa[3], qa[4], qb[3], qb[4], fa, fb, theta, l1, l2, tcp, eax)
                 if measure or not (dt <= tip_tol and da <= axis_tol):
-                    dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES)
+                    # v = 1/2 first: out of tolerance there is out (split), else sample all of it
+                    dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, 2)
+                    if measure or (dt <= tip_tol and da <= axis_tol):
+                        dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES)
             if (dt <= tip_tol and da <= axis_tol) or lev == MAX_LEVELS:
                 if not (dt <= tip_tol and da <= axis_tol):
                     failed = True

@@ -486,8 +486,11 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
             between[b, 0] = bt
             between[b, 1] = math.degrees(ba)
             if not (bt <= EXACT_SHARE * tip_tol and ba <= EXACT_SHARE * axis_tol):
-                dt, da = block_deviation(qa, qb, ua, ub, p0, p1, caxis[seg - 1], caxis[seg], th, l1, l2, tcp,
-                                         CHECK_SAMPLES)
+                # within by the bound: the bound stands for it; else sampled
+                dt, da = bt, ba
+                if not (bt <= tip_tol and ba <= axis_tol):
+                    dt, da = block_deviation(qa, qb, ua, ub, p0, p1, caxis[seg - 1], caxis[seg], th, l1, l2, tcp,
+                                             CHECK_SAMPLES)
                 if not (dt <= tip_tol and da <= axis_tol):
                     swing = False
                     if ua == 0.0 and ub == 1.0 and not inner:
