@@ -374,6 +374,15 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
     if lin is not None and np.any(lin.nblk > 1):
         split_rows = _cutting_rows(lin, keep & (kind == CUT), (wx, wy, wz, wb, wc), res.time, bd, cd)
 
+    scale = np.array([1.0, 1.0, 1.0, 180.0 / np.pi * bd, 180.0 / np.pi * cd])
+
+    def split_of(pt):
+        """The linearisation's index of the segment into point pt if it was split, else -1."""
+        if lin is None:
+            return -1
+        k = int(np.searchsorted(lin.seg, pt))
+        return k if k < len(lin.seg) and lin.seg[k] == pt and lin.nblk[k] > 1 else -1
+
     def cutting(p, q):
         """Blocks of the cutting points p .. q-1 (keep mask), split segments spliced in."""
         if split_rows is None:
@@ -406,8 +415,9 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
         """The segment into point pt, ending in the pose before (as linearised, if it was split);
         laser off, retract, re-pose about the retracted tip, approach, laser on (SPEC 9)."""
         k = rc_at[pt]
-        if pt in split:
-            rows = lin.blocks_of(split[pt])
+        ks = split_of(pt)
+        if ks >= 0:
+            rows = lin.blocks_of(ks)
             out.rows(1, rows[:, 1:6] * scale, 60.0 / rows[:, 6])
         else:
             xyz0 = cl.xyz[pt] if tcp else (rc.X[k], rc.Y[k], rc.Z[k])
