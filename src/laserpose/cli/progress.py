@@ -38,7 +38,7 @@ from laserpose.io.files import checkpoint
 #: Seconds a stage runs before it is shown.
 DEFAULT_DELAY = 1.0
 #: What a first ``laserpose demo`` spends compiling on a 2-core machine (benchmarks/README.md).
-COMPILE_SECONDS = 20
+COMPILE_SECONDS = 80
 
 _display_lock = threading.Lock()
 _displaying: "Stage | None" = None

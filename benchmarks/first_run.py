@@ -1,0 +1,84 @@
+"""What a first ``laserpose demo`` compiles, and how long each kernel takes.
+
+Runs ``laserpose demo`` in a child process with an empty ``NUMBA_CACHE_DIR`` (a cold cache, as
+after ``pip install .``) and a listener on numba's ``numba:compile`` event, then prints the run's
+wall and CPU seconds, the load average and a Markdown table of the compilations: each one's CPU and
+wall seconds (a kernel's figure includes the helpers compiled inside it) and its nesting depth
+(0 = called from Python; the depth-0 rows add up to the whole compile time).
+
+    python benchmarks/first_run.py [--top 25] [--keep DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+CHILD = r"""
+import json, sys, time
+from numba.core import event
+
+stack, rec = [], []
+
+
+class Timing(event.Listener):
+    def on_start(self, ev):
+        stack.append((time.process_time(), time.perf_counter()))
+
+    def on_end(self, ev):
+        c0, w0 = stack.pop()
+        f = ev.data["dispatcher"].py_func
+        rec.append([time.process_time() - c0, time.perf_counter() - w0, len(stack),
+                    f"{f.__module__}.{f.__qualname__}", str(ev.data.get("args"))])
+
+
+event.register("numba:compile", Timing())
+from laserpose.cli import main
+c0, w0 = time.process_time(), time.perf_counter()
+try:
+    main(["demo", "--out", sys.argv[1]])
+except SystemExit as e:
+    if e.code:
+        raise
+with open(sys.argv[2], "w") as f:
+    json.dump({"cpu": time.process_time() - c0, "wall": time.perf_counter() - w0, "compiles": rec}, f)
+"""
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--top", type=int, default=25, help="rows of the table (default 25)")
+    ap.add_argument("--keep", help="use this (empty) folder as the numba cache and keep it")
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = args.keep or os.path.join(tmp, "cache")
+        os.makedirs(cache, exist_ok=True)
+        if os.listdir(cache):
+            sys.exit(f"first_run: {cache} is not empty (the cache must be cold)")
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        load0 = os.getloadavg()[0]
+        report = os.path.join(tmp, "compiles.json")
+        subprocess.run([sys.executable, "-c", CHILD, os.path.join(tmp, "out"), report], env=env,
+                       stdout=subprocess.DEVNULL, check=True)
+        load1 = os.getloadavg()[0]
+        with open(report) as f:
+            r = json.load(f)
+    rec = r["compiles"]
+    top = sum(c[0] for c in rec if c[2] == 0)
+    print(f"cold `laserpose demo` (in-process, after imports): {r['wall']:.1f} s wall, "
+          f"{r['cpu']:.1f} s CPU; compiling {top:.1f} s CPU in {len(rec)} compilations "
+          f"({sum(c[2] == 0 for c in rec)} called from Python); load average {load0:.1f} -> {load1:.1f}")
+    print()
+    print("| CPU s | wall s | depth | function | signature |")
+    print("|---:|---:|---:|---|---|")
+    for cpu, wall, depth, name, sig in sorted(rec, key=lambda c: -c[0])[:args.top]:
+        sig = sig if len(sig) <= 60 else sig[:57] + "..."
+        print(f"| {cpu:.2f} | {wall:.2f} | {depth} | `{name}` | `{sig}` |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
