@@ -1296,7 +1296,7 @@ def test_verify_unreadable_program_exits_2(capsys, tmp_path, written, case, data
 
 VERIFY_MISMATCH = [
     ("verify-program-empty", "", "no motion block"),
-    ("verify-program-other-cl", "other", "matches no CL point"),
+    ("verify-program-other-cl", "other", "no CL point"),
     ("verify-program-b-out-of-limits", "b200", "B 140.00000 deg outside [-135, 135]"),
     ("verify-tolerance-zero", "tol0", "tolerance 0 mm"),
 ]

@@ -499,3 +499,194 @@ def test_every_line_fits_linuxcnc(capsys, tmp_path):
         assert any(line.endswith("...)") or line.endswith("...") for line in lines)
         if dialect == "linuxcnc" and RS274:
             assert len(run_rs274(nc)) > 0
+
+
+# ----------------------------------------------------------------------------------------------
+# verify: what the machine will do
+
+LOOPS = ("x,y,z,i,j,k,contour\n"
+         + "".join(f"{2000 + 10 * k},{y},100,0.1,{0.01 * k},{(1 - 0.01 - 1e-4 * k * k) ** 0.5!r},{c}\n"
+                   for c, y in (("a", 1200), ("b", 1300)) for k in range(8)))
+VERIFY_TOML = PRESET_TOML + "\n[nc]\nretract_mm = 5\npierce_dwell_s = 0.5\n"
+
+
+@pytest.fixture
+def two_loops(capsys, tmp_path):
+    """A program ``optimize`` writes: two contours, retract and approach of 5 mm, pierce dwells."""
+    cl = tmp_path / "loops.csv"
+    cl.write_text(LOOPS)
+    m = tmp_path / "m.toml"
+    m.write_text(VERIFY_TOML)
+    nc = tmp_path / "loops.ngc"
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--nc", nc)
+    assert code == 0, err
+    return cl, m, nc
+
+
+def _index(lines, pred, nth=0):
+    return [k for k, s in enumerate(lines) if pred(s)][nth]
+
+
+def _cut(lines, nth):
+    """Index of the nth cutting G1 (a G1 after an M3, before the M5)."""
+    on, found = False, []
+    for k, s in enumerate(lines):
+        if s == "M3":
+            on = True
+        elif s == "M5":
+            on = False
+        elif on and s.startswith("G1 "):
+            found.append(k)
+    return found[nth]
+
+
+def _scale_f(s, factor):
+    import re
+    return re.sub(r"F(\d+\.\d+)", lambda mm: f"F{float(mm.group(1)) * factor:.4f}", s)
+
+
+def _edit_g0_mid_cut(lines):
+    k = _cut(lines, 3)
+    lines[k] = "G0" + lines[k][2:].rsplit(" F", 1)[0]
+    return k
+
+
+def _edit_g94(lines):
+    k = _index(lines, lambda s: s == "G93")
+    lines[k] = "G94"
+    return _index(lines, lambda s: s.startswith("G1 ") and " F" in s)
+
+
+def _edit_f_div_10(lines):
+    for k, s in enumerate(lines):
+        lines[k] = _scale_f(s, 0.1)
+    return _index(lines, lambda s: s.startswith("G1 ") and " F" in s)
+
+
+def _edit_dwell_in_cut(lines):
+    k = _cut(lines, 3) + 1
+    lines.insert(k, "G4 P1000")
+    return k
+
+
+def _edit_detour(lines):
+    k = _index(lines, lambda s: s == "M5") + 1
+    lines.insert(k, "G1 X100.0000 Y100.0000 Z1000.0000 B0.00000 C0.00000 F100.0000 (retract)")
+    return k
+
+
+def _edit_laser_on_g94(lines):
+    k = _index(lines, lambda s: s == "M3", 1)
+    lines[k] = "M3 G94"
+    # the first cut of the second contour: a segment may be written as several blocks, its time
+    # (all its blocks) is named at its last block
+    return k + 1, _index(lines[k:], lambda s: s == "M5") + k
+
+
+def _edit_retract_too_long(lines):
+    import re
+    k = _index(lines, lambda s: "(retract)" in s)
+    lines[k] = re.sub(r"Z(\d+\.\d+)", lambda mm: f"Z{float(mm.group(1)) + 10:.4f}", lines[k])
+    return k
+
+
+def _edit_approach_sideways(lines):
+    import re
+    k = _index(lines, lambda s: "(approach start)" in s)
+    lines[k] = re.sub(r"X(\d+\.\d+)", lambda mm: f"X{float(mm.group(1)) + 5:.4f}", lines[k])
+    return k
+
+
+def _edit_rapid_f(lines):
+    k = _index(lines, lambda s: "(approach start)" in s)
+    lines[k] = _scale_f(lines[k], 0.1)
+    return k
+
+
+def _edit_retract_f(lines):
+    k = _index(lines, lambda s: "(retract)" in s)
+    lines[k] = _scale_f(lines[k], 2.0)
+    return k
+
+
+VERIFY_EDITS = [
+    ("g0-mid-cut", _edit_g0_mid_cut, "rapid move (G0) with the laser on"),
+    ("g94-for-g93", _edit_g94, "F word or feed mode wrong"),
+    ("every-f-divided-by-10", _edit_f_div_10, "F word or feed mode wrong"),
+    ("dwell-in-cut", _edit_dwell_in_cut, "dwell with the laser on inside a cut"),
+    ("detour-hidden-by-retract-comment", _edit_detour, "none of the moves the program has here"),
+    ("laser-on-with-g94", _edit_laser_on_g94, "F word or feed mode wrong"),
+    ("retract-too-long", _edit_retract_too_long, "none of the moves"),
+    ("approach-start-sideways", _edit_approach_sideways, "none of the moves"),
+    ("rapid-f-divided-by-10", _edit_rapid_f, "F word or feed mode wrong"),
+    ("retract-twice-as-fast", _edit_retract_f, "F word or feed mode wrong"),
+]
+
+
+# case: `verify-edits`
+@pytest.mark.parametrize("case, edit, phrase", VERIFY_EDITS, ids=[c[0] for c in VERIFY_EDITS])
+def test_verify_refuses_edits_that_change_what_the_machine_does(capsys, tmp_path, two_loops, case, edit, phrase):
+    """Edits of a written program that all passed ``verify`` (exit 0): a G0 in mid-cut with the laser
+    on, G94 for G93 (the program ran 187 s, not 6.2 s), every F divided by 10, a dwell inside a cut,
+    a laser-off detour hidden by a ``(retract)`` comment, ``M3 G94``, a retract or approach off its
+    path, rapid F words wrong. Each: exit 3, the first problem naming the edited line."""
+    cl, m, nc = two_loops
+    code, _, err = cli(capsys, "verify", nc, cl, "--machine", m)
+    assert code == 0, err
+    lines = nc.read_text().split("\n")
+    k = edit(lines)
+    lo, hi = k if isinstance(k, tuple) else (k, k)       # 0-based: the edited line, or a range
+    bad = tmp_path / "bad.ngc"
+    bad.write_text("\n".join(lines))
+    code, _, err = cli(capsys, "verify", bad, cl, "--machine", m)
+    assert code == 3, err
+    first = err.split("first: ", 1)[1]
+    named = int(first.split(":", 1)[0].split()[1])
+    assert lo + 1 <= named <= hi + 1, (lines[lo], err)
+    assert phrase in first, err
+
+
+# case: `verify-near-repeat`
+def test_point_just_off_a_repeat_verifies(capsys, tmp_path):
+    """CL points p, p, p + (0.0005, 0, 0) mm, q: ``optimize`` exited 3 ("the written program fails
+    verification": verify gave the block to the exact repeat) and verify refused the right program."""
+    p = "2000,1200,100,0.1,0,0.99498743710662"
+    near = "2000.0005,1200,100,0.1,0,0.99498743710662"
+    q = "2010,1200,100,0.1,0,0.99498743710662"
+    cl = tmp_path / "near.csv"
+    cl.write_text(f"{p}\n{p}\n{near}\n{q}\n")
+    nc = tmp_path / "near.ngc"
+    code, _, err = cli(capsys, "optimize", cl, "--nc", nc)
+    assert code == 0, err
+    code, out, err = cli(capsys, "verify", nc, cl)
+    assert code == 0, out + err
+    text = nc.read_text()
+    assert text[text.index("\nM3\n"):text.index("\nM5\n")].count("\nG1 ") == 2   # no block for the repeat
+
+
+# case: `verify-dialect-detected` `verify-dialect-ambiguous`
+@pytest.mark.parametrize("dialect", ["iso", "sinumerik", "linuxcnc"])
+def test_verify_reads_dwells_in_the_program_s_dialect(capsys, tmp_path, dialect):
+    """``verify`` without ``--dialect`` read an ISO program's ``G04 P500`` (ms) as 500 s: the
+    dialect is now taken from the program (ISO: % and O lines; Sinumerik: ; comments), and a
+    ``G04 P<integer>`` in a program that shows neither is refused rather than guessed."""
+    cl = tmp_path / "loops.csv"
+    cl.write_text(LOOPS)
+    m = tmp_path / "m.toml"
+    m.write_text(VERIFY_TOML)
+    nc = tmp_path / "loops.ngc"
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--nc", nc, "--dialect", dialect)
+    assert code == 0, err
+    code, out, err = cli(capsys, "verify", nc, cl, "--machine", m)
+    assert code == 0, err
+    assert "1.000000 s dwell" in out, out      # two pierce dwells of 0.5 s
+    if dialect == "iso":
+        lines = nc.read_text().split("\n")
+        bare = [s for s in lines if s not in ("%", "O1000")]
+        k = next(i for i, s in enumerate(bare) if s.startswith("G04 P"))
+        amb = tmp_path / "bare.ngc"
+        amb.write_text("\n".join(bare))
+        code, _, err = cli(capsys, "verify", amb, cl, "--machine", m)
+        assert_refused(code, err, where(amb, k + 1), "give --dialect", "milliseconds")
+        code, out, err = cli(capsys, "verify", amb, cl, "--machine", m, "--dialect", "iso")
+        assert code == 0, err

@@ -56,14 +56,28 @@ def cl_of(poses, contour=None, path="cl.csv"):
     return CLData.from_arrays(tip, axis, contour, path=path)
 
 
+def model_feeds(poses, machine=MACHINE):
+    """G93 F words of cutting blocks between the (rounded) poses: 60 / t with t the eq-12 time at the
+    machine's feed (the tips are the CL points of :func:`cl_of`), as laserpose writes them."""
+    p = rounded(poses)
+    tip, _ = forward(p[:, 0], p[:, 1], p[:, 2], np.radians(p[:, 3]), np.radians(p[:, 4]), L1, L2)
+    d2 = np.sum((np.diff(tip.reshape(-1, 3), axis=0) / 1000.0) ** 2, axis=1)
+    rot = np.radians(np.diff(p[:, 3:], axis=0))
+    t = np.sqrt(d2 + machine.k_dl_si ** 2 * np.sum(rot ** 2, axis=1)) / machine.feed_si
+    return 60.0 / np.maximum(t, 6e-8)   # a block that moves nothing: as short as F words allow
+
+
 def program(poses, feeds=None, laser_after_first=True, header="G21 G90 G94", extra=None):
-    """A laserpose-like program: G0 to pose 0, M3, G93 and G1 blocks with F."""
+    """A laserpose-like program: G0 to pose 0, M3, G93 and G1 blocks with F (default: the model's,
+    :func:`model_feeds`)."""
     out = ["%", "O1000 (test)", header, "G0 " + fmt_pose(poses[0])]
     if laser_after_first:
         out.append("M3")
     out.append("G93")
+    if feeds is None:
+        feeds = model_feeds(poses)
     for k, p in enumerate(poses[1:], 1):
-        f = 600.0 if feeds is None else feeds[k - 1]
+        f = feeds[k - 1]
         line = f"G1 {fmt_pose(p)} F{f:.4f}"
         if extra and k in extra:
             line += " " + extra[k]
@@ -582,7 +596,7 @@ def test_altered_x_by_0_01_mm():
     cl = cl_of(POSES)
     bad = [list(p) for p in POSES]
     bad[2][0] += 0.01
-    rep = verify_program(parse_nc(program(bad), "p.ngc"), cl, MACHINE)
+    rep = verify_program(parse_nc(program(bad, model_feeds(POSES)), "p.ngc"), cl, MACHINE)
     assert rep.max_tip_mm == pytest.approx(0.01, abs=1e-9)
     assert rep.max_axis_deg < 1e-9
     assert not rep.ok
@@ -590,7 +604,7 @@ def test_altered_x_by_0_01_mm():
     assert rep.problems[0].startswith("line 8: tip 0.010000 mm")
     assert "CL point 2 (cl.csv:3)" in rep.problems[0]
     # within a looser tolerance it passes
-    assert verify_program(parse_nc(program(bad), "p.ngc"), cl, MACHINE, tol_mm=0.0101).ok
+    assert verify_program(parse_nc(program(bad, model_feeds(POSES)), "p.ngc"), cl, MACHINE, tol_mm=0.0101).ok
 
 
 def test_altered_b_and_c_by_0_01_deg():
@@ -699,35 +713,54 @@ def test_repeated_points_may_have_no_block():
 
 
 def test_retract_and_approach_blocks_match_no_point():
-    up = [list(p) for p in POSES]
-    retract = (POSES[2][0], POSES[2][1], POSES[2][2] + 5, POSES[2][3], POSES[2][4])
-    poses = POSES[:3] + [retract, retract, POSES[3], POSES[4]]
-    extra = {3: "(retract)", 4: "; approach start"}
-    text = program(poses, extra=extra)
-    cl = cl_of(POSES)
-    rep = verify_program(parse_nc(text, "p.ngc"), cl, MACHINE)
-    # laser stays on in this program: the retract/approach blocks are reported
+    """Laser-off blocks along the tool axis of a contour's last point (retract) and first point
+    (approach start), ``retract_mm`` long, match no CL point (SPEC 8); a comment makes nothing a
+    retract: an off-axis or too long "retract" is refused."""
+    contour = [0, 0, 0, 1, 1]
+    cl = cl_of(POSES, contour)
+    m = MACHINE.with_changes(nc=NCSettings(retract_mm=5.0))
+
+    def lifted(k, r):
+        p = list(rounded(POSES)[k])
+        p[:3] = np.asarray(p[:3]) + r * cl.axis[k]
+        return "G0 " + fmt_pose(p)
+
+    f = model_feeds(POSES)
+
+    def text(retract, approach):
+        return ("G21 G90 G94\nG0 " + fmt_pose(POSES[0]) + "\nM3\nG93\n"
+                + "".join(f"G1 {fmt_pose(POSES[k])} F{f[k - 1]:.4f}\n" for k in (1, 2))
+                + f"M5\n{retract} (retract)\n{approach} (approach start)\nG0 {fmt_pose(POSES[3])}\nM3\n"
+                + f"G1 {fmt_pose(POSES[4])} F{f[3]:.4f}\nM5\nM2\n")
+
+    rep = verify_program(parse_nc(text(lifted(2, 5), lifted(3, 5)), "p.ngc"), cl, m)
+    assert rep.ok, rep.problems
     assert rep.match.tolist() == [0, 1, 2, -1, -1, 3, 4]
-    assert rep.max_tip_mm < 1e-9
-    assert rep.laser_wrong.tolist() == [3, 4]
-    assert [p.split(":")[0] for p in rep.problems] == ["line 9", "line 10"]
-    assert "laser on during a retract/approach block" in rep.problems[0]
-    del up
+    assert rep.n_needed == 7
+    up = list(rounded(POSES)[2])
+    up[2] += 5.0      # straight up, not along the tool axis: no retract, whatever its comment says
+    for retract, approach in ((f"G0 {fmt_pose(up)}", lifted(3, 5)), (lifted(2, 10), lifted(3, 5)),
+                              (lifted(2, 5), lifted(3, 7))):
+        rep = verify_program(parse_nc(text(retract, approach), "p.ngc"), cl, m)
+        assert not rep.ok
+    rep = verify_program(parse_nc(text(lifted(2, 5), lifted(3, 5)), "p.ngc"), cl, MACHINE)   # no retract
+    assert not rep.ok
 
 
 def test_laser_per_contour():
     contour = [0, 0, 0, 1, 1]
     cl = cl_of(POSES, contour)
     # right: off for the first move and the move between contours
+    f = [f"F{v:.4f}" for v in model_feeds(POSES)]   # the rapid feed is the feed (ESAMO-2545)
     text = ("G21 G90 G94\nG0 " + fmt_pose(POSES[0]) + "\nM3\nG93\n"
-            + "".join(f"G1 {fmt_pose(p)} F60\n" for p in POSES[1:3])
-            + "M5\nG1 " + fmt_pose(POSES[3]) + " F10\nM3\nG1 " + fmt_pose(POSES[4]) + " F60\nM5\nM2\n")
+            + "".join(f"G1 {fmt_pose(p)} {f[k]}\n" for k, p in enumerate(POSES[1:3]))
+            + "M5\nG1 " + fmt_pose(POSES[3]) + f" {f[2]}\nM3\nG1 " + fmt_pose(POSES[4]) + f" {f[3]}\nM5\nM2\n")
     rep = verify_program(parse_nc(text, "p.ngc"), cl, MACHINE)
     assert rep.ok, rep.problems
     # laser left on between the contours, and off while cutting contour 1
     wrong = ("G21 G90 G94\nG0 " + fmt_pose(POSES[0]) + "\nM3\nG93\n"
-             + "".join(f"G1 {fmt_pose(p)} F60\n" for p in POSES[1:4]) + "M5\nG1 " + fmt_pose(POSES[4])
-             + " F60\nM2\n")
+             + "".join(f"G1 {fmt_pose(p)} {f[k]}\n" for k, p in enumerate(POSES[1:4])) + "M5\nG1 "
+             + fmt_pose(POSES[4]) + f" {f[3]}\nM2\n")
     rep = verify_program(parse_nc(wrong, "p.ngc"), cl, MACHINE)
     assert not rep.ok
     assert rep.laser_wrong.tolist() == [3, 4]
@@ -787,7 +820,7 @@ def test_tolerances_checked():
 def test_check_raises_verify_error():
     bad = [list(p) for p in POSES]
     bad[1][1] -= 0.02
-    rep = verify_program(parse_nc(program(bad), "p.ngc"), cl_of(POSES), MACHINE)
+    rep = verify_program(parse_nc(program(bad, model_feeds(POSES)), "p.ngc"), cl_of(POSES), MACHINE)
     with pytest.raises(VerifyError, match=r"^p.ngc: 1 problem; first: line 7: tip 0.020000 mm") as info:
         rep.check()
     assert "\n" not in str(info.value)

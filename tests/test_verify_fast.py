@@ -34,6 +34,38 @@ from laserpose.nc.verify import VerifyReport, verify_program
 MAX_LISTED = 20                 # problems of one kind spelled out
 SLACK = 1e-9                    # mm and deg on both tolerances
 MARKER, EXTRA = -1, -2          # match of a retract/approach block, of a block left over
+AT_CONTOUR_END, AT_CONTOUR_START, AT_PROGRAM_START, AT_PROGRAM_END, AT_INTERIOR = 1, 2, 4, 8, 16
+TIME_REL = 1e-6                 # time tolerance: relative, and the rounding of F, X/Y/Z, B/C words
+F_ROUND = 0.5e-4
+POS_ROUND_MM = 0.5e-4
+ANG_ROUND_RAD = math.radians(0.5e-5)
+
+
+@dataclass(frozen=True)
+class _Move:
+    anchor: str
+    where: int
+    lift_mm: float
+    pose: tuple | None = None
+    shape: str = "along"
+
+
+def _laser_off_moves(machine: Machine) -> list:
+    """SPEC 8: the retract from a contour's last point, the approach to its first, along the tool axis;
+    the approach from the clearance above the first point, the retract above the last, the park pose."""
+    nc = machine.nc
+    out = []
+    if nc.retract_mm > 0:
+        out += [_Move("last", AT_CONTOUR_END, nc.retract_mm), _Move("next", AT_CONTOUR_START, nc.retract_mm)]
+    if nc.clearance_mm > 0:
+        out += [_Move("next", AT_PROGRAM_START, nc.clearance_mm), _Move("last", AT_PROGRAM_END, nc.clearance_mm)]
+    if nc.park is not None:
+        out.append(_Move("last", AT_PROGRAM_END, 0.0, tuple(nc.park), "fixed"))
+    r = machine.reconfigure_mm
+    if r > 0:
+        out += [_Move("last", AT_INTERIOR, r), _Move("last", AT_INTERIOR, r, None, "repose"),
+                _Move("last", AT_INTERIOR, 0.0, None, "back")]
+    return out
 
 
 @dataclass
@@ -55,6 +87,7 @@ class RefReport:
     out_of_limits: np.ndarray
     laser_wrong: np.ndarray
     dwell_time_s: float
+    model_times: np.ndarray
     tol_mm: float
     tol_deg: float
     program: str
@@ -119,31 +152,120 @@ def _dev(tip, ax, b, xyz, caxis, p):
     return d, ang
 
 
-@njit
-def _match_kernel(tip, ax, marker, xyz, caxis, repeat, tol_mm, tol_deg):
-    """CL point of every block (see the module notes); returns ``(match, next_point)``."""
-    m = tip.shape[0]
-    n = xyz.shape[0]
+def _match_ref(tip, ax, pose, laser, xyz, caxis, contour, repeat, moves, tol_mm, tol_deg):
+    """CL point of every block (module notes of laserpose.nc.verify), plain Python: returns
+    ``(match, stray, back, n_marker, next_point)`` (back: a reconfiguration's return to its point)."""
+    m, n = len(tip), len(xyz)
+
+    def dev(b, p):
+        return float(np.linalg.norm(tip[b] - xyz[p])), float(_angle_deg(ax[b][None], caxis[p][None])[0])
+
+    def within(b, p):
+        d, a = dev(b, p)
+        return d <= tol_mm and a <= tol_deg
+
+    def is_move(b, last, nxt):
+        while 0 <= last < n - 1 and repeat[last + 1]:
+            last += 1
+        for mv in moves:
+            a = last if mv.anchor == "last" else nxt
+            if not (0 <= a < n):
+                continue
+            here = set()
+            if a == 0 and last < 0:
+                here.add(AT_PROGRAM_START)
+            if a == n - 1 and a == last:
+                here.add(AT_PROGRAM_END)
+            if contour[a] >= 0 and (a == n - 1 or contour[a + 1] != contour[a]):
+                here.add(AT_CONTOUR_END)
+            if contour[a] >= 0 and (a == 0 or contour[a - 1] != contour[a]):
+                here.add(AT_CONTOUR_START)
+            if contour[a] >= 0 and not here & {AT_CONTOUR_START, AT_CONTOUR_END}:
+                here.add(AT_INTERIOR)
+            if not any(mv.where & w for w in here):
+                continue
+            if mv.shape == "back":
+                if within(b, a):
+                    return mv
+                continue
+            if mv.pose is not None:
+                d = np.abs(pose[b] - np.asarray(mv.pose))
+                if np.all(d[:3] <= tol_mm) and np.all(d[3:] <= tol_deg):
+                    return mv
+                continue
+            s = float(np.dot(tip[b] - xyz[a], caxis[a]))
+            off = float(np.linalg.norm(tip[b] - xyz[a] - s * caxis[a]))
+            lo = mv.lift_mm - tol_mm if mv.shape == "repose" else tol_mm
+            if lo <= s <= mv.lift_mm + tol_mm and off <= tol_mm and (mv.shape == "repose" or dev(b, a)[1] <= tol_deg):
+                return mv
+        return None
+
     match = np.empty(m, np.int64)
+    stray = np.zeros(m, bool)
+    back = np.zeros(m, bool)
+    n_marker = 0
     p = 0
     for b in range(m):
-        if marker[b]:
-            match[b] = -1
-            continue
-        if p >= n:
-            match[b] = -2
-            continue
-        if repeat[p]:
-            d, ang = _dev(tip, ax, b, xyz, caxis, p)
-            if not (d <= tol_mm and ang <= tol_deg):
-                q = p
-                while q < n and repeat[q]:
-                    q += 1
-                if q < n:
-                    p = q
-        match[b] = p
-        p += 1
-    return match, p
+        pp = p
+        if pp < n and repeat[pp]:
+            q = pp
+            while q < n and repeat[q]:
+                q += 1
+            if q < n and (not within(b, pp) or (within(b, q) and dev(b, q)[0] <= dev(b, pp)[0])):
+                pp = q
+        fits = pp < n and within(b, pp)
+        mv = None if fits or laser[b] else is_move(b, p - 1, pp)
+        if mv is not None:
+            match[b] = MARKER
+            n_marker += 1
+            back[b] = mv.shape == "back"
+        elif pp >= n:
+            match[b] = EXTRA
+        elif not fits and not laser[b] and b + 1 < m and (within(b + 1, pp)
+                                                          or (not laser[b + 1] and is_move(b + 1, p - 1, pp))):
+            match[b] = MARKER
+            stray[b] = True
+        else:
+            match[b] = pp
+            p = pp + 1
+    return match, stray, back, n_marker, p
+
+
+def _model_times_ref(match, stray, back, unknown, cutting, pose, tip, times, feed, g1, xyz, machine):
+    """Model time of every block and the blocks off it (module notes of laserpose.nc.verify)."""
+    m = len(match)
+    model = np.full(m, np.nan)
+    bad = np.zeros(m, bool)
+    k = machine.k_dl_si
+    acc_t = acc_r = 0.0
+    last_b = last_pt = -1
+    for b in range(m):
+        acc_t += times[b]
+        acc_r += times[b] * F_ROUND / feed[b] if g1[b] and feed[b] > 0 else 0.0
+        timed = b > 0 and not stray[b] and match[b] != EXTRA and not unknown[b]
+        tm = None
+        if timed and cutting[b] and last_b >= 0:
+            d = (xyz[match[b]] - xyz[last_pt]) / 1000.0
+            r = np.radians(pose[b, 3:] - pose[last_b, 3:])
+            tm = math.sqrt(d @ d + k * k * (r @ r)) / machine.feed_si
+            allow = TIME_REL * tm + acc_r + 2 * math.sqrt(2) * k * ANG_ROUND_RAD / machine.feed_si
+        elif timed and not cutting[b]:
+            d = (tip[b] - tip[b - 1]) / 1000.0
+            r = math.radians(math.hypot(*(pose[b, 3:] - pose[b - 1, 3:])))
+            tm = math.sqrt(d @ d + k * k * r * r) / machine.rapid_si
+            allow = (TIME_REL * tm + acc_r + 2 * (math.sqrt(3) * POS_ROUND_MM + (abs(machine.l1_mm) + abs(machine.l2_mm))
+                                                  * ANG_ROUND_RAD) / 1000.0 / machine.rapid_si
+                     + 2 * math.sqrt(2) * k * ANG_ROUND_RAD / machine.rapid_si)
+        if tm is not None:
+            model[b] = tm
+            bad[b] = not abs(acc_t - tm) <= allow
+        if match[b] >= 0 or match[b] == MARKER:
+            acc_t = acc_r = 0.0
+        if match[b] >= 0:
+            last_b, last_pt = b, match[b]
+        elif back[b]:      # back at the point after a re-pose: the next cut starts from this pose
+            last_b = b
+    return model, bad
 
 
 def _angle_deg(a, b):
@@ -184,10 +306,10 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
     if n > 1:
         pts = np.concatenate([xyz, caxis], axis=1)
         repeat[1:] = np.all(pts[1:] == pts[:-1], axis=1)
-    marker = np.asarray(nc.marker, bool)
-    match, p_end = _match_kernel(np.ascontiguousarray(tip), np.ascontiguousarray(ax), marker,
-                                 np.ascontiguousarray(xyz), np.ascontiguousarray(caxis), repeat,
-                                 tol_mm + SLACK, tol_deg + SLACK)
+    laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
+    contour = np.asarray(cl.contour, np.int64)
+    match, stray, back, n_marker, p_end = _match_ref(tip, ax, pose, laser, xyz, caxis, contour, repeat,
+                                               _laser_off_moves(machine), tol_mm + SLACK, tol_deg + SLACK)
     matched = np.flatnonzero(match >= 0)
     mp = match[matched]
     tip_dev = np.full(m, np.nan)
@@ -219,7 +341,7 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
         k = missing.size
         probs.add(last, f"{where}: {k} CL point{'s have' if k != 1 else ' has'} no motion block "
                         f"(the first: {cl_where(int(missing[0]))})")
-    n_needed = int(n - repeat.sum() + marker.sum())
+    n_needed = int(n - repeat.sum() + n_marker)
 
     # Machine limits (inclusive; 1e-6 mm, 1e-9 rad).
     lim_bad = np.zeros((m, 5), bool)
@@ -244,10 +366,8 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
     probs.add_many(line[out_blocks], lim_text, "blocks outside a machine limit")
 
     # Laser state per contour.
-    laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
-    contour = np.asarray(cl.contour, np.int64)
     cutting = np.zeros(m, bool)
-    checked = match != EXTRA
+    checked = (match != EXTRA) & ~stray
     if matched.size:
         pm = match[matched]
         prev_c = np.where(pm > 0, contour[np.maximum(pm - 1, 0)], -1)
@@ -278,18 +398,64 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
 
     probs.add_many(line[move_on], on_text, "moves with the laser on")
 
-    # Block times.
+    # Block times, and what the machine will do.
     times = _block_times(nc, pose, tip, machine)
+    model, slow = _model_times_ref(match, stray, back, unknown.any(axis=1), cutting, pose, tip, times,
+                                   np.asarray(nc.feed, float), np.asarray(nc.motion) == 1, xyz, machine)
+    slow = np.flatnonzero(slow)
+
+    def time_text(k):
+        b = slow[k]
+        if cutting[b]:
+            what = f"the cut to {cl_where(int(match[b]))} at {machine.feed_mm_min:g} mm/min"
+        else:
+            what = f"a laser-off move at the rapid feed {machine.rapid_mm_min:g} mm/min"
+        mode = "G93" if nc.feed_mode[b] == 93 else "G94" if nc.motion[b] == 1 else "G0"
+        return (f"line {line[b]}: runs {times[b]:.6g} s ({mode}), the model {model[b]:.6g} s for {what} "
+                f"(eq 12): F word or feed mode wrong")
+
+    probs.add_many(line[slow], time_text, "blocks with the wrong time")
+    rapid_on = np.flatnonzero((np.asarray(nc.motion) == 0) & laser)
+    probs.add_many(line[rapid_on], lambda k: f"line {line[rapid_on[k]]}: rapid move (G0) with the laser on",
+                   "rapid moves with the laser on")
+    st = np.flatnonzero(stray)
+    probs.add_many(line[st], lambda k: (
+        f"line {line[st[k]]}: a laser-off move to X{pose[st[k], 0]:.4f} Y{pose[st[k], 1]:.4f} "
+        f"Z{pose[st[k], 2]:.4f} that is none of the moves the program has here (SPEC 8: the move to the "
+        f"next CL point" + (", a retract or an approach along a tool axis" if _laser_off_moves(machine) else "")
+        + ")"), "laser-off moves with no reason")
+    dwell_on = _dwells_in_cuts_ref(nc, laser, machine)
+    probs.add_many(dwell_on, lambda k: (
+        f"line {dwell_on[k]}: dwell with the laser on inside a cut (only the pierce dwell, right after "
+        f"{machine.nc.laser_on} and before the first move, may have the laser on)"), "dwells inside a cut")
     problems = probs.sorted()
     return RefReport(
         ok=not problems, problems=problems, max_tip_mm=max_tip, max_axis_deg=max_axis,
-        block_times=times, total_time_s=float(times.sum()), n_blocks=m, n_points=n,
+        block_times=times, model_times=model, total_time_s=float(times.sum()), n_blocks=m, n_points=n,
         n_needed=n_needed, match=match, tip_mm=tip_dev, axis_deg=axis_dev,
         out_of_limits=out_blocks.astype(np.int64), laser_wrong=laser_wrong.astype(np.int64),
         dwell_time_s=nc.dwell_time_s, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
         cl_path=cl.path, machine=machine.name, between_tip_mm=np.full(m, np.nan),
         between_axis_deg=np.full(m, np.nan), swings=0, output=machine.nc.output, tip_tol=machine.cut.tip_tol_mm,
         axis_tol=machine.cut.axis_tol_deg)
+
+
+def _dwells_in_cuts_ref(nc: NCProgram, laser, machine: Machine) -> np.ndarray:
+    """Dwell lines with the laser on after a motion block of the same laser-on stretch (a line loop)."""
+    from laserpose.nc.parser import m_code_number
+    on, off = m_code_number(machine.nc.laser_on), m_code_number(machine.nc.laser_off)
+    events = sorted([(int(ln), "m", int(c)) for ln, c in zip(nc.m_line, nc.m_code) if c in (on, off)]
+                    + [(int(ln), "b", 0) for ln in nc.line] + [(int(ln), "d", 0) for ln in nc.dwell_line],
+                    key=lambda e: (e[0], "mbd".index(e[1])))
+    lit, moved, out = False, False, []
+    for ln, kind, code in events:
+        if kind == "m":
+            lit, moved = code == on, False
+        elif kind == "b":
+            moved = True
+        elif lit and moved:
+            out.append(ln)
+    return np.asarray(out, np.int64)
 
 
 def _block_times(nc: NCProgram, pose, tip, machine: Machine) -> np.ndarray:
@@ -336,7 +502,7 @@ _FLOATS = ("max_tip_mm", "max_axis_deg", "total_time_s", "dwell_time_s")
 _EXACT = ("ok", "problems", "n_blocks", "n_points", "n_needed", "tol_mm", "tol_deg", "program", "cl_path",
           "machine", "swings", "output", "tip_tol", "axis_tol")
 _ARRAYS = ("match", "out_of_limits", "laser_wrong")
-_FLOAT_ARRAYS = ("block_times", "tip_mm", "axis_deg", "between_tip_mm", "between_axis_deg")
+_FLOAT_ARRAYS = ("block_times", "model_times", "tip_mm", "axis_deg", "between_tip_mm", "between_axis_deg")
 
 
 def assert_same_report(fast: VerifyReport, ref: RefReport):

@@ -118,7 +118,8 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--tol-deg", type=float, default=None,
                    help="tool-axis tolerance, degrees (default 0.001, at least the machine's singular_tol_deg)")
     v.add_argument("--dialect", choices=READ_DIALECTS, default=None,
-                   help="how to read dwell words (default: the machine file's [nc] dialect)")
+                   help="how to read dwell words (default: as the program shows: %% and O lines ISO, ; "
+                        "comments Sinumerik, else the machine file's [nc] dialect)")
     _between_options(v)
 
     d = sub.add_parser("demo", help="the paper-like demo loop: comparison and all outputs")

@@ -8,15 +8,15 @@ timed as a controller would run it.
 
 Matching blocks to CL points
 ----------------------------
-Blocks are matched in order. Blocks whose comment holds ``retract`` or
-``approach`` (laserpose's retract and approach-start moves) match no CL
-point. The first other block (normally the ``G0`` to point 0) matches CL
-point 0, each later one the next CL point. A CL point identical to the one
-before it (all six values) may have no block (SPEC 6 writes none): when the
-block does not match such a repeat, the repeats are skipped and the block
-is matched to the point after them. Blocks left over when the CL points are
-used up, and CL points (other than repeats) left without a block, are
-problems.
+Blocks are matched in order: the first (normally the ``G0`` to point 0) to CL point 0, each
+later one to the next CL point. A CL point identical to the one before it (all six values) may
+have no block (SPEC 6 writes none): a block that fits the point after the repeats as well as the
+repeat (or only that point) goes to the point after them. A laser-off block that fits no CL point
+may be one of the moves SPEC 8 writes (:func:`laser_off_moves`: the retract along the tool axis of
+a contour's last point, the approach along that of its first, ``retract_mm`` long); it then matches
+no CL point. A laser-off block that is none of them, where the next block goes on as it should
+have, is a detour (reported). Comments count for nothing. Blocks left over when the CL points are
+used up, and CL points (other than repeats) left without a block, are problems.
 
 Between the blocks (SPEC 9)
 ---------------------------
@@ -50,11 +50,20 @@ Block times
   ``60 / F``, anything else is not timed (0).
 Dwell (``G4``) is reported apart (:attr:`VerifyReport.dwell_time_s`), as the
 summary JSON does (SPEC 8).
+
+What the machine will do (issue 13)
+-----------------------------------
+Each cutting segment's blocks together must take the model's t_s (eq 12 over the CL segment with
+the program's B/C changes, at ``feed_mm_min``), each laser-off block its own eq-12 time at
+``rapid_mm_min`` (tip path by forward kinematics), within ``TIME_REL`` plus the rounding of the F,
+X/Y/Z and B/C words; no ``G0`` with the laser on; no dwell with the laser on but the pierce dwell
+(between the laser-on code and the contour's first move).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,7 +82,7 @@ from laserpose.core.model import CLData
 from laserpose.core.tracking import arc_angle, slerp, track
 from laserpose.errors import InputError, VerifyError
 from laserpose.machine import Machine
-from laserpose.nc.parser import NCProgram, read_nc
+from laserpose.nc.parser import NCProgram, parse_nc
 
 #: At most this many problems of one kind are listed; the rest are counted.
 MAX_LISTED = 20
@@ -131,6 +140,9 @@ class VerifyReport:
         Blocks (indices) with the wrong laser state.
     dwell_time_s : float
         Sum of the program's dwells, s.
+    model_times : ndarray, shape (n_blocks,)
+        The model's time (eq 12 at the cutting or rapid feed) of the segment each block ends:
+        a cutting segment's blocks together at its last block, NaN where not timed.
     tol_mm, tol_deg : float
         The tolerances used.
     program, cl_path, machine : str
@@ -152,6 +164,7 @@ class VerifyReport:
     out_of_limits: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     laser_wrong: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     dwell_time_s: float = 0.0
+    model_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tol_mm: float = 0.001
     tol_deg: float = 0.001
     between_tip_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -236,6 +249,21 @@ _BETWEEN = 1 << 13      # between its ends, out of the tip / axis tolerance of i
 _CHORD = 1 << 14        # an inner block off its segment's chord
 _ORDER = 1 << 15        # an inner block not after the one before it on the chord
 _SWING = 1 << 16        # out of tolerance between its ends, its pair not admissible (a swing)
+_TIME = 1 << 17         # block time differs from the model's
+_RAPID_ON = 1 << 18     # G0 with the laser on
+_STRAY = 1 << 19        # a laser-off move the program has no reason for
+
+#: Where a laser-off move kind may stand (bits of ``LaserOffMove.where``).
+AT_CONTOUR_END, AT_CONTOUR_START, AT_PROGRAM_START, AT_PROGRAM_END, AT_INTERIOR = 1, 2, 4, 8, 16
+#: Shapes of a laser-off move kind (``LaserOffMove.shape``): along the anchor's tool axis (up to
+#: ``lift_mm``), a fixed pose, a re-pose (tip held ``lift_mm`` out along the axis, any head axis),
+#: back at the anchor point (after a re-pose: same tip and axis, another pose).
+ALONG, FIXED, REPOSE, BACK = 0, 1, 2, 3
+#: Time tolerance: relative, and the rounding of laserpose's words (F 4 decimals, X/Y/Z 4, B/C 5).
+TIME_REL = 1e-6
+F_ROUND = 0.5e-4
+POS_ROUND_MM = 0.5e-4
+ANG_ROUND_RAD = math.radians(0.5e-5)
 
 
 @njit(cache=True, error_model="numpy")
@@ -279,16 +307,102 @@ def _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, to
 
 
 @njit(cache=True, error_model="numpy")
-def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxis, contour, l1, l2,
+def _forward_all(pose, l1, l2, tcp, bdir, cdir):
+    """Tip (mm) and tool axis of every block's end pose: eq 5, 6 in the operation order of
+    :func:`laserpose.core.kinematics.forward` (model angles = direction x NC values; in ``tcp``
+    mode the X Y Z words are the tip)."""
+    m = pose.shape[0]
+    tip = np.empty((m, 3))
+    ax = np.empty((m, 3))
+    for b in range(m):
+        br = math.radians(pose[b, 3])
+        cr = math.radians(pose[b, 4])
+        mbr = br if bdir == 1 else -br
+        mcr = cr if cdir == 1 else -cr
+        sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
+        if tcp:
+            tip[b, 0], tip[b, 1], tip[b, 2] = pose[b, 0], pose[b, 1], pose[b, 2]
+        else:
+            tip[b, 0] = pose[b, 0] - l2 * sb * cc - l1 * sc
+            tip[b, 1] = pose[b, 1] - l2 * sb * sc + l1 * cc
+            tip[b, 2] = pose[b, 2] - l2 * cb
+        ax[b, 0], ax[b, 1], ax[b, 2] = sb * cc, sb * sc, cb
+    return tip, ax
+
+
+@njit(cache=True, error_model="numpy")
+def _within(tip, ax, b, xyz, caxis, p, tol_mm, tol_deg):
+    d, ang = _dev(tip[b, 0], tip[b, 1], tip[b, 2], ax[b, 0], ax[b, 1], ax[b, 2], xyz, caxis, p)
+    return d <= tol_mm and ang <= tol_deg, d
+
+
+@njit(cache=True, error_model="numpy")
+def _laser_off_move(tip, ax, pose, b, xyz, caxis, contour, repeat, last, nxt, mv_anchor, mv_where, mv_lift,
+                    mv_pose, mv_type, tol_mm, tol_deg):
+    """The first laser-off move kind (index into ``mv_*``) that block b is, or -1.
+
+    A kind stands where its anchor CL point (the last reached, or the next) is what ``mv_where``
+    allows: a contour's last, first or an interior point, the program's first or last point. By its
+    shape (``mv_type``): ``ALONG``, the block's tip on the line from the anchor along the anchor's
+    tool axis, ``mv_lift`` mm long (beyond the point itself), with the anchor's axis; ``FIXED``, the
+    block's words are ``mv_pose``; ``REPOSE``, the tip at the end of that line, any axis;
+    ``BACK``, at the anchor again (tip and axis). The last point reached stands for the repeats
+    after it (they have no block)."""
+    n = xyz.shape[0]
+    while 0 <= last < n - 1 and repeat[last + 1]:
+        last += 1
+    for k in range(mv_anchor.shape[0]):
+        a = last if mv_anchor[k] == 0 else nxt
+        if a < 0 or a >= n:
+            continue
+        w = mv_where[k]
+        ok = (w & AT_PROGRAM_START and a == 0 and last < 0) or (w & AT_PROGRAM_END and a == n - 1 and a == last)
+        if contour[a] >= 0:
+            end = a == n - 1 or contour[a + 1] != contour[a]
+            start = a == 0 or contour[a - 1] != contour[a]
+            ok = ok or (w & AT_CONTOUR_END and end) or (w & AT_CONTOUR_START and start)
+            ok = ok or (w & AT_INTERIOR and not end and not start)
+        if not ok:
+            continue
+        if mv_type[k] == BACK:
+            if _within(tip, ax, b, xyz, caxis, a, tol_mm, tol_deg)[0]:
+                return k
+            continue
+        if mv_type[k] == FIXED:
+            same = True
+            for q in range(5):
+                if not abs(pose[b, q] - mv_pose[k, q]) <= (tol_mm if q < 3 else tol_deg):
+                    same = False
+            if same:
+                return k
+            continue
+        s = 0.0
+        for q in range(3):
+            s += (tip[b, q] - xyz[a, q]) * caxis[a, q]
+        if s < tol_mm or s > mv_lift[k] + tol_mm or (mv_type[k] == REPOSE and s < mv_lift[k] - tol_mm):
+            continue
+        off = 0.0
+        for q in range(3):
+            e = tip[b, q] - xyz[a, q] - s * caxis[a, q]
+            off += e * e
+        _, ang = _dev(tip[b, 0], tip[b, 1], tip[b, 2], ax[b, 0], ax[b, 1], ax[b, 2], xyz, caxis, a)
+        if math.sqrt(off) <= tol_mm and (ang <= tol_deg or mv_type[k] == REPOSE):
+            return k
+    return -1
+
+
+@njit(cache=True, error_model="numpy")
+def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, contour, l1, l2,
                    lim, tol_mm, tol_deg, k_dl, rapid, tcp, bdir, cdir, tip_tol, axis_tol, singular_tol,
-                   allow_swings, between_check):
+                   allow_swings, between_check, cut_feed, mv_anchor, mv_where, mv_lift, mv_pose, mv_type,
+                   t_rel, f_round, pos_round, ang_round):
     """One pass over the blocks: kinematics, matching, deviations, limits, laser and times.
 
     Parameters
     ----------
     pose : ndarray, shape (m, 5)
         End poses X, Y, Z (mm), B, C (deg).
-    motion, feed_mode, feed, inch, marker, laser : ndarray, shape (m,)
+    motion, feed_mode, feed, inch, laser : ndarray, shape (m,)
         As :class:`laserpose.nc.parser.NCProgram` (laser for the machine's codes).
     xyz, caxis : ndarray, shape (n, 3)
         CL tips (mm) and unit axes.
@@ -315,16 +429,28 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
         (tracking from its start pose does not reach its end pose) passes, checked at its ends.
     between_check : bool
         Check between the ends and take inner blocks (else block ends only, as before SPEC 9).
+    cut_feed : float
+        Cutting feed, m/s.
+    mv_anchor, mv_where, mv_lift : ndarray, shape (k,)
+    mv_pose : ndarray, shape (k, 5)
+    mv_type : ndarray, shape (k,)
+        The laser-off moves that reach no CL point (:func:`laser_off_moves`; NaN: no fixed pose).
+    t_rel, f_round, pos_round, ang_round : float
+        Time tolerance: relative, plus the rounding of the written F (units of F), X/Y/Z (mm)
+        and B/C (rad) words.
 
     Returns
     -------
     match : ndarray of int64, shape (m,)
+        CL point of every block; ``MARKER`` for a laser-off move of ``mv_*`` or a stray one,
+        ``EXTRA`` for a block left over, -3 - q for an inner block of segment q.
     tip_dev, axis_dev : ndarray, shape (m,)
         mm and deg; NaN for blocks without a CL point.
     times : ndarray, shape (m,)
         s.
-    flags : ndarray of uint16, shape (m,)
-        ``_UNKNOWN``, ``_LIMIT``, ``_OFF``, ``_CUT_OFF``, ``_MOVE_ON`` bits.
+    flags : ndarray of uint32, shape (m,)
+        ``_UNKNOWN``, ``_LIMIT``, ``_OFF``, ``_CUT_OFF``, ``_MOVE_ON``, ``_BETWEEN``, ``_CHORD``,
+        ``_ORDER``, ``_SWING``, ``_TIME``, ``_RAPID_ON``, ``_STRAY`` bits.
     repeat : ndarray of bool, shape (n,)
         CL points equal (all six values) to the one before.
     p_end : int
@@ -334,7 +460,9 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
     max_tip, max_axis : float
         Largest finite deviations of the matched blocks (0 if none).
     n_marker, n_extra, first_extra : int
-        Retract/approach blocks, blocks left over and the first of them (-1).
+        Laser-off moves of ``mv_*``, blocks left over and the first of them (-1).
+    model_times : ndarray, shape (m,)
+        s, the model's time (eq 12) of the segment a block ends (NaN where not timed).
     """
     m = pose.shape[0]
     n = xyz.shape[0]
@@ -353,10 +481,17 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
         repeat[q] = (xyz[q, 0] == xyz[q - 1, 0] and xyz[q, 1] == xyz[q - 1, 1] and xyz[q, 2] == xyz[q - 1, 2]
                      and caxis[q, 0] == caxis[q - 1, 0] and caxis[q, 1] == caxis[q - 1, 1]
                      and caxis[q, 2] == caxis[q - 1, 2])
+    tip, ax = _forward_all(pose, l1, l2, tcp, bdir, cdir)
     match = np.empty(m, np.int64)
     tip_dev = np.empty(m)
     axis_dev = np.empty(m)
     times = np.empty(m)
+    model_times = np.full(m, np.nan)
+    last_b = -1           # the block that reached the last CL point (its pose: the cut from it)
+    last_pt = -1
+    back_b = -1
+    acc_t = 0.0           # time of the blocks since then (a segment's inner blocks), and its rounding
+    acc_r = 0.0
     flags = np.zeros(m, np.uint32)
     any_flags = 0
     max_tip = 0.0
@@ -375,15 +510,8 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
         cr = math.radians(cd)
         mbr = br if bdir == 1 else -br  # model angles (kinematics)
         mcr = cr if cdir == 1 else -cr
-        # eq 5, 6 in the operation order of kinematics.forward
-        sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
-        if tcp:
-            tx, ty, tz = x, y, z
-        else:
-            tx = x - l2 * sb * cc - l1 * sc
-            ty = y - l2 * sb * sc + l1 * cc
-            tz = z - l2 * cb
-        a0, a1, a2 = sb * cc, sb * sc, cb
+        tx, ty, tz = tip[b, 0], tip[b, 1], tip[b, 2]
+        a0, a1, a2 = ax[b, 0], ax[b, 1], ax[b, 2]
         f = 0
         for a in range(5):
             if math.isnan(pose[b, a]):
@@ -394,11 +522,33 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
                 f |= 1 << (_LIMIT_SHIFT + a)
 
         # matching (see the module notes)
-        if marker[b]:
-            mb = -1
+        if motion[b] == 0 and laser[b]:
+            f |= _RAPID_ON
+        pp = p
+        fits = False
+        if pp < n:
+            if repeat[pp]:
+                q = pp
+                while q < n and repeat[q]:
+                    q += 1
+                ok_p, d_p = _within(tip, ax, b, xyz, caxis, pp, tol_mm, tol_deg)
+                if q < n:
+                    ok_q, d_q = _within(tip, ax, b, xyz, caxis, q, tol_mm, tol_deg)
+                    if not ok_p or (ok_q and d_q <= d_p):
+                        pp = q
+            fits, _ = _within(tip, ax, b, xyz, caxis, pp, tol_mm, tol_deg)
+        kind = -1
+        if not fits and not laser[b]:
+            kind = _laser_off_move(tip, ax, pose, b, xyz, caxis, contour, repeat, p - 1, pp, mv_anchor,
+                                   mv_where, mv_lift, mv_pose, mv_type, tol_mm, tol_deg)
+        stray = False
+        if kind >= 0:
+            mb = MARKER
             n_marker += 1
-        elif p >= n:
-            mb = -2
+            if mv_type[kind] == BACK:
+                back_b = b
+        elif pp >= n:
+            mb = EXTRA
             n_extra += 1
             if first_extra < 0:
                 first_extra = b
@@ -407,17 +557,17 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
             # an inner block of segment q (SPEC 9 linearisation); repeats before q have no block
             p = _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, tol_deg, tip_tol)
             mb = -3 - p
+        elif not fits and not laser[b] and b + 1 < m and (
+                _within(tip, ax, b + 1, xyz, caxis, pp, tol_mm, tol_deg)[0]
+                or (not laser[b + 1] and _laser_off_move(tip, ax, pose, b + 1, xyz, caxis, contour, repeat, p - 1,
+                                                         pp, mv_anchor, mv_where, mv_lift, mv_pose, mv_type,
+                                                         tol_mm, tol_deg) >= 0)):
+            mb = MARKER   # a detour: the next block goes on as this one should have
+            stray = True
+            f |= _STRAY
         else:
-            if repeat[p]:
-                d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p)
-                if not (d <= tol_mm and ang <= tol_deg):
-                    q = p
-                    while q < n and repeat[q]:
-                        q += 1
-                    if q < n:
-                        p = q
-            mb = p
-            p += 1
+            mb = pp
+            p = pp + 1
         match[b] = mb
         cutting = False
         inner = mb <= -3
@@ -466,7 +616,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
         else:
             tip_dev[b] = np.nan
             axis_dev[b] = np.nan
-        if mb != -2:
+        if mb != EXTRA and not stray:
             if cutting and not laser[b]:
                 f |= _CUT_OFF
             elif not cutting and laser[b]:
@@ -516,8 +666,6 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
             seg_p = -1
         prev_err = end_err
         qa[0], qa[1], qa[2], qa[3], qa[4] = qb[0], qb[1], qb[2], qb[3], qb[4]
-        flags[b] = f
-        any_flags |= f
 
         # block time (module notes); the first block has no move before it
         if b == 0:
@@ -548,10 +696,121 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, marker, laser, xyz, caxi
         if (b == 0 and not (g1 and inv)) or not math.isfinite(t):
             t = 0.0
         times[b] = t
+
+        # time against the model (eq 12): a cutting segment at the feed, its blocks (inner ones
+        # included) together, from the block that reached the CL point before; every other move
+        # alone at the rapid feed
+        acc_t += t
+        acc_r += t * f_round / feed[b] if g1 and feed[b] > 0 else 0.0
+        timed = b > 0 and not stray and (mb >= 0 or mb == MARKER) and (f & _UNKNOWN) == 0
+        if timed and cutting and last_b >= 0:
+            sq = 0.0
+            for q in range(3):
+                e = (xyz[mb, q] - xyz[last_pt, q]) / 1000.0
+                sq += e * e
+            rb = math.radians(bd - pose[last_b, 3])
+            rc = math.radians(cd - pose[last_b, 4])
+            tm = math.sqrt(sq + kk * (rb * rb + rc * rc)) / cut_feed
+            model_times[b] = tm
+            if not abs(acc_t - tm) <= t_rel * tm + acc_r + 2.0 * math.sqrt(2.0) * k_dl * ang_round / cut_feed:
+                f |= _TIME
+        elif timed and not cutting:
+            r = math.radians(drot)
+            tm = math.sqrt(dtip + kk * (r * r)) / rapid
+            model_times[b] = tm
+            allow = (t_rel * tm + acc_r + 2.0 * (math.sqrt(3.0) * pos_round + (abs(l1) + abs(l2)) * ang_round)
+                     / 1000.0 / rapid + 2.0 * math.sqrt(2.0) * k_dl * ang_round / rapid)
+            if not abs(acc_t - tm) <= allow:
+                f |= _TIME
+        if mb >= 0 or mb == MARKER:
+            acc_t = 0.0
+            acc_r = 0.0
+        if mb >= 0:
+            last_b = b
+            last_pt = mb
+        elif back_b == b:   # back at the point after a re-pose: the next cut starts from this pose
+            last_b = b
+        flags[b] = f
+        any_flags |= f
         px, py, pz, pb, pc = x, y, z, bd, cd
         ptx, pty, ptz = tx, ty, tz
     return (match, tip_dev, axis_dev, times, flags, repeat, p, any_flags, max_tip, max_axis, n_marker,
-            n_extra, first_extra, between, n_swing, chord_end)
+            n_extra, first_extra, between, n_swing, chord_end, model_times)
+
+
+@dataclass(frozen=True)
+class LaserOffMove:
+    """A laser-off move that reaches no CL point, as SPEC 8/9 write it: its tip on the line from a
+    CL point along that point's tool axis (``lift_mm`` long), the head at that point's axis; or a
+    fixed pose (``pose``, NC words X Y Z B C).
+
+    Attributes
+    ----------
+    name : str
+    anchor : {"last", "next"}
+        The CL point reached last (a retract leaves it) or the one to reach next (an approach
+        starts above it).
+    where : int
+        Where the anchor may stand: ``AT_CONTOUR_END``, ``AT_CONTOUR_START``,
+        ``AT_PROGRAM_START``, ``AT_PROGRAM_END`` bits.
+    lift_mm : float
+    pose : tuple of 5 floats, optional
+    """
+
+    name: str
+    anchor: str
+    where: int
+    lift_mm: float
+    pose: tuple | None = None
+    shape: int = ALONG
+
+
+def laser_off_moves(machine: Machine) -> list[LaserOffMove]:
+    """The laser-off moves a program for ``machine`` may have besides the moves to CL points: the
+    retract from a contour's last point and the approach to its first (``[nc] retract_mm``,
+    SPEC 8), the approach from the clearance above the first point and the retract to the clearance
+    above the last (``[nc] clearance_mm``), the park pose (``[nc] park``), and a reconfiguration's
+    retract, re-pose and return at an interior point (SPEC 9, ``reconfigure_mm``). A new move of the
+    writer joins this list."""
+    nc = machine.nc
+    moves = []
+    if nc.retract_mm > 0:
+        moves += [LaserOffMove("retract", "last", AT_CONTOUR_END, nc.retract_mm),
+                  LaserOffMove("approach", "next", AT_CONTOUR_START, nc.retract_mm)]
+    h = getattr(nc, "clearance_mm", 0.0)
+    if h > 0:
+        moves += [LaserOffMove("approach from clearance", "next", AT_PROGRAM_START, h),
+                  LaserOffMove("retract to clearance", "last", AT_PROGRAM_END, h)]
+    if getattr(nc, "park", None) is not None:
+        moves.append(LaserOffMove("park", "last", AT_PROGRAM_END, 0.0, tuple(float(v) for v in nc.park), FIXED))
+    r = machine.reconfigure_mm
+    if r > 0:    # SPEC 9 reconfiguration at an interior point: retract, re-pose about the tip, back
+        moves += [LaserOffMove("reconfiguration retract", "last", AT_INTERIOR, r),
+                  LaserOffMove("re-pose", "last", AT_INTERIOR, r, None, REPOSE),
+                  LaserOffMove("reconfiguration approach", "last", AT_INTERIOR, 0.0, None, BACK)]
+    return moves
+
+
+def _dwells_in_cuts(nc: NCProgram, machine: Machine) -> np.ndarray:
+    """NC lines of dwells with the laser on that are no pierce dwell: a motion block came after
+    the laser was switched on."""
+    dl = np.asarray(nc.dwell_line, np.int64)
+    if dl.size == 0:
+        return dl
+    from laserpose.nc.parser import m_code_number
+    on, off = m_code_number(machine.nc.laser_on), m_code_number(machine.nc.laser_off)
+    ml, mc = np.asarray(nc.m_line, np.int64), np.asarray(nc.m_code, np.int64)
+    sel = (mc == on) | (mc == off)
+    ml, mc = ml[sel], mc[sel]
+    bl = np.asarray(nc.line, np.int64)
+    if ml.size == 0 or bl.size == 0:
+        return np.zeros(0, np.int64)
+    k = np.searchsorted(ml, dl, side="right") - 1      # the laser code in force at each dwell
+    lit = (k >= 0) & (mc[np.maximum(k, 0)] == on)
+    switched = np.where(k >= 0, ml[np.maximum(k, 0)], 0)
+    j = np.searchsorted(bl, dl, side="left") - 1       # the last motion block before the dwell
+    moved = (j >= 0) & (bl[np.maximum(j, 0)] > switched)
+    return dl[lit & moved]
 
 
 def _check_tolerances(tol_mm, tol_deg, machine: Machine):
@@ -653,16 +912,21 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
                       for lo, hi in (machine.b_deg, machine.c_deg)], float)
     laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
     contour = np.asarray(cl.contour, np.int64)
+    moves = laser_off_moves(machine)
     (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
-     n_extra, first_extra, between, n_swing, chord_end) = _replay_kernel(
+     n_extra, first_extra, between, n_swing, chord_end, model_times) = _replay_kernel(
         pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
-        np.asarray(nc.feed, float), np.asarray(nc.inch, bool), np.asarray(nc.marker, bool), laser,
+        np.asarray(nc.feed, float), np.asarray(nc.inch, bool), laser,
         np.ascontiguousarray(np.asarray(cl.xyz, float).reshape(n, 3)),
         np.ascontiguousarray(np.asarray(cl.axis, float).reshape(n, 3)), contour,
         float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK,
         float(machine.k_dl_si), float(machine.rapid_si), output == "tcp", int(machine.b_direction),
         int(machine.c_direction), tip_tol * BETWEEN_SLACK + SLACK, math.radians(axis_tol * BETWEEN_SLACK) + SLACK,
-        math.radians(machine.singular_tol_deg), bool(allow_swings), between_check)
+        math.radians(machine.singular_tol_deg), bool(allow_swings), between_check, float(machine.feed_si),
+        np.array([0 if mv.anchor == "last" else 1 for mv in moves], np.int64),
+        np.array([mv.where for mv in moves], np.int64), np.array([mv.lift_mm for mv in moves], float),
+        np.array([mv.pose if mv.pose is not None else (np.nan,) * 5 for mv in moves], float).reshape(-1, 5),
+        np.array([mv.shape for mv in moves], np.int64), TIME_REL, F_ROUND, POS_ROUND_MM, ANG_ROUND_RAD)
 
     def blocks(mask):
         # only offending programs pay for a search of the flags
@@ -760,6 +1024,34 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
 
     probs.add_many(line[move_on], on_text, "moves with the laser on")
 
+    # What the machine will do: times, G0 and dwell with the laser on, moves with no reason.
+    slow = blocks(_TIME)
+
+    def time_text(k):
+        b = slow[k]
+        if match[b] >= 0 and match[b] > 0 and contour[match[b]] >= 0 and contour[match[b] - 1] == contour[match[b]]:
+            what = f"the cut to {cl_where(int(match[b]))} at {machine.feed_mm_min:g} mm/min"
+        else:
+            what = f"a laser-off move at the rapid feed {machine.rapid_mm_min:g} mm/min"
+        mode = "G93" if nc.feed_mode[b] == 93 else "G94" if nc.motion[b] == 1 else "G0"
+        return (f"line {line[b]}: runs {times[b]:.6g} s ({mode}), the model {model_times[b]:.6g} s for {what} "
+                f"(eq 12): F word or feed mode wrong")
+
+    probs.add_many(line[slow], time_text, "blocks with the wrong time")
+    rapid_on = blocks(_RAPID_ON)
+    probs.add_many(line[rapid_on], lambda k: f"line {line[rapid_on[k]]}: rapid move (G0) with the laser on",
+                   "rapid moves with the laser on")
+    stray = blocks(_STRAY)
+    probs.add_many(line[stray], lambda k: (
+        f"line {line[stray[k]]}: a laser-off move to X{pose[stray[k], 0]:.4f} Y{pose[stray[k], 1]:.4f} "
+        f"Z{pose[stray[k], 2]:.4f} that is none of the moves the program has here (SPEC 8: the move to the "
+        f"next CL point" + (", a retract or an approach along a tool axis" if moves else "") + ")"),
+        "laser-off moves with no reason")
+    dwell_on = _dwells_in_cuts(nc, machine)
+    probs.add_many(dwell_on, lambda k: (
+        f"line {dwell_on[k]}: dwell with the laser on inside a cut (only the pierce dwell, right after "
+        f"{machine.nc.laser_on} and before the first move, may have the laser on)"), "dwells inside a cut")
+
     if not machine.cut.allow_swings:
         bad = _inadmissible(pose, match, laser, flags, contour, cl, machine, tol_deg)
         probs.add_many(line[bad], lambda k: (
@@ -774,7 +1066,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         block_times=times, total_time_s=float(times.sum()), n_blocks=m, n_points=n,
         n_needed=n_needed, match=match, tip_mm=tip_dev, axis_deg=axis_dev,
         out_of_limits=out_blocks.astype(np.int64), laser_wrong=laser_wrong.astype(np.int64),
-        dwell_time_s=nc.dwell_time_s, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
+        dwell_time_s=nc.dwell_time_s, model_times=model_times, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
         cl_path=cl.path, machine=machine.name, between_tip_mm=between[:, 0], between_axis_deg=between[:, 1],
         swings=int(n_swing), output=output, tip_tol=tip_tol, axis_tol=axis_tol)
 
@@ -825,8 +1117,8 @@ def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float =
     tol_mm, tol_deg : float, optional
         Tolerances (see :func:`verify_program`).
     dialect : str, optional
-        Overrides the machine's dialect (``"auto"``, ``"linuxcnc"``, ``"iso"``,
-        ``"sinumerik"``).
+        ``"auto"``, ``"linuxcnc"``, ``"iso"`` or ``"sinumerik"``; default: the one the program's
+        text shows (:func:`detect_dialect`), else the machine's.
 
     Returns
     -------
@@ -838,6 +1130,72 @@ def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float =
         For a missing or unreadable program, a parse error or a bad tolerance.
     """
     _check_tolerances(tol_mm, tol_deg, machine)
-    nc = read_nc(program_path, dialect=dialect or machine.nc.dialect, laser_on=machine.nc.laser_on,
-                 laser_off=machine.nc.laser_off)
+    from laserpose.io.files import read_text_file
+    text = read_text_file(program_path, what="NC program")
+    shown = detect_dialect(text, program_path) if dialect is None else dialect
+    nc = parse_nc(text, program_path, dialect=shown or machine.nc.dialect, laser_on=machine.nc.laser_on,
+                  laser_off=machine.nc.laser_off)
+    if shown is None and nc.dwell_line.size:
+        guessed = _dwell_dialect(text, program_path, nc)
+        if guessed != nc.dialect:
+            nc = parse_nc(text, program_path, dialect=guessed, laser_on=machine.nc.laser_on,
+                          laser_off=machine.nc.laser_off)
     return verify_program(nc, cl, machine, tol_mm, tol_deg, output, tip_tol, axis_tol, allow_swings)
+
+
+_ISO_START = re.compile(r"\s*%[^\n]*\n(?:\s*(?:\([^\n]*\))?\s*\n)*\s*O\d+")
+_SINUMERIK_WORDS = re.compile(r"^\s*(?:N\d+\s*)?(?:G70\b|G71\b|G700\b|G710\b|TRAORI\b)", re.M)
+_DWELL_P = re.compile(r"\s*(?:N\d+\s*)?(G0*4)\s*P\s*([-+]?[\d.]+)", re.I)
+
+
+def detect_dialect(text: str, path: str) -> str | None:
+    """The dialect a program's text shows (``verify`` without ``--dialect``), or None.
+
+    ISO/Fanuc: it starts with ``%`` and an ``O`` program number; Sinumerik: a ``;`` comment, or
+    ``G70``/``G71``/``TRAORI`` in its first 64 kB. Cheap on a million lines (a search for one
+    character, patterns on the start only).
+
+    Raises
+    ------
+    InputError
+        When the text shows both.
+    """
+    head = text[:65536]
+    found = []
+    if _ISO_START.match(head):
+        found.append("iso")
+    semi = text.find(";")
+    while semi >= 0:
+        start = text.rfind("\n", 0, semi) + 1
+        if "(" not in text[start:semi]:      # not inside a ( ) comment
+            found.append("sinumerik")
+            break
+        end = text.find("\n", semi)
+        semi = -1 if end < 0 else text.find(";", end)
+    if "sinumerik" not in found and _SINUMERIK_WORDS.search(head):
+        found.append("sinumerik")
+    if len(found) > 1:
+        raise InputError("the program looks like ISO (% and O lines) and like Sinumerik (; comments, "
+                         "G70/G71): give --dialect", path=path)
+    return found[0] if found else None
+
+
+def _dwell_dialect(text: str, path: str, nc: NCProgram) -> str:
+    """For a program whose text shows no dialect: LinuxCNC (P in seconds), unless a P dwell is written
+    ISO's way, ``G04 P<integer>`` (milliseconds?): refused, not guessed."""
+    lines = np.asarray(nc.dwell_line, np.int64)[np.asarray(nc.dwell_letter) == "P"]
+    if lines.size == 0:
+        return nc.dialect
+    buf = np.frombuffer(text.encode("utf-8"), np.uint8)
+    starts = np.r_[0, np.flatnonzero(buf == 10) + 1]
+    for ln in lines:
+        a = int(starts[ln - 1])
+        b = int(starts[ln]) - 1 if ln < starts.size else buf.size
+        s = bytes(buf[a:b]).decode("utf-8")
+        mm = _DWELL_P.match(s)
+        if not mm or (mm.group(1).upper() != "G4" and "." not in mm.group(2)):
+            raise InputError(f"dwell {s.strip()!r}: P is milliseconds in ISO, seconds in LinuxCNC, and the "
+                             "program shows neither dialect (ISO's % and O lines, Sinumerik's ; comments): "
+                             "give --dialect", path=path, line=int(ln))
+    return "linuxcnc"
+
