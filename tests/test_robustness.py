@@ -6,6 +6,7 @@ that end a run at any moment with exit 128 + N, one line and nothing left behind
 
 from __future__ import annotations
 
+import math
 import os
 import random
 import signal
@@ -690,3 +691,117 @@ def test_verify_reads_dwells_in_the_program_s_dialect(capsys, tmp_path, dialect)
         assert_refused(code, err, where(amb, k + 1), "give --dialect", "milliseconds")
         code, out, err = cli(capsys, "verify", amb, cl, "--machine", m, "--dialect", "iso")
         assert code == 0, err
+
+
+# ----------------------------------------------------------------------------------------------
+# A read-only install, a user without a writable HOME: numba's cache
+
+_KERNELS = """
+import importlib, pkgutil, sys
+import numpy as np
+import laserpose
+for mod in pkgutil.walk_packages(laserpose.__path__, "laserpose."):
+    if not mod.name.endswith("__main__"):
+        importlib.import_module(mod.name)          # every @njit(cache=True) kernel is decorated
+from laserpose.nc.verify import _dev
+d, ang = _dev(3.0, 4.0, 0.0, 0.0, 0.0, 1.0, np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]), 0)
+assert d == 5.0 and ang == 0.0                     # one compiled (and, where it can, cached) kernel
+print("OK")
+"""
+
+
+# case: `numba-cache-read-only`
+@pytest.mark.parametrize("tmp_writable", [True, False], ids=["temp-cache", "uncached"])
+def test_read_only_install_without_writable_home(tmp_path, tmp_writable):
+    """A read-only install run by a user with no writable HOME: every start printed numba's "cannot
+    cache function" traceback and exited 1. Now the cache goes to a folder of the user in the
+    temporary directory, or, where none can be written either, the kernels run uncached."""
+    import shutil
+    prefix = as_unprivileged()
+    site = tmp_path / "site"
+    shutil.copytree(ROOT / "src" / "laserpose", site / "laserpose",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    home, tmp = tmp_path / "home", tmp_path / "tmp"
+    home.mkdir()
+    tmp.mkdir()
+    for root, dirs, files in os.walk(site):
+        for f in files:
+            os.chmod(os.path.join(root, f), 0o444)
+        os.chmod(root, 0o555)
+    home.chmod(0o555)
+    tmp.chmod(0o777 if tmp_writable else 0o555)
+    env = {k: v for k, v in _env().items() if not k.startswith(("NUMBA_", "XDG_"))}
+    env.update(PYTHONPATH=str(site), HOME=str(home), TMPDIR=str(tmp), PYTHONDONTWRITEBYTECODE="1")
+    try:
+        r = subprocess.run([*prefix, sys.executable, "-c", _KERNELS], capture_output=True, text=True, env=env,
+                           timeout=600, cwd=tmp_path)
+    finally:
+        for root, dirs, files in os.walk(site):
+            os.chmod(root, 0o755)
+        home.chmod(0o755)
+        tmp.chmod(0o755)
+    assert r.returncode == 0 and r.stdout.strip() == "OK", r.stderr[-2000:]
+    assert "Traceback" not in r.stderr and "cannot cache" not in r.stderr, r.stderr[-2000:]
+    cached = [f for root, _, files in os.walk(tmp) for f in files if f.endswith(".nbi")]
+    assert bool(cached) == tmp_writable, cached
+    assert not any(f.endswith(".nbi") for root, _, files in os.walk(site) for f in files)
+
+
+# ----------------------------------------------------------------------------------------------
+# Near-vertical noise
+
+def _noisy_line_csv(tmp_path):
+    """A straight 199 mm line, tool axes vertical plus noise of about 2e-5 to 7e-5 in i and j (tilts
+    of 0.001-0.004 degrees, just above singular_tol_deg)."""
+    rng = np.random.default_rng(1)
+    n = 200
+    ang, mag = rng.uniform(0, 2 * np.pi, n), rng.uniform(1.8e-5, 7e-5, n)
+    i, j = mag * np.cos(ang), mag * np.sin(ang)
+    k = np.sqrt(1 - i * i - j * j)
+    p = tmp_path / "noise.csv"
+    p.write_text("x,y,z,i,j,k\n" + "".join(f"{2000.0 + q!r},1200.0,100.0,{float(i[q])!r},{float(j[q])!r},"
+                                           f"{float(k[q])!r}\n" for q in range(n)))
+    return p
+
+
+def _circle_csv(tmp_path, tilt_deg, r=10.0):
+    """A circle of radius r mm, the tool axis tilted by ``tilt_deg`` towards the outside."""
+    th = np.linspace(0, 2 * np.pi, 121)
+    t = math.radians(tilt_deg)
+    rows = [f"{2000 + r * math.cos(a)!r},{1200 + r * math.sin(a)!r},100.0,{math.sin(t) * math.cos(a)!r},"
+            f"{math.sin(t) * math.sin(a)!r},{math.cos(t)!r}\n" for a in th]
+    p = tmp_path / f"circle-{tilt_deg}.csv"
+    p.write_text("x,y,z,i,j,k\n" + "".join(rows))
+    return p
+
+
+# case: `warn-c-travel-near-vertical`
+def test_extreme_c_travel_near_the_vertical_is_warned_about(capsys, tmp_path):
+    """Noise in a vertical tool axis gave exit 0 with C turning thousands of degrees and a cycle time
+    of over a minute instead of 0.66 s, silently; likewise a circle at 0.0011 degrees of tilt took 15
+    times the time of the same circle at 0.0009 degrees. The CLI and the summary say what, where, and
+    which singular_tol_deg would calm it; with that tolerance the warning goes."""
+    import json
+    cl = _noisy_line_csv(tmp_path)
+    js = tmp_path / "s.json"
+    code, out, err = cli(capsys, "optimize", cl, "--summary-json", js)
+    assert code == 0, err
+    warns = [ln for ln in err.splitlines() if ln.startswith("laserpose: warning: ")]
+    assert len(warns) == 1, err
+    w = warns[0]
+    assert f"{cl}:2-201" in w and "C turns" in w and "199.0 mm" in w and "singular_tol_deg = 0.004" in w, w
+    summary = json.loads(js.read_text())
+    assert summary["warnings"] == [w[len("laserpose: warning: "):]]
+    assert summary["cycle_time_s"] > 10
+    m = tmp_path / "m.toml"
+    m.write_text(toml_with(singular_tol_deg="0.004"))
+    code, out, err = cli(capsys, "optimize", cl, "--machine", m, "--summary-json", js)
+    assert code == 0 and "warning" not in err, err
+    assert json.loads(js.read_text())["warnings"] == []
+    assert json.loads(js.read_text())["cycle_time_s"] < 1.0
+    for tilt, warned in ((0.0011, True), (0.0009, False), (30.0, False)):
+        code, out, err = cli(capsys, "optimize", _circle_csv(tmp_path, tilt))
+        assert code == 0, err
+        assert ("C turns 360 deg" in err) == warned, (tilt, err)
+    code, out, err = cli(capsys, "demo", "--out", tmp_path / "demo")
+    assert code == 0 and "warning" not in err, err

@@ -274,6 +274,8 @@ def cmd_optimize(args) -> int:
             ao.write(args.summary_json, summary_json_bytes(s))
         if results is not None:
             _write_pictures(ao, results, machine, args.report, args.plots)
+    for w in s["warnings"]:
+        print(f"laserpose: warning: {w}", file=sys.stderr)
     print(_short_summary(s))
     return 0
 

@@ -10,6 +10,13 @@ from laserpose.core.program import Result
 
 SWING_DEG = 90.0
 
+#: Near-vertical C travel (issue 13): segments whose two tool axes tilt less than this (degrees)...
+NEAR_VERTICAL_DEG = 1.0
+#: ... and a contour whose C turns at least this much over them (degrees) ...
+C_TRAVEL_MIN_DEG = 90.0
+#: ... at more than this per mm of their path is warned about (docs/choices.md).
+C_PER_MM_MAX = 2.0
+
 
 def cutting_mask(res: Result) -> np.ndarray:
     """Points arrived at by a cutting segment (not a rapid move, not a repeat, not a start)."""
@@ -65,11 +72,59 @@ def reconfigure_points(res: Result) -> list[dict]:
             for p, b, c in zip(rc.point, rc.B, rc.C)]
 
 
+def c_travel_warnings(res: Result, cut: np.ndarray | None = None) -> list[str]:
+    """Warnings where C turns far more than the path goes, near the vertical (docs/choices.md).
+
+    Near a vertical tool axis C is ill-conditioned: noise of 2e-5 in i and j of a vertical cut
+    (a tilt of 0.001-0.004 degrees, just above ``singular_tol_deg``) turned C by 5850 degrees on
+    a straight 199 mm line, and the cycle time from 0.66 s to 51 s. Per contour, over the cutting
+    segments whose two tool axes tilt less than ``NEAR_VERTICAL_DEG``: a C travel of at least
+    ``C_TRAVEL_MIN_DEG`` at more than ``C_PER_MM_MAX`` degrees per mm of tip path is named, with
+    its CL lines, its tilts, its time, and the ``singular_tol_deg`` that would treat these points
+    as vertical.
+
+    Returns
+    -------
+    list of str
+        One line per contour warned about, in contour order.
+    """
+    cl = res.cl
+    if cut is None:
+        cut = cutting_mask(res)
+    tilt = np.degrees(np.arctan2(np.hypot(cl.axis[:, 0], cl.axis[:, 1]), cl.axis[:, 2]))
+    near = cut.copy()
+    near[1:] &= (tilt[1:] < NEAR_VERTICAL_DEG) & (tilt[:-1] < NEAR_VERTICAL_DEG)
+    near[0] = False
+    seg = np.flatnonzero(near)
+    if seg.size == 0:
+        return []
+    k = len(cl.labels)
+    idx = cl.contour[seg]
+    travel = np.bincount(idx, weights=np.abs(res.dc[seg]), minlength=k)
+    length = np.bincount(idx, weights=np.linalg.norm(cl.xyz[seg] - cl.xyz[seg - 1], axis=1), minlength=k)
+    out = []
+    tol = res.machine.singular_tol_deg
+    for q in np.flatnonzero((travel >= C_TRAVEL_MIN_DEG) & (travel > C_PER_MM_MAX * np.maximum(length, 1e-300))):
+        s = seg[idx == q]
+        tilts = np.r_[tilt[s], tilt[s - 1]]
+        t = float(res.time[s].sum())
+        t_path = float(length[q]) / (res.machine.feed_mm_min / 60.0)
+        calm = float(tilts.max()) * 1.01
+        out.append(f"contour {cl.labels[q]!r} ({cl.path}:{int(cl.lines[s[0] - 1])}-{int(cl.lines[s[-1]])}): C turns "
+                   f"{travel[q]:.0f} deg over {length[q]:.1f} mm of near-vertical path (tool axis tilt "
+                   f"{tilts.min():.4g}-{tilts.max():.4g} deg), {travel[q] / max(length[q], 1e-300):.3g} deg/mm: "
+                   f"{t:.3g} s where the path alone takes {t_path:.3g} s; noise in a vertical tool axis? "
+                   + (f"singular_tol_deg = {calm:.2g} (now {tol:g}) would treat these points as vertical"
+                      if calm <= 1.0 else "smooth the tool axes"))
+    return out
+
+
 def summarize(res: Result) -> dict:
     """The summary JSON of SPEC 6 and 8 as a dict.
 
     ``total_energy_j`` is the sum of the per-point energies (eq 22 over the
     program, rapid moves included); contour totals exclude rapid moves.
+    ``warnings`` lists what :func:`c_travel_warnings` finds.
     """
     cl = res.cl
     cut = cutting_mask(res)
@@ -98,6 +153,7 @@ def summarize(res: Result) -> dict:
         "rapid_energy_j": rapid_e,
         "rapid_time_s": float(res.time[res.rapid].sum()),
         "dwell_time_s": float(dwell),
+        "warnings": c_travel_warnings(res, cut),
     }
     out.update(cl.info)
     return out
