@@ -226,6 +226,12 @@ def test_local_follows_the_rule_of_spec_9(esamo_strict):
         choice, pre = solve_local(plan.cands, plan.kind, plan.d2, plan.feed, Dynamics.of(m), a, aoff, roff, rw)
         got = [(int(pre[k]) if pre[k] >= 0 else int(choice[k]), int(choice[k])) for k in range(plan.n_nodes)]
         assert got == list(want), trial
+        # the table made lazily, node by node where the rule needs it, gives the same
+        lazy = np.where(roff >= 0, -2, -1).astype(np.int64)
+        K = np.diff(plan.cands.offsets)
+        c2, p2 = solve_local(plan.cands, plan.kind, plan.d2, plan.feed, Dynamics.of(m), a, aoff, lazy, np.empty(0),
+                             lambda j: rw[roff[j]:roff[j] + K[j] * K[j]])
+        assert list(c2) == list(choice) and list(p2) == list(pre)
         seen["rc" if any(p != q for p, q in got) else "ok"] += 1
     assert min(seen.values()) >= 5, seen
 

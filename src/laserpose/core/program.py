@@ -18,7 +18,8 @@ from laserpose.core.admissible import admissible_kernel
 from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, mode_code
 from laserpose.core.kinematics import Candidates, inverse
 from laserpose.core.model import CLData
-from laserpose.core.reconfigure import Reconfigurations, evaluate_with, reconfigurations, repose_table, solve_lex
+from laserpose.core.reconfigure import (Reconfigurations, evaluate_with, reconfigurations, repose_node, repose_table,
+                                        solve_lex)
 from laserpose.core.solver import solve_global, solve_local
 from laserpose.errors import InfeasibleError, InputError, PointError
 
@@ -300,9 +301,19 @@ def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "ab
         roff, rw = _repose_table(plan, machine, mode)
         choice, pre, _, _ = solve_lex(plan.cands, plan.kind, plan.d2, plan.feed, dyn, mode, adm, aoff, roff, rw)
     else:
-        # local's re-poses are chosen by |C| alone; the table only says which are possible
-        roff, rw = _repose_table(plan, machine, "absolute")
-        choice, pre = solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn, adm, aoff, roff, rw)
+        # local's re-poses are chosen by |C| alone; the table, made only where the rule needs it,
+        # says which are possible
+        roff = np.where(interior_nodes(plan), -2, -1).astype(np.int64)
+
+        lim, blim, _ = _limits(machine)
+
+        def fill(j):
+            return repose_node(plan.cands.offsets, plan.cands.b, plan.cands.c, plan.xyz, plan.axis, j,
+                               machine.reconfigure_mm, machine.l1_mm, machine.l2_mm, lim, blim, machine.rapid_si,
+                               dyn.vector(), 0)
+
+        choice, pre = solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn, adm, aoff, roff, np.empty(0),
+                                  fill)
     return choice, (pre if (pre >= 0).any() else None)
 
 

@@ -160,6 +160,24 @@ def repose(x, y, z, i, j, k, B0, C0, B1, C1, r_mm, l1, l2, lim, blim, feed, dyn,
 
 
 @njit(cache=True)
+def repose_node(offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn, mode):
+    """The K x K re-pose energies of node ``p`` (:func:`repose_table`'s entries of one node)."""
+    o = offsets[p]
+    kk = offsets[p + 1] - o
+    out = np.full(kk * kk, np.inf)
+    for b in range(kk):
+        for b2 in range(kk):
+            if b2 == b:
+                continue
+            wf, kin, t, ok = repose(xyz[p, 0], xyz[p, 1], xyz[p, 2], axis[p, 0], axis[p, 1], axis[p, 2],
+                                    cb[o + b], cc[o + b], cb[o + b2], cc[o + b2], r_mm, l1, l2, lim, blim,
+                                    feed, dyn, mode)
+            if ok:
+                out[b * kk + b2] = wf + kin
+    return out
+
+
+@njit(cache=True)
 def repose_table(offsets, cb, cc, xyz, axis, interior, r_mm, l1, l2, lim, blim, feed, dyn, mode):
     """Energy of every re-pose (:func:`repose`) at the interior nodes.
 
@@ -192,19 +210,10 @@ def repose_table(offsets, cb, cc, xyz, axis, interior, r_mm, l1, l2, lim, blim, 
             tot += kk * kk
     rw = np.full(tot, np.inf)
     for p in range(n):
-        if roff[p] < 0:
-            continue
-        o = offsets[p]
-        kk = offsets[p + 1] - o
-        for b in range(kk):
-            for b2 in range(kk):
-                if b2 == b:
-                    continue
-                wf, kin, t, ok = repose(xyz[p, 0], xyz[p, 1], xyz[p, 2], axis[p, 0], axis[p, 1], axis[p, 2],
-                                        cb[o + b], cc[o + b], cb[o + b2], cc[o + b2], r_mm, l1, l2, lim, blim,
-                                        feed, dyn, mode)
-                if ok:
-                    rw[roff[p] + b * kk + b2] = wf + kin
+        if roff[p] >= 0:
+            kk = offsets[p + 1] - offsets[p]
+            rw[roff[p]:roff[p] + kk * kk] = repose_node(offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim,
+                                                        feed, dyn, mode)
     return roff, rw
 
 

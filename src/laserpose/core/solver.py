@@ -432,7 +432,7 @@ def _local_step(i, prev, offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, 
 
 
 @njit(cache=True, error_model="numpy")
-def local_kernel_rc(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff, roff, rw, rule):
+def local_kernel_rc(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff, roff, rw, rule, start, choice, pre):
     """The baseline with admissible pairs and SPEC 9's reconfiguration rule.
 
     SPEC 4's start and step rules, a cutting step taking only admissible, feasible candidates.
@@ -442,13 +442,18 @@ def local_kernel_rc(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff,
     chosen again instead: the one of least |C| (reached by a feasible rapid move, unless it is
     node 0) from which node i has one. Ties: canonical order. ``rule`` False: neither (SPEC 4).
 
-    Returns ``(choice, pre, fail)`` as :func:`laserpose.core.reconfigure.lex_kernel`; ``fail`` is
-    -1 or the first node that has no candidate even so.
+    The re-pose table is filled lazily: ``roff[j] == -2`` marks an interior node whose table is
+    not there yet; the kernel then returns ``fail = -2 - j`` and the caller, having filled it, calls
+    again with ``start`` = the node to go on from (``choice``, ``pre`` as returned; ``start`` 0: from
+    the start rule). Returns ``(choice, pre, fail)`` as
+    :func:`laserpose.core.reconfigure.lex_kernel`; ``fail`` is -1 or the first node that has no
+    candidate even so.
     """
     n = offsets.shape[0] - 1
     kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
-    choice = np.zeros(n, np.int64)
-    pre = np.full(n, -1, np.int64)
+    if start > 0:
+        return _local_from(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff, roff, rw, rule, start,
+                           choice, pre)
     o0 = offsets[0]
     any_pos = False
     for c in range(o0, offsets[1]):
@@ -464,8 +469,16 @@ def local_kernel_rc(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff,
             best = v
             arg = c - o0
     choice[0] = arg
-    prev = o0 + arg
-    for i in range(1, n):
+    return _local_from(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff, roff, rw, rule, 1, choice, pre)
+
+
+@njit(cache=True, inline="always")
+def _local_from(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff, roff, rw, rule, start, choice, pre):
+    """The steps of :func:`local_kernel_rc` from node ``start`` on."""
+    n = offsets.shape[0] - 1
+    kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
+    prev = offsets[start - 1] + choice[start - 1]
+    for i in range(start, n):
         arg = _local_step(i, prev, offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff)
         if arg < 0 and kind[i] == 0 and rule:
             j = i - 1
@@ -476,6 +489,8 @@ def local_kernel_rc(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff,
             alt = -1
             if kind[j] == 0:
                 # reconfigure at node j (interior: its arriving and leaving segments cut)
+                if roff[j] == -2:
+                    return choice, pre, -2 - j          # the caller fills node j's re-pose table
                 if roff[j] >= 0:
                     for p in range(kj):
                         if p == cur or rw[roff[j] + cur * kj + p] == np.inf:
@@ -521,9 +536,10 @@ def local_kernel(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn):
     (the paper's model): :func:`local_kernel_rc` with those inputs.
     """
     adm, aoff = all_admissible(offsets, kind)
-    roff = np.full(offsets.shape[0] - 1, -1, np.int64)
+    n = offsets.shape[0] - 1
+    roff = np.full(n, -1, np.int64)
     choice, pre, fail = local_kernel_rc(offsets, cb, cc, bdeg, cdeg, kind, d2, feed, dyn, adm, aoff, roff,
-                                        np.empty(0), False)
+                                        np.empty(0), False, 0, np.zeros(n, np.int64), np.full(n, -1, np.int64))
     return choice, fail
 
 
@@ -565,10 +581,13 @@ def solve_global(cands: Candidates, kind, d2, feed, dyn: Dynamics, mode: str = "
     return choice, float(total)
 
 
-def solve_local(cands: Candidates, kind, d2, feed, dyn: Dynamics, adm=None, aoff=None, roff=None, rw=None):
+def solve_local(cands: Candidates, kind, d2, feed, dyn: Dynamics, adm=None, aoff=None, roff=None, rw=None,
+                fill=None):
     """The baseline sequence (SPEC 4 ``local``, SPEC 9's rule with ``adm``); arguments as
     :func:`solve_global`, plus ``roff``, ``rw`` (the re-pose table of
-    :func:`laserpose.core.reconfigure.repose_table`; None: no reconfiguration).
+    :func:`laserpose.core.reconfigure.repose_table`; None: no reconfiguration) or, with ``roff``
+    -2 at the interior nodes, ``fill(j)``: the table of node j (K x K), computed where the rule
+    first needs it.
 
     Returns ``(choice, pre)``: the chosen candidate index within each node, and the one before
     a reconfiguration there (-1: none); raises :class:`InfeasibleError` at the first node with
@@ -580,9 +599,20 @@ def solve_local(cands: Candidates, kind, d2, feed, dyn: Dynamics, adm=None, aoff
         adm, aoff = all_admissible(cands.offsets, kind)
     if roff is None:
         roff, rw = np.full(len(kind), -1, np.int64), np.empty(0)
-    choice, pre, fail = local_kernel_rc(cands.offsets, cands.b, cands.c, np.degrees(cands.b), np.degrees(cands.c),
-                                        kind, np.ascontiguousarray(d2, float), np.ascontiguousarray(feed, float),
-                                        dyn.vector(), adm, aoff, roff, rw, rule)
+    n = len(kind)
+    choice, pre = np.zeros(n, np.int64), np.full(n, -1, np.int64)
+    bdeg, cdeg = np.degrees(cands.b), np.degrees(cands.c)
+    d2, feed, v = np.ascontiguousarray(d2, float), np.ascontiguousarray(feed, float), dyn.vector()
+    start = 0
+    while True:
+        choice, pre, fail = local_kernel_rc(cands.offsets, cands.b, cands.c, bdeg, cdeg, kind, d2, feed, v, adm,
+                                            aoff, roff, rw, rule, start, choice, pre)
+        if fail > -2:
+            break
+        j = -2 - fail
+        roff[j] = len(rw)
+        rw = np.concatenate([rw, fill(j)])
+        start = j + 1
     if fail >= 0:
         raise InfeasibleError(fail, "local")
     return choice, pre
