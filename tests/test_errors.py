@@ -817,6 +817,28 @@ BETWEEN_REFUSED = [
     ("verify-tip-tol-negative", ["verify", "{nc}", "{cl}", "--tip-tol", "-0.01"], "--tip-tol"),
 ]
 
+# case: `cli-tip-tol-too-large` `verify-axis-tol-too-large`
+BETWEEN_TOO_LARGE = [
+    ("cli-tip-tol-too-large", ["optimize", "{cl}", "--tip-tol", "5"], "--tip-tol", "at most 1 (a tip more than 1 mm"),
+    ("verify-axis-tol-too-large", ["verify", "{nc}", "{cl}", "--axis-tol", "90"], "--axis-tol",
+     "at most 1 (a beam more than 1 degree"),
+]
+
+
+@pytest.mark.parametrize("case, argv, named, phrase", BETWEEN_TOO_LARGE, ids=[c[0] for c in BETWEEN_TOO_LARGE])
+def test_between_tolerances_too_large_refused(capsys, tmp_path, outs, case, argv, named, phrase):
+    """The options obey the bounds of the machine file's [cut] keys (<= 1 mm, <= 1 deg): exit 2, nothing written."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    nc = tmp_path / "p.ngc"
+    nc.write_bytes(KEEP)
+    argv = [a.format(cl=cl, dir=tmp_path / "demo", nc=nc) for a in argv]
+    argv += outs.args() if argv[0] == "optimize" else []
+    code, out, err = cli(capsys, *argv)
+    assert_refused(code, err, "", f"{named} must be {phrase}")
+    outs.assert_untouched()
+    assert nc.read_bytes() == KEEP
+
 
 @pytest.mark.parametrize("case, argv, named", BETWEEN_REFUSED, ids=[c[0] for c in BETWEEN_REFUSED])
 def test_between_tolerances_refused(capsys, tmp_path, outs, case, argv, named):
@@ -1332,6 +1354,7 @@ VERIFY_USAGE = [
     ("verify-tol-nan", ["--tol-mm", "nan"], 2, "--tol-mm"),
     ("verify-tol-negative", ["--tol-mm", "-1"], 2, "--tol-mm"),
     ("verify-tol-inf", ["--tol-deg", "inf"], 2, "--tol-deg"),
+    ("verify-tol-too-large", ["--tol-mm", "50"], 2, "--tol-mm must be at most 1"),
     ("verify-tol-not-a-number", ["--tol-mm", "abc"], 2, "--tol-mm"),
     ("verify-bad-dialect", ["--dialect", "fanuc"], 2, "--dialect"),
 ]

@@ -154,12 +154,17 @@ def _between(args, machine) -> tuple[str, float, float]:
     import math
     out = getattr(args, "output", None) or machine.nc.output
     tols = []
-    for opt, v, default in (("--tip-tol", getattr(args, "tip_tol", None), machine.cut.tip_tol_mm),
-                            ("--axis-tol", getattr(args, "axis_tol", None), machine.cut.axis_tol_deg)):
+    from laserpose.machine.schema import UPPER_BOUNDS
+    for opt, v, default, key in (
+            ("--tip-tol", getattr(args, "tip_tol", None), machine.cut.tip_tol_mm, "cut.tip_tol_mm"),
+            ("--axis-tol", getattr(args, "axis_tol", None), machine.cut.axis_tol_deg, "cut.axis_tol_deg")):
+        cap, why = UPPER_BOUNDS[key]     # the bounds of the machine file's keys hold for the options too
         if v is None:
             v = default
         elif not (math.isfinite(v) and v > 0):
             raise InputError(f"{opt} must be a finite number > 0, got {v!r}")
+        elif v > cap:
+            raise InputError(f"{opt} must be at most {cap:g} ({why}), got {v!r}")
         tols.append(float(v))
     return out, tols[0], tols[1]
 
