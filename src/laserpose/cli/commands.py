@@ -414,9 +414,16 @@ def cmd_demo(args) -> int:
 
 
 def cmd_verify(args) -> int:
+    import math
+
+    from laserpose.machine.schema import UPPER_BOUNDS
     from laserpose.nc.verify import verify_file
     machine, cl = _load_inputs(args)
     tol_deg = args.tol_deg if args.tol_deg is not None else max(0.001, machine.singular_tol_deg)
+    for name, v, key in (("--tol-mm", args.tol_mm, "cut.tip_tol_mm"), ("--tol-deg", tol_deg, "cut.axis_tol_deg")):
+        cap, why = UPPER_BOUNDS[key]    # the options obey the bounds of the machine file's [cut] keys
+        if math.isfinite(v) and v > cap:    # (NaN, inf, negative values: verify_program words them)
+            raise InputError(f"{name} must be at most {cap:g} ({why}), got {v!r}")
     output, tip_tol, axis_tol = _between(args, machine)
     rep = verify_file(args.program, cl, machine, args.tol_mm, tol_deg, dialect=args.dialect, output=output,
                       tip_tol=tip_tol, axis_tol=axis_tol)

@@ -82,7 +82,6 @@ from laserpose.core.model import CLData
 from laserpose.core.tracking import arc_angle, slerp, track
 from laserpose.errors import InputError, VerifyError
 from laserpose.machine import Machine
-from laserpose.machine.schema import UPPER_BOUNDS
 from laserpose.nc.parser import NCProgram, parse_nc
 
 #: At most this many problems of one kind are listed; the rest are counted.
@@ -820,10 +819,6 @@ def _check_tolerances(tol_mm, tol_deg, machine: Machine):
             raise InputError(f"{name} must be a number, got {v!r}")
         if not math.isfinite(v) or v < 0:
             raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
-    for name, v, key in (("--tol-mm", tol_mm, "cut.tip_tol_mm"), ("--tol-deg", tol_deg, "cut.axis_tol_deg")):
-        cap, why = UPPER_BOUNDS[key]
-        if v > cap:
-            raise InputError(f"{name} must be at most {cap:g} ({why}), got {v!r}")
     if tol_deg < machine.singular_tol_deg:
         raise InputError(f"--tol-deg {tol_deg:g} is below the machine's singular_tol_deg "
                          f"{machine.singular_tol_deg:g} deg: the pose of a vertical tool axis may "
