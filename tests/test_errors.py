@@ -811,23 +811,23 @@ def test_usage_refused(capsys, tmp_path, outs, case, argv, named):
 
 
 # case: `cli-tip-tol-zero` `cli-axis-tol-nan` `verify-tip-tol-negative`
-BETWEEN_REFUSED = [
-    ("cli-tip-tol-zero", ["optimize", "{cl}", "--tip-tol", "0"], "--tip-tol"),
-    ("cli-axis-tol-nan", ["demo", "--out", "{dir}", "--axis-tol", "nan"], "--axis-tol"),
-    ("verify-tip-tol-negative", ["verify", "{nc}", "{cl}", "--tip-tol", "-0.01"], "--tip-tol"),
-]
-
 # case: `cli-tip-tol-too-large` `verify-axis-tol-too-large`
-BETWEEN_TOO_LARGE = [
+POSITIVE = "a finite number > 0"
+BETWEEN_REFUSED = [
+    ("cli-tip-tol-zero", ["optimize", "{cl}", "--tip-tol", "0"], "--tip-tol", POSITIVE),
+    ("cli-axis-tol-nan", ["demo", "--out", "{dir}", "--axis-tol", "nan"], "--axis-tol", POSITIVE),
+    ("verify-tip-tol-negative", ["verify", "{nc}", "{cl}", "--tip-tol", "-0.01"], "--tip-tol", POSITIVE),
+    # the options obey the bounds of the machine file's [cut] keys (<= 1 mm, <= 1 deg)
     ("cli-tip-tol-too-large", ["optimize", "{cl}", "--tip-tol", "5"], "--tip-tol", "at most 1 (a tip more than 1 mm"),
     ("verify-axis-tol-too-large", ["verify", "{nc}", "{cl}", "--axis-tol", "90"], "--axis-tol",
      "at most 1 (a beam more than 1 degree"),
 ]
 
 
-@pytest.mark.parametrize("case, argv, named, phrase", BETWEEN_TOO_LARGE, ids=[c[0] for c in BETWEEN_TOO_LARGE])
-def test_between_tolerances_too_large_refused(capsys, tmp_path, outs, case, argv, named, phrase):
-    """The options obey the bounds of the machine file's [cut] keys (<= 1 mm, <= 1 deg): exit 2, nothing written."""
+@pytest.mark.parametrize("case, argv, named, phrase", BETWEEN_REFUSED, ids=[c[0] for c in BETWEEN_REFUSED])
+def test_between_tolerances_refused(capsys, tmp_path, outs, case, argv, named, phrase):
+    """SPEC 9's tolerances must be finite, > 0 and at most the [cut] keys' bounds: one line naming the
+    option, exit 2, nothing written."""
     cl = tmp_path / "part.csv"
     cl.write_text(GOOD_CSV)
     nc = tmp_path / "p.ngc"
@@ -836,21 +836,6 @@ def test_between_tolerances_too_large_refused(capsys, tmp_path, outs, case, argv
     argv += outs.args() if argv[0] == "optimize" else []
     code, out, err = cli(capsys, *argv)
     assert_refused(code, err, "", f"{named} must be {phrase}")
-    outs.assert_untouched()
-    assert nc.read_bytes() == KEEP
-
-
-@pytest.mark.parametrize("case, argv, named", BETWEEN_REFUSED, ids=[c[0] for c in BETWEEN_REFUSED])
-def test_between_tolerances_refused(capsys, tmp_path, outs, case, argv, named):
-    """SPEC 9's tolerances must be finite and > 0: one line naming the option, exit 2, nothing written."""
-    cl = tmp_path / "part.csv"
-    cl.write_text(GOOD_CSV)
-    nc = tmp_path / "p.ngc"
-    nc.write_bytes(KEEP)
-    argv = [a.format(cl=cl, dir=tmp_path / "demo", nc=nc) for a in argv]
-    argv += outs.args() if argv[0] == "optimize" else []
-    code, out, err = cli(capsys, *argv)
-    assert_refused(code, err, "", f"{named} must be a finite number > 0")
     outs.assert_untouched()
     assert not (tmp_path / "demo").exists() and nc.read_bytes() == KEEP
 

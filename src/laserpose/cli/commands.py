@@ -149,22 +149,28 @@ def _between_options(p: argparse.ArgumentParser) -> None:
                    help="tool-axis tolerance between the CL points, deg (default [cut] axis_tol_deg, 0.05)")
 
 
+def _check_bound(opt: str, v: float, key: str) -> None:
+    """A tolerance option obeys the upper bound of the machine file's key it stands for (one table)."""
+    from laserpose.machine.schema import UPPER_BOUNDS
+    cap, why = UPPER_BOUNDS[key]
+    if v > cap:
+        raise InputError(f"{opt} must be at most {cap:g} ({why}), got {v!r}")
+
+
 def _between(args, machine) -> tuple[str, float, float]:
     """Output mode and the tip / axis tolerances of a command (options over the machine file)."""
     import math
     out = getattr(args, "output", None) or machine.nc.output
     tols = []
-    from laserpose.machine.schema import UPPER_BOUNDS
     for opt, v, default, key in (
             ("--tip-tol", getattr(args, "tip_tol", None), machine.cut.tip_tol_mm, "cut.tip_tol_mm"),
             ("--axis-tol", getattr(args, "axis_tol", None), machine.cut.axis_tol_deg, "cut.axis_tol_deg")):
-        cap, why = UPPER_BOUNDS[key]     # the bounds of the machine file's keys hold for the options too
         if v is None:
             v = default
         elif not (math.isfinite(v) and v > 0):
             raise InputError(f"{opt} must be a finite number > 0, got {v!r}")
-        elif v > cap:
-            raise InputError(f"{opt} must be at most {cap:g} ({why}), got {v!r}")
+        else:
+            _check_bound(opt, v, key)
         tols.append(float(v))
     return out, tols[0], tols[1]
 
@@ -416,14 +422,12 @@ def cmd_demo(args) -> int:
 def cmd_verify(args) -> int:
     import math
 
-    from laserpose.machine.schema import UPPER_BOUNDS
     from laserpose.nc.verify import verify_file
     machine, cl = _load_inputs(args)
     tol_deg = args.tol_deg if args.tol_deg is not None else max(0.001, machine.singular_tol_deg)
     for name, v, key in (("--tol-mm", args.tol_mm, "cut.tip_tol_mm"), ("--tol-deg", tol_deg, "cut.axis_tol_deg")):
-        cap, why = UPPER_BOUNDS[key]    # the options obey the bounds of the machine file's [cut] keys
-        if math.isfinite(v) and v > cap:    # (NaN, inf, negative values: verify_program words them)
-            raise InputError(f"{name} must be at most {cap:g} ({why}), got {v!r}")
+        if math.isfinite(v):    # NaN, inf and negative values: verify_program words them
+            _check_bound(name, v, key)
     output, tip_tol, axis_tol = _between(args, machine)
     rep = verify_file(args.program, cl, machine, args.tol_mm, tol_deg, dialect=args.dialect, output=output,
                       tip_tol=tip_tol, axis_tol=axis_tol)
