@@ -222,3 +222,24 @@ def test_report_between_figure(demo_global):
     assert max(one.y) == pytest.approx(0.1718, abs=0.002) and max(written.y) <= TIP
     np.testing.assert_array_equal(one.x, lin.seg)
     assert sum(blocks.y) == lin.cutting_blocks == 100 + lin.inserted_blocks
+
+
+def test_tcp_travel_limits_hold_for_the_pivot_not_the_tip_words(tmp_path, capsys):
+    """In tcp mode X Y Z are the tip: the travel limits (at part + work offset) are checked on the pivot
+    (eq 7). A part 5 mm above its frame's origin with the frame at Z -200 puts the tip at machine Z -195,
+    below the Z travel [0, 1000], while the pivot (800 mm above it) is inside: a valid program. A Z word
+    raised so that the pivot leaves the travel is refused, naming the pivot."""
+    cl = tmp_path / "part.csv"
+    cl.write_text("x,y,z,i,j,k\n100,100,5,0.2,0,0.979796\n140,100,5,0.2,0.05,0.978519\n180,110,5,0.2,0.1,0.974679\n")
+    nc = tmp_path / "p.ngc"
+    common = ["--work-offset", "2000,1200,-200", "--output", "tcp"]
+    assert main(["optimize", str(cl), "--nc", str(nc), *common]) == 0, capsys.readouterr().err
+    assert main(["verify", str(nc), str(cl), *common]) == 0
+    capsys.readouterr()
+    text = nc.read_text()
+    moved = re.sub(r"(G1 X140\.\d+ Y100\.\d+ )Z5\.0000", r"\1Z500.0000", text, count=1)
+    assert moved != text
+    nc.write_text(moved)
+    assert main(["verify", str(nc), str(cl), *common]) == 3
+    out = capsys.readouterr()
+    assert re.search(r"pivot Z 1\d{3}\.\d{4} mm outside \[200, 1200\]", out.out + out.err), out

@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL
+from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, pivot
 from laserpose.core.linearise import (
     CHECK_SAMPLES,
     EXACT_SHARE,
@@ -516,7 +516,11 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
         for a in range(5):
             if math.isnan(pose[b, a]):
                 f |= 1 << a
-        v = (x, y, z, br, cr)
+        if tcp:   # the words are the tip; the travel limits hold for the pivot (eq 7)
+            sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
+            v = (tx + l2 * sb * cc + l1 * sc, ty + l2 * sb * sc - l1 * cc, tz + l2 * cb, br, cr)
+        else:
+            v = (x, y, z, br, cr)
         for a in range(5):
             if v[a] < lim[a, 0] or v[a] > lim[a, 1]:
                 f |= 1 << (_LIMIT_SHIFT + a)
@@ -987,12 +991,17 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
 
     def lim_text(k):
         b = out_blocks[k]
+        shown, what = pose[b], "XYZBC"
+        if output == "tcp":   # the travel limits hold for the pivot, which the tip words only imply
+            mb, mc = np.radians(pose[b, 3] * machine.b_direction), np.radians(pose[b, 4] * machine.c_direction)
+            shown = [*pivot(pose[b, :3], mb, mc, machine.l1_mm, machine.l2_mm), pose[b, 3], pose[b, 4]]
+            what = ("pivot X", "pivot Y", "pivot Z", "B", "C")
         parts = []
         for a in range(5):
             if flags[b] >> (_LIMIT_SHIFT + a) & 1:
                 unit, dec = ("mm", 4) if a < 3 else ("deg", 5)
                 lo, hi = all_lims[a]
-                parts.append(f"{'XYZBC'[a]} {pose[b, a]:.{dec}f} {unit} outside [{lo:g}, {hi:g}]")
+                parts.append(f"{what[a]} {float(shown[a]):.{dec}f} {unit} outside [{lo:g}, {hi:g}]")
         return f"line {line[b]}: " + ", ".join(parts)
 
     probs.add_many(line[out_blocks], lim_text, "blocks outside a machine limit")
