@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import re
 import struct
-import time
 
 import numpy as np
 import pytest
@@ -488,8 +487,9 @@ def test_read_nc_missing_file(tmp_path):
         read_nc(str(f))
 
 
-def test_parse_speed_one_million_blocks():
-    """1e6 laserpose-style blocks parse well under 1 s on an idle machine (bound kept loose for CI)."""
+def test_parse_one_million_blocks():
+    """1e6 laserpose-style blocks parse to the values written (the bulk path; its speed is the
+    benchmark's ``verify`` stage, benchmarks/run.py)."""
     from laserpose.io.textfmt import fixed_lines
     n = 1_000_000
     rng = np.random.default_rng(0)
@@ -497,17 +497,11 @@ def test_parse_speed_one_million_blocks():
                          rng.uniform(-135, 135, n), rng.uniform(-360, 360, n), rng.uniform(1, 1e5, n)])
     body = fixed_lines([b"G1 X", b" Y", b" Z", b" B", b" C", b" F"], v, [4, 4, 4, 5, 5, 4])[0].tobytes().decode()
     text = "G21 G90 G94\nG0 X1 Y2 Z3 B4 C5\nM3\nG93\n" + body + "M5\nG94\nM2\n"
-    parse_nc(text[:5000].rsplit("\n", 1)[0] + "\nM2\n", "warm.ngc")
-    best = math.inf
-    for _ in range(2):
-        t = time.perf_counter()
-        nc = parse_nc(text, "big.ngc")
-        best = min(best, time.perf_counter() - t)
+    nc = parse_nc(text, "big.ngc")
     assert nc.n_blocks == n + 1
     k = rng.integers(0, n, 50)
     assert np.array_equal(nc.pose[k + 1], rounded(v[k, :5]))
     assert np.array_equal(nc.feed[k + 1], [float(f"{f:.4f}") for f in v[k, 5]])
-    assert best < 3.0, f"parse of 1e6 blocks took {best:.2f} s"
 
 
 _WORDS = ["G0", "G1", "G4", "G93", "G94", "G20", "G21", "G91", "G80", "G64", "G71", "G04", "M3", "M5",
