@@ -4,7 +4,8 @@ Importing this package changes nothing. :func:`main` (a function: it returns the
 leaves the process as it found it) and :func:`script` (the ``laserpose`` program and ``python -m
 laserpose``) first take over the signals (:mod:`.signals`: from then on a Ctrl-C, even during
 the imports, ends the run cleanly at its next checkpoint) and turn numpy's transparent huge pages
-off.
+off. :func:`script` alone also chooses whether the run's kernels are compiled or interpreted
+(:mod:`.jit`: a small run skips numba's compile).
 """
 
 from __future__ import annotations
@@ -13,11 +14,14 @@ import os
 import sys
 
 
-def _run(argv):
+def _run(argv, choose_jit: bool = False):
     # Before numpy is imported: no transparent huge pages for numpy's big arrays. With the usual
     # kernel setting (THP "madvise", defrag "madvise") every 2 MiB fault may compact memory first,
     # which costs a large run more than 4 KiB pages do (benchmarks/README.md). A value the user has set is kept.
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+    if choose_jit:   # before numba is imported: a small run skips its compile (cli/jit.py)
+        from laserpose.cli.jit import choose
+        choose(argv)
     from laserpose.cli.commands import run
     return run(argv)
 
@@ -42,7 +46,7 @@ def script() -> None:
     """
     from laserpose.cli.signals import install_signal_handlers
     install_signal_handlers()
-    code = _run(None)
+    code = _run(None, choose_jit=True)
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -14,8 +14,7 @@ import sys
 
 from laserpose import __version__
 from laserpose.cli.progress import note_first_compile, stage
-from laserpose.core.energy import KINETIC_MODES
-from laserpose.core.program import METHODS
+from laserpose.core.model import KINETIC_MODES, METHODS
 from laserpose.errors import InputError, VerifyError
 
 
@@ -88,7 +87,7 @@ def _swing_option(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from laserpose.nc.parser import DIALECTS as READ_DIALECTS
+    from laserpose.machine.schema import READ_DIALECTS
     ap = argparse.ArgumentParser(prog="laserpose",
                                  description="Minimum-energy B/C poses and NC programs for 5-axis laser cutting.")
     ap.add_argument("--version", action="version", version=f"laserpose {__version__}")

@@ -37,7 +37,7 @@ from laserpose.io.files import checkpoint
 
 #: Seconds a stage runs before it is shown.
 DEFAULT_DELAY = 1.0
-#: What a first ``laserpose demo`` spends compiling on a 2-core machine (benchmarks/README.md).
+#: What compiling the kernels of a run (as the demo's, compiled) costs once on a 2-core machine (benchmarks/README.md).
 COMPILE_SECONDS = 80
 
 _display_lock = threading.Lock()

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-KINETIC_MODES = ("absolute", "positive", "signed")
+from laserpose.core.model import KINETIC_MODES
+
 CUT, RAPID = 0, 1
 
 

@@ -6,6 +6,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+#: The kinetic modes of eq 16 (SPEC 3), in the order of the kernels' integer codes.
+KINETIC_MODES = ("absolute", "positive", "signed")
+#: The two methods of the paper (SPEC 4).
+METHODS = ("global", "local")
+
 
 @dataclass
 class CLData:

@@ -17,7 +17,7 @@ from numba import njit
 from laserpose.core.admissible import admissible_kernel
 from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, mode_code
 from laserpose.core.kinematics import Candidates, inverse
-from laserpose.core.model import CLData
+from laserpose.core.model import METHODS, CLData
 from laserpose.core.reconfigure import (Reconfigurations, evaluate_with, reconfigurations, repose_node, repose_table,
                                         solve_lex)
 from laserpose.core.solver import solve_global, solve_local
@@ -25,8 +25,6 @@ from laserpose.errors import InfeasibleError, InputError, PointError
 
 if TYPE_CHECKING:  # the core takes any object with a Machine's attributes; it imports no edge
     from laserpose.machine import Machine
-
-METHODS = ("global", "local")
 
 
 @dataclass

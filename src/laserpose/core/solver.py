@@ -237,10 +237,11 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, mode):
                         _, _, _, e, wf, ok = segment(d2[i], cb[uc] - cb[ub], cc[uc] - cc[ub], feed[i],
                                          kdl, jb, jc, mb, mc, keb, kec)
                         q = np.uint64(b * kc + c)
+                        pq = np.uint64(base) + q   # uint64 + uint64: an index under numba and NumPy alike
                         E2[q] = e
                         if not (ok and adm[np.uint64(aoff[i]) + q]):
                             D2[q] = inf
-                            ptr[base + q] = -1
+                            ptr[pq] = -1
                             continue
                         if pair:
                             best = inf
@@ -252,10 +253,10 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, mode):
                                     best = v
                                     arg = a
                             D2[q] = best
-                            ptr[base + q] = arg
+                            ptr[pq] = arg
                         else:
                             D2[q] = S[b] + kappa(e, mode) + wf
-                            ptr[base + q] = -1
+                            ptr[pq] = -1
                         if D2[q] < inf:
                             alive = True
                 expanded = False

@@ -19,6 +19,8 @@ from laserpose.errors import InputError
 PRESETS = tuple(sorted(f.name[:-5] for f in resources.files("laserpose.machine").joinpath("presets").iterdir()
                       if f.name.endswith(".toml")))
 DIALECTS = ("linuxcnc", "iso", "sinumerik")
+#: How ``verify`` may read a program's dwell words: as it shows (``auto``) or as one dialect.
+READ_DIALECTS = ("auto", *DIALECTS)
 OUTPUTS = ("joint", "tcp")
 
 _INF = math.inf

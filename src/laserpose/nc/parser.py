@@ -77,10 +77,10 @@ import numpy as np
 from numba import njit
 
 from laserpose.errors import InputError
-from laserpose.machine.schema import DIALECTS as NC_DIALECTS
+from laserpose.machine.schema import READ_DIALECTS
 
 #: How a program may be read: as one of the dialects written, or ``auto`` (any of them).
-DIALECTS = ("auto", *NC_DIALECTS)
+DIALECTS = READ_DIALECTS
 INCH_MM = 25.4
 MARKERS = ("retract", "approach")
 
@@ -257,7 +257,7 @@ def _lex_kernel(buf, pow10, mant_max):
         big = False
         bad = False
         while j < n:
-            d = buf[j]
+            d = int(buf[j])  # an int in both numba and Python (NUMBA_DISABLE_JIT): a uint8 would wrap
             if 48 <= d <= 57:
                 if mant <= mant_max:
                     mant = mant * 10 + (d - 48)

@@ -1,0 +1,79 @@
+"""Compiled or interpreted: a small run skips numba's compile.
+
+The hot loops are numba kernels, cached after their first compile. That compile takes about 80 s
+of CPU on a 2-core machine (benchmarks/README.md), once per install, and even loading the cache
+costs about a second; the same kernels run as plain Python (numba's ``NUMBA_DISABLE_JIT``, the
+same source, the same results to the last bit) in 1-5 s on inputs of up to about a thousand
+CL points. So the ``laserpose`` program runs the kernels interpreted where its inputs are small
+(``laserpose demo``, and files of less than :data:`SMALL_BYTES` together) and compiled otherwise.
+
+``LASERPOSE_JIT=on`` or ``off`` overrides the choice; a ``NUMBA_DISABLE_JIT`` the user has set is
+kept. Only the program chooses (:func:`laserpose.cli.script`): library callers and
+:func:`laserpose.cli.main` keep numba as they find it.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+#: Input files of a run smaller than this together (bytes; about 900 CL CSV rows, 1,500 APT GOTOs)
+#: run the kernels interpreted: at this size interpreted and compiled-from-cache take about as long.
+SMALL_BYTES = 100_000
+#: The environment variable that overrides the choice: ``on`` (compiled), ``off`` (interpreted), ``auto``.
+ENV = "LASERPOSE_JIT"
+
+
+def input_bytes(args) -> int:
+    """Bytes of the input files named by parsed arguments ``args`` (0 for a file that is not there)."""
+    total = 0
+    for name in ("cl_file", "program"):
+        path = getattr(args, name, None)
+        if path is None:
+            continue
+        try:
+            total += os.stat(path).st_size
+        except (OSError, ValueError):
+            pass   # the reader says what is wrong with it
+    return total
+
+
+def interpreted(args, environ=os.environ) -> bool:
+    """Whether a run with parsed arguments ``args`` should run its kernels as plain Python.
+
+    ``demo`` (101 CL points) always does; ``optimize``, ``compare`` and ``verify`` do where
+    :func:`input_bytes` is below :data:`SMALL_BYTES`. ``environ[ENV]`` = ``on`` / ``off`` decides
+    instead; any other value than those and ``auto`` is ignored.
+    """
+    choice = environ.get(ENV, "auto").strip().lower()
+    if choice in ("on", "1", "yes"):
+        return False
+    if choice in ("off", "0", "no"):
+        return True
+    if args.command == "demo":
+        return True
+    return input_bytes(args) < SMALL_BYTES
+
+
+def choose(argv: list[str] | None) -> bool:
+    """Before numba is imported: set ``NUMBA_DISABLE_JIT=1`` for a small run (:func:`interpreted`).
+
+    Returns whether the kernels will run interpreted. Does nothing where numba is imported already
+    or the user has set ``NUMBA_DISABLE_JIT``; arguments that do not parse are left to the CLI,
+    which reports them.
+    """
+    if "numba" in sys.modules or "NUMBA_DISABLE_JIT" in os.environ:
+        return os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
+    import contextlib
+    import io
+
+    from laserpose.cli.commands import _parser
+    try:   # quietly: a usage error, --help or --version is the CLI's to print, once
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            args = _parser().parse_args(argv)
+    except SystemExit:
+        return False
+    if not getattr(args, "command", None) or not interpreted(args):
+        return False
+    os.environ["NUMBA_DISABLE_JIT"] = "1"
+    return True

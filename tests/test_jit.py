@@ -1,0 +1,178 @@
+"""Small runs of the ``laserpose`` program run the kernels interpreted (cli/jit.py), large runs compiled.
+
+The interpreted path is the same source run by Python (numba's ``NUMBA_DISABLE_JIT``), so it must
+write byte for byte what the compiled kernels write: checked here on the demo, on generated paths
+of every kind in both output modes and kinetic modes, on real CAM files, and on ``verify``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from laserpose.cli import jit
+from laserpose.core.demo import demo_loop
+from realcases import real_cases_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _ns(**kw):
+    return argparse.Namespace(**kw)
+
+
+# --- the choice --------------------------------------------------------------------------------
+
+def test_demo_is_interpreted_and_the_size_decides_otherwise(tmp_path):
+    small = tmp_path / "small.csv"
+    small.write_bytes(b"x" * (jit.SMALL_BYTES - 1))
+    big = tmp_path / "big.csv"
+    big.write_bytes(b"x" * jit.SMALL_BYTES)
+    env = {}
+    assert jit.interpreted(_ns(command="demo"), env)
+    assert jit.interpreted(_ns(command="optimize", cl_file=str(small)), env)
+    assert not jit.interpreted(_ns(command="optimize", cl_file=str(big)), env)
+    assert not jit.interpreted(_ns(command="compare", cl_file=str(big)), env)
+    # verify: the program and the CL file together
+    half = tmp_path / "half.ngc"
+    half.write_bytes(b"x" * (jit.SMALL_BYTES // 2 + 1))
+    assert jit.interpreted(_ns(command="verify", program=str(half), cl_file=str(small.parent / "none")), env)
+    assert not jit.interpreted(_ns(command="verify", program=str(half), cl_file=str(half)), env)
+    # a missing file counts 0: the reader reports it
+    assert jit.input_bytes(_ns(command="optimize", cl_file=str(tmp_path / "missing.csv"))) == 0
+
+
+@pytest.mark.parametrize("value, expected", [("on", False), ("ON", False), ("1", False), ("off", True),
+                                             ("0", True), ("auto", None), ("bogus", None)])
+def test_the_environment_overrides(tmp_path, value, expected):
+    big = tmp_path / "big.csv"
+    big.write_bytes(b"x" * (2 * jit.SMALL_BYTES))
+    for args, auto in ((_ns(command="demo"), True), (_ns(command="optimize", cl_file=str(big)), False)):
+        got = jit.interpreted(args, {jit.ENV: value})
+        assert got == (auto if expected is None else expected)
+
+
+def test_choose_leaves_an_imported_numba_alone(monkeypatch):
+    import numba  # noqa: F401  (imported by the test process anyway)
+    monkeypatch.delenv("NUMBA_DISABLE_JIT", raising=False)
+    assert jit.choose(["demo"]) is False
+    assert "NUMBA_DISABLE_JIT" not in os.environ
+
+
+# --- the two paths write the same bytes ---------------------------------------------------------
+
+def _env(**extra):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("NUMBA_DISABLE_JIT", None)
+    env.update(extra)
+    return env
+
+
+def _laserpose(args, cwd, **extra):
+    p = subprocess.run([sys.executable, "-m", "laserpose", *map(str, args)], cwd=cwd, env=_env(**extra),
+                       capture_output=True, text=True, timeout=900)
+    return p.returncode, p.stdout, p.stderr
+
+
+def _both(tmp_path, args, outs):
+    """Run ``laserpose ARGS`` compiled and interpreted, each in its own folder; returns both results
+    and the bytes of each output named in ``outs`` (relative to the folder)."""
+    res = {}
+    for mode in ("on", "off"):
+        d = tmp_path / mode
+        d.mkdir()
+        code, out, err = _laserpose(args, d, LASERPOSE_JIT=mode)
+        res[mode] = (code, out, err, {o: (d / o).read_bytes() for o in outs if (d / o).exists()})
+    return res
+
+
+def _same(res):
+    (c1, o1, e1, f1), (c2, o2, e2, f2) = res["on"], res["off"]
+    assert (c1, o1, e1) == (c2, o2, e2)
+    assert sorted(f1) == sorted(f2)
+    for name in f1:
+        assert f1[name] == f2[name], name
+    return c1, f1
+
+
+def test_demo_interpreted_equals_compiled(tmp_path):
+    res = _both(tmp_path, ["demo", "--out", "d"],
+                [f"d/{m}{s}" for m in ("global", "local") for s in (".ngc", "-axes.csv", "-summary.json")])
+    code, files = _same(res)
+    assert code == 0 and len(files) == 6
+
+
+def _cl_csv(path: Path, kind: str, n: int) -> None:
+    """A CL CSV of ``n`` points: the demo loop, or a wavy trim line whose tool axis turns round."""
+    if kind == "demo":
+        pts = demo_loop(n - 1)
+        xyz, ax = pts[:, :3], pts[:, 3:]
+    else:
+        t = np.linspace(0.0, 1.0, n)
+        xyz = np.column_stack([900 + 2700 * t, 1200 + 80 * np.sin(9 * t), 150 + 40 * np.cos(5 * t)])
+        tilt = np.radians(10 + 25 * t)
+        az = 2 * np.pi * 2 * t
+        ax = np.column_stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), np.cos(tilt)])
+    rows = ["x,y,z,i,j,k"] + [",".join(repr(float(v)) for v in (*p, *a)) for p, a in zip(xyz, ax)]
+    path.write_text("\n".join(rows) + "\n")
+
+
+OUTS = ["p.ngc", "p.csv", "p.json"]
+WRITE = ["--nc", "p.ngc", "--axes-csv", "p.csv", "--summary-json", "p.json"]
+
+
+@pytest.mark.parametrize("kind, n, extra", [
+    ("demo", 400, ["--output", "tcp", "--method", "local"]),
+    ("trim", 300, ["--kinetic", "signed"]),
+    ("trim", 300, ["--output", "tcp", "--kinetic", "positive", "--allow-swings"]),
+])
+def test_generated_paths_interpreted_equal_compiled(tmp_path, kind, n, extra):
+    cl = tmp_path / "cl.csv"
+    _cl_csv(cl, kind, n)
+    assert cl.stat().st_size < jit.SMALL_BYTES
+    code, files = _same(_both(tmp_path, ["optimize", cl, *WRITE, *extra], OUTS))
+    assert code == 0 and len(files) == 3
+    # and verify, the program's own replay, agrees in both paths on the written program
+    prog = tmp_path / "on" / "p.ngc"
+    (tmp_path / "v").mkdir()
+    same = [a for a in extra if a in ("--output", "tcp", "--allow-swings")]
+    vcode, _ = _same(_both(tmp_path / "v", ["verify", prog, cl, *same], []))
+    assert vcode == 0
+
+
+REAL_RUNS = [("nx_inch_variable_axis.cls", []), ("swcam_tilted_3plus2.apt", ["--output", "tcp"]),
+             ("proe_4axis_inch_multax_HEAD.ncl", ["--output", "tcp"]),
+             ("creo_profile_circles.ncl", ["--method", "local"])]
+
+
+@pytest.mark.parametrize("name, extra", REAL_RUNS)
+def test_real_files_interpreted_equal_compiled(tmp_path, name, extra):
+    real = real_cases_dir()
+    if real is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("../shared/real-cases is missing (CI=true: the real CAM files must be there)")
+        pytest.skip("no ../shared/real-cases")
+    cl = real / "cl" / name
+    assert cl.stat().st_size < jit.SMALL_BYTES
+    code, files = _same(_both(tmp_path, ["optimize", cl, "--work-offset", "2000,1200,-200", *WRITE, *extra],
+                              OUTS))
+    assert code == 0 and len(files) == 3
+
+
+def test_a_small_run_compiles_nothing(tmp_path):
+    """The first ``laserpose demo`` after an install: with an empty numba cache nothing is compiled
+    (nothing is written to the cache) and nothing is said about compiling."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    code, out, err = _laserpose(["demo", "--out", "d"], tmp_path, NUMBA_CACHE_DIR=str(cache))
+    assert code == 0, err
+    assert "reconfigurations" in out
+    assert list(cache.rglob("*")) == []
+    assert "compiling" not in err
