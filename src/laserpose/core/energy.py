@@ -40,6 +40,14 @@ def kappa(de, mode):
     return de
 
 
+@njit(cache=True, inline="always")
+def path_length(d2, db, dc, kdl):
+    """Eq 12: the length of a segment, m, from its squared tip-path length ``d2`` (m^2), its angle
+    changes ``db``, ``dc`` (rad) and ``kdl`` (m/rad). The one copy of eq 12: the solver, the
+    linearisation's block times, the re-pose moves and ``verify`` all call it."""
+    return math.sqrt(d2 + kdl * kdl * (db * db + dc * dc))
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def segment(d2, db, dc, feed, kdl, jb, jc, mb, mc, keb, kec):
     """Eq 12-20 of one segment.
@@ -70,7 +78,7 @@ def segment(d2, db, dc, feed, kdl, jb, jc, mb, mc, keb, kec):
     inlines this over a 4 x 4 table. L = 0 divides into NaN (unused), so every kernel that
     inlines this is compiled with ``error_model="numpy"``.
     """
-    L = math.sqrt(d2 + kdl * kdl * (db * db + dc * dc))
+    L = path_length(d2, db, dc, kdl)
     wb = feed * db / L
     wc = feed * dc / L
     e = 0.5 * jb * wb * wb + 0.5 * jc * wc * wc

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from laserpose.core.energy import path_length
 from laserpose.core.tracking import CLOSED_FORM, MAX_DC, U_ONE, arc_angle, continuous_pose, lowbit, nearest_pose, slerp, track
 
 MAX_LEVELS = 16
@@ -391,7 +392,7 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
             db = leaf_q[k, 3] - pb
             dc = leaf_q[k, 4] - pc
             d = chord * (leaf_d[k, 1] - leaf_d[k, 0])
-            ln = math.sqrt(d * d + k_dl * k_dl * (db * db + dc * dc))
+            ln = path_length(d * d, db, dc, k_dl)
             rows[nrows + k, 6] = ln
             total += ln
             pb = leaf_q[k, 3]

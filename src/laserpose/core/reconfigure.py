@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from laserpose.core.energy import Dynamics, Evaluation, evaluate, kappa, mode_code, segment
+from laserpose.core.energy import Dynamics, Evaluation, evaluate, kappa, mode_code, path_length, segment
 from laserpose.core.kinematics import Candidates
 from laserpose.core.solver import _thr
 from laserpose.errors import InfeasibleError
@@ -41,14 +41,13 @@ def _lex(n, v, bn, bthr):
 @njit(cache=True, inline="always")
 def _move(delta, feed, kdl, j, m, ke, mode):
     """One re-pose move of one axis by ``delta`` rad, rest to rest, with no tip motion: a rapid
-    segment of SPEC 8 with dxyz = 0 in eq 12, so |omega| = F / k_dl. Returns (Wf (eq 18-20),
-    kappa(E) + kappa(-E), time s, feasible); a move of zero length is left out (all zero)."""
+    segment of SPEC 8 with dxyz = 0 in eq 12 (:func:`segment`, the other axis still), so
+    |omega| = F / k_dl. Returns (Wf (eq 18-20), kappa(E) + kappa(-E), time s, feasible); a move
+    of zero length is left out (all zero)."""
     if delta == 0.0:
         return 0.0, 0.0, 0.0, True
-    w = feed / kdl
-    e = 0.5 * j * w * w
-    tq = m - ke * w
-    return tq * abs(delta), kappa(e, mode) + kappa(-e, mode), kdl * abs(delta) / feed, tq >= 0.0
+    L, _, _, e, wf, ok = segment(0.0, delta, 0.0, feed, kdl, j, 0.0, m, 0.0, ke, 0.0)
+    return wf, kappa(e, mode) + kappa(-e, mode), L / feed, ok
 
 
 @njit(cache=True, inline="always")
@@ -648,7 +647,7 @@ def repose_blocks(x, y, z, i, j, k, B0, C0, B1, C1, r_mm, l1, l2, feed, kdl, tip
         lever = l2 if b_axis else abs(l1)
         step = 2.0 * math.acos(max(-1.0, 1.0 - tip_tol_mm / lever)) if lever > 0 else abs(delta)
         parts = max(1, math.ceil(abs(delta) / step - 1e-12))
-        t = kdl * abs(delta) / feed / parts          # eq 12 with dxyz = 0, t = L / F, equal shares
+        t = path_length(0.0, delta, 0.0, kdl) / feed / parts   # eq 12 with dxyz = 0, t = L / F, equal shares
         for q in range(1, parts + 1):
             a = a0 + delta * q / parts
             if b_axis:

@@ -69,6 +69,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from laserpose.core.energy import path_length
 from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, pivot
 from laserpose.core.linearise import (
     CHECK_SAMPLES,
@@ -499,7 +500,6 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
     n_marker = 0
     n_extra = 0
     first_extra = -1
-    kk = k_dl * k_dl
     p = 0
     # previous pose and tip (for the block times)
     px = py = pz = pb = pc = 0.0
@@ -696,7 +696,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
                 t = 60.0 * drot / feed[b]
         else:
             r = math.radians(drot)
-            t = math.sqrt(dtip + kk * (r * r)) / rapid
+            t = path_length(dtip, r, 0.0, k_dl) / rapid
         if (b == 0 and not (g1 and inv)) or not math.isfinite(t):
             t = 0.0
         times[b] = t
@@ -714,13 +714,13 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
                 sq += e * e
             rb = math.radians(bd - pose[last_b, 3])
             rc = math.radians(cd - pose[last_b, 4])
-            tm = math.sqrt(sq + kk * (rb * rb + rc * rc)) / cut_feed
+            tm = path_length(sq, rb, rc, k_dl) / cut_feed
             model_times[b] = tm
             if not abs(acc_t - tm) <= t_rel * tm + acc_r + 2.0 * math.sqrt(2.0) * k_dl * ang_round / cut_feed:
                 f |= _TIME
         elif timed and not cutting:
             r = math.radians(drot)
-            tm = math.sqrt(dtip + kk * (r * r)) / rapid
+            tm = path_length(dtip, r, 0.0, k_dl) / rapid
             model_times[b] = tm
             allow = (t_rel * tm + acc_r + 2.0 * (math.sqrt(3.0) * pos_round + (abs(l1) + abs(l2)) * ang_round)
                      / 1000.0 / rapid + 2.0 * math.sqrt(2.0) * k_dl * ang_round / rapid)
