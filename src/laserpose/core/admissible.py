@@ -16,6 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
+from laserpose.core.linearise import grow
 from laserpose.core.tracking import CLOSED_FORM, END_SINGULAR, JUMP, U_ONE, arc_angle, closed_arc, closed_end, track
 
 END_TOL = math.radians(1e-6)     # rad, the tracked end against q1
@@ -29,16 +30,20 @@ def _in(v, lo, hi, tol):
 
 
 @njit(cache=True, inline="always")
-def _box_ok(p0, p1, a0, a1, theta, sgn, dc, l1, l2, lim):
-    """A bound on the pivot over a track that keeps one B sign (``sgn``) with C monotone over
-    ``dc`` (|dc| < pi): pivot(u) = tip(u) + L2 a(u) + L1 (sin C, -cos C, 0), the tip on the chord,
-    a(u) on the great circle arc (within L2 (1 - cos(theta / 2)) <= L2 theta^2 / 8 of its chord)
-    and the L1 term on a circle arc (likewise with dc). True when the sum of the three terms'
-    boxes, widened by those bounds, is inside the X/Y/Z limits (then every tracked pivot is).
-    (sin C, cos C) = sgn (a_y, a_x) / |a_xy|: no trigonometry."""
-    s = 0.125 * (l2 * theta * theta + abs(l1) * dc * dc)
-    r0 = sgn / math.sqrt(a0[0] * a0[0] + a0[1] * a0[1])        # (math.hypot is 10x slower)
-    r1 = sgn / math.sqrt(a1[0] * a1[0] + a1[1] * a1[1])
+def _segment_terms(a0, a1, p0, p1, theta, l1, l2, box):
+    """What the closed-form tracks of both B signs of a segment share (:func:`_closed_ok`).
+
+    ``box`` (out, shape (3, 4)): per axis X, Y, Z the least and largest of tip + L2 a over the
+    ends, and of the L1 term L1 (sin C, -cos C, 0) for B > 0 (the negative sign negates it),
+    (sin C, cos C) = (a_y, a_x) / |a_xy|: no trigonometry. Only for arcs with a closed form (a_xy
+    is not 0 there).
+
+    Returns ``side``: beta(u), the polar angle along the great circle arc, has at most one
+    interior extremum, a minimum where the arc bulges towards the pole (z rises at a0 and falls at
+    a1, side 1), a maximum where it bulges towards the antipole (side -1); side 0: none.
+    """
+    r0 = 1.0 / math.sqrt(a0[0] * a0[0] + a0[1] * a0[1])        # (math.hypot is 10x slower)
+    r1 = 1.0 / math.sqrt(a1[0] * a1[0] + a1[1] * a1[1])
     for q in range(3):
         if q == 0:
             e0 = l1 * a0[1] * r0
@@ -49,39 +54,66 @@ def _box_ok(p0, p1, a0, a1, theta, sgn, dc, l1, l2, lim):
         else:
             e0 = 0.0
             e1 = 0.0
-        lo = min(p0[q], p1[q]) + l2 * min(a0[q], a1[q]) + min(e0, e1) - s
-        hi = max(p0[q], p1[q]) + l2 * max(a0[q], a1[q]) + max(e0, e1) + s
-        if lo < lim[2 * q] - TRAVEL_TOL or hi > lim[2 * q + 1] + TRAVEL_TOL:
-            return False
-    return True
-
-
-@njit(cache=True, inline="always")
-def _b_inside(a0, a1, theta, sgn, blim):
-    """Every B = sgn * beta(u) on the great circle arc from a0 to a1 inside the B limits, given
-    that both ends are (they are candidates). beta has at most one interior extremum: a minimum
-    where the arc bulges towards the pole (z rises at a0 and falls at a1), a maximum where it
-    bulges towards the antipole; it is computed only where a limit could be crossed by it."""
+        box[q, 0] = min(p0[q], p1[q]) + l2 * min(a0[q], a1[q])
+        box[q, 1] = max(p0[q], p1[q]) + l2 * max(a0[q], a1[q])
+        box[q, 2] = min(e0, e1)
+        box[q, 3] = max(e0, e1)
     if theta < 1e-9:
-        return True
+        return 0
     ct = a0[0] * a1[0] + a0[1] * a1[1] + a0[2] * a1[2]
     p = a1[2] - ct * a0[2]
     q = a0[2] - ct * a1[2]
-    toward_pole = p > 0.0 and q > 0.0
-    if not (toward_pole or (p < 0.0 and q < 0.0)):
-        return True
-    # the limit on |B| on the side of the extremum: |B| >= bound towards the pole, <= away
-    if sgn > 0.0:
-        bound = blim[0] if toward_pole else blim[1]
-    else:
-        bound = -blim[1] if toward_pole else -blim[0]
-    if toward_pole and bound <= 0.0:
-        return True
-    nz = abs(a0[0] * a1[1] - a0[1] * a1[0]) / math.sin(theta)
-    r = math.sqrt(max(0.0, 1.0 - nz * nz))
-    if toward_pole:
-        return math.atan2(nz, r) >= bound - ANGLE_TOL
-    return math.atan2(nz, -r) <= bound + ANGLE_TOL
+    if p > 0.0 and q > 0.0:
+        return 1
+    if p < 0.0 and q < 0.0:
+        return -1
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _closed_ok(a0, a1, theta, box, side, beta_ext, sgn, b0, b1, dc, l1, l2, lim, blim):
+    """A closed-form track of B sign ``sgn`` whose C moves monotonically by ``dc`` (|dc| < pi)
+    keeps inside the B and the X/Y/Z limits (given that both ends are: they are candidates; ``b0``,
+    ``b1`` are their |B|).
+    Returns ``(ok, beta_ext)``: ``beta_ext`` is the extremum of beta (:func:`_segment_terms`),
+    computed at its first use (NaN before: the caller passes it on to the other B sign).
+
+    B: the limit on |B| on the side of beta's extremum (|B| >= bound towards the pole, <= away)
+    against that extremum, computed only where a limit could be crossed by it. X/Y/Z: pivot(u) =
+    tip(u) + L2 a(u) + L1 (sin C, -cos C, 0), the tip on the chord, a(u) on the great circle arc
+    (within L2 (1 - cos(theta / 2)) <= L2 theta^2 / 8 of its chord) and the L1 term on a circle arc
+    (likewise with dc): the sum of the three terms' boxes, widened by those bounds, inside the
+    limits (then every tracked pivot is)."""
+    if side != 0:
+        if sgn > 0.0:
+            bound = blim[0] if side > 0 else blim[1]
+        else:
+            bound = -blim[1] if side > 0 else -blim[0]
+        # every point of the arc is within theta / 2 of an end, whose |B| are b0 and b1: most arcs
+        # are settled by that (a test that says no leaves the row to the stepped track)
+        near = 0.5 * theta + ANGLE_TOL
+        settled = ((side > 0 and (bound <= 0.0 or min(b0, b1) - near >= bound))
+                   or (side < 0 and max(b0, b1) + near <= bound))
+        if not settled:
+            if math.isnan(beta_ext):
+                nz = abs(a0[0] * a1[1] - a0[1] * a1[0]) / math.sin(theta)
+                r = math.sqrt(max(0.0, 1.0 - nz * nz))
+                beta_ext = math.atan2(nz, r) if side > 0 else math.atan2(nz, -r)
+            if side > 0 and not beta_ext >= bound - ANGLE_TOL:
+                return False, beta_ext
+            if side < 0 and not beta_ext <= bound + ANGLE_TOL:
+                return False, beta_ext
+    s = 0.125 * (l2 * theta * theta + abs(l1) * dc * dc)
+    for q in range(3):
+        if sgn > 0.0:
+            lo = box[q, 0] + box[q, 2] - s
+            hi = box[q, 1] + box[q, 3] + s
+        else:
+            lo = box[q, 0] + -box[q, 3] - s
+            hi = box[q, 1] + -box[q, 2] + s
+        if lo < lim[2 * q] - TRAVEL_TOL or hi > lim[2 * q + 1] + TRAVEL_TOL:
+            return False, beta_ext
+    return True, beta_ext
 
 
 @njit(cache=True)
@@ -107,9 +139,12 @@ def _knots_ok(p0, p1, n, ku, kb, kc, l1, l2, lim, blim):
     return True
 
 
-@njit(cache=True, inline="always")
-def _row(a0, a1, p0, p1, theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, lim, blim, ku, kb, kc):
-    """The track of one segment from (B0, C0) and what admissibility needs of it.
+@njit(cache=True)
+def _stepped(axes0, tips0, r0, axes1, tips1, r1, B0, C0, singular_tol, l1, l2, lim, blim, ku, kb, kc):
+    """The stepped track of the segment from row ``r0`` of ``axes0`` (unit axes) and ``tips0`` (mm)
+    to row ``r1`` of ``axes1`` and ``tips1``, from (B0, C0), and what admissibility needs of it:
+    for the rows the closed form (:func:`_closed_ok`) does not settle (a plain call, kept out of
+    the callers' loops).
 
     Returns
     -------
@@ -122,37 +157,22 @@ def _row(a0, a1, p0, p1, theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, 
     cmin, cmax : float
         Least and largest tracked C minus C0 (the C limits are checked per winding).
     need : int
-        0, or the knots a stepped track needs when the buffers ``ku, kb, kc`` hold fewer (the
-        caller grows them and calls again).
+        0, or the knots the track needs when the buffers ``ku, kb, kc`` hold fewer (the caller
+        grows them and calls again).
     """
-    closed = arc_ok and abs(B0) > singular_tol
-    b1 = 0.0
-    c1 = 0.0
-    if closed:
-        b1, c1 = closed_end(a1, B0, C0, d, beta1)
-    creg = c1
-    flags = CLOSED_FORM
-    cmin = min(C0, c1) - C0
-    cmax = max(C0, c1) - C0
-    ok = False
-    if closed:
-        # C is monotone on a closed-form track, so its extremes are the ends
-        sgn = 1.0 if B0 > 0.0 else -1.0
-        ok = (_b_inside(a0, a1, theta, sgn, blim)
-              and _box_ok(p0, p1, a0, a1, theta, sgn, abs(c1 - C0), l1, l2, lim))
-    need = 0
-    if not ok:
-        # the knots themselves (SPEC 9 asks that every tracked pose lies inside)
-        nk, b1, c1, creg, flags = track(a0, a1, B0, C0, singular_tol, math.nan, ku, kb, kc)
-        if nk > ku.shape[0]:
-            return False, b1, c1, creg, flags, 0.0, 0.0, nk
-        cmin = 0.0
-        cmax = 0.0
-        for k in range(nk):
-            cmin = min(cmin, kc[k] - C0)
-            cmax = max(cmax, kc[k] - C0)
-        ok = (flags & JUMP) == 0 and _knots_ok(p0, p1, nk, ku, kb, kc, l1, l2, lim, blim)
-    return ok, b1, c1, creg, flags, cmin, cmax, need
+    a0 = axes0[r0]
+    a1 = axes1[r1]
+    # the knots themselves (SPEC 9 asks that every tracked pose lies inside)
+    nk, b1, c1, creg, flags = track(a0, a1, B0, C0, singular_tol, math.nan, ku, kb, kc)
+    if nk > ku.shape[0]:
+        return False, b1, c1, creg, flags, 0.0, 0.0, nk
+    cmin = 0.0
+    cmax = 0.0
+    for k in range(nk):
+        cmin = min(cmin, kc[k] - C0)
+        cmax = max(cmax, kc[k] - C0)
+    ok = (flags & JUMP) == 0 and _knots_ok(tips0[r0], tips1[r1], nk, ku, kb, kc, l1, l2, lim, blim)
+    return ok, b1, c1, creg, flags, cmin, cmax, 0
 
 
 @njit(cache=True, inline="always")
@@ -209,9 +229,9 @@ def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, li
     n = offsets.shape[0] - 1
     aoff, tot = pair_layout(offsets, kind)
     adm = np.zeros(tot + 1, np.bool_)
-    ku = np.empty(256, np.int64)
-    kb = np.empty(256)
-    kc = np.empty(256)
+    box = np.empty((3, 4))
+    pend = np.empty(64, np.int64)     # (node, first candidate) of the groups left to the stepped track
+    n_pend = 0
     tracks = 0
     for i in range(1, n):
         if kind[i] != 0:
@@ -220,37 +240,82 @@ def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, li
         a1 = axis[i]
         op = offsets[i - 1]
         kp = offsets[i] - op
-        oc = offsets[i]
-        kc_n = offsets[i + 1] - oc
         theta = arc_angle(a0, a1)
         arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
+        side = 0
+        beta_ext = math.nan
+        if arc_ok:
+            side = _segment_terms(a0, a1, xyz[i - 1], xyz[i], theta, l1, l2, box)
         a = 0
         while a < kp:
             B0 = cb[op + a]
             C0 = cc[op + a]
-            g = a + 1               # the candidates a..g-1 share B (C0 + 2 pi k): one track
-            if B0 != 0.0:
-                while g < kp and cb[op + g] == B0:
-                    g += 1
+            g = _group_end(cb, op, kp, a)
             tracks += 1
-            while True:
-                ok, b1, c1, creg, flags, cmin, cmax, need = _row(
-                    a0, a1, xyz[i - 1], xyz[i], theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, lim, blim,
-                    ku, kb, kc)
-                if need == 0:
-                    break
-                ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
+            ok = False
+            if arc_ok and abs(B0) > singular_tol:
+                b1, c1 = closed_end(a1, B0, C0, d, beta1)
+                sgn = 1.0 if B0 > 0.0 else -1.0
+                ok, beta_ext = _closed_ok(a0, a1, theta, box, side, beta_ext, sgn, abs(B0), beta1, abs(c1 - C0), l1,
+                                          l2, lim, blim)
             if ok:
-                for s in range(a, g):
-                    if not (_in(cmin + cc[op + s], clim[0], clim[1], ANGLE_TOL)
-                            and _in(cmax + cc[op + s], clim[0], clim[1], ANGLE_TOL)):
-                        continue
-                    base = aoff[i] + s * kc_n
-                    shift = cc[op + s] - C0
-                    for c in range(kc_n):
-                        adm[base + c] = _hit(flags, b1, c1, creg, shift, cb[oc + c], cc[oc + c], END_TOL)
+                _fill(adm, aoff[i], a, g, offsets, i, cb, cc, CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0,
+                      max(C0, c1) - C0, C0, clim)
+            else:
+                if n_pend == pend.shape[0] // 2:
+                    pend = grow(pend, 4 * n_pend)
+                pend[2 * n_pend] = i
+                pend[2 * n_pend + 1] = a
+                n_pend += 1
             a = g
+    ku = np.empty(256, np.int64)
+    kb = np.empty(256)
+    kc = np.empty(256)
+    for k in range(n_pend):
+        i = pend[2 * k]
+        a = pend[2 * k + 1]
+        op = offsets[i - 1]
+        B0 = cb[op + a]
+        C0 = cc[op + a]
+        while True:
+            ok, b1, c1, creg, flags, cmin, cmax, need = _stepped(axis, xyz, i - 1, axis, xyz, i, B0, C0, singular_tol,
+                                                                 l1, l2, lim, blim, ku, kb, kc)
+            if need == 0:
+                break
+            ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
+        if ok:
+            _fill(adm, aoff[i], a, _group_end(cb, op, offsets[i] - op, a), offsets, i, cb, cc, flags, b1, c1, creg,
+                  cmin, cmax, C0, clim)
     return adm, aoff, tracks
+
+
+@njit(cache=True, inline="always")
+def _group_end(cb, op, kp, a):
+    """End of the group of candidates a, a+1, ... of a node (offset ``op``, ``kp`` candidates) that
+    share B (C0 + 2 pi k): one track serves them (a singular start, B = 0, is its own group)."""
+    g = a + 1
+    B0 = cb[op + a]
+    if B0 != 0.0:
+        while g < kp and cb[op + g] == B0:
+            g += 1
+    return g
+
+
+@njit(cache=True)
+def _fill(adm, base0, a, g, offsets, i, cb, cc, flags, b1, c1, creg, cmin, cmax, C0, clim):
+    """The mask entries of the pairs (s, c) of segment i, s in the group a..g-1 of one track from
+    candidate a (C0) of node i-1: within the C limits along the track (per winding) and hitting c."""
+    op = offsets[i - 1]
+    oc = offsets[i]
+    kc_n = offsets[i + 1] - oc
+    for s in range(a, g):
+        if not (_in(cmin + cc[op + s], clim[0], clim[1], ANGLE_TOL)
+                and _in(cmax + cc[op + s], clim[0], clim[1], ANGLE_TOL)):
+            continue
+        base = base0 + s * kc_n
+        shift = cc[op + s] - C0
+        for c in range(kc_n):
+            adm[base + c] = _hit(flags, b1, c1, creg, shift, cb[oc + c], cc[oc + c], END_TOL)
 
 
 @njit(cache=True)
@@ -275,9 +340,9 @@ def block_admissible(a0s, a1s, p0s, p1s, B0s, C0s, B1s, C1s, end_tol, singular_t
     """
     m = a0s.shape[0]
     out = np.zeros(m, np.bool_)
-    ku = np.empty(256, np.int64)
-    kb = np.empty(256)
-    kc = np.empty(256)
+    box = np.empty((3, 4))
+    pend = np.empty(64, np.int64)     # rows left to the stepped track
+    n_pend = 0
     for r in range(m):
         a0 = a0s[r]
         a1 = a1s[r]
@@ -285,15 +350,44 @@ def block_admissible(a0s, a1s, p0s, p1s, B0s, C0s, B1s, C1s, end_tol, singular_t
         arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
         B0 = B0s[r]
         C0 = C0s[r]
+        ok = False
+        if arc_ok and abs(B0) > singular_tol:
+            side = _segment_terms(a0, a1, p0s[r], p1s[r], theta, l1, l2, box)
+            b1, c1 = closed_end(a1, B0, C0, d, beta1)
+            ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, 1.0 if B0 > 0.0 else -1.0, abs(B0), beta1,
+                               abs(c1 - C0), l1, l2, lim, blim)
+        if ok:
+            out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, B1s[r], C1s[r],
+                               end_tol, singular_tol, clim)
+        else:
+            if n_pend == pend.shape[0]:
+                pend = grow(pend, 2 * n_pend)
+            pend[n_pend] = r
+            n_pend += 1
+    ku = np.empty(256, np.int64)
+    kb = np.empty(256)
+    kc = np.empty(256)
+    for k in range(n_pend):
+        r = pend[k]
+        B0 = B0s[r]
+        C0 = C0s[r]
         if abs(B0) <= singular_tol:
             B0 = 0.0                # (a rounded B of a singular pose)
         while True:
-            ok, b1, c1, creg, flags, cmin, cmax, need = _row(
-                a0, a1, p0s[r], p1s[r], theta, arc_ok, d, beta1, B0, C0, singular_tol, l1, l2, lim, blim, ku, kb, kc)
+            ok, b1, c1, creg, flags, cmin, cmax, need = _stepped(a0s, p0s, r, a1s, p1s, r, B0, C0, singular_tol, l1,
+                                                                 l2, lim, blim, ku, kb, kc)
             if need == 0:
                 break
             ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
-        B1 = B1s[r] if abs(B1s[r]) > singular_tol else 0.0
-        out[r] = (ok and _in(cmin + C0, clim[0], clim[1], ANGLE_TOL) and _in(cmax + C0, clim[0], clim[1], ANGLE_TOL)
-                  and _hit(flags, b1, c1, creg, 0.0, B1, C1s[r], end_tol))
+        out[r] = ok and _block_ok(flags, b1, c1, creg, cmin, cmax, C0, B1s[r], C1s[r], end_tol, singular_tol, clim)
     return out
+
+
+@njit(cache=True, inline="always")
+def _block_ok(flags, b1, c1, creg, cmin, cmax, C0, B1, C1, end_tol, singular_tol, clim):
+    """A block's track (from C0, C within [C0 + cmin, C0 + cmax]) inside the C limits, its end the
+    block's end pose (B1, C1; a rounded B of a singular pose is 0)."""
+    if abs(B1) <= singular_tol:
+        B1 = 0.0
+    return (_in(cmin + C0, clim[0], clim[1], ANGLE_TOL) and _in(cmax + C0, clim[0], clim[1], ANGLE_TOL)
+            and _hit(flags, b1, c1, creg, 0.0, B1, C1, end_tol))

@@ -193,7 +193,8 @@ def pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, u):
 
 
 @njit(cache=True)
-def _grow(a, need):
+def grow(a, need):
+    """``a`` with room for at least ``need`` rows (doubling), its rows kept."""
     if need <= a.shape[0]:
         return a
     out = np.empty((max(need, 2 * a.shape[0]),) + a.shape[1:], a.dtype)
@@ -343,9 +344,9 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
                 if not (dt <= tip_tol and da <= axis_tol):
                     failed = True
                 if nl == leaf_u.shape[0]:
-                    leaf_u = _grow(leaf_u, 2 * nl)
-                    leaf_q = _grow(leaf_q, 2 * nl)
-                    leaf_d = _grow(leaf_d, 2 * nl)
+                    leaf_u = grow(leaf_u, 2 * nl)
+                    leaf_q = grow(leaf_q, 2 * nl)
+                    leaf_d = grow(leaf_d, 2 * nl)
                 leaf_u[nl] = ub
                 leaf_q[nl] = qb
                 leaf_d[nl, 0] = fa
@@ -384,7 +385,7 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
             continue
         # block times: shares of t_s by eq-12 length (chord part and B, C change)
         chord = math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2)
-        rows = _grow(rows, nrows + nl)
+        rows = grow(rows, nrows + nl)
         total = 0.0
         pb = q0[3]
         pc = q0[4]
