@@ -307,3 +307,64 @@ def test_report_and_compare_mark_the_reconfigurations(esamo_strict):
     assert html.count("local reconfigurations (laser off)") == 1
     assert "global: reconfiguration" not in html
     assert "swings 0 · reconfigurations 1" in html and "swings 0 · reconfigurations 0" in html
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_repose_table_is_repose_entry_by_entry(esamo_strict, mode):
+    """The table (each candidate's B moves worked out once) holds exactly what :func:`repose` gives
+    pair by pair: the same bits, inf where it is not ok or b' = b; on every machine of the brute-force
+    tests and some whose travel, B limits or torques refuse re-poses."""
+    from laserpose.core.program import _limits
+    from laserpose.core.reconfigure import repose
+    from laserpose.core.energy import mode_code
+    rng = np.random.default_rng(23 + MODES.index(mode))
+    seen = {"ok": 0, "refused": 0}
+    ms = dict(machines(esamo_strict), tight_x=esamo_strict.with_changes(x_mm=(1750.0, 4500.0)),
+              z_edge=esamo_strict.with_changes(z_mm=(0.0, 805.0)),     # C turns and B = 0 leave the travel
+              b_pos=esamo_strict.with_changes(b_deg=(5.0, 135.0)),     # B = 0 outside the B limits
+              # a re-pose turns at F / k_dl = 2 rad/s: over M_max / k_E for C, for B
+              slow_c=esamo_strict.with_changes(k_e_c_nms=12.0), slow_b=esamo_strict.with_changes(k_e_b_nms=6.0),
+              x_edge=esamo_strict)                                     # X travel set per path, below
+    for name, m in ms.items():
+        for trial in range(6):
+            n = int(rng.integers(3, 9))
+            xyz, axis = ref.random_path(rng, n, az_step_deg=120.0,
+                                        beta_deg=(10.0, 40.0) if name == "b_pos" else (3.0, 40.0))
+            if name == "low_z":
+                xyz = [(x, y, z + 80.0) for x, y, z in xyz]
+            cl = CLData(xyz=np.array(xyz, float), axis=np.array(axis, float), contour=np.zeros(n, np.int64),
+                        labels=["0"], lines=np.arange(2, n + 2), path="t.csv")
+            try:
+                plan = build_plan(cl, m)
+            except InputError:
+                continue
+            if name == "x_edge":
+                # the X travel starts between the lowest pivot X of a pose and that pose retracted:
+                # every pose stays, its B move about the retracted tip leaves the travel
+                c = plan.cands
+                xr = c.x + m.reconfigure_mm * np.repeat(plan.axis[:, 0], np.diff(c.offsets))
+                if xr.min() >= c.x.min():
+                    continue
+                m = esamo_strict.with_changes(x_mm=(0.5 * (xr.min() + c.x.min()), 4500.0))
+                plan = build_plan(cl, m)
+            roff, rw = _repose_table(plan, m, mode)
+            lim, blim, _ = _limits(m)
+            dyn = Dynamics.of(m).vector()
+            o = plan.cands.offsets
+            for p in range(plan.n_nodes):
+                if roff[p] < 0:
+                    continue
+                K = o[p + 1] - o[p]
+                for b in range(K):
+                    for b2 in range(K):
+                        got = rw[roff[p] + b * K + b2]
+                        if b == b2:
+                            assert got == math.inf
+                            continue
+                        wf, kin, _, ok = repose(*plan.xyz[p], *plan.axis[p], plan.cands.b[o[p] + b],
+                                                plan.cands.c[o[p] + b], plan.cands.b[o[p] + b2],
+                                                plan.cands.c[o[p] + b2], m.reconfigure_mm, m.l1_mm, m.l2_mm, lim,
+                                                blim, m.rapid_si, dyn, mode_code(mode))
+                        assert got == (wf + kin if ok else math.inf), (name, p, b, b2)
+                        seen["ok" if ok else "refused"] += 1
+    assert seen["ok"] > 100 and seen["refused"] > 20, seen

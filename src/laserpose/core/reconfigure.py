@@ -159,20 +159,53 @@ def repose(x, y, z, i, j, k, B0, C0, B1, C1, r_mm, l1, l2, lim, blim, feed, dyn,
 
 
 @njit(cache=True)
-def repose_node(offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn, mode):
-    """The K x K re-pose energies of node ``p`` (:func:`repose_table`'s entries of one node)."""
+def _repose_into(out, base, offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn, mode, scratch):
+    """Write node ``p``'s K x K re-pose energies (:func:`repose`'s ``wf + kin``, inf where not
+    ok or b' = b) into ``out[base:base + K * K]``.
+
+    The same sums as :func:`repose`, term for term, with each candidate's B move (between it and
+    B = 0 at its C, about the retracted tip) worked out once instead of once per pair: the move
+    down from a pose and the move up to it cost the same (eq 12-20 take |dB|) and pass the same
+    travel check (both ends and B = +-90 deg between). ``scratch`` is float64[3, >= K].
+    """
     o = offsets[p]
     kk = offsets[p + 1] - o
-    out = np.full(kk * kk, np.inf)
+    kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
+    x, y, z, i, j, k = xyz[p, 0], xyz[p, 1], xyz[p, 2], axis[p, 0], axis[p, 1], axis[p, 2]
+    tx = x + r_mm * i
+    ty = y + r_mm * j
+    tz = z + r_mm * k
+    for q in range(kk * kk):
+        out[base + q] = np.inf
+    if not _inside(0.0, blim[0], blim[1], 1e-9):
+        return
     for b in range(kk):
+        B, C = cb[o + b], cc[o + b]
+        w, kin, _, ok = _move(B, feed, kdl, jb, mb, keb, mode)
+        scratch[0, b] = w
+        scratch[1, b] = kin
+        scratch[2, b] = 1.0 if ok and _b_move_ok(tx, ty, tz, 0.0, B, C, l1, l2, lim) else 0.0
+    for b in range(kk):
+        if scratch[2, b] == 0.0:
+            continue
+        C0 = cc[o + b]
         for b2 in range(kk):
-            if b2 == b:
+            if b2 == b or scratch[2, b2] == 0.0:
                 continue
-            wf, kin, t, ok = repose(xyz[p, 0], xyz[p, 1], xyz[p, 2], axis[p, 0], axis[p, 1], axis[p, 2],
-                                    cb[o + b], cc[o + b], cb[o + b2], cc[o + b2], r_mm, l1, l2, lim, blim,
-                                    feed, dyn, mode)
-            if ok:
-                out[b * kk + b2] = wf + kin
+            C1 = cc[o + b2]
+            w2, k2, _, ok2 = _move(C1 - C0, feed, kdl, jc, mc, kec, mode)
+            if ok2 and _c_move_ok(tx, ty, tz, C0, C1, l1, l2, lim):
+                out[base + b * kk + b2] = ((scratch[0, b] + w2 + scratch[0, b2])
+                                           + (scratch[1, b] + k2 + scratch[1, b2]))
+
+
+@njit(cache=True)
+def repose_node(offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn, mode):
+    """The K x K re-pose energies of node ``p`` (:func:`repose_table`'s entries of one node)."""
+    kk = offsets[p + 1] - offsets[p]
+    out = np.empty(kk * kk)
+    _repose_into(out, 0, offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn, mode,
+                 np.empty((3, kk)))
     return out
 
 
@@ -207,12 +240,15 @@ def repose_table(offsets, cb, cc, xyz, axis, interior, r_mm, l1, l2, lim, blim, 
             kk = offsets[p + 1] - offsets[p]
             roff[p] = tot
             tot += kk * kk
-    rw = np.full(tot, np.inf)
+    rw = np.empty(tot)
+    kmax = 0
+    for p in range(n):
+        kmax = max(kmax, offsets[p + 1] - offsets[p])
+    scratch = np.empty((3, kmax))
     for p in range(n):
         if roff[p] >= 0:
-            kk = offsets[p + 1] - offsets[p]
-            rw[roff[p]:roff[p] + kk * kk] = repose_node(offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim,
-                                                        feed, dyn, mode)
+            _repose_into(rw, roff[p], offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn, mode,
+                         scratch)
     return roff, rw
 
 
