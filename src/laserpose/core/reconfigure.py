@@ -185,6 +185,11 @@ def _repose_into(out, base, offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, bl
         scratch[0, b] = w
         scratch[1, b] = kin
         scratch[2, b] = 1.0 if ok and _b_move_ok(tx, ty, tz, 0.0, B, C, l1, l2, lim) else 0.0
+    # the pivot's whole circle at B = 0 inside the travel: every C turn passes _c_move_ok
+    a1 = abs(l1)
+    free = (_inside(tx - a1, lim[0], lim[1], 1e-6) and _inside(tx + a1, lim[0], lim[1], 1e-6)
+            and _inside(ty - a1, lim[2], lim[3], 1e-6) and _inside(ty + a1, lim[2], lim[3], 1e-6)
+            and _inside(tz + l2, lim[4], lim[5], 1e-6))
     for b in range(kk):
         if scratch[2, b] == 0.0:
             continue
@@ -194,7 +199,7 @@ def _repose_into(out, base, offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, bl
                 continue
             C1 = cc[o + b2]
             w2, k2, _, ok2 = _move(C1 - C0, feed, kdl, jc, mc, kec, mode)
-            if ok2 and _c_move_ok(tx, ty, tz, C0, C1, l1, l2, lim):
+            if ok2 and (free or _c_move_ok(tx, ty, tz, C0, C1, l1, l2, lim)):
                 out[base + b * kk + b2] = ((scratch[0, b] + w2 + scratch[0, b2])
                                            + (scratch[1, b] + k2 + scratch[1, b2]))
 
