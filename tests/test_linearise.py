@@ -130,7 +130,7 @@ def test_deviation_bound_holds(tcp, esamo):
         q0, q1 = np.array(words[0]), np.array(words[1])
         th = arc_angle(a0, a1)
         dt, da = block_deviation(q0, q1, 0.0, 1.0, p0 + ua * (p1 - p0), p0 + ub * (p1 - p0), a0, a1, th, l1, l2,
-                                 tcp, 512)
+                                 tcp, 512, math.inf, math.inf, 0.0, 0.0)
         bt, ba = deviation_bound(b0, c0, b1, c1, 0.0, 1.0, th, l1, l2, tcp, 0.0, 0.0)
         assert dt <= bt * (1 + 1e-9) + 1e-9 and da <= ba * (1 + 1e-9) + 1e-12
         tight += dt > 0.5 * bt

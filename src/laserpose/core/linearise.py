@@ -34,14 +34,12 @@ OK, SWING, UNSPLIT = 0, 1, 2
 
 
 @njit(cache=True, inline="always")
-def _tip(x, y, z, b, c, l1, l2, tcp):
-    """Tip of a pose: the X Y Z words themselves in tcp mode, eq 5 in joint mode."""
+def _tip(x, y, z, sb, cb, sc, cc, l1, l2, tcp):
+    """Tip of a pose from the sines and cosines of its B and C: the X Y Z words themselves in tcp
+    mode, eq 5 in joint mode."""
     if tcp:
         return x, y, z
-    sb = math.sin(b)
-    sc = math.sin(c)
-    cc = math.cos(c)
-    return x - l2 * sb * cc - l1 * sc, y - l2 * sb * sc + l1 * cc, z - l2 * math.cos(b)
+    return x - l2 * sb * cc - l1 * sc, y - l2 * sb * sc + l1 * cc, z - l2 * cb
 
 
 @njit(cache=True, inline="always")
@@ -105,29 +103,65 @@ def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err, en
     return tip, ax
 
 
+#: margins of a sample's bound over rounding (mm, rad): a sample is skipped only where its bound is
+#: below the largest value sampled by more than these
+SKIP_MM = 1e-9
+SKIP_RAD = 1e-12
+
+
 @njit(cache=True)
-def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples):
+def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples, bt, ba, et, ea):
     """Sampled tip (mm) and axis (rad) deviation of one block (SPEC 9), v = k / samples.
 
     q0, q1 : (X, Y, Z, B, C) block end poses (mm, rad); ua, ub : the block's part of the segment;
     p0, p1 : the segment's CL tips; a0, a1 : its CL axes; theta : the angle between them.
+
+    bt, ba : the block's :func:`deviation_bound` (mm, rad) with its end terms ``et`` (mm, the ends'
+    distance from the chord) and ``ea`` (rad, the ends' axis error); ``inf``: none. The curvature
+    parts of the bound shrink as 4 v (1 - v) towards the ends: at v the tip is within
+    4 v (1 - v) (bt - et) + et of the chord (the ends' line is within et of it) and the axis within
+    4 v (1 - v) (ba - ea) + pi/2 ea of a(u). The samples are taken from v = 1/2 outwards, and stop
+    where those bounds fall below the largest values already sampled (by ``SKIP_MM``,
+    ``SKIP_RAD``): no sample left out could be larger, so the result is the full sampling's, bit
+    for bit.
     """
     tip = 0.0
     ang = 0.0
-    for k in range(samples + 1):
-        v = k / samples
-        x = q0[0] + v * (q1[0] - q0[0])
-        y = q0[1] + v * (q1[1] - q0[1])
-        z = q0[2] + v * (q1[2] - q0[2])
-        b = q0[3] + v * (q1[3] - q0[3])
-        c = q0[4] + v * (q1[4] - q0[4])
-        tx, ty, tz = _tip(x, y, z, b, c, l1, l2, tcp)
-        d = chord_distance(tx, ty, tz, p0, p1)
-        tip = max(tip, d)
-        sb = math.sin(b)
-        rx, ry, rz = slerp(a0, a1, theta, ua + v * (ub - ua))
-        g = axis_angle(sb * math.cos(c), sb * math.sin(c), math.cos(b), rx, ry, rz)
-        ang = max(ang, g)
+    # (a singular pose, B = 0, stands up to singular_tol off a(u) at an inner end: no skipping)
+    skip = math.isfinite(bt) and math.isfinite(ba) and q0[3] != 0.0 and q1[3] != 0.0
+    mt = bt - et
+    ma = ba - ea
+    ea_v = 0.5 * math.pi * ea
+    h = samples // 2
+    for j in range(samples - h + 1):
+        if skip and j > 0:
+            v = (h - j) / samples if h - j >= 0 else (h + j) / samples
+            f = 4.0 * v * (1.0 - v)
+            if f * mt + et + SKIP_MM < tip and f * ma + ea_v + SKIP_RAD < ang:
+                break
+        for side in range(2):
+            if side == 0:
+                k = h - j
+            else:
+                k = h + j
+            if k < 0 or k > samples or (side == 1 and j == 0):
+                continue
+            v = k / samples
+            x = q0[0] + v * (q1[0] - q0[0])
+            y = q0[1] + v * (q1[1] - q0[1])
+            z = q0[2] + v * (q1[2] - q0[2])
+            b = q0[3] + v * (q1[3] - q0[3])
+            c = q0[4] + v * (q1[4] - q0[4])
+            sb = math.sin(b)          # once for the tip and the axis
+            cb = math.cos(b)
+            sc = math.sin(c)
+            cc = math.cos(c)
+            tx, ty, tz = _tip(x, y, z, sb, cb, sc, cc, l1, l2, tcp)
+            d = chord_distance(tx, ty, tz, p0, p1)
+            tip = max(tip, d)
+            rx, ry, rz = slerp(a0, a1, theta, ua + v * (ub - ua))
+            g = axis_angle(sb * cc, sb * sc, cb, rx, ry, rz)
+            ang = max(ang, g)
     return tip, ang
 
 
@@ -203,19 +237,25 @@ def grow(a, need):
 
 
 @njit(cache=True)
-def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, singular_tol, k_dl,
-              measure):
+def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, tcp, tip_tol, axis_tol,
+              singular_tol, k_dl, measure):
     """Split the cutting segments into blocks within tolerance (SPEC 9).
 
     Parameters
     ----------
-    p0s, p1s, a0s, a1s : ndarray, shape (m, 3)
-        CL tips (mm) and unit axes at the two ends of each cutting segment.
-    q0s, q1s : ndarray, shape (m, 5)
-        The chosen poses at the ends as written: X Y Z words (pivot in joint mode, tip in tcp
+    xyz, axis : ndarray, shape (n, 3)
+        CL tips (mm) and unit axes of the points.
+    seg : ndarray of int64, shape (m,)
+        The cutting segments: segment s runs from point ``seg[s] - 1`` to ``seg[s]``.
+    words, bc : ndarray, shape (n, 3) and (n, 2)
+        The chosen pose of every point as written: X Y Z words (pivot in joint mode, tip in tcp
         mode, mm) and model B, C (rad).
-    ts : ndarray, shape (m,)
-        Segment times t_s, s.
+    times : ndarray, shape (n,)
+        Time t_s of the segment into each point, s.
+    over_k, over_q, over_t : ndarray, shapes (k,), (k, 5), (k,)
+        Segments (indices into ``seg``, ascending) that end in another pose than their point's
+        (the pose before a reconfiguration there: X Y Z words, B, C) and the time taken off their
+        t_s.
     l1, l2 : float
         Head offsets, mm.
     tcp : bool
@@ -239,14 +279,15 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
         admissible); ``UNSPLIT`` (still out of tolerance after 16 levels: not admissible).
     dev : ndarray, shape (m, 4)
         Tip (mm) and axis (rad) deviation of the segment as one block, then the largest over its
-        blocks as written.
+        blocks as written. Unless ``measure``, a segment out of tolerance at v = 1/2 keeps that
+        sample as its one-block deviation (it is split in any case).
     first : ndarray of int64, shape (m,)
         Row of the segment's first block in ``rows`` (-1 for segments of one block).
     rows : ndarray, shape (k, 7)
         Blocks of the split segments, in order: u (0-1] of the block end, X Y Z words, B, C,
         block time (s).
     """
-    m = p0s.shape[0]
+    m = seg.shape[0]
     nblk = np.ones(m, np.int64)
     status = np.zeros(m, np.int8)
     dev = np.zeros((m, 4))
@@ -263,13 +304,29 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
     leaf_u = np.empty(1 << 12, np.int64)
     leaf_q = np.empty((1 << 12, 5))
     leaf_d = np.empty((1 << 12, 2))
+    q0 = np.empty(5)          # the segment's end poses, and a block's while it is split
+    q1 = np.empty(5)
+    qa = np.empty(5)
+    qb = np.empty(5)
+    o = 0
     for s in range(m):
-        p0 = p0s[s]
-        p1 = p1s[s]
-        a0 = a0s[s]
-        a1 = a1s[s]
-        q0 = q0s[s]
-        q1 = q1s[s]
+        p = seg[s]
+        p0 = xyz[p - 1]
+        p1 = xyz[p]
+        a0 = axis[p - 1]
+        a1 = axis[p]
+        for q in range(3):
+            q0[q] = words[p - 1, q]
+            q1[q] = words[p, q]
+        q0[3] = bc[p - 1, 0]
+        q0[4] = bc[p - 1, 1]
+        q1[3] = bc[p, 0]
+        q1[4] = bc[p, 1]
+        ts = times[p]
+        if o < over_k.shape[0] and over_k[o] == s:
+            q1[:] = over_q[o]
+            ts -= over_t[o]
+            o += 1
         theta = arc_angle(a0, a1)
         sb0 = math.sin(q0[3])
         sb1 = math.sin(q1[3])
@@ -283,7 +340,14 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
             dev[s, 2] = btip
             dev[s, 3] = bax
             continue
-        dt, da = block_deviation(q0, q1, 0.0, 1.0, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES)
+        dt, da = tip_tol, axis_tol
+        if not (measure or (btip <= tip_tol and bax <= axis_tol)):
+            # v = 1/2 first: out of tolerance there is split, its one-block deviation left at that
+            # sample (only the report shows it, and the report measures)
+            dt, da = block_deviation(q0, q1, 0.0, 1.0, p0, p1, a0, a1, theta, l1, l2, tcp, 2, btip, bax, 0.0, eax)
+        if dt <= tip_tol and da <= axis_tol:
+            dt, da = block_deviation(q0, q1, 0.0, 1.0, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, btip, bax, 0.0,
+                                     eax)
         dev[s, 0] = dt
         dev[s, 1] = da
         dev[s, 2] = dt
@@ -325,8 +389,8 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
             ua = st_u[sp, 0]
             ub = st_u[sp, 1]
             lev = st_u[sp, 2]
-            qa = st_q[sp, 0].copy()
-            qb = st_q[sp, 1].copy()
+            qa[:] = st_q[sp, 0]
+            qb[:] = st_q[sp, 1]
             sp -= 1
             fa = ua / U_ONE
             fb = ub / U_ONE
@@ -337,9 +401,11 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
                 dt, da = deviation_bound(qa[3], qa[4], qb[3], qb[4], fa, fb, theta, l1, l2, tcp, eax)
                 if measure or not (dt <= tip_tol and da <= axis_tol):
                     # v = 1/2 first: out of tolerance there is out (split), else sample all of it
-                    dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, 2)
+                    bt, ba = dt, da
+                    dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, 2, bt, ba, 0.0, eax)
                     if measure or (dt <= tip_tol and da <= axis_tol):
-                        dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES)
+                        dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, bt, ba,
+                                                 0.0, eax)
             if (dt <= tip_tol and da <= axis_tol) or lev == MAX_LEVELS:
                 if not (dt <= tip_tol and da <= axis_tol):
                     failed = True
@@ -402,7 +468,7 @@ def linearise(p0s, p1s, a0s, a1s, q0s, q1s, ts, l1, l2, tcp, tip_tol, axis_tol, 
             r = nrows + k
             rows[r, 0] = leaf_u[k] / U_ONE
             rows[r, 1:6] = leaf_q[k]
-            rows[r, 6] = ts[s] * rows[r, 6] / total if total > 0.0 else ts[s] / nl
+            rows[r, 6] = ts * rows[r, 6] / total if total > 0.0 else ts / nl
         first[s] = nrows
         nblk[s] = nl
         nrows += nl
@@ -478,32 +544,26 @@ def linearise_result(res, output: str = "joint", tip_tol_mm: float = 0.01, axis_
     if output not in OUTPUTS:
         raise ValueError(f"unknown output {output!r}")
     seg = np.flatnonzero(cutting)
-    prev = seg - 1
     cl = res.cl
     m = res.machine
-    x, y, z = end_words(res, output)
-    q = np.empty((len(seg), 2, 5))
-    for j, idx in enumerate((prev, seg)):
-        q[:, j, 0] = x[idx]
-        q[:, j, 1] = y[idx]
-        q[:, j, 2] = z[idx]
-        q[:, j, 3] = np.radians(res.B[idx])
-        q[:, j, 4] = np.radians(res.C[idx])
-    ts = res.time[seg]
-    rc = res.reconf
-    if len(rc):
-        # a segment into a reconfiguration point ends in the pose before it, in its own time (SPEC 9)
-        k = np.searchsorted(seg, rc.point)
-        if output != "tcp":
-            q[k, 1, 0], q[k, 1, 1], q[k, 1, 2] = rc.X, rc.Y, rc.Z
-        q[k, 1, 3], q[k, 1, 4] = rc.b, rc.c
-        ts = ts.copy()
-        ts[k] -= rc.time
     c = np.ascontiguousarray
+    words = c(cl.xyz if output == "tcp" else np.column_stack(end_words(res, output)), dtype=float)
+    bc = np.empty((cl.n, 2))
+    bc[:, 0] = np.radians(res.B)
+    bc[:, 1] = np.radians(res.C)
+    rc = res.reconf
+    # a segment into a reconfiguration point ends in the pose before it, in its own time (SPEC 9)
+    over_k = np.searchsorted(seg, rc.point).astype(np.int64)
+    over_q = np.column_stack((words[rc.point], rc.b, rc.c)) if len(rc) else np.zeros((0, 5))
+    if len(rc) and output != "tcp":
+        over_q[:, 0], over_q[:, 1], over_q[:, 2] = rc.X, rc.Y, rc.Z
+    order = np.argsort(over_k, kind="stable")
     nblk, status, dev, first, rows = linearise(
-        c(cl.xyz[prev]), c(cl.xyz[seg]), c(cl.axis[prev]), c(cl.axis[seg]), c(q[:, 0]), c(q[:, 1]),
-        c(ts), float(m.l1_mm), float(m.l2_mm), output == "tcp", float(tip_tol_mm),
-        math.radians(axis_tol_deg), math.radians(m.singular_tol_deg), float(m.k_dl_mm_per_rad), bool(measure))
+        c(cl.xyz, dtype=float), c(cl.axis, dtype=float), seg.astype(np.int64), words, bc,
+        c(res.time, dtype=float), over_k[order], c(over_q[order], dtype=float), c(np.asarray(rc.time, float)[order]),
+        float(m.l1_mm),
+        float(m.l2_mm), output == "tcp", float(tip_tol_mm), math.radians(axis_tol_deg), math.radians(m.singular_tol_deg),
+        float(m.k_dl_mm_per_rad), bool(measure))
     dev[:, 1] = np.degrees(dev[:, 1])
     dev[:, 3] = np.degrees(dev[:, 3])
     return Linearisation(output, float(tip_tol_mm), float(axis_tol_deg), seg, nblk, status, dev, first, rows)

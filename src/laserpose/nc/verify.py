@@ -644,7 +644,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
                 dt, da = bt, ba
                 if not (bt <= tip_tol and ba <= axis_tol):
                     dt, da = block_deviation(qa, qb, ua, ub, p0, p1, caxis[seg - 1], caxis[seg], th, l1, l2, tcp,
-                                             CHECK_SAMPLES)
+                                             CHECK_SAMPLES, bt, ba, terr, max(prev_err, end_err))
                 if not (dt <= tip_tol and da <= axis_tol):
                     swing = False
                     if ua == 0.0 and ub == 1.0 and not inner:
