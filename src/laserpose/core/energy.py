@@ -75,17 +75,18 @@ def segment(d2, db, dc, feed, kdl, jb, jc, mb, mc, keb, kec):
     Notes
     -----
     Selects, not an early return: straight-line code, which LLVM vectorises where the solver
-    inlines this over a 4 x 4 table. L = 0 divides into NaN (unused), so every kernel that
-    inlines this is compiled with ``error_model="numpy"``.
+    inlines this over a 4 x 4 table. A segment of zero length divides by 1 instead (its terms
+    are zeroed after): no division by zero, compiled or run as plain Python (cli/jit.py).
     """
     L = path_length(d2, db, dc, kdl)
-    wb = feed * db / L
-    wc = feed * dc / L
+    still = L <= 0.0
+    q = 1.0 if still else L
+    wb = feed * db / q
+    wc = feed * dc / q
     e = 0.5 * jb * wb * wb + 0.5 * jc * wc * wc
     tb = mb - keb * abs(wb)
     tc = mc - kec * abs(wc)
     wf = tb * abs(db) + tc * abs(dc)
-    still = L <= 0.0
     return (L, 0.0 if still else wb, 0.0 if still else wc, 0.0 if still else e, 0.0 if still else wf,
             still | ((tb >= 0.0) & (tc >= 0.0)))
 
