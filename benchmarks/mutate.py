@@ -27,9 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # (name, file under src/laserpose, the text of the line as it is, the mutated text, tests)
 MUTANTS = [
-    ("eq12 without k_dl", "core/energy.py", "L = math.sqrt(d2 + kdl * kdl * (db * db + dc * dc))",
-     "L = math.sqrt(d2 + (db * db + dc * dc))", "tests/test_energy.py"),
-    ("eq13 omega_B from dC", "core/energy.py", "wb = feed * db / L", "wb = feed * dc / L", "tests/test_energy.py"),
+    ("eq12 without k_dl", "core/energy.py", "return math.sqrt(d2 + kdl * kdl * (db * db + dc * dc))",
+     "return math.sqrt(d2 + (db * db + dc * dc))", "tests/test_energy.py"),
+    ("eq13 omega_B from dC", "core/energy.py", "wb = feed * db / q", "wb = feed * dc / q", "tests/test_energy.py"),
     ("eq15 without 1/2", "core/energy.py", "e = 0.5 * jb * wb * wb + 0.5 * jc * wc * wc",
      "e = jb * wb * wb + 0.5 * jc * wc * wc", "tests/test_energy.py"),
     ("eq18 signed friction", "core/energy.py", "wf = tb * abs(db) + tc * abs(dc)", "wf = tb * db + tc * dc",
@@ -59,6 +59,11 @@ MUTANTS = [
      "tests/test_programs.py tests/test_demo.py"),
     ("dwell once a program", "core/summary.py", "dwell = res.machine.nc.pierce_dwell_s * len(cl.labels)",
      "dwell = res.machine.nc.pierce_dwell_s", "tests/test_programs.py tests/test_demo.py"),
+    ("re-pose without the B move's travel", "core/reconfigure.py",
+     "scratch[2, b] = 1.0 if ok and _b_move_ok(tx, ty, tz, 0.0, B, C, l1, l2, lim) else 0.0",
+     "scratch[2, b] = 1.0 if ok else 0.0", "tests/test_reconfigure.py"),
+    ("re-pose C turns always inside", "core/reconfigure.py", "    free = (_inside(tx - a1,",
+     "    free = True or (_inside(tx - a1,", "tests/test_reconfigure.py"),
 ]
 
 
