@@ -136,3 +136,41 @@ def test_deviation_bound_holds(tcp, esamo):
         tight += dt > 0.5 * bt
     if not tcp:
         assert tight > 100             # and close: within a factor 2 on most blocks
+
+
+def test_chord_tip_bound_holds_and_is_sharp(esamo):
+    """The joint-mode tip bound across the chord (the one that spares verify and the linearisation
+    most sampling) is at least the densely sampled deviation of random blocks (ends on or near the
+    chord, at the segment's ends or inside it, B and C steps big and small), and within a few
+    percent of it on most blocks where it applies."""
+    from laserpose.core.linearise import block_deviation, chord_tip_bound
+    rng = np.random.default_rng(11)
+    l1, l2 = esamo.l1_mm, esamo.l2_mm
+    applied = sharp = 0
+    for _ in range(3000):
+        p0 = rng.uniform(0, 1000, 3)
+        p1 = p0 + rng.normal(size=3) * rng.choice([0.01, 0.3, 1.0, 30.0])
+        ua, ub = sorted(rng.uniform(0, 1, 2))
+        ua = 0.0 if rng.random() < 0.3 else ua
+        ub = 1.0 if rng.random() < 0.3 else ub
+        b0, c0 = rng.uniform(-2.3, 2.3), rng.uniform(-7, 7)
+        step = rng.choice([1e-4, 3e-3, 1e-2, 0.05, 0.3])
+        b1, c1 = b0 + rng.normal() * step * rng.choice([0.01, 1.0]), c0 + rng.normal() * step
+        words, tips = [], []
+        for u, b, c in ((ua, b0, c0), (ub, b1, c1)):
+            tip = p0 + u * (p1 - p0) + rng.normal(size=3) * rng.choice([0.0, 1e-5])
+            sb = math.sin(b)
+            words.append([tip[0] + l2 * sb * math.cos(c) + l1 * math.sin(c),
+                          tip[1] + l2 * sb * math.sin(c) - l1 * math.cos(c), tip[2] + l2 * math.cos(b), b, c])
+            tips.append(tip)
+        q0, q1 = np.array(words[0]), np.array(words[1])
+        z = np.array([0.0, 0.0, 1.0])
+        dt, _ = block_deviation(q0, q1, 0.0, 1.0, p0, p1, z, z, 0.0, l1, l2, False, 1024, math.inf, math.inf,
+                                0.0, 0.0)
+        bt = chord_tip_bound(*tips[0], *tips[1], b0, c0, b1, c1, p0, p1, l1, l2)
+        if math.isinf(bt):
+            continue
+        applied += 1
+        assert dt <= bt, (dt, bt)
+        sharp += bt <= 1.1 * dt + 1e-6
+    assert applied > 1500 and sharp > 0.6 * applied, (applied, sharp)

@@ -103,6 +103,70 @@ def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err, en
     return tip, ax
 
 
+@njit(cache=True, inline="always")
+def _along_across(x, y, z, tx, ty, tz):
+    """Component of (x, y, z) along the unit vector t, and the length of the rest."""
+    s = x * tx + y * ty + z * tz
+    x -= s * tx
+    y -= s * ty
+    z -= s * tz
+    return s, math.sqrt(x * x + y * y + z * z)
+
+
+@njit(cache=True)
+def chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, b0, c0, b1, c1, p0, p1, l1, l2):
+    """A sharper bound (mm) of a joint-mode block's tip deviation from the chord p0 p1 than
+    :func:`deviation_bound`'s, or inf where it does not apply.
+
+    The block's tip is f(v) = W(v) - L2 a(B, C) - L1 e(C), W, B, C linear in v (ends f0, f1: the
+    tips of its end poses (b0, c0), (b1, c1)). With h = (cos C, sin C, 0), h' = (-sin C, cos C, 0):
+    f'' = F(B, C) = L2 dB^2 a + L2 sin B dC^2 h - (2 L2 cos B dB dC + L1 dC^2) h', and
+    |dF/dv| <= L2 (|dB| + |dC|)^3 + |L1| |dC|^3, so within the block F is within half of that, D,
+    of its value at the middle angles. Of F, only the part across the chord moves the tip off
+    it: with t the chord's direction the tip's distance from the chord's line is at most
+    (|F_mid - (F_mid . t) t| + D) / 8 plus the ends' distances from it. Along the chord the tip
+    stays between the ends' positions s0, s1 where s1 - s0 >= (|F_mid . t| + D) / 2 (else inf), so
+    it leaves the segment by at most max(0, -s0, s1 - |p1 - p0|).
+    """
+    dx = p1[0] - p0[0]
+    dy = p1[1] - p0[1]
+    dz = p1[2] - p0[2]
+    ln = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if not ln > 0.0:
+        return math.inf
+    tx, ty, tz = dx / ln, dy / ln, dz / ln
+    s0, d0 = _along_across(f0x - p0[0], f0y - p0[1], f0z - p0[2], tx, ty, tz)
+    s1, d1 = _along_across(f1x - p0[0], f1y - p0[1], f1z - p0[2], tx, ty, tz)
+    db = b1 - b0
+    dc = c1 - c0
+    bm = b0 + 0.5 * db
+    cm = c0 + 0.5 * dc
+    sb, cb, sc, cc = math.sin(bm), math.cos(bm), math.sin(cm), math.cos(cm)
+    ka = l2 * db * db
+    kh = l2 * sb * dc * dc
+    kp = 2.0 * l2 * cb * db * dc + l1 * dc * dc
+    fx = ka * sb * cc + kh * cc + kp * sc
+    fy = ka * sb * sc + kh * sc - kp * cc
+    fz = ka * cb
+    fpar, fperp = _along_across(fx, fy, fz, tx, ty, tz)
+    w = abs(db) + abs(dc)
+    d = 0.5 * (l2 * w * w * w + abs(l1) * abs(dc) ** 3)
+    if s1 - s0 < 0.5 * (abs(fpar) + d):
+        return math.inf
+    # (1e-9 of each length: the rounding of the terms)
+    return (fperp + d) / 8.0 + max(d0, d1) + max(0.0, -s0, s1 - ln) + 1e-9 * (1.0 + ln + abs(f0x) + abs(f0y) + abs(f0z))
+
+
+@njit(cache=True, inline="always")
+def _chord_bound_of(qa, qb, p0, p1, l1, l2):
+    """:func:`chord_tip_bound` of the joint-mode block from pose qa to qb (X Y Z words, B, C)."""
+    sb, cb, sc, cc = math.sin(qa[3]), math.cos(qa[3]), math.sin(qa[4]), math.cos(qa[4])
+    f0x, f0y, f0z = _tip(qa[0], qa[1], qa[2], sb, cb, sc, cc, l1, l2, False)
+    sb, cb, sc, cc = math.sin(qb[3]), math.cos(qb[3]), math.sin(qb[4]), math.cos(qb[4])
+    f1x, f1y, f1z = _tip(qb[0], qb[1], qb[2], sb, cb, sc, cc, l1, l2, False)
+    return chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, qa[3], qa[4], qb[3], qb[4], p0, p1, l1, l2)
+
+
 #: margins of a sample's bound over rounding (mm, rad): a sample is skipped only where its bound is
 #: below the largest value sampled by more than these
 SKIP_MM = 1e-9
@@ -399,6 +463,8 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
                 da = dev[s, 1]
             else:
                 dt, da = deviation_bound(qa[3], qa[4], qb[3], qb[4], fa, fb, theta, l1, l2, tcp, eax)
+                if not (measure or tcp or dt <= tip_tol) and da <= axis_tol:
+                    dt = min(dt, _chord_bound_of(qa, qb, p0, p1, l1, l2))
                 if measure or not (dt <= tip_tol and da <= axis_tol):
                     # v = 1/2 first: out of tolerance there is out (split), else sample all of it
                     bt, ba = dt, da
