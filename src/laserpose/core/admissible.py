@@ -319,16 +319,19 @@ def _fill(adm, base0, a, g, offsets, i, cb, cc, flags, b1, c1, creg, cmin, cmax,
 
 
 @njit(cache=True)
-def block_admissible(a0s, a1s, p0s, p1s, B0s, C0s, B1s, C1s, end_tol, singular_tol, l1, l2, lim, blim, clim):
+def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2, lim, blim, clim):
     """Admissibility (SPEC 9) of given pose pairs, one a row: what ``verify`` checks of the laser-on
     blocks of a written program, whose angles are rounded (hence ``end_tol``, rad).
 
     Parameters
     ----------
-    a0s, a1s, p0s, p1s : float64[m, 3]
-        Tool axes and tips of the CL points the block runs between.
-    B0s, C0s, B1s, C1s : float64[m]
-        Poses of the block's start and end, rad.
+    axis, xyz : float64[n, 3]
+        Unit tool axes and tips of the CL points.
+    pts, blk : int64[m]
+        Row r is the block ``blk[r]``, from the pose of block ``blk[r] - 1``, on the CL segment
+        from point ``pts[r] - 1`` to ``pts[r]``.
+    bm, cm : float64[k]
+        Model B and C of every block of the program, rad.
     end_tol : float
         The tracked end against the block's end pose, rad.
     singular_tol, l1, l2, lim, blim, clim
@@ -338,27 +341,28 @@ def block_admissible(a0s, a1s, p0s, p1s, B0s, C0s, B1s, C1s, end_tol, singular_t
     -------
     bool[m]
     """
-    m = a0s.shape[0]
+    m = pts.shape[0]
     out = np.zeros(m, np.bool_)
     box = np.empty((3, 4))
     pend = np.empty(64, np.int64)     # rows left to the stepped track
     n_pend = 0
     for r in range(m):
-        a0 = a0s[r]
-        a1 = a1s[r]
+        p = pts[r]
+        a0 = axis[p - 1]
+        a1 = axis[p]
         theta = arc_angle(a0, a1)
         arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
-        B0 = B0s[r]
-        C0 = C0s[r]
+        B0 = bm[blk[r] - 1]
+        C0 = cm[blk[r] - 1]
         ok = False
         if arc_ok and abs(B0) > singular_tol:
-            side = _segment_terms(a0, a1, p0s[r], p1s[r], theta, l1, l2, box)
+            side = _segment_terms(a0, a1, xyz[p - 1], xyz[p], theta, l1, l2, box)
             b1, c1 = closed_end(a1, B0, C0, d, beta1)
             ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, 1.0 if B0 > 0.0 else -1.0, abs(B0), beta1,
                                abs(c1 - C0), l1, l2, lim, blim)
         if ok:
-            out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, B1s[r], C1s[r],
-                               end_tol, singular_tol, clim)
+            out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, bm[blk[r]],
+                               cm[blk[r]], end_tol, singular_tol, clim)
         else:
             if n_pend == pend.shape[0]:
                 pend = grow(pend, 2 * n_pend)
@@ -369,17 +373,19 @@ def block_admissible(a0s, a1s, p0s, p1s, B0s, C0s, B1s, C1s, end_tol, singular_t
     kc = np.empty(256)
     for k in range(n_pend):
         r = pend[k]
-        B0 = B0s[r]
-        C0 = C0s[r]
+        p = pts[r]
+        B0 = bm[blk[r] - 1]
+        C0 = cm[blk[r] - 1]
         if abs(B0) <= singular_tol:
             B0 = 0.0                # (a rounded B of a singular pose)
         while True:
-            ok, b1, c1, creg, flags, cmin, cmax, need = _stepped(a0s, p0s, r, a1s, p1s, r, B0, C0, singular_tol, l1,
-                                                                 l2, lim, blim, ku, kb, kc)
+            ok, b1, c1, creg, flags, cmin, cmax, need = _stepped(axis, xyz, p - 1, axis, xyz, p, B0, C0, singular_tol,
+                                                                 l1, l2, lim, blim, ku, kb, kc)
             if need == 0:
                 break
             ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
-        out[r] = ok and _block_ok(flags, b1, c1, creg, cmin, cmax, C0, B1s[r], C1s[r], end_tol, singular_tol, clim)
+        out[r] = ok and _block_ok(flags, b1, c1, creg, cmin, cmax, C0, bm[blk[r]], cm[blk[r]], end_tol, singular_tol,
+                                  clim)
     return out
 
 

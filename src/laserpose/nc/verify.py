@@ -1096,18 +1096,14 @@ def _inadmissible(pose, match, laser, flags, contour, cl: CLData, machine: Machi
     if b.size == 0:
         return b
     p = match[b]
-    xyz = np.asarray(cl.xyz, float)
-    ax = np.asarray(cl.axis, float)
-    rad = np.radians
     lim = np.array([v for pair in machine.part_limits for v in pair], float)   # NC words: part frame
     # model angles (SPEC 9: NC value = direction x model angle)
-    kb, kc = machine.b_direction, machine.c_direction
-    ok = block_admissible(np.ascontiguousarray(ax[p - 1]), np.ascontiguousarray(ax[p]),
-                          np.ascontiguousarray(xyz[p - 1]), np.ascontiguousarray(xyz[p]),
-                          rad(kb * pose[b - 1, 3]), rad(kc * pose[b - 1, 4]), rad(kb * pose[b, 3]),
-                          rad(kc * pose[b, 4]), math.radians(tol_deg), math.radians(machine.singular_tol_deg),
-                          float(machine.l1_mm), float(machine.l2_mm), lim, rad(np.array(machine.model_b_deg, float)),
-                          rad(np.array(machine.model_c_deg, float)))
+    rad = np.radians
+    ok = block_admissible(np.ascontiguousarray(cl.axis, float), np.ascontiguousarray(cl.xyz, float),
+                          p.astype(np.int64), b.astype(np.int64), rad(machine.b_direction * pose[:, 3]),
+                          rad(machine.c_direction * pose[:, 4]), math.radians(tol_deg),
+                          math.radians(machine.singular_tol_deg), float(machine.l1_mm), float(machine.l2_mm), lim,
+                          rad(np.array(machine.model_b_deg, float)), rad(np.array(machine.model_c_deg, float)))
     return b[~ok]
 
 
