@@ -111,8 +111,11 @@ class _Blocks:
 
     def __init__(self, pose: tuple, time: np.ndarray):
         self.items: list = []
-        self._pose = pose
-        self._time = time
+        # contiguous columns: np.take copies a strided source whole on every call (the tcp
+        # words are columns of the CL points' (n, 3) array), which made one call per contour
+        # quadratic: 5,000 contours of a 1e6-point program took 23 s
+        self._pose = tuple(np.ascontiguousarray(col, dtype=float) for col in pose)
+        self._time = np.ascontiguousarray(time, dtype=float)
         self._parts: list[tuple] = []   # (g, points or (k, 5) poses, feed: None = 60 / time, or values)
         self._n = 0
 
