@@ -278,7 +278,8 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
     except pl.exceptions.PolarsError:     # a field it cannot read, a row too long: in doubt
         return None
     nulls = df.null_count().sum_horizontal().item()
-    comments = data.startswith(b"#", start) or data.find(b"\n#", start) >= 0
+    # (a one-byte search first: memchr, several times faster on a file without any '#')
+    comments = data.find(b"#", start) >= 0 and (data.startswith(b"#", start) or data.find(b"\n#", start) >= 0)
     if not comments and not nulls:        # no comment or empty line (polars gives it a null row)
         lines_a = np.arange(skip + 1, skip + 1 + df.height, dtype=np.int64)
     else:

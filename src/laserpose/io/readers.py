@@ -27,8 +27,14 @@ _APT_FIRST = re.compile(r"\s*(?:[A-Za-z][A-Za-z0-9_]*\s*/|PARTNO\b|PPRINT\b|TOOL
 def looks_like_apt(text: str) -> bool:
     """Whether the first statement after blank lines and ``$$`` / ``#`` comments is APT's."""
     in_comment = False
-    for raw in text.split("\n", 200)[:200]:
-        s = raw.strip()
+    pos = 0
+    for _ in range(200):   # line by line: a split would copy the rest of a large file
+        if pos > len(text):
+            break
+        nl = text.find("\n", pos)
+        end = len(text) if nl < 0 else nl
+        s = text[pos:end].strip()
+        pos = end + 1
         if in_comment:
             in_comment = s.endswith("$")
             continue
