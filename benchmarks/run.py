@@ -174,6 +174,10 @@ def best_of(fn, repeat: int):
     return best, out
 
 
+#: Wall-clock target of the whole 1e6-point ``optimize`` by output mode (issue 10, item 7).
+CLI_LIMIT_S = {"joint": 6.0, "tcp": 5.0}
+
+
 def track_all_pairs(cl, plan, machine):
     """SPEC 9 tracking for every candidate pair of every cutting segment: the admissibility mask the
     solvers use (one track per segment and B sign, winding by shift, limits along the track)."""
@@ -511,9 +515,13 @@ def main(argv=None) -> int:
         checks.append((f"global solve with tracking (SPEC 9), {r['kind']} N={r['points']:,} "
                        f"({r['candidates'] / r['nodes']:.1f} candidates/point) <= 1 s", r["global"],
                        r["global"] <= 1.0))
+        checks.append((f"tracking of all candidate pairs (SPEC 9), {r['kind']} N={r['points']:,} <= 1 s",
+                       r["track"], r["track"] <= 1.0))
         checks.append((f"local solve faster than global, {r['kind']}", r["local"], r["local"] < r["global"]))
-        checks.append((f"whole CLI, {r['kind']} N={r['points']:,} <= 5 s wall", r["cli_wall_s"],
-                       r["cli_wall_s"] <= 5.0))
+        # issue 10: a linearised, verified program and the axes CSV in <= 6 s (joint), <= 5 s (tcp)
+        limit = CLI_LIMIT_S[OUTPUT]
+        checks.append((f"whole CLI ({OUTPUT}), {r['kind']} N={r['points']:,} <= {limit:g} s wall", r["cli_wall_s"],
+                       r["cli_wall_s"] <= limit))
         checks.append((f"peak memory of that run <= 1.5 GB, {r['kind']}", r["cli_peak_rss_bytes"] / 2**30,
                        r["cli_peak_rss_bytes"] <= 1.5 * 2**30))
     checks.append(("100-point file, whole CLI <= 1.5 s wall", hundred["cli_wall_s"], hundred["cli_wall_s"] <= 1.5))
