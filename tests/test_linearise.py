@@ -167,10 +167,56 @@ def test_chord_tip_bound_holds_and_is_sharp(esamo):
         z = np.array([0.0, 0.0, 1.0])
         dt, _ = block_deviation(q0, q1, 0.0, 1.0, p0, p1, z, z, 0.0, l1, l2, False, 1024, math.inf, math.inf,
                                 0.0, 0.0)
-        bt = chord_tip_bound(*tips[0], *tips[1], b0, c0, b1, c1, p0, p1, l1, l2)
+        bt = chord_tip_bound(*tips[0], *tips[1], b0, c0, b1, c1, p0, p1, l1, l2)[0]
         if math.isinf(bt):
             continue
         applied += 1
         assert dt <= bt, (dt, bt)
         sharp += bt <= 1.1 * dt + 1e-6
     assert applied > 1500 and sharp > 0.6 * applied, (applied, sharp)
+
+
+@pytest.mark.parametrize("tcp", [False, True])
+def test_sampling_that_skips_by_the_bounds_is_the_full_sampling(tcp, esamo):
+    """block_deviation given a block's bounds leaves samples out (from v = 1/2 outwards, where the
+    bounds show they cannot be the largest): its tip and axis deviations are those of sampling
+    every v = k/n, to the bit, on random blocks of segments (ends on or near the chord and a(u),
+    big and small B and C steps, 32 and 64 samples)."""
+    from laserpose.core.linearise import block_deviation, chord_distance, deviation_bound
+    from laserpose.core.tracking import arc_angle, slerp
+    rng = np.random.default_rng(12)
+    l1, l2 = esamo.l1_mm, esamo.l2_mm
+    for _ in range(2000):
+        p0 = rng.uniform(0, 1000, 3)
+        p1 = p0 + rng.normal(size=3) * rng.choice([0.01, 0.3, 1.0, 30.0])
+        ua, ub = sorted(rng.uniform(0, 1, 2))
+        b0, c0 = rng.uniform(-2.3, 2.3), rng.uniform(-7, 7)
+        step = rng.choice([1e-4, 3e-3, 1e-2, 0.05, 0.2, 0.5])
+        b1, c1 = b0 + rng.normal() * step * rng.choice([0.01, 1.0]), c0 + rng.normal() * step
+        a0 = np.array([math.sin(b0) * math.cos(c0), math.sin(b0) * math.sin(c0), math.cos(b0)])
+        a1 = np.array([math.sin(b1) * math.cos(c1), math.sin(b1) * math.sin(c1), math.cos(b1)])
+        # a(u) near the poses, one end more than the other
+        a0, a1 = a0 + rng.normal(size=3) * rng.choice([0.0, 1e-6, 1e-4]), a1 + rng.normal(size=3) * 1e-6
+        a0, a1 = a0 / np.linalg.norm(a0), a1 / np.linalg.norm(a1)
+        th = arc_angle(a0, a1)
+        words, tips, errs = [], [], []
+        for u, b, c in ((ua, b0, c0), (ub, b1, c1)):
+            tip = p0 + u * (p1 - p0) + rng.normal(size=3) * rng.choice([0.0, 1e-5])
+            sb = math.sin(b)
+            if tcp:
+                words.append([*tip, b, c])
+            else:
+                words.append([tip[0] + l2 * sb * math.cos(c) + l1 * math.sin(c),
+                              tip[1] + l2 * sb * math.sin(c) - l1 * math.cos(c), tip[2] + l2 * math.cos(b), b, c])
+            tips.append(tip)
+            r = np.array(slerp(a0, a1, th, u))
+            ax = np.array([sb * math.cos(c), sb * math.sin(c), math.cos(b)])
+            errs.append(math.atan2(np.linalg.norm(np.cross(ax, r)), ax @ r))
+        et = max(chord_distance(*t, p0, p1) for t in tips)
+        ea = max(errs)
+        q0, q1 = np.array(words[0]), np.array(words[1])
+        bt, ba = deviation_bound(b0, c0, b1, c1, ua, ub, th, l1, l2, tcp, ea, et)
+        for n in (32, 64):
+            full = block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, th, l1, l2, tcp, n, math.inf, math.inf, 0.0, 0.0)
+            fast = block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, th, l1, l2, tcp, n, bt, ba, et, ea)
+            assert fast == full

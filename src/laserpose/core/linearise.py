@@ -116,7 +116,9 @@ def _along_across(x, y, z, tx, ty, tz):
 @njit(cache=True)
 def chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, b0, c0, b1, c1, p0, p1, l1, l2):
     """A sharper bound (mm) of a joint-mode block's tip deviation from the chord p0 p1 than
-    :func:`deviation_bound`'s, or inf where it does not apply.
+    :func:`deviation_bound`'s, and its curvature part (the rest is the ends' part; at v the
+    curvature part is 4 v (1 - v) times this): ``(bound, curvature part)``, or inf, inf where it
+    does not apply.
 
     The block's tip is f(v) = W(v) - L2 a(B, C) - L1 e(C), W, B, C linear in v (ends f0, f1: the
     tips of its end poses (b0, c0), (b1, c1)). With h = (cos C, sin C, 0), h' = (-sin C, cos C, 0):
@@ -133,7 +135,7 @@ def chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, b0, c0, b1, c1, p0, p1, l1, l2
     dz = p1[2] - p0[2]
     ln = math.sqrt(dx * dx + dy * dy + dz * dz)
     if not ln > 0.0:
-        return math.inf
+        return math.inf, math.inf
     tx, ty, tz = dx / ln, dy / ln, dz / ln
     s0, d0 = _along_across(f0x - p0[0], f0y - p0[1], f0z - p0[2], tx, ty, tz)
     s1, d1 = _along_across(f1x - p0[0], f1y - p0[1], f1z - p0[2], tx, ty, tz)
@@ -152,9 +154,10 @@ def chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, b0, c0, b1, c1, p0, p1, l1, l2
     w = abs(db) + abs(dc)
     d = 0.5 * (l2 * w * w * w + abs(l1) * abs(dc) ** 3)
     if s1 - s0 < 0.5 * (abs(fpar) + d):
-        return math.inf
+        return math.inf, math.inf
     # (1e-9 of each length: the rounding of the terms)
-    return (fperp + d) / 8.0 + max(d0, d1) + max(0.0, -s0, s1 - ln) + 1e-9 * (1.0 + ln + abs(f0x) + abs(f0y) + abs(f0z))
+    curv = (fperp + d) / 8.0
+    return curv + max(d0, d1) + max(0.0, -s0, s1 - ln) + 1e-9 * (1.0 + ln + abs(f0x) + abs(f0y) + abs(f0z)), curv
 
 
 @njit(cache=True, inline="always")
@@ -165,6 +168,33 @@ def _chord_bound_of(qa, qb, p0, p1, l1, l2):
     sb, cb, sc, cc = math.sin(qb[3]), math.cos(qb[3]), math.sin(qb[4]), math.cos(qb[4])
     f1x, f1y, f1z = _tip(qb[0], qb[1], qb[2], sb, cb, sc, cc, l1, l2, False)
     return chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, qa[3], qa[4], qb[3], qb[4], p0, p1, l1, l2)
+
+
+@njit(cache=True, inline="always")
+def _axis_curvature(q0, q1, ua, ub, a0, a1, theta):
+    """A sharper curvature part (a chord length, at v = 1/2) of a block's axis deviation than
+    :func:`deviation_bound`'s. d(v) = A(v) - r(v), A the block's axis, r = a(u(v)) on its great
+    circle at angular speed w = theta (ub - ua): the second derivative of d is G(B, C) + w^2 r with
+    G = -a dB^2 + 2 cos B h' dB dC - sin B h dC^2 (h = (cos C, sin C, 0), h' = (-sin C, cos C, 0)),
+    and its third derivative is at most (|dB| + |dC|)^3 + w^3 long: the second is at most its value
+    at the middle plus half of that, and d(v) lies within 4 v (1 - v) times an eighth of it of the
+    line between its ends."""
+    db = q1[3] - q0[3]
+    dc = q1[4] - q0[4]
+    bm = q0[3] + 0.5 * db
+    cm = q0[4] + 0.5 * dc
+    sb, cb, sc, cc = math.sin(bm), math.cos(bm), math.sin(cm), math.cos(cm)
+    w = theta * (ub - ua)
+    rx, ry, rz = slerp(a0, a1, theta, ua + 0.5 * (ub - ua))
+    kp = 2.0 * cb * db * dc
+    kh = sb * dc * dc
+    dd = db * db
+    gx = -dd * sb * cc - kp * sc - kh * cc + w * w * rx
+    gy = -dd * sb * sc + kp * cc - kh * sc + w * w * ry
+    gz = -dd * cb + w * w * rz
+    s = abs(db) + abs(dc)
+    m = math.sqrt(gx * gx + gy * gy + gz * gz) + 0.5 * (s * s * s + w * w * w)
+    return m / 8.0 + 1e-15
 
 
 #: margins of a sample's bound over rounding (mm, rad): a sample is skipped only where its bound is
@@ -182,12 +212,14 @@ def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples,
 
     bt, ba : the block's :func:`deviation_bound` (mm, rad) with its end terms ``et`` (mm, the ends'
     distance from the chord) and ``ea`` (rad, the ends' axis error); ``inf``: none. The curvature
-    parts of the bound shrink as 4 v (1 - v) towards the ends: at v the tip is within
+    parts of the bounds (that one's, and the sharper ones of :func:`chord_tip_bound` and
+    :func:`_axis_curvature`) shrink as 4 v (1 - v) towards the ends: at v the tip is within
     4 v (1 - v) (bt - et) + et of the chord (the ends' line is within et of it) and the axis within
-    4 v (1 - v) (ba - ea) + pi/2 ea of a(u). The samples are taken from v = 1/2 outwards, and stop
-    where those bounds fall below the largest values already sampled (by ``SKIP_MM``,
-    ``SKIP_RAD``): no sample left out could be larger, so the result is the full sampling's, bit
-    for bit.
+    4 v (1 - v) (ba - ea) + pi/2 ea of a(u). The samples are taken from v = 1/2 outwards; the tip
+    or the axis of a sample is left out where its bound is below the largest value already sampled
+    (by ``SKIP_MM``, ``SKIP_RAD``), and the sampling stops where both are: no value left out could
+    be larger, so the result is the full sampling's, bit for bit. (In tcp mode every tip is
+    sampled: it costs no sine, and its deviation is rounding alone, below any bound's margin.)
     """
     tip = 0.0
     ang = 0.0
@@ -196,12 +228,26 @@ def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples,
     mt = bt - et
     ma = ba - ea
     ea_v = 0.5 * math.pi * ea
+    mc = math.inf
+    if skip and samples >= 16:        # (not worth it for a few samples)
+        if not tcp:
+            cb_, cc_ = _chord_bound_of(q0, q1, p0, p1, l1, l2)
+            if cb_ < bt:
+                mt = cc_
+                et = cb_ - cc_ + SKIP_MM   # (the ends' part, its rounding covered)
+        mc = _axis_curvature(q0, q1, ua, ub, a0, a1, theta)
     h = samples // 2
     for j in range(samples - h + 1):
+        need_t = True
+        need_a = True
         if skip and j > 0:
             v = (h - j) / samples if h - j >= 0 else (h + j) / samples
             f = 4.0 * v * (1.0 - v)
-            if f * mt + et + SKIP_MM < tip and f * ma + ea_v + SKIP_RAD < ang:
+            need_t = tcp or not f * mt + et + SKIP_MM < tip
+            x = 0.5 * (f * mc + ea)
+            ax = min(f * ma + ea_v, 2.0 * math.asin(x) if x < 1.0 else math.pi)
+            need_a = not ax + SKIP_RAD < ang
+            if not (need_t or need_a):
                 break
         for side in range(2):
             if side == 0:
@@ -216,16 +262,18 @@ def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples,
             z = q0[2] + v * (q1[2] - q0[2])
             b = q0[3] + v * (q1[3] - q0[3])
             c = q0[4] + v * (q1[4] - q0[4])
-            sb = math.sin(b)          # once for the tip and the axis
-            cb = math.cos(b)
-            sc = math.sin(c)
-            cc = math.cos(c)
-            tx, ty, tz = _tip(x, y, z, sb, cb, sc, cc, l1, l2, tcp)
-            d = chord_distance(tx, ty, tz, p0, p1)
-            tip = max(tip, d)
-            rx, ry, rz = slerp(a0, a1, theta, ua + v * (ub - ua))
-            g = axis_angle(sb * cc, sb * sc, cb, rx, ry, rz)
-            ang = max(ang, g)
+            sb = cb = sc = cc = 0.0
+            if need_a or not tcp:
+                sb = math.sin(b)          # once for the tip and the axis
+                cb = math.cos(b)
+                sc = math.sin(c)
+                cc = math.cos(c)
+            if need_t:
+                tx, ty, tz = _tip(x, y, z, sb, cb, sc, cc, l1, l2, tcp)
+                tip = max(tip, chord_distance(tx, ty, tz, p0, p1))
+            if need_a:
+                rx, ry, rz = slerp(a0, a1, theta, ua + v * (ub - ua))
+                ang = max(ang, axis_angle(sb * cc, sb * sc, cb, rx, ry, rz))
     return tip, ang
 
 
@@ -464,7 +512,7 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
             else:
                 dt, da = deviation_bound(qa[3], qa[4], qb[3], qb[4], fa, fb, theta, l1, l2, tcp, eax)
                 if not (measure or tcp or dt <= tip_tol) and da <= axis_tol:
-                    dt = min(dt, _chord_bound_of(qa, qb, p0, p1, l1, l2))
+                    dt = min(dt, _chord_bound_of(qa, qb, p0, p1, l1, l2)[0])
                 if measure or not (dt <= tip_tol and da <= axis_tol):
                     # v = 1/2 first: out of tolerance there is out (split), else sample all of it
                     bt, ba = dt, da

@@ -639,7 +639,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
             bt, ba = deviation_bound(qa[3], qa[4], qb[3], qb[4], ua, ub, th, l1, l2, tcp, max(prev_err, end_err),
                                      terr)
             if not (tcp or bt <= tip_tol) and ba <= axis_tol:
-                bt = min(bt, chord_tip_bound(ptx, pty, ptz, tx, ty, tz, qa[3], qa[4], qb[3], qb[4], p0, p1, l1, l2))
+                bt = min(bt, chord_tip_bound(ptx, pty, ptz, tx, ty, tz, qa[3], qa[4], qb[3], qb[4], p0, p1, l1, l2)[0])
             between[b, 0] = bt
             between[b, 1] = math.degrees(ba)
             if not (bt <= EXACT_SHARE * tip_tol and ba <= EXACT_SHARE * axis_tol):
