@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from numba import njit
 
 from laserpose import __version__
 from laserpose.core.energy import CUT
@@ -250,6 +251,37 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
                              f"[{travel[0]:g}, {travel[1]:g}] mm", path=m.source or m.name, key="nc.retract_mm")
 
 
+_R2D = 180.0 / math.pi   # as np.degrees multiplies
+
+
+@njit(cache=True)
+def _cutting_kernel(offs, k_of, nblk, first, lrows, wx, wy, wz, wb, wc, time, bd, cd, rows, feeds):
+    """Fill ``rows`` / ``feeds`` of :func:`_cutting_rows`: a split segment's blocks from the
+    linearisation's rows (model B, C in rad to words), another point's one block from its words."""
+    for p in range(offs.shape[0] - 1):
+        o = offs[p]
+        c = offs[p + 1] - o
+        if c == 0:
+            continue
+        k = k_of[p]
+        if k >= 0 and nblk[k] > 1:
+            for j in range(c):
+                r = first[k] + j
+                rows[o + j, 0] = lrows[r, 1]
+                rows[o + j, 1] = lrows[r, 2]
+                rows[o + j, 2] = lrows[r, 3]
+                rows[o + j, 3] = lrows[r, 4] * _R2D * bd
+                rows[o + j, 4] = lrows[r, 5] * _R2D * cd
+                feeds[o + j] = 60.0 / lrows[r, 6]
+        else:
+            rows[o, 0] = wx[p]
+            rows[o, 1] = wy[p]
+            rows[o, 2] = wz[p]
+            rows[o, 3] = wb[p]
+            rows[o, 4] = wc[p]
+            feeds[o] = 60.0 / time[p]
+
+
 def _cutting_rows(lin, cut: np.ndarray, words: tuple, time: np.ndarray, bd: int, cd: int):
     """Rows (X Y Z B C words) and F words of every cutting point's blocks, in program order:
     ``(offs, rows, feeds)``, the blocks of point p at ``offs[p]:offs[p + 1]``."""
@@ -261,22 +293,11 @@ def _cutting_rows(lin, cut: np.ndarray, words: tuple, time: np.ndarray, bd: int,
     cnt[has] = lin.nblk[k_of[has]]
     offs = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(cnt, out=offs[1:])
-    point = np.repeat(np.arange(n), cnt)
-    within = np.arange(len(point)) - offs[point]
-    k = k_of[point]
-    split = (k >= 0) & (lin.nblk[np.maximum(k, 0)] > 1)
-    rows = np.empty((len(point), 5))
-    feeds = np.empty(len(point))
-    plain = point[~split]
-    for a in range(5):
-        rows[~split, a] = words[a][plain]
-    feeds[~split] = 60.0 / time[plain]
-    r = lin.first[k[split]] + within[split]
-    src = lin.rows[r]
-    rows[split, :3] = src[:, 1:4]
-    rows[split, 3] = np.degrees(src[:, 4]) * bd
-    rows[split, 4] = np.degrees(src[:, 5]) * cd
-    feeds[split] = 60.0 / src[:, 6]
+    rows = np.empty((int(offs[-1]), 5))
+    feeds = np.empty(int(offs[-1]))
+    c = np.ascontiguousarray
+    _cutting_kernel(offs, k_of, c(lin.nblk, dtype=np.int64), c(lin.first, dtype=np.int64), c(lin.rows, dtype=float),
+                    *(c(w, dtype=float) for w in words), c(time, dtype=float), float(bd), float(cd), rows, feeds)
     return offs, rows, feeds
 
 
