@@ -177,12 +177,16 @@ class _Blocks:
         return values
 
     def text(self) -> bytes:
-        """The whole program: one bulk format, then views of it between the other lines."""
+        """The whole program: one bulk format, then views of it between the other lines. Once: the
+        rows are let go as soon as they are formatted (the peak memory of a large program)."""
         from laserpose.io.textfmt import fixed_lines
         body = memoryview(b"")
         ends = np.zeros(1, dtype=np.int64)
+        if self._parts is None:
+            raise RuntimeError("text() formats the blocks once: its rows are released as it does")
         if self._n:
             values = self._values()
+            self._parts = None   # the gathered rows (a million split segments: 120 MB) before the join
             present = np.ones(values.shape, dtype=bool)
             # (not np.isnan(..., out=present[:, 6]): numpy 2.4 gives wrong values into a strided bool out)
             present[:, 6] = ~np.isnan(values[:, 6])
