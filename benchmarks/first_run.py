@@ -1,6 +1,8 @@
-"""What a first ``laserpose demo`` compiles, and how long each kernel takes.
+"""What compiling the demo's kernels costs once, kernel by kernel: the first run compiled.
 
-Runs ``laserpose demo`` in a child process with an empty ``NUMBA_CACHE_DIR`` (a cold cache, as
+The ``laserpose`` program runs the demo and other small runs interpreted (``cli/jit.py``: nothing to
+compile); a larger run compiles the same kernels. This runs the demo through ``laserpose.cli.main``
+(which keeps numba compiling) in a child process with an empty ``NUMBA_CACHE_DIR`` (a cold cache, as
 after ``pip install .``) and a listener on numba's ``numba:compile`` event, then prints the run's
 wall and CPU seconds, the load average and a Markdown table of the compilations: each one's CPU and
 wall seconds (a kernel's figure includes the helpers compiled inside it) and its nesting depth
