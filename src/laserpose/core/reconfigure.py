@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from laserpose.core.energy import Dynamics, Evaluation, evaluate, kappa, mode_code, path_length, segment
 from laserpose.core.kinematics import Candidates
@@ -214,7 +214,7 @@ def repose_node(offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dy
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def repose_table(offsets, cb, cc, xyz, axis, interior, r_mm, l1, l2, lim, blim, feed, dyn, mode):
     """Energy of every re-pose (:func:`repose`) at the interior nodes.
 
@@ -249,11 +249,16 @@ def repose_table(offsets, cb, cc, xyz, axis, interior, r_mm, l1, l2, lim, blim, 
     kmax = 0
     for p in range(n):
         kmax = max(kmax, offsets[p + 1] - offsets[p])
-    scratch = np.empty((3, kmax))
-    for p in range(n):
-        if roff[p] >= 0:
-            _repose_into(rw, roff[p], offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn, mode,
-                         scratch)
+    # the nodes in a few chunks, one scratch each, on all cores: each entry is written by one
+    # iteration alone, so the table is the same, bit for bit, on any number of threads
+    chunks = 8
+    step = (n + chunks - 1) // chunks
+    for q in prange(chunks):
+        scratch = np.empty((3, kmax))
+        for p in range(q * step, min(n, (q + 1) * step)):
+            if roff[p] >= 0:
+                _repose_into(rw, roff[p], offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn,
+                             mode, scratch)
     return roff, rw
 
 
