@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from laserpose.core.linearise import grow
 from laserpose.core.tracking import CLOSED_FORM, END_SINGULAR, JUMP, U_ONE, arc_angle, closed_arc, closed_end, track
@@ -197,7 +197,7 @@ def pair_layout(offsets, kind):
     return aoff, tot
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, lim, blim, clim):
     """Admissibility of every candidate pair of every cutting segment (SPEC 9).
 
@@ -229,52 +229,61 @@ def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, li
     n = offsets.shape[0] - 1
     aoff, tot = pair_layout(offsets, kind)
     adm = np.zeros(tot + 1, np.bool_)
-    box = np.empty((3, 4))
-    pend = np.empty(64, np.int64)     # (node, first candidate) of the groups left to the stepped track
-    n_pend = 0
+    # The segments in a few chunks on all cores (each writes only its own segments' pairs); the
+    # groups the closed form leaves are marked by their first candidate and run after, in order.
+    pend = np.zeros(offsets[n] + 1, np.bool_)
+    chunks = 8
+    step = (n - 1 + chunks - 1) // chunks
+    counts = np.zeros(chunks, np.int64)
+    for q in prange(chunks):
+        box = np.empty((3, 4))
+        cnt = 0
+        for i in range(1 + q * step, min(n, 1 + (q + 1) * step)):
+            if kind[i] != 0:
+                continue
+            a0 = axis[i - 1]
+            a1 = axis[i]
+            op = offsets[i - 1]
+            kp = offsets[i] - op
+            theta = arc_angle(a0, a1)
+            arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
+            side = 0
+            beta_ext = math.nan
+            if arc_ok:
+                side = _segment_terms(a0, a1, xyz[i - 1], xyz[i], theta, l1, l2, box)
+            a = 0
+            while a < kp:
+                B0 = cb[op + a]
+                C0 = cc[op + a]
+                g = _group_end(cb, op, kp, a)
+                cnt += 1
+                ok = False
+                b1 = 0.0
+                c1 = 0.0
+                if arc_ok and abs(B0) > singular_tol:
+                    b1, c1 = closed_end(a1, B0, C0, d, beta1)
+                    sgn = 1.0 if B0 > 0.0 else -1.0
+                    ok, beta_ext = _closed_ok(a0, a1, theta, box, side, beta_ext, sgn, abs(B0), beta1, abs(c1 - C0),
+                                              l1, l2, lim, blim)
+                if ok:
+                    _fill(adm, aoff[i], a, g, offsets, i, cb, cc, CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0,
+                          max(C0, c1) - C0, C0, clim)
+                else:
+                    pend[op + a] = True
+                a = g
+        counts[q] = cnt
     tracks = 0
-    for i in range(1, n):
-        if kind[i] != 0:
-            continue
-        a0 = axis[i - 1]
-        a1 = axis[i]
-        op = offsets[i - 1]
-        kp = offsets[i] - op
-        theta = arc_angle(a0, a1)
-        arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
-        side = 0
-        beta_ext = math.nan
-        if arc_ok:
-            side = _segment_terms(a0, a1, xyz[i - 1], xyz[i], theta, l1, l2, box)
-        a = 0
-        while a < kp:
-            B0 = cb[op + a]
-            C0 = cc[op + a]
-            g = _group_end(cb, op, kp, a)
-            tracks += 1
-            ok = False
-            if arc_ok and abs(B0) > singular_tol:
-                b1, c1 = closed_end(a1, B0, C0, d, beta1)
-                sgn = 1.0 if B0 > 0.0 else -1.0
-                ok, beta_ext = _closed_ok(a0, a1, theta, box, side, beta_ext, sgn, abs(B0), beta1, abs(c1 - C0), l1,
-                                          l2, lim, blim)
-            if ok:
-                _fill(adm, aoff[i], a, g, offsets, i, cb, cc, CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0,
-                      max(C0, c1) - C0, C0, clim)
-            else:
-                if n_pend == pend.shape[0] // 2:
-                    pend = grow(pend, 4 * n_pend)
-                pend[2 * n_pend] = i
-                pend[2 * n_pend + 1] = a
-                n_pend += 1
-            a = g
+    for q in range(chunks):
+        tracks += counts[q]
+    marked = np.flatnonzero(pend)
+    n_pend = marked.shape[0]
     ku = np.empty(256, np.int64)
     kb = np.empty(256)
     kc = np.empty(256)
     for k in range(n_pend):
-        i = pend[2 * k]
-        a = pend[2 * k + 1]
+        i = np.searchsorted(offsets, marked[k], side="right")   # the segment into node i starts there
         op = offsets[i - 1]
+        a = marked[k] - op
         B0 = cb[op + a]
         C0 = cc[op + a]
         while True:
