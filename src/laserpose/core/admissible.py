@@ -16,7 +16,6 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from laserpose.core.linearise import grow
 from laserpose.core.tracking import CLOSED_FORM, END_SINGULAR, JUMP, U_ONE, arc_angle, closed_arc, closed_end, track
 
 END_TOL = math.radians(1e-6)     # rad, the tracked end against q1
@@ -327,7 +326,7 @@ def _fill(adm, base0, a, g, offsets, i, cb, cc, flags, b1, c1, creg, cmin, cmax,
             adm[base + c] = _hit(flags, b1, c1, creg, shift, cb[oc + c], cc[oc + c], END_TOL)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2, lim, blim, clim):
     """Admissibility (SPEC 9) of given pose pairs, one a row: what ``verify`` checks of the laser-on
     blocks of a written program, whose angles are rounded (hence ``end_tol``, rad).
@@ -352,31 +351,36 @@ def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2,
     """
     m = pts.shape[0]
     out = np.zeros(m, np.bool_)
-    box = np.empty((3, 4))
-    pend = np.empty(64, np.int64)     # rows left to the stepped track
-    n_pend = 0
-    for r in range(m):
-        p = pts[r]
-        a0 = axis[p - 1]
-        a1 = axis[p]
-        theta = arc_angle(a0, a1)
-        arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
-        B0 = bm[blk[r] - 1]
-        C0 = cm[blk[r] - 1]
-        ok = False
-        if arc_ok and abs(B0) > singular_tol:
-            side = _segment_terms(a0, a1, xyz[p - 1], xyz[p], theta, l1, l2, box)
-            b1, c1 = closed_end(a1, B0, C0, d, beta1)
-            ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, 1.0 if B0 > 0.0 else -1.0, abs(B0), beta1,
-                               abs(c1 - C0), l1, l2, lim, blim)
-        if ok:
-            out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, bm[blk[r]],
-                               cm[blk[r]], end_tol, singular_tol, clim)
-        else:
-            if n_pend == pend.shape[0]:
-                pend = grow(pend, 2 * n_pend)
-            pend[n_pend] = r
-            n_pend += 1
+    # rows in a few chunks on all cores (each writes its own rows); rows left to the stepped track
+    # are marked and run after, in order
+    left = np.zeros(m, np.bool_)
+    chunks = 8
+    step = (m + chunks - 1) // chunks
+    for q in prange(chunks):
+        box = np.empty((3, 4))
+        for r in range(q * step, min(m, (q + 1) * step)):
+            p = pts[r]
+            a0 = axis[p - 1]
+            a1 = axis[p]
+            theta = arc_angle(a0, a1)
+            arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
+            B0 = bm[blk[r] - 1]
+            C0 = cm[blk[r] - 1]
+            ok = False
+            b1 = 0.0
+            c1 = 0.0
+            if arc_ok and abs(B0) > singular_tol:
+                side = _segment_terms(a0, a1, xyz[p - 1], xyz[p], theta, l1, l2, box)
+                b1, c1 = closed_end(a1, B0, C0, d, beta1)
+                ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, 1.0 if B0 > 0.0 else -1.0, abs(B0), beta1,
+                                   abs(c1 - C0), l1, l2, lim, blim)
+            if ok:
+                out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, bm[blk[r]],
+                                   cm[blk[r]], end_tol, singular_tol, clim)
+            else:
+                left[r] = True
+    pend = np.flatnonzero(left)
+    n_pend = pend.shape[0]
     ku = np.empty(256, np.int64)
     kb = np.empty(256)
     kc = np.empty(256)
