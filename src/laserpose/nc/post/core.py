@@ -402,7 +402,7 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
     if lin is not None and np.any(lin.nblk > 1):
         split_rows = _cutting_rows(lin, keep & (kind == CUT), (wx, wy, wz, wb, wc), res.time, bd, cd)
 
-    scale = np.array([1.0, 1.0, 1.0, 180.0 / np.pi * bd, 180.0 / np.pi * cd])
+    scale = np.array([1.0, 1.0, 1.0, _R2D * bd, _R2D * cd])
 
     def split_of(pt):
         """The linearisation's index of the segment into point pt if it was split, else -1."""
