@@ -16,6 +16,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import CLOSED_FORM, END_SINGULAR, JUMP, U_ONE, arc_angle, closed_arc, closed_end, track
 
 END_TOL = math.radians(1e-6)     # rad, the tracked end against q1
@@ -156,8 +157,8 @@ def _stepped(axes0, tips0, r0, axes1, tips1, r1, B0, C0, singular_tol, l1, l2, l
     cmin, cmax : float
         Least and largest tracked C minus C0 (the C limits are checked per winding).
     need : int
-        0, or the knots the track needs when the buffers ``ku, kb, kc`` hold fewer (the caller
-        grows them and calls again).
+        0, or the knots the track needs when the buffers ``ku, kb, kc`` hold fewer
+        (:func:`_stepped_grown` grows them and calls again).
     """
     a0 = axes0[r0]
     a1 = axes1[r1]
@@ -173,6 +174,18 @@ def _stepped(axes0, tips0, r0, axes1, tips1, r1, B0, C0, singular_tol, l1, l2, l
     ok = (flags & JUMP) == 0 and _knots_ok(tips0[r0], tips1[r1], nk, ku, kb, kc, l1, l2, lim, blim)
     return ok, b1, c1, creg, flags, cmin, cmax, 0
 
+
+
+@njit(cache=True)
+def _stepped_grown(axes0, tips0, r0, axes1, tips1, r1, B0, C0, singular_tol, l1, l2, lim, blim, ku, kb, kc):
+    """:func:`_stepped` with its knot buffers ``ku, kb, kc`` grown until the track fits: its
+    results but ``need``, then the buffers (to pass to the next call)."""
+    while True:
+        ok, b1, c1, creg, flags, cmin, cmax, need = _stepped(axes0, tips0, r0, axes1, tips1, r1, B0, C0, singular_tol,
+                                                             l1, l2, lim, blim, ku, kb, kc)
+        if need == 0:
+            return ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc
+        ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
 
 @njit(cache=True, inline="always")
 def _hit(flags, b1, c1, creg, shift, B1, C1, end_tol):
@@ -231,13 +244,12 @@ def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, li
     # The segments in a few chunks on all cores (each writes only its own segments' pairs); the
     # groups the closed form leaves are marked by their first candidate and run after, in order.
     pend = np.zeros(offsets[n] + 1, np.bool_)
-    chunks = 8
-    step = (n - 1 + chunks - 1) // chunks
-    counts = np.zeros(chunks, np.int64)
-    for q in prange(chunks):
+    counts = np.zeros(CHUNKS, np.int64)
+    for q in prange(CHUNKS):
         box = np.empty((3, 4))
         cnt = 0
-        for i in range(1 + q * step, min(n, 1 + (q + 1) * step)):
+        start, stop = chunk(q, 1, n)
+        for i in range(start, stop):
             if kind[i] != 0:
                 continue
             a0 = axis[i - 1]
@@ -272,7 +284,7 @@ def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, li
                 a = g
         counts[q] = cnt
     tracks = 0
-    for q in range(chunks):
+    for q in range(CHUNKS):
         tracks += counts[q]
     marked = np.flatnonzero(pend)
     n_pend = marked.shape[0]
@@ -285,12 +297,8 @@ def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, li
         a = marked[k] - op
         B0 = cb[op + a]
         C0 = cc[op + a]
-        while True:
-            ok, b1, c1, creg, flags, cmin, cmax, need = _stepped(axis, xyz, i - 1, axis, xyz, i, B0, C0, singular_tol,
-                                                                 l1, l2, lim, blim, ku, kb, kc)
-            if need == 0:
-                break
-            ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
+        ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc = _stepped_grown(axis, xyz, i - 1, axis, xyz, i, B0, C0,
+                                                                         singular_tol, l1, l2, lim, blim, ku, kb, kc)
         if ok:
             _fill(adm, aoff[i], a, _group_end(cb, op, offsets[i] - op, a), offsets, i, cb, cc, flags, b1, c1, creg,
                   cmin, cmax, C0, clim)
@@ -354,11 +362,10 @@ def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2,
     # rows in a few chunks on all cores (each writes its own rows); rows left to the stepped track
     # are marked and run after, in order
     left = np.zeros(m, np.bool_)
-    chunks = 8
-    step = (m + chunks - 1) // chunks
-    for q in prange(chunks):
+    for q in prange(CHUNKS):
         box = np.empty((3, 4))
-        for r in range(q * step, min(m, (q + 1) * step)):
+        start, stop = chunk(q, 0, m)
+        for r in range(start, stop):
             p = pts[r]
             a0 = axis[p - 1]
             a1 = axis[p]
@@ -391,12 +398,8 @@ def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2,
         C0 = cm[blk[r] - 1]
         if abs(B0) <= singular_tol:
             B0 = 0.0                # (a rounded B of a singular pose)
-        while True:
-            ok, b1, c1, creg, flags, cmin, cmax, need = _stepped(axis, xyz, p - 1, axis, xyz, p, B0, C0, singular_tol,
-                                                                 l1, l2, lim, blim, ku, kb, kc)
-            if need == 0:
-                break
-            ku, kb, kc = np.empty(need, np.int64), np.empty(need), np.empty(need)
+        ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc = _stepped_grown(axis, xyz, p - 1, axis, xyz, p, B0, C0,
+                                                                         singular_tol, l1, l2, lim, blim, ku, kb, kc)
         out[r] = ok and _block_ok(flags, b1, c1, creg, cmin, cmax, C0, bm[blk[r]], cm[blk[r]], end_tol, singular_tol,
                                   clim)
     return out

@@ -21,6 +21,7 @@ from numba import njit, prange
 
 from laserpose.core.energy import Dynamics, Evaluation, evaluate, kappa, mode_code, path_length, segment
 from laserpose.core.kinematics import Candidates
+from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.solver import _thr
 from laserpose.errors import InfeasibleError
 
@@ -249,13 +250,10 @@ def repose_table(offsets, cb, cc, xyz, axis, interior, r_mm, l1, l2, lim, blim, 
     kmax = 0
     for p in range(n):
         kmax = max(kmax, offsets[p + 1] - offsets[p])
-    # the nodes in a few chunks, one scratch each, on all cores: each entry is written by one
-    # iteration alone, so the table is the same, bit for bit, on any number of threads
-    chunks = 8
-    step = (n + chunks - 1) // chunks
-    for q in prange(chunks):
+    for q in prange(CHUNKS):   # on all cores (core/parallel.py), a scratch a chunk
         scratch = np.empty((3, kmax))
-        for p in range(q * step, min(n, (q + 1) * step)):
+        start, stop = chunk(q, 0, n)
+        for p in range(start, stop):
             if roff[p] >= 0:
                 _repose_into(rw, roff[p], offsets, cb, cc, xyz, axis, p, r_mm, l1, l2, lim, blim, feed, dyn,
                              mode, scratch)
