@@ -272,6 +272,9 @@ def cmd_optimize(args) -> int:
             with stage("writing and verifying the NC program"):
                 data, n_blocks = _nc_bytes(res, args, machine, lin)
                 ao.write(args.nc, data)   # to its temporary file while it is verified; moved only after
+                if axes is not None:      # written while the program is verified, too
+                    ao.write(args.axes_csv, axes.result())
+                    axes = None
                 _check_nc(data, res, args.nc, args, lin)
         else:
             n_blocks = _program(res, args, machine, lin).n

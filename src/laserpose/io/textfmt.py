@@ -15,60 +15,99 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+
+from laserpose.core.parallel import CHUNKS, chunk
 
 _LIMIT = 2.0 ** 63
 _DIG2 = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode(), dtype=np.uint8).copy()
+_P10 = np.array([10 ** k for k in range(20)], dtype=np.uint64)
 _WIDTH = 21      # the most characters of one number: a sign, 19 digits and the point
 
 
-@njit(cache=True)
-def _fixed_kernel(values, present, use_mask, scale, dec, pbuf, poff, suffix, cap, dig2):
-    """The rows into one buffer; returns ``(buf, ends, bad_row, bad_col)`` (-1, -1 when all is well)."""
+@njit(cache=True, inline="always")
+def _digits(v, scale, d):
+    """``(q, n)`` of one value: ``q = rint(|v| * scale)`` as uint64 and the characters it takes
+    (sign, digits, point); ``n = -1`` for NaN, infinity or too large."""
+    x = np.rint(abs(v) * scale)
+    if not x < _LIMIT:
+        return np.uint64(0), -1
+    q = np.uint64(x)
+    nd = d + 1                        # at least one digit before the point
+    while nd < 20 and q >= _P10[nd]:
+        nd += 1
+    return q, nd + (1 if d > 0 else 0) + (1 if v < 0.0 and q != 0 else 0)
+
+
+@njit(cache=True, parallel=True)
+def _fixed_kernel(values, present, use_mask, scale, dec, pbuf, poff, suffix, dig2):
+    """The rows into one buffer, on all cores; returns ``(buf, ends, bad_row, bad_col)`` (-1, -1
+    when all is well). Two passes over chunks of rows: the length of every row (so that each
+    chunk knows where its text starts), then the text."""
     n, m = values.shape
-    buf = np.empty(cap, np.uint8)
     ends = np.zeros(n + 1, np.int64)
-    tmp = np.empty(_WIDTH, np.uint8)
-    pos = 0
+    bad = np.full((CHUNKS, 2), -1, np.int64)
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, n)
+        for r in range(lo, hi):
+            ln = suffix.shape[0]
+            for c in range(m):
+                if use_mask and not present[r, c]:
+                    continue
+                _, k = _digits(values[r, c], scale[c], dec[c])
+                if k < 0:
+                    bad[ch, 0] = r
+                    bad[ch, 1] = c
+                    break
+                ln += poff[c + 1] - poff[c] + k
+            if bad[ch, 0] >= 0:
+                break
+            ends[r + 1] = ln
+    for ch in range(CHUNKS):
+        if bad[ch, 0] >= 0:
+            return np.empty(0, np.uint8), ends, bad[ch, 0], bad[ch, 1]
     for r in range(n):
-        for c in range(m):
-            if use_mask and not present[r, c]:
-                continue
-            for k in range(poff[c], poff[c + 1]):
-                buf[pos] = pbuf[k]
-                pos += 1
-            v = values[r, c]
-            x = np.rint(abs(v) * scale[c])
-            if not x < _LIMIT:          # NaN, inf or too large
-                return buf[:0], ends, r, c
-            q = np.uint64(x)
-            if v < 0.0 and q != 0:
-                buf[pos] = 45           # '-'
-                pos += 1
-            d = dec[c]
-            nd = 0                      # digits of q from the right, two at a time
-            while q >= 100 or nd < d:
-                t = q // np.uint64(100)
-                j = np.int64(q - t * np.uint64(100)) * 2
-                tmp[nd] = dig2[j + 1]
-                tmp[nd + 1] = dig2[j]
-                nd += 2
-                q = t
-            while q > 0 or nd <= d:     # the last one or two (at least one before the point)
-                tmp[nd] = 48 + np.int64(q % np.uint64(10))
-                nd += 1
-                q = q // np.uint64(10)
-            for k in range(nd - 1, -1, -1):
-                if k == d - 1:
-                    buf[pos] = 46       # '.'
+        ends[r + 1] += ends[r]
+    buf = np.empty(ends[n], np.uint8)
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, n)
+        tmp = np.empty(_WIDTH, np.uint8)
+        for r in range(lo, hi):
+            pos = ends[r]
+            for c in range(m):
+                if use_mask and not present[r, c]:
+                    continue
+                for k in range(poff[c], poff[c + 1]):
+                    buf[pos] = pbuf[k]
                     pos += 1
-                buf[pos] = tmp[k]
+                v = values[r, c]
+                d = dec[c]
+                q, _ = _digits(v, scale[c], d)
+                if v < 0.0 and q != 0:
+                    buf[pos] = 45           # '-'
+                    pos += 1
+                nd = 0                      # digits of q from the right, two at a time
+                while q >= 100 or nd < d:
+                    t = q // np.uint64(100)
+                    j = np.int64(q - t * np.uint64(100)) * 2
+                    tmp[nd] = dig2[j + 1]
+                    tmp[nd + 1] = dig2[j]
+                    nd += 2
+                    q = t
+                while q > 0 or nd <= d:     # the last one or two (at least one before the point)
+                    tmp[nd] = 48 + np.int64(q % np.uint64(10))
+                    nd += 1
+                    q = q // np.uint64(10)
+                for k in range(nd - 1, -1, -1):
+                    if k == d - 1:
+                        buf[pos] = 46       # '.'
+                        pos += 1
+                    buf[pos] = tmp[k]
+                    pos += 1
+            for k in range(suffix.shape[0]):
+                buf[pos] = suffix[k]
                 pos += 1
-        for k in range(suffix.shape[0]):
-            buf[pos] = suffix[k]
-            pos += 1
-        ends[r + 1] = pos
-    return buf[:pos], ends, -1, -1
+    return buf, ends, -1, -1
 
 
 def fixed_lines(prefixes: Sequence[bytes], values: np.ndarray, decimals: Sequence[int],
@@ -113,8 +152,7 @@ def fixed_lines(prefixes: Sequence[bytes], values: np.ndarray, decimals: Sequenc
     poff = np.concatenate([[0], np.cumsum([len(p) for p in prefixes])]).astype(np.int64)
     sbuf = np.frombuffer(suffix + b"\0", dtype=np.uint8)[:len(suffix)]
     dec = np.asarray(decimals, dtype=np.int64).reshape(m)
-    cap = n * (int(poff[-1]) + _WIDTH * m + len(suffix))
-    text, ends, r, c = _fixed_kernel(values, mask, use_mask, 10.0 ** dec, dec, pbuf, poff, sbuf, cap, _DIG2)
+    text, ends, r, c = _fixed_kernel(values, mask, use_mask, 10.0 ** dec, dec, pbuf, poff, sbuf, _DIG2)
     if r >= 0:
         what = "not finite" if not np.isfinite(values[r, c]) else "too large"
         raise ValueError(f"fixed_lines: value at row {r}, column {c} is {what}")
