@@ -4,7 +4,7 @@ Importing this package changes nothing. :func:`main` (a function: it returns the
 leaves the process as it found it) and :func:`script` (the ``laserpose`` program and ``python -m
 laserpose``) first take over the signals (:mod:`.signals`: from then on a Ctrl-C, even during
 the imports, ends the run cleanly at its next checkpoint) and turn numpy's transparent huge pages
-off. :func:`script` alone also chooses whether the run's kernels are compiled or interpreted
+off, and polars' allocator's retention of freed memory. :func:`script` alone also chooses whether the run's kernels are compiled or interpreted
 (:mod:`.jit`: a small run skips numba's compile).
 """
 
@@ -19,6 +19,9 @@ def _run(argv, choose_jit: bool = False):
     # kernel setting (THP "madvise", defrag "madvise") every 2 MiB fault may compact memory first,
     # which costs a large run more than 4 KiB pages do (benchmarks/README.md). A value the user has set is kept.
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+    # Before polars is imported: its allocator (jemalloc) gives freed pages back at once instead
+    # of keeping them for 10 s; else reading a 1e6-point CSV leaves 150 MB held to the end of the run.
+    os.environ.setdefault("_RJEM_MALLOC_CONF", "dirty_decay_ms:0,muzzy_decay_ms:0")
     if choose_jit:   # before numba is imported: a small run skips its compile (cli/jit.py)
         from laserpose.cli.jit import choose
         choose(argv)

@@ -261,6 +261,7 @@ def cmd_optimize(args) -> int:
                 res = optimize(cl, machine, args.method, args.kinetic)
         else:
             res = optimize(cl, machine, args.method, args.kinetic)
+            res.release_candidates()   # the peak memory of a large run is still to come
     # The axes CSV (polars, outside the GIL) and the summary (numpy) are made while the NC program
     # is written and verified.
     with stage("linearising the cutting segments"):

@@ -204,6 +204,15 @@ class Result:
     evaluation: Evaluation
     reconf: Reconfigurations
 
+    def release_candidates(self) -> None:
+        """Let go of the poses of every candidate (``plan.cands`` b, c, x, y, z: 160 MB for 1e6
+        points of 4 candidates) once only the chosen ones are needed, as in ``laserpose optimize``
+        without a report; ``offsets`` and ``singular`` stay. Anything that reads the candidates'
+        poses afterwards fails (empty arrays), rather than reading stale ones."""
+        c = self.plan.cands
+        gone = np.empty(0)
+        self.plan.cands = Candidates(c.offsets, gone, gone, gone, gone, gone, c.singular)
+
 
 def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = False) -> InputError:
     """An InputError naming the contour and the last CL line reached (``admissible``: the
