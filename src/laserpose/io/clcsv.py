@@ -148,7 +148,7 @@ def _finish(arr: np.ndarray, lines_a: np.ndarray, contour: np.ndarray, names: li
     return CLData(np.ascontiguousarray(arr[:, :3]), axis, contour, names, lines_a, path, normalized)
 
 
-def parse_cl_csv(text: str, path: str) -> CLData:
+def parse_cl_csv(text: str | bytes, path: str) -> CLData:
     """Parse CL CSV text.
 
     Large texts go through the fast parser first; whatever it does not
@@ -157,8 +157,9 @@ def parse_cl_csv(text: str, path: str) -> CLData:
 
     Parameters
     ----------
-    text : str
-        The file's text (BOM already removed).
+    text : str or bytes
+        The file's text (BOM already removed), or the file's bytes where they are ASCII (the
+        fast parser reads them as they are, without a decoded copy).
     path : str
         For messages.
 
@@ -175,7 +176,7 @@ def parse_cl_csv(text: str, path: str) -> CLData:
         cl = parse_cl_csv_fast(text, path)
         if cl is not None:
             return cl
-    return parse_cl_csv_precise(text, path)
+    return parse_cl_csv_precise(text.decode("ascii") if isinstance(text, bytes) else text, path)
 
 
 def parse_cl_csv_precise(text: str, path: str) -> CLData:
@@ -234,25 +235,25 @@ def _data_lines(data: bytes, start: int, first_no: int):
     return numbers, ~empty[row]
 
 
-def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
+def parse_cl_csv_fast(text: str | bytes, path: str) -> CLData | None:
     """The fast parser: CLData, or None where it is in doubt (then use the precise one).
 
-    Reads comma-separated ASCII text with ``polars.read_csv``. It raises only
-    where the precise parser raises the same error: a coordinate or tool axis
-    refused by :func:`check_points` or :func:`check_axes`, a contour that is
-    not contiguous.
+    Reads comma-separated ASCII text (``str``, or its ``bytes``) with ``polars.read_csv``. It
+    raises only where the precise parser raises the same error: a coordinate or tool axis
+    refused by :func:`check_points` or :func:`check_axes`, a contour that is not contiguous.
     """
     import polars as pl
 
     if not text.isascii():
         return None
+    data = text if isinstance(text, bytes) else text.encode("ascii")
     # The first content line (header or data), read as the precise parser does.
     pos = 0
     no = 1
     while True:
-        nl = text.find("\n", pos)
-        end = len(text) if nl < 0 else nl
-        s = text[pos:end].strip()
+        nl = data.find(b"\n", pos)
+        end = len(data) if nl < 0 else nl
+        s = data[pos:end].decode("ascii").strip()
         if s and not s.startswith("#"):
             break
         if nl < 0:
@@ -271,7 +272,6 @@ def parse_cl_csv_fast(text: str, path: str) -> CLData | None:
         width, start, skip = len(header), end + 1, no
     names = [f"c{q}" for q in range(width)]
     schema = {name: (pl.Float64 if q in cols else pl.String) for q, name in enumerate(names)}
-    data = text.encode("ascii")
     try:
         df = pl.read_csv(data, has_header=False, skip_lines=skip, schema=schema, quote_char=None,
                          comment_prefix="#")

@@ -13,7 +13,7 @@ from laserpose.core.model import CLData
 from laserpose.errors import InputError
 from laserpose.io.apt import AptOptions, parse_apt
 from laserpose.io.clcsv import parse_cl_csv
-from laserpose.io.files import read_text_file
+from laserpose.io.files import decode_utf8, read_bytes_file
 
 # format name -> (parser of text, extensions)
 READERS: dict[str, tuple[Callable[..., CLData], tuple[str, ...]]] = {
@@ -24,11 +24,25 @@ READERS: dict[str, tuple[Callable[..., CLData], tuple[str, ...]]] = {
 _APT_FIRST = re.compile(r"\s*(?:[A-Za-z][A-Za-z0-9_]*\s*/|PARTNO\b|PPRINT\b|TOOL PATH\s*/)", re.IGNORECASE)
 
 
+_SNIFF_LINES = 200   # the lines looks_like_apt reads at most
+
+
+def _head(data: bytes) -> bytes:
+    """The first :data:`_SNIFF_LINES` lines of ``data`` (all that :func:`looks_like_apt` reads)."""
+    pos = 0
+    for _ in range(_SNIFF_LINES):
+        nl = data.find(b"\n", pos)
+        if nl < 0:
+            return data
+        pos = nl + 1
+    return data[:pos]
+
+
 def looks_like_apt(text: str) -> bool:
     """Whether the first statement after blank lines and ``$$`` / ``#`` comments is APT's."""
     in_comment = False
     pos = 0
-    for _ in range(200):   # line by line: a split would copy the rest of a large file
+    for _ in range(_SNIFF_LINES):   # line by line: a split would copy the rest of a large file
         if pos > len(text):
             break
         nl = text.find("\n", pos)
@@ -70,12 +84,15 @@ def read_cl(path: str, fmt: str | None = None, machine=None, apt: AptOptions | N
     tool axis given in a frame (MSYS, CSYS) that no B/C pose can reach is an
     error naming the frame statement and ``--cl-frame`` (SPEC 10).
     """
-    text = read_text_file(path, what="CL file")
-    name = format_of(path, fmt, text)
-    if name == "apt":
-        cl = parse_apt(text, path, apt)
+    data = read_bytes_file(path, what="CL file")
+    ascii_ = data.isascii()    # (a BOM is not ASCII)
+    text = None if ascii_ else decode_utf8(data, path)
+    name = format_of(path, fmt, _head(data).decode("ascii") if ascii_ else text)
+    if name == "csv" and ascii_:
+        cl = parse_cl_csv(data, path)     # from the bytes: no decoded copy of a large file
     else:
-        cl = READERS[name][0](text, path)
+        text = data.decode("ascii") if text is None else text
+        cl = parse_apt(text, path, apt) if name == "apt" else READERS[name][0](text, path)
     feeds = cl.info.get("cl_feed_mm_min", [])
     if machine is not None and any(f != machine.feed_mm_min for f in feeds):
         cl.warnings.append(f"{path}: CL feed(s) {', '.join(f'{f:g}' for f in feeds)} mm/min differ from the "
