@@ -220,3 +220,37 @@ def test_sampling_that_skips_by_the_bounds_is_the_full_sampling(tcp, esamo):
             full = block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, th, l1, l2, tcp, n, math.inf, math.inf, 0.0, 0.0)
             fast = block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, th, l1, l2, tcp, n, bt, ba, et, ea)
             assert fast == full
+
+
+def test_the_same_blocks_on_any_thread_count_and_room(monkeypatch, esamo):
+    """The kernel runs the segments in chunks on all cores, each chunk writing its blocks into its
+    own region of rows and going on in a next round where that is full: on one thread, and with
+    no room at first (a round for every few blocks), it returns the same, bit for bit."""
+    import numba
+
+    import laserpose.core.linearise as lin_mod
+    from laserpose.core.parallel import CHUNKS
+    kernel = lin_mod.linearise
+    got = []
+
+    def both(*args):
+        out = kernel(*args)
+        threads = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            got.append(tuple(tuple(x.copy() for x in r) for r in (out, kernel(*args), kernel(*args, 0.0))))
+        finally:
+            numba.set_num_threads(threads)
+        return out       # (whose dev the caller turns into degrees)
+
+    monkeypatch.setattr(lin_mod, "linearise", both)
+    for case in ("demo", "pole"):
+        xyz, axis = CASES[case]()
+        res = optimize(CLData.from_arrays(xyz, axis), esamo, "global")
+        for output in ("joint", "tcp"):
+            linearise_result(res, output, 0.001, 0.01, cutting=cutting_mask(res))
+    assert max(len(out[4]) for out, _, _ in got) > 16 * CHUNKS     # (a chunk ran out of room)
+    for runs in got:
+        for other in runs[1:]:
+            for x, y in zip(runs[0], other):
+                assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()

@@ -17,10 +17,21 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from laserpose.core.energy import path_length
-from laserpose.core.tracking import CLOSED_FORM, MAX_DC, U_ONE, arc_angle, continuous_pose, lowbit, nearest_pose, slerp, track
+from laserpose.core.parallel import CHUNKS, chunk
+from laserpose.core.tracking import (
+    CLOSED_FORM,
+    MAX_DC,
+    U_ONE,
+    arc_angle,
+    continuous_pose,
+    lowbit,
+    nearest_pose,
+    slerp,
+    track,
+)
 
 MAX_LEVELS = 16
 SAMPLES = 32                 # v = k/32 (SPEC 9)
@@ -348,9 +359,9 @@ def grow(a, need):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, tcp, tip_tol, axis_tol,
-              singular_tol, k_dl, measure):
+              singular_tol, k_dl, measure, room=4.0):
     """Split the cutting segments into blocks within tolerance (SPEC 9).
 
     Parameters
@@ -381,6 +392,9 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
     measure : bool
         Sample every block's deviation; else only those whose analytic bound
         (:func:`deviation_bound`) exceeds ``EXACT_SHARE`` of a tolerance, the others reporting that bound.
+    room : float
+        Rows a segment the blocks get at first (more where they need it; rows not written cost no
+        memory). It changes no result.
 
     Returns
     -------
@@ -404,24 +418,99 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
     status = np.zeros(m, np.int8)
     dev = np.zeros((m, 4))
     first = np.full(m, -1, np.int64)
-    rows = np.empty((16, 7))
+    # the override of each segment (-1: none), as a pass in segment order takes them
+    ov = np.full(m, -1, np.int64)
+    o = 0
+    for s in range(m):
+        if o < over_k.shape[0] and over_k[o] == s:
+            ov[s] = o
+            o += 1
+    # The segments in a few chunks on all cores (core/parallel.py), each chunk writing its blocks
+    # into its own region of a stage; a chunk whose region is full stops before the segment that
+    # does not fit and goes on in a next round, in a new stage with more room. The blocks then go
+    # to ``rows`` in segment order.
+    lo = np.empty(CHUNKS, np.int64)
+    hi = np.empty(CHUNKS, np.int64)
+    for q in range(CHUNKS):
+        lo[q], hi[q] = chunk(q, 0, m)
+    nxt = lo.copy()                      # next segment of each chunk
+    need = np.zeros(CHUNKS, np.int64)    # rows of the segment a chunk stopped at
+    done = np.zeros(CHUNKS, np.int64)    # rows written by each chunk so far
+    loc = np.full(m, -1, np.int64)       # row of a split segment's first block in its stage
+    rnd = np.zeros(m, np.int64)          # and the round of that stage
+    stages = [np.empty((0, 7))]
+    base = np.zeros(CHUNKS + 1, np.int64)
+    k = 0
+    while True:
+        left = False
+        for q in range(CHUNKS):
+            left = left or nxt[q] < hi[q]
+        if not left:
+            break
+        for q in range(CHUNKS):   # room: ``room`` rows a segment at first, then as the chunk went on
+            cap = 0
+            if nxt[q] < hi[q]:
+                per = room if nxt[q] == lo[q] else 1.5 * max(done[q], 1) / (nxt[q] - lo[q])
+                cap = need[q] + int(per * (hi[q] - nxt[q])) + 16
+            base[q + 1] = base[q] + cap
+        stage = np.empty((base[CHUNKS], 7))
+        k += 1
+        for q in prange(CHUNKS):
+            if nxt[q] < hi[q]:
+                s, r, need[q] = _segments(nxt[q], hi[q], xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, l2,
+                                          tcp, tip_tol, axis_tol, singular_tol, k_dl, measure, nblk, status, dev, stage,
+                                          base[q], base[q + 1], loc, rnd, k)
+                done[q] += r - base[q]
+                nxt[q] = s
+        stages.append(stage)
     nrows = 0
-    cap = 4096
-    ku = np.empty(cap, np.int64)
-    kb = np.empty(cap)
-    kc = np.empty(cap)
-    # DFS stack of blocks: ua, ub (knot units), level, and the two end poses
-    st_u = np.empty((MAX_LEVELS + 2, 3), np.int64)
-    st_q = np.empty((MAX_LEVELS + 2, 2, 5))
+    for s in range(m):
+        if loc[s] >= 0:
+            first[s] = nrows
+            nrows += nblk[s]
+    rows = np.empty((nrows, 7))
+    for j in range(1, k + 1):
+        stage = stages[j]
+        for q in prange(CHUNKS):
+            for s in range(lo[q], hi[q]):
+                if loc[s] >= 0 and rnd[s] == j:
+                    rows[first[s]:first[s] + nblk[s]] = stage[loc[s]:loc[s] + nblk[s]]
+    return nblk, status, dev, first, rows
+
+
+@njit(cache=True)
+def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, l2, tcp, tip_tol, axis_tol,
+              singular_tol, k_dl, measure, nblk, status, dev, rows, r0, r1, loc, rnd, k_round):
+    """Linearise cutting segments ``s0`` to ``s1 - 1`` (the work of :func:`linearise`, its arguments
+    and outputs; ``ov``: the index of each segment's override, -1 for none).
+
+    The blocks of the split segments go to ``rows[r0:r1]``, in order; ``loc`` gets the row of each
+    one's first block, ``rnd`` ``k_round``. Where a segment's blocks do not fit, it stops before it.
+
+    Returns
+    -------
+    s : int
+        The segment it stopped before (``s1``: all done).
+    r : int
+        The row after the last one written.
+    need : int
+        Rows of segment ``s`` (0 where ``s == s1``).
+    """
+    ku = np.empty(4096, np.int64)
+    kb = np.empty(4096)
+    kc = np.empty(4096)
     leaf_u = np.empty(1 << 12, np.int64)
     leaf_q = np.empty((1 << 12, 5))
     leaf_d = np.empty((1 << 12, 2))
+    # DFS stack of blocks: ua, ub (knot units), level, and the two end poses
+    st_u = np.empty((MAX_LEVELS + 2, 3), np.int64)
+    st_q = np.empty((MAX_LEVELS + 2, 2, 5))
     q0 = np.empty(5)          # the segment's end poses, and a block's while it is split
     q1 = np.empty(5)
     qa = np.empty(5)
     qb = np.empty(5)
-    o = 0
-    for s in range(m):
+    r = r0
+    for s in range(s0, s1):
         p = seg[s]
         p0 = xyz[p - 1]
         p1 = xyz[p]
@@ -435,10 +524,9 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
         q1[3] = bc[p, 0]
         q1[4] = bc[p, 1]
         ts = times[p]
-        if o < over_k.shape[0] and over_k[o] == s:
-            q1[:] = over_q[o]
-            ts -= over_t[o]
-            o += 1
+        if ov[s] >= 0:
+            q1[:] = over_q[ov[s]]
+            ts -= over_t[ov[s]]
         theta = arc_angle(a0, a1)
         sb0 = math.sin(q0[3])
         sb1 = math.sin(q1[3])
@@ -472,12 +560,11 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
         closed = (fl & CLOSED_FORM) != 0
         while not closed:
             n, b1, c1, c_reg, fl = track(a0, a1, q0[3], q0[4], singular_tol, q1[4], ku, kb, kc)
-            if n <= cap:
+            if n <= ku.shape[0]:
                 break
-            cap = 2 * n
-            ku = np.empty(cap, np.int64)
-            kb = np.empty(cap)
-            kc = np.empty(cap)
+            ku = np.empty(2 * n, np.int64)
+            kb = np.empty(2 * n)
+            kc = np.empty(2 * n)
         tolc = math.radians(1e-6)
         if fl & 1:     # singular end: B = 0 there and its C within 90 deg of the last regular C
             same = q1[3] == 0.0 and abs(q1[4] - c_reg) <= 0.5 * math.pi
@@ -563,9 +650,10 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
         dev[s, 3] = worst_a
         if nl == 1:
             continue
+        if nl > r1 - r:
+            return s, r, nl
         # block times: shares of t_s by eq-12 length (chord part and B, C change)
         chord = math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2)
-        rows = grow(rows, nrows + nl)
         total = 0.0
         pb = q0[3]
         pc = q0[4]
@@ -574,19 +662,20 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
             dc = leaf_q[k, 4] - pc
             d = chord * (leaf_d[k, 1] - leaf_d[k, 0])
             ln = path_length(d * d, db, dc, k_dl)
-            rows[nrows + k, 6] = ln
+            rows[r + k, 6] = ln
             total += ln
             pb = leaf_q[k, 3]
             pc = leaf_q[k, 4]
         for k in range(nl):
-            r = nrows + k
-            rows[r, 0] = leaf_u[k] / U_ONE
-            rows[r, 1:6] = leaf_q[k]
-            rows[r, 6] = ts * rows[r, 6] / total if total > 0.0 else ts / nl
-        first[s] = nrows
+            j = r + k
+            rows[j, 0] = leaf_u[k] / U_ONE
+            rows[j, 1:6] = leaf_q[k]
+            rows[j, 6] = ts * rows[j, 6] / total if total > 0.0 else ts / nl
         nblk[s] = nl
-        nrows += nl
-    return nblk, status, dev, first, rows[:nrows]
+        loc[s] = r
+        rnd[s] = k_round
+        r += nl
+    return s1, r, 0
 
 
 OUTPUTS = ("joint", "tcp")
