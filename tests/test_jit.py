@@ -176,3 +176,27 @@ def test_a_small_run_compiles_nothing(tmp_path):
     assert "reconfigurations" in out
     assert list(cache.rglob("*")) == []
     assert "compiling" not in err
+
+
+def test_numba_is_set_up_without_scipy_and_cffi_and_they_stay_importable():
+    """cli/jit.set_up_numba_lean: numba's optional BLAS and cffi support are left out (the
+    compiled runs of this file show the kernels need neither), and only numba's set-up is
+    affected: both packages import normally afterwards."""
+    code = (
+        "import importlib.util, sys\n"
+        "there = [m for m in ('scipy', 'cffi') if importlib.util.find_spec(m)]\n"
+        "from laserpose.cli.jit import set_up_numba_lean\n"
+        "set_up_numba_lean()\n"
+        "assert 'scipy' not in sys.modules and 'cffi' not in sys.modules, sorted(sys.modules)\n"
+        "from numba.np import arraymath\n"
+        "from numba.core.typing import cffi_utils\n"
+        "assert arraymath._HAVE_BLAS is False and cffi_utils.SUPPORTED is False\n"
+        "assert not any(type(f).__name__ == '_Hide' for f in sys.meta_path)\n"
+        "assert 'scipy' in there  # a test extra\n"
+        "for m in there: importlib.import_module(m)\n"
+        "import scipy.linalg\n"
+        "print('ok')\n")
+    env = dict(os.environ)
+    env.pop("NUMBA_DISABLE_JIT", None)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

@@ -23,8 +23,9 @@ def _run(argv, choose_jit: bool = False):
     # of keeping them for 10 s; else reading a 1e6-point CSV leaves 150 MB held to the end of the run.
     os.environ.setdefault("_RJEM_MALLOC_CONF", "dirty_decay_ms:0,muzzy_decay_ms:0")
     if choose_jit:   # before numba is imported: a small run skips its compile (cli/jit.py)
-        from laserpose.cli.jit import choose
-        choose(argv)
+        from laserpose.cli.jit import choose, set_up_numba_lean
+        if not choose(argv):
+            set_up_numba_lean()
     from laserpose.cli.commands import run
     return run(argv)
 

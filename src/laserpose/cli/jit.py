@@ -77,3 +77,38 @@ def choose(argv: list[str] | None) -> bool:
         return False
     os.environ["NUMBA_DISABLE_JIT"] = "1"
     return True
+
+
+#: Packages numba imports, when it is set up for a compile or a cache load, only to offer what no
+#: laserpose kernel uses: scipy's BLAS/LAPACK wrappers (``np.dot``, ``np.linalg``) and cffi.
+UNUSED_BY_KERNELS = ("scipy", "cffi")
+#: The numba modules that import them.
+_NUMBA_OPTIONAL = ("numba.np.arraymath", "numba.core.typing.cffi_utils")
+
+
+class _Hide:
+    """A meta-path finder under which the packages of :data:`UNUSED_BY_KERNELS` are not found."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name.partition(".")[0] in UNUSED_BY_KERNELS:
+            raise ModuleNotFoundError(f"hidden from numba's set-up: {name}", name=name)
+        return None
+
+
+def set_up_numba_lean() -> None:
+    """Before the first kernel runs compiled: import the numba modules of :data:`_NUMBA_OPTIONAL`
+    while scipy and cffi cannot be found, so that numba does without them (their imports cost
+    about 0.3 s of a run's start where they are installed, e.g. with the test extras). Nothing
+    else is hidden, and only while these imports run; where they are imported already, nothing
+    changes. The kernels use neither package (tests/test_jit.py runs the program both ways)."""
+    if all(m in sys.modules for m in _NUMBA_OPTIONAL) or any(m in sys.modules for m in UNUSED_BY_KERNELS):
+        return
+    hide = _Hide()
+    sys.meta_path.insert(0, hide)
+    try:
+        import importlib
+        for m in _NUMBA_OPTIONAL:
+            importlib.import_module(m)
+    finally:
+        sys.meta_path.remove(hide)
+
