@@ -9,8 +9,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
+from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.errors import PointError
 
 ANGLE_TOL = 1e-9   # rad, inclusive limit tolerance for B and C
@@ -230,66 +231,109 @@ def _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi):
     return True, bb, c0, m_lo, m_hi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _regular_point(xyz, beta, c0p, c0m, p, l1, l2, lim, b_lo, b_hi, c_lo, c_hi, ob, oc, ox, oy, oz, q):
+    """Write the candidates of regular point p from ``q`` on (canonical order, the travel
+    filter applied); returns the next free place."""
+    x = xyz[p, 0]
+    y = xyz[p, 1]
+    z = xyz[p, 2]
+    for s in range(2):
+        in_b, bb, c0, m_lo, m_hi = _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi)
+        if not in_b:
+            continue
+        sb = math.sin(bb)
+        cb = math.cos(bb)
+        m = m_lo
+        while m <= m_hi:
+            c = c0 + TWO_PI * m
+            m += 1.0
+            if not (c >= c_lo - ANGLE_TOL and c <= c_hi + ANGLE_TOL):
+                continue
+            sc = math.sin(c)
+            cc = math.cos(c)
+            X = x + l2 * sb * cc + l1 * sc
+            Y = y + l2 * sb * sc - l1 * cc
+            Z = z + l2 * cb
+            if not (X >= lim[0] - TRAVEL_TOL and X <= lim[1] + TRAVEL_TOL and Y >= lim[2] - TRAVEL_TOL
+                    and Y <= lim[3] + TRAVEL_TOL and Z >= lim[4] - TRAVEL_TOL and Z <= lim[5] + TRAVEL_TOL):
+                continue
+            ob[q] = bb
+            oc[q] = c
+            ox[q] = X
+            oy[q] = Y
+            oz[q] = Z
+            q += 1
+    return q
+
+
+@njit(cache=True, parallel=True)
 def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo, c_hi):
     """Candidates of the regular points, compact and in canonical order (singular ones get none).
 
-    The same operations, in the same order, as :func:`_inverse_numpy` (so the same numbers).
-    Returns ``(offsets, b, c, x, y, z, ok)``; ``ok`` is False if a regular point has none.
+    The same operations, in the same order, as :func:`_inverse_numpy` (so the same numbers), on
+    all cores: each chunk of points (core/parallel.py) writes at the places its points' C
+    branches would take before the travel filter; only where that filter dropped candidates are
+    the chunks moved together. Returns ``(offsets, b, c, x, y, z, ok)``; ``ok`` is False if a
+    regular point has none.
     """
     n = xyz.shape[0]
-    cap = 0
+    room = np.zeros(n + 1, np.int64)          # before the travel filter: an upper bound
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, n)
+        for p in range(lo, hi):
+            if singular[p]:
+                continue
+            k = 0
+            for s in range(2):
+                in_b, bb, c0, m_lo, m_hi = _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi)
+                if in_b and m_hi >= m_lo:
+                    k += int(m_hi - m_lo) + 1
+            room[p + 1] = k
     for p in range(n):
-        if singular[p]:
-            continue
-        for s in range(2):
-            in_b, bb, c0, m_lo, m_hi = _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi)
-            if in_b and m_hi >= m_lo:
-                cap += int(m_hi - m_lo) + 1
+        room[p + 1] += room[p]
+    cap = room[n]
     ob = np.empty(cap)
     oc = np.empty(cap)
     ox = np.empty(cap)
     oy = np.empty(cap)
     oz = np.empty(cap)
-    offsets = np.zeros(n + 1, np.int64)
-    x0, x1, y0, y1, z0, z1 = lim[0], lim[1], lim[2], lim[3], lim[4], lim[5]
-    q = 0
-    ok = True
+    counts = np.zeros(n + 1, np.int64)
+    bad = np.zeros(CHUNKS, np.bool_)
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, n)
+        for p in range(lo, hi):
+            if singular[p]:
+                continue
+            q = _regular_point(xyz, beta, c0p, c0m, p, l1, l2, lim, b_lo, b_hi, c_lo, c_hi,
+                               ob, oc, ox, oy, oz, room[p])
+            counts[p + 1] = q - room[p]
+            if q == room[p]:
+                bad[ch] = True
+    offsets = counts
     for p in range(n):
-        if not singular[p]:
-            x = xyz[p, 0]
-            y = xyz[p, 1]
-            z = xyz[p, 2]
-            for s in range(2):
-                in_b, bb, c0, m_lo, m_hi = _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi)
-                if not in_b:
-                    continue
-                sb = math.sin(bb)
-                cb = math.cos(bb)
-                m = m_lo
-                while m <= m_hi:
-                    c = c0 + TWO_PI * m
-                    m += 1.0
-                    if not (c >= c_lo - ANGLE_TOL and c <= c_hi + ANGLE_TOL):
-                        continue
-                    sc = math.sin(c)
-                    cc = math.cos(c)
-                    X = x + l2 * sb * cc + l1 * sc
-                    Y = y + l2 * sb * sc - l1 * cc
-                    Z = z + l2 * cb
-                    if not (X >= x0 - TRAVEL_TOL and X <= x1 + TRAVEL_TOL and Y >= y0 - TRAVEL_TOL
-                            and Y <= y1 + TRAVEL_TOL and Z >= z0 - TRAVEL_TOL and Z <= z1 + TRAVEL_TOL):
-                        continue
-                    ob[q] = bb
-                    oc[q] = c
-                    ox[q] = X
-                    oy[q] = Y
-                    oz[q] = Z
-                    q += 1
-            if q == offsets[p]:
-                ok = False
-        offsets[p + 1] = q
-    return offsets, ob[:q], oc[:q], ox[:q], oy[:q], oz[:q], ok
+        offsets[p + 1] += offsets[p]
+    ok = not bad.any()
+    q = offsets[n]
+    if q == cap:                              # nothing dropped: every point is at its place
+        return offsets, ob, oc, ox, oy, oz, ok
+    tb = np.empty(q)
+    tc = np.empty(q)
+    tx = np.empty(q)
+    ty = np.empty(q)
+    tz = np.empty(q)
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, n)
+        for p in range(lo, hi):
+            a = room[p]
+            for u in range(offsets[p], offsets[p + 1]):
+                tb[u] = ob[a]
+                tc[u] = oc[a]
+                tx[u] = ox[a]
+                ty[u] = oy[a]
+                tz[u] = oz[a]
+                a += 1
+    return offsets, tb, tc, tx, ty, tz, ok
 
 
 @njit(cache=True)
