@@ -267,6 +267,17 @@ def _regular_point(xyz, beta, c0p, c0m, p, l1, l2, lim, b_lo, b_hi, c_lo, c_hi, 
     return q
 
 
+@njit(cache=True, inline="always")
+def _move(b, c, x, y, z, a, tb, tc, tx, ty, tz, o, k):
+    """Candidates ``a .. a + k - 1`` of (b, c, x, y, z) to ``o .. o + k - 1`` of (tb, ...)."""
+    for u in range(k):
+        tb[o + u] = b[a + u]
+        tc[o + u] = c[a + u]
+        tx[o + u] = x[a + u]
+        ty[o + u] = y[a + u]
+        tz[o + u] = z[a + u]
+
+
 @njit(cache=True, parallel=True)
 def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo, c_hi):
     """Candidates of the regular points, compact and in canonical order (singular ones get none).
@@ -325,14 +336,7 @@ def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
         for p in range(lo, hi):
-            a = room[p]
-            for u in range(offsets[p], offsets[p + 1]):
-                tb[u] = ob[a]
-                tc[u] = oc[a]
-                tx[u] = ox[a]
-                ty[u] = oy[a]
-                tz[u] = oz[a]
-                a += 1
+            _move(ob, oc, ox, oy, oz, room[p], tb, tc, tx, ty, tz, offsets[p], offsets[p + 1] - offsets[p])
     return offsets, tb, tc, tx, ty, tz, ok
 
 
@@ -379,14 +383,7 @@ def _merge_singular(roff, rb, rc, rx, ry, rz, sp, pool, sx, sy, sz, sok):
     oy = np.empty(total)
     oz = np.empty(total)
     for p in range(n):
-        o = offsets[p]
-        for u in range(roff[p], roff[p + 1]):
-            ob[o] = rb[u]
-            oc[o] = rc[u]
-            ox[o] = rx[u]
-            oy[o] = ry[u]
-            oz[o] = rz[u]
-            o += 1
+        _move(rb, rc, rx, ry, rz, roff[p], ob, oc, ox, oy, oz, offsets[p], roff[p + 1] - roff[p])
     for t in range(sp.shape[0]):
         o = offsets[sp[t]]
         for u in range(pool.shape[1]):
