@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from laserpose import __version__
 from laserpose.core.energy import CUT
+from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.program import Result
 from laserpose.core.reconfigure import repose_blocks
 
@@ -118,6 +119,7 @@ class _Blocks:
         self._pose = tuple(np.ascontiguousarray(col, dtype=float) for col in pose)
         self._time = np.ascontiguousarray(time, dtype=float)
         self._parts: list[tuple] = []   # (g, points or (k, 5) poses, feed: None = 60 / time, or values)
+        self._starts: list[int] = []    # first row of each part
         self._n = 0
 
     def line(self, text: str) -> None:
@@ -149,31 +151,30 @@ class _Blocks:
         if k == 0:
             return
         self._parts.append((g, src, feed))
+        self._starts.append(self._n)
         self.items.append((self._n, self._n + k))
         self._n += k
 
     def _values(self) -> np.ndarray:
-        """The (n_rows, 7) array ``G X Y Z B C F`` (F NaN: none)."""
+        """The (n_rows, 7) array ``G X Y Z B C F`` (F NaN: none): the rows of CL points gathered
+        by one compiled loop on all cores, explicit poses copied."""
         values = np.empty((self._n, 7))
-        tmp = np.empty(max((len(src) for _, src, _ in self._parts), default=0))
-        r = 0
-        for g, src, feed in self._parts:
-            k = len(src)
-            block = values[r:r + k]
-            block[:, 0] = g
+        point_parts = [(r, g, src, feed) for r, (g, src, feed) in zip(self._starts, self._parts) if src.ndim == 1]
+        if point_parts:
+            dst = np.concatenate([np.arange(r, r + len(src)) for r, _, src, _ in point_parts])
+            src = np.concatenate([src for _, _, src, _ in point_parts])
+            lens = [len(src) for _, _, src, _ in point_parts]
+            g = np.repeat([float(g) for _, g, _, _ in point_parts], lens)
+            # feed None: 60 / time (flag), else the value (NaN: no F word)
+            by_time = np.repeat([feed is None for *_, feed in point_parts], lens)
+            fixed = np.repeat([np.nan if feed is None else float(feed) for *_, feed in point_parts], lens)
+            _gather_rows(values, dst, src, g, by_time, fixed, *self._pose, self._time)
+        for r, (g, src, feed) in zip(self._starts, self._parts):
             if src.ndim == 2:
+                block = values[r:r + len(src)]
+                block[:, 0] = g
                 block[:, 1:6] = src
-            else:
-                t = tmp[:k]
-                for a, col in enumerate(self._pose):
-                    np.take(col, src, out=t)
-                    block[:, a + 1] = t
-            if feed is None:
-                np.take(self._time, src, out=tmp[:k])
-                np.divide(60.0, tmp[:k], out=block[:, 6])
-            else:
                 block[:, 6] = feed
-            r += k
         return values
 
     def text(self) -> bytes:
@@ -256,6 +257,24 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
 
 
 _R2D = 180.0 / math.pi   # as np.degrees multiplies
+
+
+@njit(cache=True, parallel=True)
+def _gather_rows(values, dst, src, g, by_time, fixed, px, py, pz, pb, pc, time):
+    """Rows ``dst`` of ``values`` (G X Y Z B C F) from CL points ``src``: the pose columns, and F
+    = 60 / time where ``by_time``, else ``fixed``."""
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, dst.shape[0])
+        for k in range(lo, hi):
+            r = dst[k]
+            p = src[k]
+            values[r, 0] = g[k]
+            values[r, 1] = px[p]
+            values[r, 2] = py[p]
+            values[r, 3] = pz[p]
+            values[r, 4] = pb[p]
+            values[r, 5] = pc[p]
+            values[r, 6] = 60.0 / time[p] if by_time[k] else fixed[k]
 
 
 @njit(cache=True)
