@@ -20,8 +20,10 @@ import math
 import re
 
 import numpy as np
+from numba import njit, prange
 
 from laserpose.core.model import CLData
+from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.errors import InputError
 
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")  # ASCII digits only
@@ -65,23 +67,58 @@ def parse_number(text: str, path: str, line: int, col: int, name: str) -> float:
     raise InputError(f"{name} is {text!r}: not a number", path=path, line=line, column=col)
 
 
+@njit(cache=True, parallel=True)
+def _axes_kernel(axis, tol, normalized_tol):
+    """Unit axes, the first row whose length is off 1 by more than ``tol`` (-1: none) with its
+    length, and how many rows are off by more than ``normalized_tol``. Each length is
+    ``big * sqrt(sum((a / big)^2))``, ``big`` the largest |component| (1 where it is 0), so that
+    huge components cannot overflow."""
+    n = axis.shape[0]
+    out = np.empty((n, 3))
+    first = np.full(CHUNKS, n, np.int64)
+    count = np.zeros(CHUNKS, np.int64)
+    lengths = np.empty(CHUNKS)
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, n)
+        for r in range(lo, hi):
+            a0 = axis[r, 0]
+            a1 = axis[r, 1]
+            a2 = axis[r, 2]
+            big = max(abs(a0), abs(a1), abs(a2))
+            if math.isnan(a0) or math.isnan(a1) or math.isnan(a2):
+                big = math.nan
+            safe = big if big > 0.0 else 1.0
+            q0 = a0 / safe
+            q1 = a1 / safe
+            q2 = a2 / safe
+            norm = big * math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+            if not abs(norm - 1.0) <= tol and first[ch] == n:
+                first[ch] = r
+                lengths[ch] = norm
+            if abs(norm - 1.0) > normalized_tol:
+                count[ch] += 1
+            if norm != 0.0:          # (a zero axis is refused: no division by it)
+                out[r, 0] = a0 / norm
+                out[r, 1] = a1 / norm
+                out[r, 2] = a2 / norm
+    for ch in range(CHUNKS):
+        if first[ch] < n:
+            return out, first[ch], lengths[ch], 0
+    return out, -1, 1.0, count.sum()
+
+
 def check_axes(axis: np.ndarray, lines, path: str) -> tuple[np.ndarray, int]:
     """Normalise tool axes; refuse zero ones and those off unit length by more than 1e-3.
 
     Returns the unit axes and how many were normalised (off by more than 1e-9).
     """
-    # Scaled so that huge components cannot overflow (a clear message, not a numpy warning).
-    big = np.max(np.abs(axis), axis=1)
-    safe = np.where(big > 0, big, 1.0)
-    norm = big * np.sqrt(np.sum((axis / safe[:, None]) ** 2, axis=1))
-    bad = np.flatnonzero(~(np.abs(norm - 1.0) <= AXIS_TOL))
-    if bad.size:
-        p = int(bad[0])
-        if norm[p] == 0.0:
+    out, p, norm, count = _axes_kernel(np.ascontiguousarray(axis, dtype=float), AXIS_TOL, NORMALIZED_TOL)
+    if p >= 0:
+        if norm == 0.0:
             raise InputError("zero tool axis (i, j, k) = (0, 0, 0)", path=path, line=int(lines[p]))
-        raise InputError(f"tool axis length {norm[p]:.6g} differs from 1 by more than {AXIS_TOL:g}",
+        raise InputError(f"tool axis length {norm:.6g} differs from 1 by more than {AXIS_TOL:g}",
                          path=path, line=int(lines[p]))
-    return axis / norm[:, None], int(np.sum(np.abs(norm - 1.0) > NORMALIZED_TOL))
+    return out, int(count)
 
 
 def check_points(xyz: np.ndarray, lines, path: str) -> None:
