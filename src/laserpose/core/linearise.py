@@ -26,6 +26,7 @@ from laserpose.core.tracking import (
     MAX_DC,
     U_ONE,
     arc_angle,
+    closed_form,
     continuous_pose,
     lowbit,
     nearest_pose,
@@ -96,6 +97,12 @@ def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err, en
     block's ends are off a(ua), a(ub) and off the chord (a singular pose; rounded words). Angles are
     bounded by pi/2 times the chord distances.
     """
+    return _bound(b0, c0, b1, c1, math.sin(b0), math.sin(b1), ua, ub, theta, l1, l2, tcp, end_axis_err, end_tip_err)
+
+
+@njit(cache=True, inline="always")
+def _bound(b0, c0, b1, c1, sb0, sb1, ua, ub, theta, l1, l2, tcp, end_axis_err, end_tip_err):
+    """:func:`deviation_bound` given ``sb0, sb1``, the sines of ``b0, b1``."""
     db = abs(b1 - b0)
     dc = abs(c1 - c0)
     half = 0.5 * math.pi
@@ -104,7 +111,7 @@ def deviation_bound(b0, c0, b1, c1, ua, ub, theta, l1, l2, tcp, end_axis_err, en
     if (lo <= half and hi >= half) or (lo <= -half and hi >= -half):
         sin_max = 1.0
     else:
-        sin_max = max(abs(math.sin(b0)), abs(math.sin(b1)))
+        sin_max = max(abs(sb0), abs(sb1))
     s = db * db + 2.0 * db * dc + dc * dc * sin_max
     # the tip: f = L2 a + L1 e(C), e = (sin C, -cos C, 0); the C parts L2 a_CC and L1 e'' are orthogonal
     c_part = dc * dc * math.sqrt(l2 * l2 * sin_max * sin_max + l1 * l1)
@@ -124,7 +131,7 @@ def _along_across(x, y, z, tx, ty, tz):
     return s, math.sqrt(x * x + y * y + z * z)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, b0, c0, b1, c1, p0, p1, l1, l2):
     """A sharper bound (mm) of a joint-mode block's tip deviation from the chord p0 p1 than
     :func:`deviation_bound`'s, and its curvature part (the rest is the ends' part; at v the
@@ -172,12 +179,23 @@ def chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, b0, c0, b1, c1, p0, p1, l1, l2
 
 
 @njit(cache=True, inline="always")
+def _trig(q):
+    """sin B, cos B, sin C, cos C of pose ``q`` (X Y Z words, B, C)."""
+    return math.sin(q[3]), math.cos(q[3]), math.sin(q[4]), math.cos(q[4])
+
+
+@njit(cache=True, inline="always")
 def _chord_bound_of(qa, qb, p0, p1, l1, l2):
     """:func:`chord_tip_bound` of the joint-mode block from pose qa to qb (X Y Z words, B, C)."""
-    sb, cb, sc, cc = math.sin(qa[3]), math.cos(qa[3]), math.sin(qa[4]), math.cos(qa[4])
-    f0x, f0y, f0z = _tip(qa[0], qa[1], qa[2], sb, cb, sc, cc, l1, l2, False)
-    sb, cb, sc, cc = math.sin(qb[3]), math.cos(qb[3]), math.sin(qb[4]), math.cos(qb[4])
-    f1x, f1y, f1z = _tip(qb[0], qb[1], qb[2], sb, cb, sc, cc, l1, l2, False)
+    return _chord_bound_sc(qa, qb, math.sin(qa[3]), math.cos(qa[3]), math.sin(qa[4]), math.cos(qa[4]),
+                           math.sin(qb[3]), math.cos(qb[3]), math.sin(qb[4]), math.cos(qb[4]), p0, p1, l1, l2)
+
+
+@njit(cache=True, inline="always")
+def _chord_bound_sc(qa, qb, sba, cba, sca, cca, sbb, cbb, scb, ccb, p0, p1, l1, l2):
+    """:func:`_chord_bound_of` given the sines and cosines of the ends' B and C."""
+    f0x, f0y, f0z = _tip(qa[0], qa[1], qa[2], sba, cba, sca, cca, l1, l2, False)
+    f1x, f1y, f1z = _tip(qb[0], qb[1], qb[2], sbb, cbb, scb, ccb, l1, l2, False)
     return chord_tip_bound(f0x, f0y, f0z, f1x, f1y, f1z, qa[3], qa[4], qb[3], qb[4], p0, p1, l1, l2)
 
 
@@ -214,7 +232,7 @@ SKIP_MM = 1e-9
 SKIP_RAD = 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples, bt, ba, et, ea):
     """Sampled tip (mm) and axis (rad) deviation of one block (SPEC 9), v = k / samples.
 
@@ -289,17 +307,15 @@ def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples,
 
 
 @njit(cache=True, inline="always")
-def _pose_words(p0, p1, u, b, c, l1, l2, tcp):
-    """X Y Z words of the pose (b, c) whose tip is the chord point p(u): tip or pivot (eq 7)."""
+def _pose_words(p0, p1, u, sb, cb, sc, cc, l1, l2, tcp):
+    """X Y Z words of the pose whose tip is the chord point p(u) (sb ... cc: the sines and cosines of
+    its B and C): tip or pivot (eq 7)."""
     x = p0[0] + u * (p1[0] - p0[0])
     y = p0[1] + u * (p1[1] - p0[1])
     z = p0[2] + u * (p1[2] - p0[2])
     if tcp:
         return x, y, z
-    sb = math.sin(b)
-    sc = math.sin(c)
-    cc = math.cos(c)
-    return x + l2 * sb * cc + l1 * sc, y + l2 * sb * sc - l1 * cc, z + l2 * math.cos(b)
+    return x + l2 * sb * cc + l1 * sc, y + l2 * sb * sc - l1 * cc, z + l2 * cb
 
 
 @njit(cache=True)
@@ -502,38 +518,34 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
     leaf_u = np.empty(1 << 12, np.int64)
     leaf_q = np.empty((1 << 12, 5))
     leaf_d = np.empty((1 << 12, 2))
-    # DFS stack of blocks: ua, ub (knot units), level, and the two end poses
+    # DFS stack of blocks: ua, ub (knot units), level; the two end poses; their sines and cosines
+    # (_trig). Poses, points and axes are tuples here: an array passed on costs atomic reference counts.
     st_u = np.empty((MAX_LEVELS + 2, 3), np.int64)
-    st_q = np.empty((MAX_LEVELS + 2, 2, 5))
-    q0 = np.empty(5)          # the segment's end poses, and a block's while it is split
-    q1 = np.empty(5)
-    qa = np.empty(5)
-    qb = np.empty(5)
+    st_q = np.empty((MAX_LEVELS + 2, 10))
+    st_t = np.empty((MAX_LEVELS + 2, 8))
     r = r0
     for s in range(s0, s1):
         p = seg[s]
-        p0 = xyz[p - 1]
-        p1 = xyz[p]
-        a0 = axis[p - 1]
-        a1 = axis[p]
-        for q in range(3):
-            q0[q] = words[p - 1, q]
-            q1[q] = words[p, q]
-        q0[3] = bc[p - 1, 0]
-        q0[4] = bc[p - 1, 1]
-        q1[3] = bc[p, 0]
-        q1[4] = bc[p, 1]
+        p0 = (xyz[p - 1, 0], xyz[p - 1, 1], xyz[p - 1, 2])      # the segment's CL tips and axes
+        p1 = (xyz[p, 0], xyz[p, 1], xyz[p, 2])
+        a0 = (axis[p - 1, 0], axis[p - 1, 1], axis[p - 1, 2])
+        a1 = (axis[p, 0], axis[p, 1], axis[p, 2])
+        # its end poses
+        q0 = (words[p - 1, 0], words[p - 1, 1], words[p - 1, 2], bc[p - 1, 0], bc[p - 1, 1])
         ts = times[p]
         if ov[s] >= 0:
-            q1[:] = over_q[ov[s]]
-            ts -= over_t[ov[s]]
+            o = ov[s]
+            q1 = (over_q[o, 0], over_q[o, 1], over_q[o, 2], over_q[o, 3], over_q[o, 4])
+            ts -= over_t[o]
+        else:
+            q1 = (words[p, 0], words[p, 1], words[p, 2], bc[p, 0], bc[p, 1])
         theta = arc_angle(a0, a1)
-        sb0 = math.sin(q0[3])
-        sb1 = math.sin(q1[3])
-        e0 = axis_angle(sb0 * math.cos(q0[4]), sb0 * math.sin(q0[4]), math.cos(q0[3]), a0[0], a0[1], a0[2])
-        e1 = axis_angle(sb1 * math.cos(q1[4]), sb1 * math.sin(q1[4]), math.cos(q1[3]), a1[0], a1[1], a1[2])
+        t0 = _trig(q0)
+        t1 = _trig(q1)
+        e0 = axis_angle(t0[0] * t0[3], t0[0] * t0[2], t0[1], a0[0], a0[1], a0[2])
+        e1 = axis_angle(t1[0] * t1[3], t1[0] * t1[2], t1[1], a1[0], a1[1], a1[2])
         eax = max(e0, e1)
-        btip, bax = deviation_bound(q0[3], q0[4], q1[3], q1[4], 0.0, 1.0, theta, l1, l2, tcp, eax)
+        btip, bax = _bound(q0[3], q0[4], q1[3], q1[4], t0[0], t1[0], 0.0, 1.0, theta, l1, l2, tcp, eax, 0.0)
         if not measure and btip <= EXACT_SHARE * tip_tol and bax <= EXACT_SHARE * axis_tol:
             dev[s, 0] = btip
             dev[s, 1] = bax
@@ -556,8 +568,8 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
             continue
         # track from q0, the end pose must be q1 (SPEC 9 admissibility, limits aside); knots only
         # where the arc comes near the pole (else the tracked poses are the continuous branch)
-        n, b1, c1, c_reg, fl = track(a0, a1, q0[3], q0[4], singular_tol, q1[4], ku[:0], kb[:0], kc[:0])
-        closed = (fl & CLOSED_FORM) != 0
+        closed, b1, c1 = closed_form(a0, a1, theta, q0[3], q0[4], singular_tol)
+        n, c_reg, fl = 0, c1, CLOSED_FORM
         while not closed:
             n, b1, c1, c_reg, fl = track(a0, a1, q0[3], q0[4], singular_tol, q1[4], ku, kb, kc)
             if n <= ku.shape[0]:
@@ -578,8 +590,12 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
         st_u[0, 0] = 0
         st_u[0, 1] = U_ONE
         st_u[0, 2] = 0
-        st_q[0, 0] = q0
-        st_q[0, 1] = q1
+        for q in range(5):
+            st_q[0, q] = q0[q]
+            st_q[0, 5 + q] = q1[q]
+        for q in range(4):
+            st_t[0, q] = t0[q]
+            st_t[0, 4 + q] = t1[q]
         nl = 0
         worst_t = 0.0
         worst_a = 0.0
@@ -588,8 +604,10 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
             ua = st_u[sp, 0]
             ub = st_u[sp, 1]
             lev = st_u[sp, 2]
-            qa[:] = st_q[sp, 0]
-            qb[:] = st_q[sp, 1]
+            qa = (st_q[sp, 0], st_q[sp, 1], st_q[sp, 2], st_q[sp, 3], st_q[sp, 4])
+            qb = (st_q[sp, 5], st_q[sp, 6], st_q[sp, 7], st_q[sp, 8], st_q[sp, 9])
+            ta = (st_t[sp, 0], st_t[sp, 1], st_t[sp, 2], st_t[sp, 3])
+            tb = (st_t[sp, 4], st_t[sp, 5], st_t[sp, 6], st_t[sp, 7])
             sp -= 1
             fa = ua / U_ONE
             fb = ub / U_ONE
@@ -597,9 +615,10 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
                 dt = dev[s, 0]
                 da = dev[s, 1]
             else:
-                dt, da = deviation_bound(qa[3], qa[4], qb[3], qb[4], fa, fb, theta, l1, l2, tcp, eax)
+                dt, da = _bound(qa[3], qa[4], qb[3], qb[4], ta[0], tb[0], fa, fb, theta, l1, l2, tcp, eax, 0.0)
                 if not (measure or tcp or dt <= tip_tol) and da <= axis_tol:
-                    dt = min(dt, _chord_bound_of(qa, qb, p0, p1, l1, l2)[0])
+                    dt = min(dt, _chord_bound_sc(qa, qb, ta[0], ta[1], ta[2], ta[3], tb[0], tb[1], tb[2], tb[3], p0, p1,
+                                                 l1, l2)[0])
                 if measure or not (dt <= tip_tol and da <= axis_tol):
                     # v = 1/2 first: out of tolerance there is out (split), else sample all of it
                     bt, ba = dt, da
@@ -615,7 +634,8 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
                     leaf_q = grow(leaf_q, 2 * nl)
                     leaf_d = grow(leaf_d, 2 * nl)
                 leaf_u[nl] = ub
-                leaf_q[nl] = qb
+                for q in range(5):
+                    leaf_q[nl, q] = qb[q]
                 leaf_d[nl, 0] = fa
                 leaf_d[nl, 1] = fb
                 nl += 1
@@ -627,23 +647,35 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
                 bm, cm = continuous_pose(a0, a1, theta, q0[3], q0[4], um / U_ONE)
             else:
                 bm, cm = pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, um)
-            xm, ym, zm = _pose_words(p0, p1, um / U_ONE, bm, cm, l1, l2, tcp)
             sp += 1                       # right half first: the left comes off the stack first
+            st_t[sp, 0] = math.sin(bm)
+            st_t[sp, 1] = math.cos(bm)
+            st_t[sp, 2] = math.sin(cm)
+            st_t[sp, 3] = math.cos(cm)
+            xm, ym, zm = _pose_words(p0, p1, um / U_ONE, st_t[sp, 0], st_t[sp, 1], st_t[sp, 2], st_t[sp, 3], l1,
+                                     l2, tcp)
             st_u[sp, 0] = um
             st_u[sp, 1] = ub
             st_u[sp, 2] = lev + 1
-            st_q[sp, 0, 0] = xm
-            st_q[sp, 0, 1] = ym
-            st_q[sp, 0, 2] = zm
-            st_q[sp, 0, 3] = bm
-            st_q[sp, 0, 4] = cm
-            st_q[sp, 1] = qb
+            st_q[sp, 0] = xm
+            st_q[sp, 1] = ym
+            st_q[sp, 2] = zm
+            st_q[sp, 3] = bm
+            st_q[sp, 4] = cm
+            for q in range(5):
+                st_q[sp, 5 + q] = qb[q]
+            for q in range(4):
+                st_t[sp, 4 + q] = tb[q]
             sp += 1
             st_u[sp, 0] = ua
             st_u[sp, 1] = um
             st_u[sp, 2] = lev + 1
-            st_q[sp, 0] = qa
-            st_q[sp, 1] = st_q[sp - 1, 0]
+            for q in range(5):
+                st_q[sp, q] = qa[q]
+                st_q[sp, 5 + q] = st_q[sp - 1, q]
+            for q in range(4):
+                st_t[sp, q] = ta[q]
+                st_t[sp, 4 + q] = st_t[sp - 1, q]
         if failed:
             status[s] = UNSPLIT
         dev[s, 2] = worst_t
@@ -669,7 +701,8 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
         for k in range(nl):
             j = r + k
             rows[j, 0] = leaf_u[k] / U_ONE
-            rows[j, 1:6] = leaf_q[k]
+            for q in range(5):
+                rows[j, 1 + q] = leaf_q[k, q]
             rows[j, 6] = ts * rows[j, 6] / total if total > 0.0 else ts / nl
         nblk[s] = nl
         loc[s] = r

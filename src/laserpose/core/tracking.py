@@ -103,7 +103,7 @@ def track(a0, a1, b0, c0, singular_tol, c_end, ku, kb, kc):
         NaN: hold the C of the last regular pose.
     ku : ndarray of int64, shape (cap,)
         Out: knot positions in units of 2^-26 of u (``U_ONE`` is u = 1). With ``cap == 0`` no
-        knot is stored and, where the arc keeps clear of the pole (see :func:`_closed_form`) and the
+        knot is stored and, where the arc keeps clear of the pole (see :func:`closed_form`) and the
         start pose is regular, the end pose is found in closed form, equal to the stepped one.
     kb, kc : ndarray of float64, shape (cap,)
         Out: tracked B and C (rad) at the knots.
@@ -123,8 +123,8 @@ def track(a0, a1, b0, c0, singular_tol, c_end, ku, kb, kc):
     """
     cap = ku.shape[0]
     theta = arc_angle(a0, a1)
-    if cap == 0 and abs(b0) > singular_tol:
-        ok, b1, c1 = _closed_form(a0, a1, theta, b0, c0, singular_tol)
+    if cap == 0:
+        ok, b1, c1 = closed_form(a0, a1, theta, b0, c0, singular_tol)
         if ok:
             return 0, b1, c1, c1, CLOSED_FORM
     flags = 0
@@ -189,9 +189,12 @@ def track(a0, a1, b0, c0, singular_tol, c_end, ku, kb, kc):
 
 
 @njit(cache=True, inline="always")
-def _closed_form(a0, a1, theta, b0, c0, singular_tol):
-    """End pose of a track whose arc keeps away from the pole: ``(ok, B1, C1)``
-    (:func:`closed_arc`, then :func:`closed_end`)."""
+def closed_form(a0, a1, theta, b0, c0, singular_tol):
+    """End pose of a track from a regular start pose whose arc keeps away from the pole: ``(ok, B1,
+    C1)`` (:func:`closed_arc`, then :func:`closed_end`), as :func:`track` returns it (with n = 0, C1
+    as ``c_reg``, flags ``CLOSED_FORM``) where ok."""
+    if not abs(b0) > singular_tol:
+        return False, 0.0, 0.0
     ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
     if not ok:
         return False, 0.0, 0.0
