@@ -58,7 +58,7 @@ Implementation
 --------------
 A numba kernel tokenises the UTF-8 bytes into flat arrays (line, value and
 position in the line of every word, grouped by letter, each group in text
-order; comment markers and word counts per line); numpy checks the words,
+order; comment markers and word counts per line), in chunks of lines on all cores; numpy checks the words,
 vectorized, and small kernels derive the per-block state in merge passes
 over the ascending block lines (last setting at or before each block,
 forward fill of the axes), writing straight into the result arrays. When
@@ -74,8 +74,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
+from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.errors import InputError
 from laserpose.machine.schema import READ_DIALECTS
 
@@ -116,8 +117,226 @@ def _has_marker(buf, a, b):
 
 
 @njit(cache=True)
+def _lex_count(buf, a, b, cnt):
+    """Words of ``buf[a:b]`` per letter (its letters outside comments, upper-case ASCII code) added
+    to ``cnt``; returns its newlines. Exact where the text reads without an error: every word starts
+    with a letter, and a number holds none."""
+    st = 0      # 1 in a ( ) comment, 2 in a ; comment
+    nl = 0
+    for i in range(a, b):
+        c = buf[i]
+        if c == 10:
+            nl += 1
+            st = 0
+        elif st == 0:
+            if c == 40:
+                st = 1
+            elif c == 59:
+                st = 2
+            else:
+                u = c & 223
+                if 65 <= u <= 90:
+                    cnt[u] += 1
+        elif st == 1 and c == 41:
+            st = 0
+    return nl
+
+
+@njit(cache=True)
+def _lex_range(buf, a, b, line, seen0, pct0, wp, tl, tval, tpos, line_ntok, marker, pow10, mant_max, last):
+    """Tokenise the lines ``buf[a:b]`` (``a`` at a line start, ``b`` after a newline or the end of
+    the text, ``last``), the first of them line ``line``, into the slots ``wp`` (per letter, moved
+    on), after ``seen0`` (words before) and ``pct0`` (``%`` lines before).
+
+    Returns the line reading stopped at (or the last), whether an end was found, the error code
+    (``ERR_*``), whether the lines hold a word, their ``%`` lines, and whether one of those came
+    before any word of the lines (where ``seen0`` and ``pct0`` decide)."""
+    i = a
+    pos = 0
+    line_pct = False
+    seen_tok = seen0
+    n_pct = pct0
+    has_tok = False
+    my_pct = 0
+    pct_first = False
+    ended = False
+    err_code = 0
+    while i < b:
+        c = buf[i]
+        if c == 10:
+            line_ntok[line] = min(pos, 255)
+            if ended:
+                break
+            line += 1
+            pos = 0
+            line_pct = False
+            i += 1
+            continue
+        if c == 32 or c == 9 or c == 13:
+            i += 1
+            continue
+        if line_pct:
+            err_code = 5
+            break
+        if c == 40:  # (
+            j = i + 1
+            while j < b and buf[j] != 41 and buf[j] != 10 and buf[j] != 40:
+                j += 1
+            if j >= b or buf[j] == 10:
+                err_code = 1
+                break
+            if buf[j] == 40:
+                err_code = 2
+                break
+            if _has_marker(buf, i + 1, j):
+                marker[line] = 1
+            i = j + 1
+            continue
+        if c == 59:  # ;
+            j = i + 1
+            while j < b and buf[j] != 10:
+                j += 1
+            if _has_marker(buf, i + 1, j):
+                marker[line] = 1
+            i = j
+            continue
+        if c == 37:  # %
+            if pos > 0:
+                err_code = 5
+                break
+            line_pct = True
+            n_pct += 1
+            my_pct += 1
+            if my_pct == 1 and not has_tok:
+                pct_first = True
+            if seen_tok or n_pct >= 2:
+                ended = True
+            i += 1
+            continue
+        u = c & 223  # upper case
+        if u < 65 or u > 90:
+            err_code = 4
+            break
+        # the number: [sign] digits [. digits]; white space may stand anywhere
+        j = i + 1
+        while j < b and (buf[j] == 32 or buf[j] == 9):
+            j += 1
+        s = j
+        neg = False
+        if j < b and (buf[j] == 43 or buf[j] == 45):
+            neg = buf[j] == 45
+            j += 1
+        mant = 0
+        nd = 0
+        nfrac = 0
+        drop = 0
+        dot = False
+        big = False
+        bad = False
+        while j < b:
+            d = int(buf[j])  # an int in both numba and Python (NUMBA_DISABLE_JIT): a uint8 would wrap
+            if 48 <= d <= 57:
+                if mant <= mant_max:
+                    mant = mant * 10 + (d - 48)
+                    if dot:
+                        nfrac += 1
+                else:
+                    big = True
+                    if not dot:
+                        drop += 1
+                nd += 1
+            elif d == 46:
+                if dot:
+                    bad = True
+                    break
+                dot = True
+            elif d != 32 and d != 9:
+                break
+            j += 1
+        if nd == 0 or bad:
+            err_code = 3
+            break
+        k = wp[u]
+        wp[u] = k + 1
+        p = min(pos, 127)
+        if big or nfrac > 22:
+            v = float(s)
+            p |= 128
+            # only to see an M2/M30 here (parse_nc checks the exact value)
+            approx = float(mant)
+            for _ in range(drop):
+                approx *= 10.0
+            for _ in range(nfrac):
+                approx /= 10.0
+        else:
+            v = mant / pow10[nfrac]
+            if neg:
+                v = -v
+            approx = v
+        tl[k] = line
+        tval[k] = v
+        tpos[k] = p
+        pos += 1
+        if u == 77 and not neg and (approx == 2.0 or approx == 30.0):
+            ended = True
+        seen_tok = True
+        has_tok = True
+        i = j
+    if i >= b and last:
+        line_ntok[line] = min(pos, 255)
+    return line, ended, err_code, has_tok, my_pct, pct_first
+
+
+@njit(cache=True)
+def _lex_bounds(buf):
+    """The chunks of :func:`_lex_kernel`: ``CHUNKS`` ranges of whole lines of ``buf`` (bounds), and
+    room for their word counts per letter and newlines. (The kernel's arrays are made outside it:
+    numba would start threads for each array statement of a parallel function.)"""
+    n = buf.shape[0]
+    bounds = np.empty(CHUNKS + 1, np.int64)
+    bounds[0] = 0
+    for q in range(1, CHUNKS):
+        s = min(n, max(bounds[q - 1], chunk(q, 0, n)[0]))
+        while 0 < s < n and buf[s - 1] != 10:
+            s += 1
+        bounds[q] = s
+    bounds[CHUNKS] = n
+    return bounds, np.zeros((CHUNKS, 128), np.int64), np.zeros(CHUNKS, np.int64)
+
+
+@njit(cache=True)
+def _lex_slots(cnt, nls):
+    """From the chunks' word counts per letter and newlines: each chunk's first line, the start of
+    each letter's words, each chunk's first slot per letter (twice: kept, and moved on as it
+    writes), the token and line arrays, and room for the chunks' results (line, ended, error,
+    has a word, % lines, % first)."""
+    line0 = np.zeros(CHUNKS, np.int64)
+    for q in range(1, CHUNKS):
+        line0[q] = line0[q - 1] + nls[q - 1]
+    n_lines = 1 + line0[CHUNKS - 1] + nls[CHUNKS - 1]
+    starts = np.zeros(128, np.int64)
+    wp0 = np.zeros((CHUNKS, 128), np.int64)
+    total = 0
+    for c in range(128):       # by letter, in each letter by chunk
+        starts[c] = total
+        for q in range(CHUNKS):
+            wp0[q, c] = total
+            total += cnt[q, c]
+    res = np.zeros((CHUNKS, 6), np.int64)
+    res[:, 0] = line0
+    return (line0, starts, wp0, wp0.copy(), np.empty(total, np.int32), np.empty(total, np.float64),
+            np.zeros(total, np.uint8), np.zeros(n_lines, np.uint8), np.zeros(n_lines, np.uint8), res)
+
+
+@njit(cache=True, parallel=True)
 def _lex_kernel(buf, pow10, mant_max):
     """Tokenise G-code bytes into flat arrays, grouped by letter.
+
+    The text is read in chunks of lines on all cores: the words per letter of each chunk first
+    (:func:`_lex_count`), so that each chunk knows its slots, then the words themselves
+    (:func:`_lex_range`); a chunk whose first ``%`` line depends on the lines before it is read
+    again once those are known. Reading stops at the first chunk that ends the program or holds
+    an error.
 
     Parameters
     ----------
@@ -157,158 +376,59 @@ def _lex_kernel(buf, pow10, mant_max):
         reading stops there.
     """
     n = buf.shape[0]
-    # Capacity per letter: every token starts with a letter, so the arrays never
-    # grow inside the loop (growing there slows the loop down).
-    # A byte histogram first: a branch-free pass, faster than testing each byte.
-    hist = np.zeros(256, np.int64)
-    for i in range(n):
-        hist[buf[i]] += 1
-    n_lines = 1 + hist[10]
-    cap = np.zeros(129, np.int64)
-    for c in range(256):
-        u = c & 223
-        if c != 10 and 65 <= u <= 90:
-            cap[u + 1] += hist[c]
-    for c in range(1, 129):
-        cap[c] += cap[c - 1]
-    total = cap[128]
-    starts = cap[:128].copy()
-    wp = cap[:128].copy()
-    tl = np.empty(total, np.int32)
-    tval = np.empty(total, np.float64)
-    tpos = np.zeros(total, np.uint8)   # unused slots (letters in comments) stay 0
-    marker = np.zeros(n_lines, np.uint8)
-    line_ntok = np.zeros(n_lines, np.uint8)
-    line = 0
-    pos = 0
-    line_pct = False
-    seen_tok = False
+    bounds, cnt, nls = _lex_bounds(buf)
+    for q in prange(CHUNKS):
+        nls[q] = _lex_count(buf, bounds[q], bounds[q + 1], cnt[q])
+    line0, starts, wp0, wp, tl, tval, tpos, marker, line_ntok, res = _lex_slots(cnt, nls)
+    for q in prange(CHUNKS):
+        if bounds[q] < bounds[q + 1]:
+            r = _lex_range(buf, bounds[q], bounds[q + 1], line0[q], False, 0, wp[q], tl, tval, tpos, line_ntok,
+                           marker, pow10, mant_max, bounds[q + 1] == n)
+            res[q, 0], res[q, 1], res[q, 2], res[q, 3], res[q, 4], res[q, 5] = r
+    return _lex_finish(buf, bounds, cnt, line0, wp0, wp, res, starts, tl, tval, tpos, line_ntok, marker, pow10,
+                       mant_max)
+
+
+@njit(cache=True)
+def _lex_finish(buf, bounds, cnt, line0, wp0, wp, res, starts, tl, tval, tpos, line_ntok, marker, pow10, mant_max):
+    """The chunks of :func:`_lex_kernel` in text order: the state at each one's start (read again
+    where its first ``%`` line depends on it), where reading stops, and the kernel's results.
+    (Not in the parallel kernel: numba would start threads for each array statement.)"""
+    n = buf.shape[0]
+    n_lines = marker.shape[0]
+    seen = False
     n_pct = 0
-    ended = False
-    err_code = 0
-    i = 0
-    while i < n:
-        c = buf[i]
-        if c == 10:
-            line_ntok[line] = min(pos, 255)
-            if ended:
-                break
-            line += 1
-            pos = 0
-            line_pct = False
-            i += 1
+    stop = CHUNKS
+    for q in range(CHUNKS):
+        if bounds[q] == bounds[q + 1]:
             continue
-        if c == 32 or c == 9 or c == 13:
-            i += 1
-            continue
-        if line_pct:
-            err_code = 5
+        if res[q, 5] and (seen or n_pct > 0):
+            for c in range(128):
+                wp[q, c] = wp0[q, c]
+            r = _lex_range(buf, bounds[q], bounds[q + 1], line0[q], seen, n_pct, wp[q], tl, tval, tpos, line_ntok,
+                           marker, pow10, mant_max, bounds[q + 1] == n)
+            res[q, 0], res[q, 1], res[q, 2], res[q, 3], res[q, 4], res[q, 5] = r
+        if res[q, 1] or res[q, 2]:
+            stop = q
             break
-        if c == 40:  # (
-            j = i + 1
-            while j < n and buf[j] != 41 and buf[j] != 10 and buf[j] != 40:
-                j += 1
-            if j >= n or buf[j] == 10:
-                err_code = 1
-                break
-            if buf[j] == 40:
-                err_code = 2
-                break
-            if _has_marker(buf, i + 1, j):
-                marker[line] = 1
-            i = j + 1
-            continue
-        if c == 59:  # ;
-            j = i + 1
-            while j < n and buf[j] != 10:
-                j += 1
-            if _has_marker(buf, i + 1, j):
-                marker[line] = 1
-            i = j
-            continue
-        if c == 37:  # %
-            if pos > 0:
-                err_code = 5
-                break
-            line_pct = True
-            n_pct += 1
-            if seen_tok or n_pct >= 2:
-                ended = True
-            i += 1
-            continue
-        u = c & 223  # upper case
-        if u < 65 or u > 90:
-            err_code = 4
-            break
-        # the number: [sign] digits [. digits]; white space may stand anywhere
-        j = i + 1
-        while j < n and (buf[j] == 32 or buf[j] == 9):
-            j += 1
-        a = j
-        neg = False
-        if j < n and (buf[j] == 43 or buf[j] == 45):
-            neg = buf[j] == 45
-            j += 1
-        mant = 0
-        nd = 0
-        nfrac = 0
-        drop = 0
-        dot = False
-        big = False
-        bad = False
-        while j < n:
-            d = int(buf[j])  # an int in both numba and Python (NUMBA_DISABLE_JIT): a uint8 would wrap
-            if 48 <= d <= 57:
-                if mant <= mant_max:
-                    mant = mant * 10 + (d - 48)
-                    if dot:
-                        nfrac += 1
-                else:
-                    big = True
-                    if not dot:
-                        drop += 1
-                nd += 1
-            elif d == 46:
-                if dot:
-                    bad = True
-                    break
-                dot = True
-            elif d != 32 and d != 9:
-                break
-            j += 1
-        if nd == 0 or bad:
-            err_code = 3
-            break
-        k = wp[u]
-        wp[u] = k + 1
-        p = min(pos, 127)
-        if big or nfrac > 22:
-            v = float(a)
-            p |= 128
-            # only to see an M2/M30 here (parse_nc checks the exact value)
-            approx = float(mant)
-            for _ in range(drop):
-                approx *= 10.0
-            for _ in range(nfrac):
-                approx /= 10.0
-        else:
-            v = mant / pow10[nfrac]
-            if neg:
-                v = -v
-            approx = v
-        tl[k] = line
-        tval[k] = v
-        tpos[k] = p
-        pos += 1
-        if u == 77 and not neg and (approx == 2.0 or approx == 30.0):
-            ended = True
-        seen_tok = True
-        i = j
-    if i >= n:
-        line_ntok[line] = min(pos, 255)
-    counts = wp - starts
-    return (tl, tval, tpos, starts, counts, line_ntok, marker, line + 1, ended,
-            line if err_code else -1, err_code)
+        seen = seen or res[q, 3] != 0
+        n_pct += res[q, 4]
+    counts = np.zeros(128, np.int64)
+    for q in range(CHUNKS):
+        for c in range(128):
+            if q <= stop:
+                counts[c] += wp[q, c] - wp0[q, c]
+            if q >= stop:   # what was read after the stop is no token
+                for k in range(wp[q, c] if q == stop else wp0[q, c], wp0[q, c] + cnt[q, c]):
+                    tpos[k] = 0
+    if stop < CHUNKS:
+        lines_read = res[stop, 0] + 1
+        for k in range(lines_read, n_lines):
+            marker[k] = 0
+            line_ntok[k] = 0
+        return (tl, tval, tpos, starts, counts, line_ntok, marker, lines_read, res[stop, 1] != 0,
+                res[stop, 0] if res[stop, 2] else -1, res[stop, 2])
+    return tl, tval, tpos, starts, counts, line_ntok, marker, n_lines, False, -1, 0
 
 
 def _slow_number(raw: bytes, a: int) -> float:
