@@ -774,25 +774,39 @@ def _block_lines(n_lines, ax_lines):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _fill_pose(bl, ax_lines, ax_vals, inch, pose):
     """The end pose of every block: each axis' last word at or before it (NaN before the first).
 
     ``ax_lines``/``ax_vals``: per axis X Y Z B C, the 0-based lines (ascending,
     each a line of ``bl``) and values of its words; X, Y, Z words under G20
-    (``inch`` of their block) are converted to mm.
+    (``inch`` of their block) are converted to mm. In chunks of blocks on all cores, each
+    chunk starting from the words before it (a binary search per axis).
     """
     m = bl.shape[0]
-    for c in range(5):
-        lines = ax_lines[c]
-        vals = ax_vals[c]
-        k = 0
-        cur = np.nan
-        for b in range(m):
-            if k < lines.shape[0] and lines[k] == bl[b]:
-                cur = vals[k] * INCH_MM if (c < 3 and inch[b]) else vals[k]
-                k += 1
-            pose[b, c] = cur
+    for q in prange(CHUNKS):
+        lo, hi = chunk(q, 0, m)
+        if lo >= hi:
+            continue
+        ks = np.empty(5, np.int64)
+        cur = np.empty(5)
+        for c in range(5):
+            lines = ax_lines[c]
+            k = np.searchsorted(lines, bl[lo])
+            ks[c] = k
+            cur[c] = np.nan
+            if k > 0:
+                v = ax_vals[c][k - 1]
+                cur[c] = v * INCH_MM if (c < 3 and inch[np.searchsorted(bl, lines[k - 1])]) else v
+        for b in range(lo, hi):
+            for c in range(5):
+                lines = ax_lines[c]
+                k = ks[c]
+                if k < lines.shape[0] and lines[k] == bl[b]:
+                    v = ax_vals[c][k]
+                    cur[c] = v * INCH_MM if (c < 3 and inch[b]) else v
+                    ks[c] = k + 1
+                pose[b, c] = cur[c]
 
 
 # G-code table: code*10 -> category, modal group.

@@ -269,25 +269,35 @@ POS_ROUND_MM = 0.5e-4
 ANG_ROUND_RAD = math.radians(0.5e-5)
 
 
-@njit(cache=True, error_model="numpy")
-def _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p):
-    """Tip distance (mm) and axis angle (deg, atan2(|a x c|, a . c)) of a block against CL point p."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _tip_dist(tx, ty, tz, xyz, p):
+    """Distance (mm) of a block's tip from CL point p."""
     dx = tx - xyz[p, 0]
     dy = ty - xyz[p, 1]
     dz = tz - xyz[p, 2]
-    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _axis_dev(a0, a1, a2, caxis, p):
+    """Angle (deg, atan2(|a x c|, a . c)) of a block's tool axis from that of CL point p."""
     c0, c1, c2 = caxis[p, 0], caxis[p, 1], caxis[p, 2]
     x0 = a1 * c2 - a2 * c1
     x1 = a2 * c0 - a0 * c2
     x2 = a0 * c1 - a1 * c0
-    ang = math.degrees(math.atan2(math.sqrt(x0 * x0 + x1 * x1 + x2 * x2), a0 * c0 + a1 * c1 + a2 * c2))
-    return d, ang
+    return math.degrees(math.atan2(math.sqrt(x0 * x0 + x1 * x1 + x2 * x2), a0 * c0 + a1 * c1 + a2 * c2))
+
+
+@njit(cache=True, error_model="numpy")
+def _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p):
+    """Tip distance (mm) and axis angle (deg) of a block against CL point p."""
+    return _tip_dist(tx, ty, tz, xyz, p), _axis_dev(a0, a1, a2, caxis, p)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, p, tol_mm, tol_deg):
-    d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p)
-    return d <= tol_mm and ang <= tol_deg
+    # the angle only where the tip is near (most blocks tested against a point are far from it)
+    return _tip_dist(tx, ty, tz, xyz, p) <= tol_mm and _axis_dev(a0, a1, a2, caxis, p) <= tol_deg
 
 
 @njit(cache=True, error_model="numpy")
@@ -437,6 +447,9 @@ def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol
         if not fits and not laser[b]:
             kind = _laser_off_move(tip, ax, pose, b, xyz, caxis, contour, repeat, p - 1, pp, mv_anchor,
                                    mv_where, mv_lift, mv_pose, mv_type, tol_mm, tol_deg)
+        inner = -1
+        if kind < 0 and pp < n and between_check and laser[b] and not (fits and pp == p):   # (fits: at p)
+            inner = _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, tol_deg, tip_tol)
         if kind >= 0:
             mb = MARKER
             n_marker += 1
@@ -446,10 +459,9 @@ def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol
             n_extra += 1
             if first_extra < 0:
                 first_extra = b
-        elif between_check and laser[b] and _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p,
-                                                      tol_mm, tol_deg, tip_tol) > 0:
+        elif inner > 0:
             # an inner block of segment q (SPEC 9 linearisation); repeats before q have no block
-            p = _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, tol_deg, tip_tol)
+            p = inner
             mb = -3 - p
         elif not fits and not laser[b] and b + 1 < m and (
                 _within(tip, ax, b + 1, xyz, caxis, pp, tol_mm, tol_deg)[0]
@@ -466,8 +478,8 @@ def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol
 
 @njit(cache=True, error_model="numpy")
 def _within(tip, ax, b, xyz, caxis, p, tol_mm, tol_deg):
-    d, ang = _dev(tip[b, 0], tip[b, 1], tip[b, 2], ax[b, 0], ax[b, 1], ax[b, 2], xyz, caxis, p)
-    return d <= tol_mm and ang <= tol_deg, d
+    d = _tip_dist(tip[b, 0], tip[b, 1], tip[b, 2], xyz, p)
+    return d <= tol_mm and _axis_dev(ax[b, 0], ax[b, 1], ax[b, 2], caxis, p) <= tol_deg, d
 
 
 @njit(cache=True, error_model="numpy")
