@@ -262,13 +262,13 @@ def cmd_optimize(args) -> int:
         else:
             res = optimize(cl, machine, args.method, args.kinetic)
             res.release_candidates()   # the peak memory of a large run is still to come
-    # The axes CSV (polars, outside the GIL) and the summary (numpy) are made while the NC program
-    # is written and verified.
+    # The axes CSV (polars, outside the GIL) is made while the NC program is written and verified.
+    # The summary (numpy, 0.1 s for 1e6 points) is not: on a thread it held the GIL against the
+    # writer's Python loop over the blocks and slowed that by more than it took itself.
     with stage("linearising the cutting segments"):
         lin = _linearise(res, args, measure=bool(args.report))
     with ThreadPoolExecutor(max_workers=2) as pool, atomic_outputs() as ao:
         axes = pool.submit(axes_csv_bytes, res) if args.axes_csv else None
-        summary = pool.submit(summarize, res)
         if args.nc:
             with stage("writing and verifying the NC program"):
                 data, n_blocks = _nc_bytes(res, args, machine, lin)
@@ -282,7 +282,7 @@ def cmd_optimize(args) -> int:
         if axes is not None:
             with stage("writing the axes CSV"):
                 ao.write(args.axes_csv, axes.result())
-        s = summary.result()
+        s = summarize(res)
         s.update(between_summary(lin, n_blocks))
         if args.summary_json:
             ao.write(args.summary_json, summary_json_bytes(s))
