@@ -272,3 +272,35 @@ def test_a_step_of_60_degrees_in_c_is_no_swing():
     assert s["max_step_c_deg"] == pytest.approx(60.0, abs=1e-6) and s["swings"] == 0
     s = summarize(optimize(cl, ESAMO, "local"))
     assert s["max_step_c_deg"] == pytest.approx(60.0, abs=1e-6) and s["swings"] == 0
+
+
+@pytest.mark.parametrize("output", ["joint", "tcp"])
+@pytest.mark.parametrize("method", ["global", "local"])
+def test_released_candidates_change_nothing_after_the_solve(method, output):
+    """``laserpose optimize`` lets go of the candidates' poses after the solve
+    (Result.release_candidates): the linearisation, the program, its check and the summary must
+    not need them. Two contours, both methods (local reconfigures twice here), both output modes."""
+    from laserpose.core.linearise import linearise_result
+    from laserpose.core.summary import cutting_mask, summarize
+    from laserpose.nc.checks import check_written_program
+    from laserpose.core.demo import demo_loop
+    m = load_machine("esamo-2545")
+    loop = demo_loop(60)
+    pts = np.vstack([loop, loop + [900.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    cl = CLData.from_arrays(pts[:, :3], pts[:, 3:], contour=np.repeat([0, 1], len(loop)))
+
+    def written(release):
+        res = optimize(cl, m, method, "absolute")
+        if release:
+            res.release_candidates()
+            assert res.plan.cands.b.size == 0 and res.plan.cands.x.size == 0
+        lin = linearise_result(res, output, 0.01, 0.05, cutting=cutting_mask(res))
+        opts = NCOptions.of(m, output=output, tip_tol_mm=0.01)
+        data = write_program(res, DIALECTS["linuxcnc"], opts, lin)
+        check_written_program(data, res, "t.ngc", "linuxcnc", output, 0.01, 0.05)
+        return data, json.dumps(summarize(res), sort_keys=True)
+
+    kept, released = written(False), written(True)
+    assert released == kept
+    assert json.loads(kept[1])["reconfigurations"] == (2 if method == "local" else 0)
+    assert (b"reconfigure at point" in kept[0]) == (method == "local")
