@@ -365,16 +365,6 @@ def pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, u):
     return bp, cp
 
 
-@njit(cache=True)
-def grow(a, need):
-    """``a`` with room for at least ``need`` rows (doubling), its rows kept."""
-    if need <= a.shape[0]:
-        return a
-    out = np.empty((max(need, 2 * a.shape[0]),) + a.shape[1:], a.dtype)
-    out[:a.shape[0]] = a
-    return out
-
-
 @njit(cache=True, parallel=True)
 def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, tcp, tip_tol, axis_tol,
               singular_tol, k_dl, measure, room=4.0):
@@ -473,9 +463,25 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
         k += 1
         for q in prange(CHUNKS):
             if nxt[q] < hi[q]:
-                s, r, need[q] = _segments(nxt[q], hi[q], xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, l2,
-                                          tcp, tip_tol, axis_tol, singular_tol, k_dl, measure, nblk, status, dev, stage,
-                                          base[q], base[q + 1], loc, rnd, k)
+                # the scratch of the chunk: knots (grown where a track needs more), blocks of a segment
+                ku = np.empty(4096, np.int64)
+                kb = np.empty(4096)
+                kc = np.empty(4096)
+                leaf_u = np.empty(1 << MAX_LEVELS, np.int64)
+                leaf_q = np.empty((1 << MAX_LEVELS, 5))
+                leaf_d = np.empty((1 << MAX_LEVELS, 2))
+                s = nxt[q]
+                r = base[q]
+                while True:
+                    s, r, need[q], knots = _segments(s, hi[q], xyz, axis, seg, words, bc, times, ov, over_q, over_t,
+                                                     l1, l2, tcp, tip_tol, axis_tol, singular_tol, k_dl, measure, nblk,
+                                                     status, dev, stage, r, base[q + 1], loc, rnd, k, ku, kb, kc,
+                                                     leaf_u, leaf_q, leaf_d)
+                    if knots == 0:
+                        break
+                    ku = np.empty(2 * knots, np.int64)
+                    kb = np.empty(2 * knots)
+                    kc = np.empty(2 * knots)
                 done[q] += r - base[q]
                 nxt[q] = s
         stages.append(stage)
@@ -496,12 +502,16 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
 
 @njit(cache=True)
 def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, l2, tcp, tip_tol, axis_tol,
-              singular_tol, k_dl, measure, nblk, status, dev, rows, r0, r1, loc, rnd, k_round):
+              singular_tol, k_dl, measure, nblk, status, dev, rows, r0, r1, loc, rnd, k_round, ku, kb, kc, leaf_u,
+              leaf_q, leaf_d):
     """Linearise cutting segments ``s0`` to ``s1 - 1`` (the work of :func:`linearise`, its arguments
     and outputs; ``ov``: the index of each segment's override, -1 for none).
 
     The blocks of the split segments go to ``rows[r0:r1]``, in order; ``loc`` gets the row of each
-    one's first block, ``rnd`` ``k_round``. Where a segment's blocks do not fit, it stops before it.
+    one's first block, ``rnd`` ``k_round``. Where a segment's blocks do not fit, or its track's knots
+    do not fit in ``ku, kb, kc``, it stops before it. ``leaf_u, leaf_q, leaf_d`` (``2 ** MAX_LEVELS``
+    rows) are scratch for a segment's blocks. (The scratch is not grown here: an array that a loop
+    may replace costs reference counts on every pass.)
 
     Returns
     -------
@@ -510,14 +520,10 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
     r : int
         The row after the last one written.
     need : int
-        Rows of segment ``s`` (0 where ``s == s1``).
+        Rows of segment ``s`` where they did not fit, else 0.
+    knots : int
+        Knots of segment ``s``'s track where they did not fit, else 0.
     """
-    ku = np.empty(4096, np.int64)
-    kb = np.empty(4096)
-    kc = np.empty(4096)
-    leaf_u = np.empty(1 << 12, np.int64)
-    leaf_q = np.empty((1 << 12, 5))
-    leaf_d = np.empty((1 << 12, 2))
     # DFS stack of blocks: ua, ub (knot units), level; the two end poses; their sines and cosines
     # (_trig). Poses, points and axes are tuples here: an array passed on costs atomic reference counts.
     st_u = np.empty((MAX_LEVELS + 2, 3), np.int64)
@@ -570,13 +576,10 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
         # where the arc comes near the pole (else the tracked poses are the continuous branch)
         closed, b1, c1 = closed_form(a0, a1, theta, q0[3], q0[4], singular_tol)
         n, c_reg, fl = 0, c1, CLOSED_FORM
-        while not closed:
+        if not closed:
             n, b1, c1, c_reg, fl = track(a0, a1, q0[3], q0[4], singular_tol, q1[4], ku, kb, kc)
-            if n <= ku.shape[0]:
-                break
-            ku = np.empty(2 * n, np.int64)
-            kb = np.empty(2 * n)
-            kc = np.empty(2 * n)
+            if n > ku.shape[0]:
+                return s, r, 0, n
         tolc = math.radians(1e-6)
         if fl & 1:     # singular end: B = 0 there and its C within 90 deg of the last regular C
             same = q1[3] == 0.0 and abs(q1[4] - c_reg) <= 0.5 * math.pi
@@ -629,10 +632,6 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
             if (dt <= tip_tol and da <= axis_tol) or lev == MAX_LEVELS:
                 if not (dt <= tip_tol and da <= axis_tol):
                     failed = True
-                if nl == leaf_u.shape[0]:
-                    leaf_u = grow(leaf_u, 2 * nl)
-                    leaf_q = grow(leaf_q, 2 * nl)
-                    leaf_d = grow(leaf_d, 2 * nl)
                 leaf_u[nl] = ub
                 for q in range(5):
                     leaf_q[nl, q] = qb[q]
@@ -683,7 +682,7 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
         if nl == 1:
             continue
         if nl > r1 - r:
-            return s, r, nl
+            return s, r, nl, 0
         # block times: shares of t_s by eq-12 length (chord part and B, C change)
         chord = math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2)
         total = 0.0
@@ -708,7 +707,7 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
         loc[s] = r
         rnd[s] = k_round
         r += nl
-    return s1, r, 0
+    return s1, r, 0, 0
 
 
 OUTPUTS = ("joint", "tcp")
