@@ -312,7 +312,7 @@ def _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, to
         q += 1
     if q >= n or contour[q] < 0 or contour[q] != contour[q - 1]:
         return -1
-    if _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, q, tol_mm, tol_deg):
+    if q != p and _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, q, tol_mm, tol_deg):   # (p: seen above)
         return -1
     if chord_distance(tx, ty, tz, xyz[q - 1], xyz[q]) > tip_tol:
         return -1
