@@ -805,3 +805,37 @@ def test_extreme_c_travel_near_the_vertical_is_warned_about(capsys, tmp_path):
         assert ("C turns 360 deg" in err) == warned, (tilt, err)
     code, out, err = cli(capsys, "demo", "--out", tmp_path / "demo")
     assert code == 0 and "warning" not in err, err
+
+
+def test_of_two_failed_writes_the_first_output_is_named(tmp_path, monkeypatch):
+    """Outputs are written at once on threads; where two fail, the error names the one started
+    first whichever failed first in time (here the first fails 0.2 s after the second)."""
+    import errno
+    import laserpose.io.files as files
+    from laserpose.errors import InputError
+    real_fdopen = os.fdopen
+
+    class Failing:
+        def __init__(self, fd):
+            self.fh = real_fdopen(fd, "wb")
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+        def write(self, data):
+            if data == b"first":
+                time.sleep(0.2)
+            raise OSError(errno.EFBIG, "File too large")
+
+    monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: Failing(fd))
+    ao = files.AtomicOutputs()
+    ao.write(str(tmp_path / "a.ngc"), b"first")
+    ao.write(str(tmp_path / "b.csv"), b"second")
+    with pytest.raises(InputError) as ei:
+        ao.commit()
+    ao.discard()
+    assert "a.ngc" in str(ei.value) and "cannot write the output" in str(ei.value)
+    assert os.listdir(tmp_path) == []

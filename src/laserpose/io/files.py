@@ -130,7 +130,8 @@ class AtomicOutputs:
     def __init__(self):
         self._pending: list[tuple[str, str, str]] = []   # (temporary, target, path as given)
         self._writers: list[threading.Thread] = []
-        self._errors: list[InputError] = []
+        self._errors: list[tuple[int, InputError]] = []   # (order of the write, its error)
+        self._started = 0
         self._made: list[str] = []     # folders created for this batch, parents first
         self._lock = threading.Lock()
 
@@ -179,19 +180,20 @@ class AtomicOutputs:
                 raise InputError(f"cannot write the output: {exc.strerror}", path=path) from None
         if st is not None and stat.S_ISREG(st.st_mode):
             _keep_mode(fd, st)
-        writer = threading.Thread(target=self._write_fd, args=(fd, data, path), daemon=True)
+        writer = threading.Thread(target=self._write_fd, args=(fd, data, path, self._started), daemon=True)
+        self._started += 1
         try:
             writer.start()
         finally:
             self._writers.append(writer)
         return tmp
 
-    def _write_fd(self, fd: int, data: bytes, path: str) -> None:
+    def _write_fd(self, fd: int, data: bytes, path: str, order: int) -> None:
         try:
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
         except OSError as exc:
-            self._errors.append(InputError(f"cannot write the output: {exc.strerror}", path=path))
+            self._errors.append((order, InputError(f"cannot write the output: {exc.strerror}", path=path)))
 
     def _wait(self) -> None:
         while self._writers:
@@ -202,8 +204,10 @@ class AtomicOutputs:
             self._writers.pop(0)
 
     def _raise_failed(self) -> None:
+        # of the writes that failed, the first one started (writes run at once: which one fails
+        # first in time is chance, the message must not be)
         if self._errors:
-            raise self._errors[0]
+            raise min(self._errors, key=lambda e: e[0])[1]
 
     def commit(self, last_check=None) -> None:
         """Wait for the writes, then move every output into place, or none.
