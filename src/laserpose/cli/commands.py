@@ -240,13 +240,11 @@ def _check_nc(data: bytes, res, out_path: str, args, lin) -> None:
 
 
 def cmd_optimize(args) -> int:
-    from concurrent.futures import ThreadPoolExecutor
-
     from laserpose.core.compare import run_both
     from laserpose.core.program import optimize
     from laserpose.core.summary import between_summary, summarize
     from laserpose.io.files import atomic_outputs
-    from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
+    from laserpose.io.writers import axes_csv_writer, summary_json_bytes
 
     _check_outputs(args, [("--nc", args.nc), ("--axes-csv", args.axes_csv), ("--summary-json", args.summary_json),
                           ("--report", args.report)], [args.cl_file, args.machine])
@@ -262,26 +260,22 @@ def cmd_optimize(args) -> int:
         else:
             res = optimize(cl, machine, args.method, args.kinetic)
             res.release_candidates()   # the peak memory of a large run is still to come
-    # The axes CSV (polars, outside the GIL) is made while the NC program is written and verified.
-    # The summary (numpy, 0.1 s for 1e6 points) is not: on a thread it held the GIL against the
-    # writer's Python loop over the blocks and slowed that by more than it took itself.
+    # The axes CSV (polars, outside the GIL, straight into its temporary file) is written while
+    # the NC program is made and verified. The summary (numpy, 0.1 s for 1e6 points) is not: on a
+    # thread it held the GIL against the writer's Python loop over the blocks and slowed that by
+    # more than it took itself.
     with stage("linearising the cutting segments"):
         lin = _linearise(res, args, measure=bool(args.report))
-    with ThreadPoolExecutor(max_workers=2) as pool, atomic_outputs() as ao:
-        axes = pool.submit(axes_csv_bytes, res) if args.axes_csv else None
+    with atomic_outputs() as ao:
+        if args.axes_csv:   # (a failed write is reported in the order of the options: --nc first)
+            ao.write(args.axes_csv, axes_csv_writer(res), rank=1)
         if args.nc:
             with stage("writing and verifying the NC program"):
                 data, n_blocks = _nc_bytes(res, args, machine, lin)
-                ao.write(args.nc, data)   # to its temporary file while it is verified; moved only after
-                if axes is not None:      # written while the program is verified, too
-                    ao.write(args.axes_csv, axes.result())
-                    axes = None
+                ao.write(args.nc, data, rank=0)   # to its temporary file while it is verified; moved only after
                 _check_nc(data, res, args.nc, args, lin)
         else:
             n_blocks = _program(res, args, machine, lin).n
-        if axes is not None:
-            with stage("writing the axes CSV"):
-                ao.write(args.axes_csv, axes.result())
         s = summarize(res)
         s.update(between_summary(lin, n_blocks))
         if args.summary_json:

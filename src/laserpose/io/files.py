@@ -11,6 +11,7 @@ where the CLI can stop safely.
 from __future__ import annotations
 
 import os
+import re
 import secrets
 import stat
 import threading
@@ -130,7 +131,7 @@ class AtomicOutputs:
     def __init__(self):
         self._pending: list[tuple[str, str, str]] = []   # (temporary, target, path as given)
         self._writers: list[threading.Thread] = []
-        self._errors: list[tuple[int, InputError]] = []   # (order of the write, its error)
+        self._errors: list[tuple[int, InputError]] = []   # (rank of the write, its error)
         self._started = 0
         self._made: list[str] = []     # folders created for this batch, parents first
         self._lock = threading.Lock()
@@ -154,14 +155,17 @@ class AtomicOutputs:
             self._made.append(d)
         return path
 
-    def write(self, path: str, data: bytes) -> str:
+    def write(self, path: str, data, rank: int | None = None) -> str:
         """Start writing ``data`` to a temporary file for ``path``; returns the temporary path.
 
-        A write that fails raises :class:`InputError` at the next ``write`` or at ``commit``; a
-        signal noted before raises :class:`Interrupted` (each output is a checkpoint).
+        ``data`` is bytes, or a function ``fill(temporary_path)`` that writes the (created, empty)
+        file itself on the writer's thread: a writer that streams, such as polars' ``write_csv``,
+        then never holds the whole text in memory. A write that fails (an ``OSError``) raises
+        :class:`InputError` at ``commit``; a signal noted before raises
+        :class:`Interrupted` (each output is a checkpoint). Where several writes fail, the error
+        is that of the lowest ``rank`` (default: the order of the calls).
         """
         checkpoint()
-        self._raise_failed()
         target = output_target(path)
         folder = os.path.dirname(target)
         st = _lstat(target)
@@ -180,7 +184,7 @@ class AtomicOutputs:
                 raise InputError(f"cannot write the output: {exc.strerror}", path=path) from None
         if st is not None and stat.S_ISREG(st.st_mode):
             _keep_mode(fd, st)
-        writer = threading.Thread(target=self._write_fd, args=(fd, data, path, self._started), daemon=True)
+        writer = threading.Thread(target=self._write_fd, args=(fd, tmp, data, path, self._started if rank is None else rank), daemon=True)
         self._started += 1
         try:
             writer.start()
@@ -188,12 +192,18 @@ class AtomicOutputs:
             self._writers.append(writer)
         return tmp
 
-    def _write_fd(self, fd: int, data: bytes, path: str, order: int) -> None:
+    def _write_fd(self, fd: int, tmp: str, data, path: str, order: int) -> None:
         try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
+            if callable(data):
+                os.close(fd)
+                data(tmp)
+            else:
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(data)
         except OSError as exc:
-            self._errors.append((order, InputError(f"cannot write the output: {exc.strerror}", path=path)))
+            # (polars gives no strerror: "File too large (os error 27)")
+            why = exc.strerror or re.sub(r" \(os error \d+\)$", "", str(exc))
+            self._errors.append((order, InputError(f"cannot write the output: {why}", path=path)))
 
     def _wait(self) -> None:
         while self._writers:
@@ -204,8 +214,8 @@ class AtomicOutputs:
             self._writers.pop(0)
 
     def _raise_failed(self) -> None:
-        # of the writes that failed, the first one started (writes run at once: which one fails
-        # first in time is chance, the message must not be)
+        # of the writes that failed, the one of the lowest rank (writes run at once: which one
+        # fails first in time is chance, the message must not be)
         if self._errors:
             raise min(self._errors, key=lambda e: e[0])[1]
 
