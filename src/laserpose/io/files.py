@@ -204,6 +204,11 @@ class AtomicOutputs:
             # (polars gives no strerror: "File too large (os error 27)")
             why = exc.strerror or re.sub(r" \(os error \d+\)$", "", str(exc))
             self._errors.append((order, InputError(f"cannot write the output: {why}", path=path)))
+        except BaseException as exc:   # noqa: BLE001 - a thread must not print a traceback
+            # polars' streaming writer raises KeyboardInterrupt on its thread when it sees SIGINT;
+            # the signal is noted for the main thread too, which stops at its next checkpoint
+            why = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
+            self._errors.append((order, InputError(f"cannot write the output: {why}", path=path)))
 
     def _wait(self) -> None:
         while self._writers:
