@@ -120,26 +120,39 @@ def _has_marker(buf, a, b):
 def _lex_count(buf, a, b, cnt):
     """Words of ``buf[a:b]`` per letter (its letters outside comments, upper-case ASCII code) added
     to ``cnt``; returns its newlines. Exact where the text reads without an error: every word starts
-    with a letter, and a number holds none."""
-    st = 0      # 1 in a ( ) comment, 2 in a ; comment
-    nl = 0
-    for i in range(a, b):
+    with a letter, and a number holds none.
+
+    A histogram of the bytes outside comments, four bytes a step into four histograms (no branch on
+    the byte, no chain through one counter) while none of them starts a comment."""
+    h = np.zeros((4, 256), np.int64)
+    i = a
+    while i < b:
+        if i + 4 <= b:
+            c0, c1, c2, c3 = buf[i], buf[i + 1], buf[i + 2], buf[i + 3]
+            if not (c0 == 40 or c0 == 59 or c1 == 40 or c1 == 59 or c2 == 40 or c2 == 59 or c3 == 40
+                    or c3 == 59):
+                h[0, c0] += 1
+                h[1, c1] += 1
+                h[2, c2] += 1
+                h[3, c3] += 1
+                i += 4
+                continue
         c = buf[i]
-        if c == 10:
-            nl += 1
-            st = 0
-        elif st == 0:
-            if c == 40:
-                st = 1
-            elif c == 59:
-                st = 2
-            else:
-                u = c & 223
-                if 65 <= u <= 90:
-                    cnt[u] += 1
-        elif st == 1 and c == 41:
-            st = 0
-    return nl
+        i += 1
+        if c == 40:     # ( to its ) or the end of the line
+            while i < b and buf[i] != 41 and buf[i] != 10:
+                i += 1
+            if i < b and buf[i] == 41:
+                i += 1
+        elif c == 59:   # ; to the end of the line
+            while i < b and buf[i] != 10:
+                i += 1
+        else:
+            h[0, c] += 1
+    for u in range(65, 91):
+        for r in range(4):
+            cnt[u] += h[r, u] + h[r, u + 32]
+    return h[0, 10] + h[1, 10] + h[2, 10] + h[3, 10]
 
 
 @njit(cache=True)
