@@ -444,6 +444,12 @@ def main(argv=None) -> int:
         print("\n".join(apt_read_table(work, args.repeat)))
         return 0
 
+    # The package's bytecode, as ``pip install`` writes it and as Python writes it on the first
+    # import unless PYTHONDONTWRITEBYTECODE is set (it is, in some sandboxes: then every run of
+    # the CLI compiles the sources again, 0.1 s; benchmarks/README.md).
+    import compileall
+    import laserpose
+    compileall.compile_dir(os.path.dirname(laserpose.__file__), quiet=1)
     # Warm-up: compile (first run ever) or load the cached kernels, in this process and on disk.
     warm = os.path.join(work, "warm.csv")
     write_cl_csv(warm, "program", 2_000)

@@ -29,7 +29,7 @@ def _program(res, output, dialect="linuxcnc", **kw):
     lin = linearise_result(res, output, TIP, AX, cutting=cutting_mask(res))
     opts = NCOptions.of(res.machine, output=output, tip_tol_mm=TIP, **kw)
     blocks = program_blocks(res, DIALECTS[dialect], opts, lin)
-    return blocks.text().decode(), lin, blocks.n
+    return blocks.text().tobytes().decode(), lin, blocks.n
 
 
 def _verify(text, res, output, **kw):
@@ -100,7 +100,7 @@ def test_verify_between_catches_an_unlinearised_program(demo_global):
     """The demo's global program as one block a segment leaves the chord by 0.17 mm: exit 3 in
     joint mode; in tcp mode the same poses are within tolerance."""
     opts = NCOptions.of(demo_global.machine, output="joint")
-    text = program_blocks(demo_global, DIALECTS["linuxcnc"], opts, None).text().decode()
+    text = program_blocks(demo_global, DIALECTS["linuxcnc"], opts, None).text().tobytes().decode()
     rep = _verify(text, demo_global, "joint")
     assert not rep.ok and "between its ends" in rep.problems[0]
     assert np.nanmax(rep.between_tip_mm) == pytest.approx(0.1718, abs=0.002)

@@ -507,7 +507,7 @@ def test_written_program_failing_verification_moves_nothing(capsys, tmp_path, mo
 
     def nudged(res, args, machine, lin):
         data, n_blocks = good(res, args, machine, lin)
-        lines = data.split(b"\n")
+        lines = bytes(data).split(b"\n")
         k = next(i for i, t in enumerate(lines) if t.startswith(b"G1 X"))
         x = float(lines[k].split(b" ")[1][1:])
         lines[k] = lines[k].replace(b"X%.4f" % x, b"X%.4f" % (x + 0.01), 1)

@@ -103,3 +103,64 @@ def test_rows_are_the_naive_f_string_join():
     got = rows(pre, v, [4, 4, 4, 5, 5, 4], present)
     assert got == ["".join(f"{pre[c].decode()}{v[r, c]:.{[4, 4, 4, 5, 5, 4][c]}f}" for c in range(6)
                            if present[r, c]) + "\n" for r in range(len(v))]
+
+
+def test_program_blocks_text_against_a_python_join():
+    """The NC post's one-pass text (rows of CL points, of the store and explicit ones, F = 60 / time,
+    a fixed F or none, lines between the rows and trailing comments) against the same program
+    joined line by line in Python, each number by :func:`fixed_lines` alone."""
+    from laserpose.nc.post.core import _DECIMALS, _PREFIXES, _Blocks
+    rng = np.random.default_rng(11)
+    n = 40
+    pose = tuple(rng.uniform(-900.0, 900.0, n) for _ in range(5))
+    time = rng.uniform(0.01, 3.0, n)
+    store = rng.uniform(-500.0, 500.0, (30, 5))
+    store_f = rng.uniform(1.0, 9000.0, 30)
+    out = _Blocks(pose, time)
+    out.store(store, store_f)
+    want = []   # (kind, payload): a line, or the (7,) values of a row and its note
+
+    def row(v, note=None):
+        want.append(("row", (np.asarray(v, dtype=float), note)))
+
+    out.line("%")
+    want.append(("line", "%"))
+    sel = np.array([3, 0, 7, 7, 39])
+    out.points(1, sel)
+    for p in sel:
+        row([1, *(c[p] for c in pose), 60.0 / time[p]])
+    out.line("(between)")
+    want.append(("line", "(between)"))
+    out.points(0, np.array([5]), np.nan)
+    row([0, *(c[5] for c in pose), np.nan])
+    out.stored(1, 4, 9)
+    for j in range(4, 9):
+        row([1, *store[j], store_f[j]])
+    out.row(1, store[0] * 0.5, 123.4567, "(retract)")
+    row([1, *(store[0] * 0.5), 123.4567], "(retract)")
+    out.row(0, store[1], np.nan, "(approach start)")
+    row([0, *store[1], np.nan], "(approach start)")
+    out.points(1, np.array([], dtype=np.int64))   # no rows: nothing
+    out.rows(1, store[10:13], store_f[:3])
+    for j in range(3):
+        row([1, *store[10 + j], store_f[j]])
+    out.points(1, np.array([1, 2]), 77.0)
+    for p in (1, 2):
+        row([1, *(c[p] for c in pose), 77.0])
+    out.line("M2")
+    want.append(("line", "M2"))
+    assert out.n == 5 + 1 + 5 + 2 + 3 + 2
+    lines = []
+    for kind, payload in want:
+        if kind == "line":
+            lines.append(payload)
+            continue
+        v, note = payload
+        present = ~np.isnan(v)
+        text = rows(_PREFIXES, v.reshape(1, 7), _DECIMALS, present.reshape(1, 7))[0][:-1]
+        lines.append(text + (" " + note if note else ""))
+    got = out.text()
+    assert got.dtype == np.uint8
+    assert got.tobytes().decode("ascii") == "\n".join(lines) + "\n"
+    with pytest.raises(RuntimeError):
+        out.text()

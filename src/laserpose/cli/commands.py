@@ -220,18 +220,19 @@ def _program(res, args, machine, lin):
     return program_blocks(res, DIALECTS[_dialect_name(args, machine)], opts, lin)
 
 
-def _nc_bytes(res, args, machine, lin) -> tuple[bytes, int]:
-    """The NC program as bytes, and its number of motion blocks."""
+def _nc_bytes(res, args, machine, lin) -> tuple:
+    """The NC program's UTF-8 bytes (a uint8 array, as formatted: written and checked without a
+    copy; bytes with block numbers), and its number of motion blocks."""
     from laserpose.nc.post.core import _number
     blocks = _program(res, args, machine, lin)
     text = blocks.text()
     if getattr(args, "block_numbers", False):
         from laserpose.nc.post import DIALECTS
-        text = b"\n".join(_number(text[:-1].split(b"\n"), DIALECTS[_dialect_name(args, machine)])) + b"\n"
+        text = b"\n".join(_number(text.tobytes()[:-1].split(b"\n"), DIALECTS[_dialect_name(args, machine)])) + b"\n"
     return text, blocks.n
 
 
-def _check_nc(data: bytes, res, out_path: str, args, lin) -> None:
+def _check_nc(data, res, out_path: str, args, lin) -> None:
     """Replay the program just written against its CL data (between the blocks too) before it
     is moved into place."""
     from laserpose.nc.checks import check_written_program

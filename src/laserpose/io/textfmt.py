@@ -39,6 +39,58 @@ def _digits(v, scale, d):
     return q, nd + (1 if d > 0 else 0) + (1 if v < 0.0 and q != 0 else 0)
 
 
+@njit(cache=True, inline="always")
+def _put_value(buf, pos, v, scale, d, dig2, tmp):
+    """Write ``v`` with ``d`` decimals (``scale = 10**d``) at ``buf[pos]``; returns the position
+    after it. ``v`` is one :func:`_digits` accepted; ``tmp`` is scratch of ``_WIDTH`` bytes."""
+    q, _ = _digits(v, scale, d)
+    if v < 0.0 and q != 0:
+        buf[pos] = 45           # '-'
+        pos += 1
+    nd = 0                      # digits of q from the right, two at a time
+    while q >= 100 or nd < d:
+        t = q // np.uint64(100)
+        j = np.int64(q - t * np.uint64(100)) * 2
+        tmp[nd] = dig2[j + 1]
+        tmp[nd + 1] = dig2[j]
+        nd += 2
+        q = t
+    while q > 0 or nd <= d:     # the last one or two (at least one before the point)
+        tmp[nd] = 48 + np.int64(q % np.uint64(10))
+        nd += 1
+        q = q // np.uint64(10)
+    for k in range(nd - 1, -1, -1):
+        if k == d - 1:
+            buf[pos] = 46       # '.'
+            pos += 1
+        buf[pos] = tmp[k]
+        pos += 1
+    return pos
+
+
+@njit(cache=True, inline="always")
+def _put_bytes(buf, pos, src, a, b):
+    """Copy ``src[a:b]`` to ``buf[pos]``; returns the position after it."""
+    for k in range(a, b):
+        buf[pos] = src[k]
+        pos += 1
+    return pos
+
+
+@njit(cache=True, inline="always")
+def _field_len(v, c, scale, dec, poff):
+    """Characters of column ``c``'s prefix and value ``v``; -1 where ``v`` cannot be written."""
+    _, k = _digits(v, scale[c], dec[c])
+    return -1 if k < 0 else poff[c + 1] - poff[c] + k
+
+
+@njit(cache=True, inline="always")
+def _put_field(buf, pos, v, c, pbuf, poff, scale, dec, dig2, tmp):
+    """Column ``c``'s prefix and value ``v`` at ``buf[pos]``; returns the position after them."""
+    pos = _put_bytes(buf, pos, pbuf, poff[c], poff[c + 1])
+    return _put_value(buf, pos, v, scale[c], dec[c], dig2, tmp)
+
+
 @njit(cache=True, parallel=True)
 def _fixed_kernel(values, present, use_mask, scale, dec, pbuf, poff, suffix, dig2):
     """The rows into one buffer, on all cores; returns ``(buf, ends, bad_row, bad_col)`` (-1, -1
@@ -54,12 +106,12 @@ def _fixed_kernel(values, present, use_mask, scale, dec, pbuf, poff, suffix, dig
             for c in range(m):
                 if use_mask and not present[r, c]:
                     continue
-                _, k = _digits(values[r, c], scale[c], dec[c])
+                k = _field_len(values[r, c], c, scale, dec, poff)
                 if k < 0:
                     bad[ch, 0] = r
                     bad[ch, 1] = c
                     break
-                ln += poff[c + 1] - poff[c] + k
+                ln += k
             if bad[ch, 0] >= 0:
                 break
             ends[r + 1] = ln
@@ -77,36 +129,8 @@ def _fixed_kernel(values, present, use_mask, scale, dec, pbuf, poff, suffix, dig
             for c in range(m):
                 if use_mask and not present[r, c]:
                     continue
-                for k in range(poff[c], poff[c + 1]):
-                    buf[pos] = pbuf[k]
-                    pos += 1
-                v = values[r, c]
-                d = dec[c]
-                q, _ = _digits(v, scale[c], d)
-                if v < 0.0 and q != 0:
-                    buf[pos] = 45           # '-'
-                    pos += 1
-                nd = 0                      # digits of q from the right, two at a time
-                while q >= 100 or nd < d:
-                    t = q // np.uint64(100)
-                    j = np.int64(q - t * np.uint64(100)) * 2
-                    tmp[nd] = dig2[j + 1]
-                    tmp[nd + 1] = dig2[j]
-                    nd += 2
-                    q = t
-                while q > 0 or nd <= d:     # the last one or two (at least one before the point)
-                    tmp[nd] = 48 + np.int64(q % np.uint64(10))
-                    nd += 1
-                    q = q // np.uint64(10)
-                for k in range(nd - 1, -1, -1):
-                    if k == d - 1:
-                        buf[pos] = 46       # '.'
-                        pos += 1
-                    buf[pos] = tmp[k]
-                    pos += 1
-            for k in range(suffix.shape[0]):
-                buf[pos] = suffix[k]
-                pos += 1
+                pos = _put_field(buf, pos, values[r, c], c, pbuf, poff, scale, dec, dig2, tmp)
+            _put_bytes(buf, pos, suffix, 0, suffix.shape[0])
     return buf, ends, -1, -1
 
 

@@ -5,15 +5,15 @@ from __future__ import annotations
 from laserpose.errors import VerifyError
 
 
-def check_written_program(data: bytes, res, out_path: str, dialect: str, output: str = "joint",
+def check_written_program(data, res, out_path: str, dialect: str, output: str = "joint",
                           tip_tol: float | None = None, axis_tol: float | None = None) -> None:
     """Parse the program text and replay forward kinematics against the CL data.
 
     Parameters
     ----------
-    data : bytes
-        The program as it will be written (UTF-8); parsed as bytes, without a
-        decoded copy.
+    data : bytes or ndarray of uint8
+        The program as it will be written (UTF-8); parsed as it is, without a
+        copy.
     res : laserpose.core.program.Result
         The optimisation result: CL data and machine.
     out_path : str

@@ -906,9 +906,11 @@ class _Errors:
                      None if values is None else values(k))
 
 
-def _line_text(text: str | bytes, line0: int) -> str:
+def _line_text(text: str | bytes | np.ndarray, line0: int) -> str:
     """Line ``line0`` (0-based) of the program; ``text`` may be its ASCII bytes (only this line is
     decoded)."""
+    if isinstance(text, np.ndarray):
+        text = text.tobytes()
     nl = b"\n" if isinstance(text, bytes) else "\n"
     start = 0
     for _ in range(line0):
@@ -951,13 +953,13 @@ def _raise_at(text: str | bytes, path: str, line0: int, message: str, letter=Non
     _raise_first(text, path, [(line0, 0, message, letter, value)])
 
 
-def parse_nc(text: str | bytes, path: str, *, dialect: str = "auto", laser_on: str = "M3",
+def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto", laser_on: str = "M3",
              laser_off: str = "M5") -> NCProgram:
     """Parse an NC program into its motion blocks.
 
     Parameters
     ----------
-    text : str or bytes
+    text : str, bytes or ndarray of uint8
         The program; bytes are UTF-8 (what laserpose writes: read as they
         are, without a decoded copy; non-ASCII bytes are decoded once to check
         them, raising ``UnicodeDecodeError`` if they are no UTF-8).
@@ -992,7 +994,13 @@ def parse_nc(text: str | bytes, path: str, *, dialect: str = "auto", laser_on: s
     off_code = m_code_number(laser_off, "laser-off")
     if on_code == off_code:
         raise InputError(f"laser-on and laser-off codes are the same ({laser_on!r})", key="nc.laser_off")
-    if isinstance(text, (bytes, bytearray)):
+    if isinstance(text, np.ndarray):
+        # laserpose's own program buffer (uint8), read in place; the line of a message is taken
+        # from it then
+        buf = np.ascontiguousarray(text, dtype=np.uint8).reshape(-1)
+        if buf.size and buf.max() >= 128:
+            text = buf.tobytes().decode("utf-8")
+    elif isinstance(text, (bytes, bytearray)):
         # The kernel reads the bytes as they are; decoding is only needed to
         # check UTF-8 (non-ASCII text) and, on an error, for the message.
         text = bytes(text)

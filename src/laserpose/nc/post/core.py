@@ -19,6 +19,7 @@ from laserpose.core.energy import CUT
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.program import Result
 from laserpose.core.reconfigure import repose_blocks
+from laserpose.io.textfmt import _DIG2, _WIDTH, _field_len, _put_bytes, _put_field
 
 
 #: Longest line written, characters without the newline: LinuxCNC's interpreter refuses a line
@@ -99,27 +100,32 @@ POSE_DECIMALS = (4, 4, 4, 5, 5)
 FEED_DECIMALS = 4
 _PREFIXES = [b"G", b" X", b" Y", b" Z", b" B", b" C", b" F"]
 _DECIMALS = [0, *POSE_DECIMALS, FEED_DECIMALS]
+_PBUF = np.frombuffer(b"".join(_PREFIXES), dtype=np.uint8)
+_POFF = np.concatenate([[0], np.cumsum([len(p) for p in _PREFIXES])]).astype(np.int64)
+_DEC = np.asarray(_DECIMALS, dtype=np.int64)
+_SCALE = 10.0 ** _DEC
+#: Where a part's rows come from (:class:`_Blocks`).
+_FROM_POINTS, _FROM_STORE, _FROM_EXTRA = 0, 1, 2
 
 
 class _Blocks:
-    """Motion blocks collected as index runs and formatted in one bulk call at the end.
+    """Motion blocks collected as parts and formatted, with the program's other lines, straight
+    into the program's one buffer at the end (a million rows: no intermediate copies).
 
-    ``items`` holds the program in order: text lines, ``(start, stop)`` ranges of
-    motion rows, and ``(row, note)`` for a single row with a trailing comment.
-    ``pose`` (n_points, 5) and ``time`` (n_points,) are the result's per-point
-    columns; rows of CL points are gathered from them only in :meth:`text`, into
-    the one array that is formatted (a million rows: no intermediate copies).
+    ``items`` holds the program in order: text lines, ``(start, stop)`` ranges of motion rows,
+    and ``(row, note)`` for a single row with a trailing comment. A part's rows are CL points
+    (their words gathered from the result's per-point columns ``pose`` (n_points, 5) and
+    ``time``), rows of the one :meth:`store` (the linearised cutting rows), or explicit poses.
     """
 
     def __init__(self, pose: tuple, time: np.ndarray):
         self.items: list = []
-        # contiguous columns: np.take copies a strided source whole on every call (the tcp
-        # words are columns of the CL points' (n, 3) array), which made one call per contour
-        # quadratic: 5,000 contours of a 1e6-point program took 23 s
+        # contiguous columns: the kernel reads them by point index
         self._pose = tuple(np.ascontiguousarray(col, dtype=float) for col in pose)
         self._time = np.ascontiguousarray(time, dtype=float)
-        self._parts: list[tuple] = []   # (g, points or (k, 5) poses, feed: None = 60 / time, or values)
+        self._parts: list[tuple] = []   # (source, g, rows, feed): see _add
         self._starts: list[int] = []    # first row of each part
+        self._store = (np.empty((0, 5)), np.empty(0))
         self._n = 0
 
     def line(self, text: str) -> None:
@@ -128,12 +134,21 @@ class _Blocks:
     def points(self, g: int, sel: np.ndarray, feed=None) -> None:
         """Rows ``G<g> X Y Z B C [F]`` of the CL points ``sel``; ``feed`` None: ``F = 60 / time``
         (G93), NaN: no F word."""
-        self._add(g, np.asarray(sel, dtype=np.int64), feed, len(sel))
+        self._add(_FROM_POINTS, g, np.asarray(sel, dtype=np.int64), feed, len(sel))
+
+    def store(self, poses: np.ndarray, feeds: np.ndarray) -> None:
+        """Rows (k, 5) and their F words (k,) that :meth:`stored` takes ranges of (one store)."""
+        self._store = (np.ascontiguousarray(poses, dtype=float).reshape(-1, 5),
+                       np.ascontiguousarray(feeds, dtype=float))
+
+    def stored(self, g: int, start: int, stop: int) -> None:
+        """Rows ``start:stop`` of the store."""
+        self._add(_FROM_STORE, g, (start, stop), None, stop - start)
 
     def rows(self, g: int, poses: np.ndarray, feeds: np.ndarray) -> None:
         """Rows of explicit poses (k, 5) with their F words (k,)."""
         poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 5)
-        self._add(g, poses, np.asarray(feeds, dtype=float), len(poses))
+        self._add(_FROM_EXTRA, g, poses, np.broadcast_to(np.asarray(feeds, dtype=float), len(poses)), len(poses))
 
     @property
     def n(self) -> int:
@@ -142,68 +157,171 @@ class _Blocks:
 
     def row(self, g: int, pose, feed: float, note: str | None) -> None:
         """One row of an explicit pose (5 values), with an optional trailing comment."""
-        self._add(g, np.asarray(pose, dtype=float).reshape(1, 5), feed, 1)
+        self.rows(g, np.asarray(pose, dtype=float).reshape(1, 5), np.full(1, feed, dtype=float))
         if note:
             start, _ = self.items.pop()
             self.items.append((start, note))
 
-    def _add(self, g, src, feed, k) -> None:
+    def _add(self, source, g, rows, feed, k) -> None:
         if k == 0:
             return
-        self._parts.append((g, src, feed))
+        self._parts.append((source, g, rows, feed))
         self._starts.append(self._n)
         self.items.append((self._n, self._n + k))
         self._n += k
 
-    def _values(self) -> np.ndarray:
-        """The (n_rows, 7) array ``G X Y Z B C F`` (F NaN: none): the rows of CL points gathered
-        by one compiled loop on all cores, explicit poses copied."""
-        values = np.empty((self._n, 7))
-        point_parts = [(r, g, src, feed) for r, (g, src, feed) in zip(self._starts, self._parts) if src.ndim == 1]
-        if point_parts:
-            dst = np.concatenate([np.arange(r, r + len(src)) for r, _, src, _ in point_parts])
-            src = np.concatenate([src for _, _, src, _ in point_parts])
-            lens = [len(src) for _, _, src, _ in point_parts]
-            g = np.repeat([float(g) for _, g, _, _ in point_parts], lens)
-            # feed None: 60 / time (flag), else the value (NaN: no F word)
-            by_time = np.repeat([feed is None for *_, feed in point_parts], lens)
-            fixed = np.repeat([np.nan if feed is None else float(feed) for *_, feed in point_parts], lens)
-            _gather_rows(values, dst, src, g, by_time, fixed, *self._pose, self._time)
-        for r, (g, src, feed) in zip(self._starts, self._parts):
-            if src.ndim == 2:
-                block = values[r:r + len(src)]
-                block[:, 0] = g
-                block[:, 1:6] = src
-                block[:, 6] = feed
-        return values
+    def _sources(self):
+        """The kernel's view of the parts: per part its first row, source, first row in that
+        source, G and feed rule; the CL points of the point parts and the explicit rows, each
+        concatenated."""
+        parts = self._parts
+        n_parts = len(parts)
+        row0 = np.array([*self._starts, self._n], dtype=np.int64)
+        source = np.array([q[0] for q in parts], dtype=np.int8)
+        g = np.array([float(q[1]) for q in parts])
+        # feed None: 60 / time (flag), else the value (NaN: no F word); of point parts only
+        by_time = np.array([q[0] == _FROM_POINTS and q[3] is None for q in parts], dtype=np.bool_)
+        fixed = np.array([float(q[3]) if q[0] == _FROM_POINTS and q[3] is not None else np.nan for q in parts])
+        src0 = np.zeros(n_parts, dtype=np.int64)
+        pts, extra, extra_f = [], [], []
+        n_pts = n_extra = 0
+        for k, (kind, _, rows, feed) in enumerate(parts):
+            if kind == _FROM_POINTS:
+                src0[k] = n_pts
+                pts.append(rows)
+                n_pts += len(rows)
+            elif kind == _FROM_STORE:
+                src0[k] = rows[0]
+            else:
+                src0[k] = n_extra
+                extra.append(rows)
+                extra_f.append(feed)
+                n_extra += len(rows)
+        pidx = np.concatenate(pts) if pts else np.zeros(0, dtype=np.int64)
+        ex = np.concatenate(extra) if extra else np.zeros((0, 5))
+        exf = np.concatenate(extra_f) if extra_f else np.zeros(0)
+        return row0, source, src0, g, by_time, fixed, pidx, ex, exf
 
-    def text(self) -> bytes:
-        """The whole program: one bulk format, then views of it between the other lines. Once: the
-        rows are let go as soon as they are formatted (the peak memory of a large program)."""
-        from laserpose.io.textfmt import fixed_lines
-        body = memoryview(b"")
-        ends = np.zeros(1, dtype=np.int64)
-        if self._parts is None:
-            raise RuntimeError("text() formats the blocks once: its rows are released as it does")
-        if self._n:
-            values = self._values()
-            self._parts = None   # the gathered rows (a million split segments: 120 MB) before the join
-            present = np.ones(values.shape, dtype=bool)
-            # (not np.isnan(..., out=present[:, 6]): numpy 2.4 gives wrong values into a strided bool out)
-            present[:, 6] = ~np.isnan(values[:, 6])
-            buf, ends = fixed_lines(_PREFIXES, values, _DECIMALS, present)
-            del values, present
-            body = memoryview(buf)   # slices of a memoryview copy nothing; join copies once
-        pieces: list = []
+    def _lines(self):
+        """The program's other lines (UTF-8, each with its newline), in one buffer: the bytes left
+        before each row (``gaps``, n + 1: the last after the last row), and each line's start in
+        the buffer, the row boundary it stands at and its offset there (-1: a row's trailing
+        comment, which takes that row's newline)."""
+        gaps = np.zeros(self._n + 1, dtype=np.int64)
+        pieces, at, off = [], [], []
+        r = 0
         for item in self.items:
             if isinstance(item, str):
-                pieces.append(item.encode("utf-8") + b"\n")
+                piece = item.encode("utf-8") + b"\n"
+                at.append(r)
+                off.append(gaps[r])
+                gaps[r] += len(piece)
             elif isinstance(item[1], str):
-                pieces.append(bytes(body[ends[item[0]]:ends[item[0] + 1] - 1]) + b" "
-                              + item[1].encode("utf-8") + b"\n")
+                r = item[0] + 1
+                piece = b" " + item[1].encode("utf-8") + b"\n"
+                at.append(r)
+                off.append(-1)
+                gaps[r] += len(piece) - 1
             else:
-                pieces.append(body[ends[item[0]]:ends[item[1]]])
-        return b"".join(pieces)
+                r = item[1]
+                continue
+            pieces.append(piece)
+        blob = np.frombuffer(b"".join(pieces) + b"\0", dtype=np.uint8)
+        starts = np.zeros(len(pieces) + 1, dtype=np.int64)
+        np.cumsum([len(q) for q in pieces], out=starts[1:])
+        return gaps, blob, starts, np.array(at, dtype=np.int64), np.array(off, dtype=np.int64)
+
+    def text(self) -> np.ndarray:
+        """The whole program as UTF-8 bytes (a uint8 array: written, parsed and written to the file
+        as it is, never copied): one compiled pass writes every row and line at its place. Once:
+        the parts are let go as they are formatted (the peak memory of a large program)."""
+        if self._parts is None:
+            raise RuntimeError("text() formats the blocks once: its rows are released as it does")
+        sources = self._sources()
+        lines = self._lines()
+        store = self._store
+        self._parts = self._store = None   # (a million split segments: 120 MB) before the buffer
+        buf, r, c = _blocks_kernel(*sources, *self._pose, self._time, *store, *lines, _PBUF, _POFF, _SCALE, _DEC,
+                                   _DIG2)
+        if r >= 0:
+            raise ValueError(f"fixed_lines: value at row {r}, column {c} is not finite or too large")
+        return buf
+
+
+@njit(cache=True, inline="always")
+def _row_values(r, q, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, st, stf):
+    """The part of row r, found from part q on (q: that of a row before, or the part of the chunk's
+    start, ``np.searchsorted(row0, r, "right") - 1``), and the row's ``G X Y Z B C F`` (F NaN: no
+    F word)."""
+    while row0[q + 1] <= r:
+        q += 1
+    j = r - row0[q] + src0[q]
+    kind = source[q]
+    if kind == 0:
+        p = pidx[j]
+        f = 60.0 / time[p] if by_time[q] else fixed[q]
+        return q, (g[q], px[p], py[p], pz[p], pb[p], pc[p], f)
+    if kind == 1:
+        return q, (g[q], st[j, 0], st[j, 1], st[j, 2], st[j, 3], st[j, 4], stf[j])
+    return q, (g[q], ex[j, 0], ex[j, 1], ex[j, 2], ex[j, 3], ex[j, 4], exf[j])
+
+
+@njit(cache=True, parallel=True)
+def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, st, stf,
+                   gaps, blob, starts, at, off, pbuf, poff, scale, dec, dig2):
+    """The program's text (see :meth:`_Blocks.text`) on all cores, in two passes over chunks of
+    rows as :func:`laserpose.io.textfmt.fixed_lines`: each row's length, then every row and line
+    at its place. Returns ``(buf, bad_row, bad_col)`` (-1, -1 when all is well)."""
+    n = row0[-1]
+    begin = np.zeros(n + 1, np.int64)
+    bad = np.full((CHUNKS, 2), -1, np.int64)
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, n)
+        q = np.searchsorted(row0, lo, side="right") - 1
+        for r in range(lo, hi):
+            q, v = _row_values(r, q, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
+                               time, st, stf)
+            ln = 1
+            for c in range(7):
+                if c == 6 and math.isnan(v[6]):
+                    continue
+                k = _field_len(v[c], c, scale, dec, poff)
+                if k < 0:
+                    bad[ch, 0] = r
+                    bad[ch, 1] = c
+                    break
+                ln += k
+            if bad[ch, 0] >= 0:
+                break
+            begin[r + 1] = ln
+    for ch in range(CHUNKS):
+        if bad[ch, 0] >= 0:
+            return np.empty(0, np.uint8), bad[ch, 0], bad[ch, 1]
+    acc = gaps[0]
+    for r in range(n):
+        ln = begin[r + 1]
+        begin[r] = acc
+        acc += ln + gaps[r + 1]
+    begin[n] = acc
+    buf = np.empty(acc, np.uint8)
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, n)
+        tmp = np.empty(_WIDTH, np.uint8)
+        q = np.searchsorted(row0, lo, side="right") - 1
+        for r in range(lo, hi):
+            q, v = _row_values(r, q, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
+                               time, st, stf)
+            pos = begin[r]
+            for c in range(7):
+                if not (c == 6 and math.isnan(v[6])):
+                    pos = _put_field(buf, pos, v[c], c, pbuf, poff, scale, dec, dig2, tmp)
+            buf[pos] = 10
+    # the other lines, in their gaps: at boundary r the gap ends where row r begins
+    for k in range(at.shape[0]):
+        r = at[k]
+        pos = begin[r] - gaps[r] + off[k]
+        _put_bytes(buf, pos, blob, starts[k], starts[k + 1])
+    return buf, -1, -1
 
 
 def check_machine_values(res: Result, opts: NCOptions) -> None:
@@ -259,24 +377,6 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
 _R2D = 180.0 / math.pi   # as np.degrees multiplies
 
 
-@njit(cache=True, parallel=True)
-def _gather_rows(values, dst, src, g, by_time, fixed, px, py, pz, pb, pc, time):
-    """Rows ``dst`` of ``values`` (G X Y Z B C F) from CL points ``src``: the pose columns, and F
-    = 60 / time where ``by_time``, else ``fixed``."""
-    for ch in prange(CHUNKS):
-        lo, hi = chunk(ch, 0, dst.shape[0])
-        for k in range(lo, hi):
-            r = dst[k]
-            p = src[k]
-            values[r, 0] = g[k]
-            values[r, 1] = px[p]
-            values[r, 2] = py[p]
-            values[r, 3] = pz[p]
-            values[r, 4] = pb[p]
-            values[r, 5] = pc[p]
-            values[r, 6] = 60.0 / time[p] if by_time[k] else fixed[k]
-
-
 @njit(cache=True)
 def _cutting_kernel(offs, k_of, nblk, first, lrows, wx, wy, wz, wb, wc, time, bd, cd, rows, feeds):
     """Fill ``rows`` / ``feeds`` of :func:`_cutting_rows`: a split segment's blocks from the
@@ -327,7 +427,7 @@ def _cutting_rows(lin, cut: np.ndarray, words: tuple, time: np.ndarray, bd: int,
 def write_program(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> bytes:
     """The NC program of a result, as bytes (see :func:`program_blocks`)."""
     out = program_blocks(res, dialect, opts, lin)
-    text = out.text()
+    text = out.text().tobytes()
     if opts.block_numbers:
         text = b"\n".join(_number(text[:-1].split(b"\n"), dialect)) + b"\n"
     return text
@@ -420,6 +520,7 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
     split_rows = None
     if lin is not None and np.any(lin.nblk > 1):
         split_rows = _cutting_rows(lin, keep & (kind == CUT), (wx, wy, wz, wb, wc), res.time, bd, cd)
+        out.store(split_rows[1], split_rows[2])
 
     scale = np.array([1.0, 1.0, 1.0, _R2D * bd, _R2D * cd])
 
@@ -435,8 +536,8 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
         if split_rows is None:
             out.points(1, np.flatnonzero(keep[p:q]) + p)
             return
-        offs, rows, feeds = split_rows
-        out.rows(1, rows[offs[p]:offs[q]], feeds[offs[p]:offs[q]])
+        offs = split_rows[0]
+        out.stored(1, int(offs[p]), int(offs[q]))
 
     out.line(c(f"start: point 0, contour {cl.labels[cl.contour[0]]!r}" if cl.contour[0] >= 0
                else "start: via point"))
