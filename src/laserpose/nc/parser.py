@@ -59,9 +59,10 @@ Implementation
 A numba kernel tokenises the UTF-8 bytes into flat arrays (line, value and
 position in the line of every word, grouped by letter, each group in text
 order; comment markers and word counts per line), in chunks of lines on all cores; numpy checks the words,
-vectorized, and small kernels derive the per-block state in merge passes
-over the ascending block lines (last setting at or before each block,
-forward fill of the axes), writing straight into the result arrays. When
+vectorized (kernels for the checks over the words of every block: G codes, repeated letters), and
+kernels derive the per-block state in one merge pass over the ascending block lines and the G and F
+words (last setting at or before each block), and the poses by forward fill of the axes, writing
+straight into the result arrays. When
 the kernel or a check flags a
 line, the plain-Python line scanner :func:`scan_line` re-reads that line to
 build the precise message. Numbers with more than 15-16 significant digits or
@@ -740,35 +741,6 @@ def _modal_at(set_lines, set_vals, query, initial, dtype=None):
 
 
 @njit(cache=True)
-def _feed_fill(reset_lines, f_lines, f_vals, query, feed, f_here):
-    """Modal F at the block lines ``query`` (ascending), and whether the block's line has an F.
-
-    A G93/G94 (``reset_lines``) sets the F to 0 (LinuxCNC); an F word sets its
-    value, and wins over a reset on its line; NaN before either.
-    """
-    i = 0
-    j = 0
-    nr = reset_lines.shape[0]
-    nf = f_lines.shape[0]
-    cur = np.nan
-    for b in range(query.shape[0]):
-        q = query[b]
-        while True:
-            r = reset_lines[i] if i < nr else q + 1
-            f = f_lines[j] if j < nf else q + 1
-            if r > q and f > q:
-                break
-            if r <= f:        # a reset first, so that the F of its line wins
-                cur = 0.0
-                i += 1
-            else:
-                cur = f_vals[j]
-                j += 1
-        feed[b] = cur
-        f_here[b] = j > 0 and f_lines[j - 1] == q
-
-
-@njit(cache=True)
 def _block_lines(n_lines, ax_lines):
     """Ascending 0-based lines holding an axis word (the motion blocks), from the five axes' lines."""
     has = np.zeros(n_lines, np.bool_)
@@ -787,6 +759,34 @@ def _block_lines(n_lines, ax_lines):
     return out
 
 
+@njit(cache=True, inline="always")
+def _axis_start(bl, lines, vals, inch, conv, lo):
+    """Where one axis' words stand at block ``lo``: its next word and its value (NaN before the first;
+    in mm where ``conv`` and its block is in G20)."""
+    k = np.searchsorted(lines, bl[lo])
+    if k == 0:
+        return k, np.nan
+    v = vals[k - 1]
+    return k, v * INCH_MM if (conv and inch[np.searchsorted(bl, lines[k - 1])]) else v
+
+
+@njit(cache=True, inline="always")
+def _axis_fill(bl, lines, vals, inch, conv, pose, c, k, cur, lo, hi):
+    """Column ``c`` of ``pose`` over blocks ``lo:hi``, from the axis' next word ``k`` and its value
+    ``cur``; returns both as they are after ``hi``."""
+    n = lines.shape[0]
+    for b in range(lo, hi):
+        if k < n and lines[k] == bl[b]:
+            v = vals[k]
+            cur = v * INCH_MM if (conv and inch[b]) else v
+            k += 1
+        pose[b, c] = cur
+    return k, cur
+
+
+_POSE_RUN = 2048    # blocks per run of one axis (the run's rows stay in cache for the next axis)
+
+
 @njit(cache=True, parallel=True)
 def _fill_pose(bl, ax_lines, ax_vals, inch, pose):
     """The end pose of every block: each axis' last word at or before it (NaN before the first).
@@ -794,32 +794,28 @@ def _fill_pose(bl, ax_lines, ax_vals, inch, pose):
     ``ax_lines``/``ax_vals``: per axis X Y Z B C, the 0-based lines (ascending,
     each a line of ``bl``) and values of its words; X, Y, Z words under G20
     (``inch`` of their block) are converted to mm. In chunks of blocks on all cores, each
-    chunk starting from the words before it (a binary search per axis).
+    chunk starting from the words before it (a binary search per axis), and in each chunk one
+    axis at a time over runs of blocks.
     """
     m = bl.shape[0]
+    xl, yl, zl, bl_, cl = ax_lines
+    xv, yv, zv, bv, cv = ax_vals
     for q in prange(CHUNKS):
         lo, hi = chunk(q, 0, m)
         if lo >= hi:
             continue
-        ks = np.empty(5, np.int64)
-        cur = np.empty(5)
-        for c in range(5):
-            lines = ax_lines[c]
-            k = np.searchsorted(lines, bl[lo])
-            ks[c] = k
-            cur[c] = np.nan
-            if k > 0:
-                v = ax_vals[c][k - 1]
-                cur[c] = v * INCH_MM if (c < 3 and inch[np.searchsorted(bl, lines[k - 1])]) else v
-        for b in range(lo, hi):
-            for c in range(5):
-                lines = ax_lines[c]
-                k = ks[c]
-                if k < lines.shape[0] and lines[k] == bl[b]:
-                    v = ax_vals[c][k]
-                    cur[c] = v * INCH_MM if (c < 3 and inch[b]) else v
-                    ks[c] = k + 1
-                pose[b, c] = cur[c]
+        kx, x = _axis_start(bl, xl, xv, inch, True, lo)
+        ky, y = _axis_start(bl, yl, yv, inch, True, lo)
+        kz, z = _axis_start(bl, zl, zv, inch, True, lo)
+        kb, b_ = _axis_start(bl, bl_, bv, inch, False, lo)
+        kc, c_ = _axis_start(bl, cl, cv, inch, False, lo)
+        for s in range(lo, hi, _POSE_RUN):
+            e = min(hi, s + _POSE_RUN)
+            kx, x = _axis_fill(bl, xl, xv, inch, True, pose, 0, kx, x, s, e)
+            ky, y = _axis_fill(bl, yl, yv, inch, True, pose, 1, ky, y, s, e)
+            kz, z = _axis_fill(bl, zl, zv, inch, True, pose, 2, kz, z, s, e)
+            kb, b_ = _axis_fill(bl, bl_, bv, inch, False, pose, 3, kb, b_, s, e)
+            kc, c_ = _axis_fill(bl, cl, cv, inch, False, pose, 4, kc, c_, s, e)
 
 
 # G-code table: code*10 -> category, modal group.
@@ -877,6 +873,131 @@ def _gtable(dialect: str):
 
 _GTABLES = {d: _gtable(d) for d in DIALECTS}
 
+
+@njit(cache=True)
+def _g_classes(gl, gv, cat_t, grp_t):
+    """Category and modal group of every G word (tables by code*10; a code off the tables is
+    ``_G_UNKNOWN``, group ``grp_t[0]``).
+
+    Returns ``gcat``, ``ggrp`` (int8), the first word of a refused category (unknown, G91, an arc,
+    G95; -1 if none) and whether a line holds two G codes of one modal group (the words of a line
+    stand together, ``gl`` ascending).
+    """
+    n = gv.shape[0]
+    gcat = np.empty(n, np.int8)
+    ggrp = np.empty(n, np.int8)
+    bad = -1
+    dup = False
+    seen = 0    # bit g: group g on this line
+    for k in range(n):
+        x = gv[k] * 10.0
+        g10 = np.rint(x)
+        if abs(x - g10) < 1e-6 and g10 >= 0 and g10 < _NG:
+            code = int(g10)
+            c = int(cat_t[code])
+        else:
+            code = 0
+            c = _G_UNKNOWN
+        g = int(grp_t[code])
+        gcat[k] = c
+        ggrp[k] = g
+        if bad < 0 and (c == _G_UNKNOWN or c == _G91 or c == _G_ARC or c == _G95):
+            bad = k
+        if k == 0 or gl[k] != gl[k - 1]:
+            seen = 0
+        elif (seen >> g) & 1:
+            dup = True
+        seen |= 1 << g
+    return gcat, ggrp, bad, dup
+
+
+@njit(cache=True)
+def _block_state(bl, gl, gcat, f_lines, f_vals, motion, feed_mode, inch, feed):
+    """The modal state of every block, in one merge pass over the ascending block lines ``bl``, the
+    G words (lines ``gl``, categories ``gcat``) and the F words: motion (0 for G0, 1 for G1, -1 after
+    G80, -2 before any), feed mode (93 or 94, default 94), G20 (default off) and F (NaN before any;
+    each G93/G94 resets it to 0 as LinuxCNC does, an F on the same line wins).
+
+    Returns the first block (-1 if none) with: no motion mode; G80 in effect; G1 in G93 without an F
+    on its line; G1 in G93 with F0; G1 in G94 with a zero or no feed.
+    """
+    ng = gl.shape[0]
+    nf = f_lines.shape[0]
+    i = 0
+    j = 0
+    mo = -2
+    fm = 94
+    inc = False
+    cur = np.nan
+    no_mode = -1
+    g80 = -1
+    no_f = -1
+    f0 = -1
+    no_feed = -1
+    for b in range(bl.shape[0]):
+        q = bl[b]
+        while True:
+            r = gl[i] if i < ng else q + 1
+            f = f_lines[j] if j < nf else q + 1
+            if r > q and f > q:
+                break
+            if r <= f:        # the G words of a line first, so that its F wins over a reset
+                c = gcat[i]
+                if c == _G0:
+                    mo = 0
+                elif c == _G1:
+                    mo = 1
+                elif c == _G80:
+                    mo = -1
+                elif c == _G93 or c == _G94:
+                    fm = 93 if c == _G93 else 94
+                    cur = 0.0
+                elif c == _G_IN:
+                    inc = True
+                elif c == _G_MM:
+                    inc = False
+                i += 1
+            else:
+                cur = f_vals[j]
+                j += 1
+        motion[b] = mo
+        feed_mode[b] = fm
+        inch[b] = inc
+        feed[b] = cur
+        if mo == 1:
+            if fm == 93:
+                if not (j > 0 and f_lines[j - 1] == q):
+                    if no_f < 0:
+                        no_f = b
+                elif cur == 0 and f0 < 0:
+                    f0 = b
+            elif (cur == 0 or np.isnan(cur)) and no_feed < 0:
+                no_feed = b
+        elif mo == -2:
+            if no_mode < 0:
+                no_mode = b
+        elif mo == -1 and g80 < 0:
+            g80 = b
+    return no_mode, g80, no_f, f0, no_feed
+
+
+@njit(cache=True)
+def _first_repeat(lines):
+    """First ``k`` with ``lines[k] == lines[k - 1]`` (two words of a letter on one line), else -1."""
+    for k in range(1, lines.shape[0]):
+        if lines[k] == lines[k - 1]:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def _any_slow(tpos):
+    """Whether a token is flagged ``SLOW``."""
+    for k in range(tpos.shape[0]):
+        if tpos[k] & SLOW:
+            return True
+    return False
+
 _LETTERS = "GMXYZBCFNPSOQ"
 _ALLOWED = np.zeros(128, bool)
 for _ch in _LETTERS:
@@ -901,7 +1022,11 @@ class _Errors:
     def first_of(self, mask, lines, message_of, letters=None, values=None):
         """Add the first True of ``mask`` (over tokens/blocks in line order)."""
         if mask.size and mask.any():
-            k = int(np.argmax(mask))
+            self.at(int(np.argmax(mask)), lines, message_of, letters, values)
+
+    def at(self, k, lines, message_of, letters=None, values=None):
+        """Add token/block ``k`` (a kernel's first offender), unless it is -1 (none)."""
+        if k >= 0:
             self.add(lines[k], message_of(k), None if letters is None else letters(k),
                      None if values is None else values(k))
 
@@ -1092,7 +1217,7 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
         return slice(int(starts[c]), int(starts[c] + counts[c]))
 
     # Numbers off the fast path: float() of their text.
-    slow = np.flatnonzero(tpos & SLOW)
+    slow = np.flatnonzero(tpos & SLOW) if _any_slow(tpos) else ()
     if len(slow):
         raw = buf.tobytes()
         tpos &= SLOW - 1
@@ -1116,11 +1241,8 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
 
     for ch in "XYZBCFNPSOQ":
         li = lin[ch]
-        if len(li) > 1:
-            dup = np.zeros(len(li), bool)
-            dup[1:] = li[1:] == li[:-1]
-            errs.first_of(dup, li, lambda k, ch=ch: f"more than one {ch} word in one block",
-                          lambda k, ch=ch: ch, lambda k, v=val[ch]: v[k])
+        errs.at(_first_repeat(li), li, lambda k, ch=ch: f"more than one {ch} word in one block",
+                lambda k, ch=ch: ch, lambda k, v=val[ch]: v[k])
     errs.first_of(pos["N"] != 0, lin["N"], lambda k: "block number N must be the first word of its line",
                   lambda k: "N")
     errs.first_of((pos["O"] != 0) | (line_ntok[lin["O"]] != 1), lin["O"],
@@ -1130,14 +1252,9 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     # G codes: category and modal group from the table, by code*10.
     gcat_t, ggrp_t = _GTABLES[dialect]
     gl, gv = lin["G"], val["G"]
-    g10 = np.rint(gv * 10.0)
-    gok = (np.abs(gv * 10.0 - g10) < 1e-6) & (g10 >= 0) & (g10 < _NG)
-    gcode = np.where(gok, g10, 0).astype(np.int64)
-    gcat = np.where(gok, gcat_t[gcode], _G_UNKNOWN)
-    ggrp = ggrp_t[gcode]
-    errs.first_of(np.isin(gcat, (_G_UNKNOWN, _G91, _G_ARC, _G95)), gl,
-                  lambda k: _g_message(gcat[k], gv[k], dialect), lambda k: "G", lambda k: gv[k])
-    if len(gl) > 1:
+    gcat, ggrp, g_bad, g_dup = _g_classes(gl, gv, gcat_t, ggrp_t)
+    errs.at(g_bad, gl, lambda k: _g_message(gcat[k], gv[k], dialect), lambda k: "G", lambda k: gv[k])
+    if g_dup:   # the word to name (rare: numpy)
         same = np.zeros(len(gl), bool)
         same[1:] = gl[1:] == gl[:-1]
         same[:-1] |= same[1:]
@@ -1152,18 +1269,8 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
                 k = int(bad[np.argmin(gl[bad])])
                 errs.add(gl[k], f"two G codes of one modal group in one block (G{_num(gv[k])})", "G", gv[k])
 
-    def glines(*cats):
-        sel = np.isin(gcat, cats)
-        return gl[sel], gcat[sel]
-
-    mot_l, mot_c = glines(_G0, _G1, _G80)
-    mot_v = np.select([mot_c == _G0, mot_c == _G1], [0, 1], -1).astype(np.int8)
-    fm_l, fm_c = glines(_G93, _G94)
-    fm_v = np.where(fm_c == _G93, 93, 94).astype(np.int16)
-    un_l, un_c = glines(_G_IN, _G_MM)
-    un_v = un_c == _G_IN
-    dw_l, _ = glines(_G4)
-    g64_l, _ = glines(_G64)
+    dw_l = gl[gcat == _G4]
+    g64_l = gl[gcat == _G64]
     is_dw = _line_mask(nl, dw_l)
     is_g64 = _line_mask(nl, g64_l)
 
@@ -1224,8 +1331,7 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
         dwell_s = dval * np.where((dlet == "P") & (dialect == "iso"), 1e-3, 1.0)
 
     # Feed words (the modal F), without Sinumerik-style dwell F.
-    f_l = fl[~f_dwell]
-    f_v = val["F"][~f_dwell]
+    f_l, f_v = (fl[~f_dwell], val["F"][~f_dwell]) if f_dwell.any() else (fl, val["F"])
     errs.first_of(f_v < 0, f_l, lambda k: f"negative feed F{_num(f_v[k])}", lambda k: "F",
                   lambda k: f_v[k])
 
@@ -1238,29 +1344,24 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     bl = _block_lines(nl, ax_lines)
     m = len(bl)
 
-    motion = _modal_at(mot_l, mot_v, bl, -2, np.int8)
-    errs.first_of(motion == -2, bl, lambda k: "axis words with no motion mode: write G0 or G1 first",
-                  lambda k: _ANY_AXIS)
-    errs.first_of(motion == -1, bl, lambda k: "axis words after G80 (motion cancelled): write G0 or G1",
-                  lambda k: _ANY_AXIS)
-    feed_mode = _modal_at(fm_l, fm_v, bl, 94, np.int16)
-    inch = _modal_at(un_l, un_v, bl, False, np.bool_)
-
-    # Modal F: each G93/G94 resets it to 0 (LinuxCNC); an F on the same line wins.
+    # Motion mode, feed mode, G20 and modal F of every block (each G93/G94 resets F to 0, as
+    # LinuxCNC; an F on the same line wins), and the first block of each refusal.
+    motion = np.empty(m, np.int8)
+    feed_mode = np.empty(m, np.int16)
+    inch = np.empty(m, np.bool_)
     feed = np.empty(m)
-    f_here = np.empty(m, np.bool_)
-    _feed_fill(np.ascontiguousarray(fm_l, np.int32), np.ascontiguousarray(f_l, np.int32),
-               np.ascontiguousarray(f_v, np.float64), bl, feed, f_here)
-    g1 = motion == 1
-    inv = feed_mode == 93
-    errs.first_of(g1 & inv & ~f_here, bl,
-                  lambda k: "G1 in inverse-time mode (G93) without an F word: G93 needs F on every G1 block",
-                  lambda k: "G", lambda k: 1.0)
-    errs.first_of(g1 & inv & f_here & (feed == 0), bl,
-                  lambda k: "F0 in inverse-time mode (G93): the move would take forever", lambda k: "F")
-    errs.first_of(g1 & ~inv & ((feed == 0) | np.isnan(feed)), bl,
-                  lambda k: "G1 with zero feed rate: no F word since the program start or the last G93/G94",
-                  lambda k: "G", lambda k: 1.0)
+    no_mode, g80, no_f, f0, no_feed = _block_state(
+        bl, gl, gcat, np.ascontiguousarray(f_l, np.int32), np.ascontiguousarray(f_v, np.float64), motion,
+        feed_mode, inch, feed)
+    errs.at(no_mode, bl, lambda k: "axis words with no motion mode: write G0 or G1 first", lambda k: _ANY_AXIS)
+    errs.at(g80, bl, lambda k: "axis words after G80 (motion cancelled): write G0 or G1", lambda k: _ANY_AXIS)
+    errs.at(no_f, bl,
+            lambda k: "G1 in inverse-time mode (G93) without an F word: G93 needs F on every G1 block",
+            lambda k: "G", lambda k: 1.0)
+    errs.at(f0, bl, lambda k: "F0 in inverse-time mode (G93): the move would take forever", lambda k: "F")
+    errs.at(no_feed, bl,
+            lambda k: "G1 with zero feed rate: no F word since the program start or the last G93/G94",
+            lambda k: "G", lambda k: 1.0)
 
     if errs.items:
         _raise_first(text, path, errs.items)
