@@ -288,7 +288,7 @@ def _axis_dev(a0, a1, a2, caxis, p):
     return math.degrees(math.atan2(math.sqrt(x0 * x0 + x1 * x1 + x2 * x2), a0 * c0 + a1 * c1 + a2 * c2))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p):
     """Tip distance (mm) and axis angle (deg) of a block against CL point p."""
     return _tip_dist(tx, ty, tz, xyz, p), _axis_dev(a0, a1, a2, caxis, p)
@@ -300,7 +300,7 @@ def _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, p, tol_mm, tol_deg):
     return _tip_dist(tx, ty, tz, xyz, p) <= tol_mm and _axis_dev(a0, a1, a2, caxis, p) <= tol_deg
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, tol_deg, tip_tol):
     """The segment q (>= p, past repeats) of which a laser-on block not at CL point p is an inner
     block: on the chord into q within ``tip_tol``, q - 1 and q of one contour; else -1."""
@@ -339,7 +339,7 @@ def _forward_range(pose, l1, l2, tcp, bdir, cdir, tip, ax, lo, hi):
         ax[b, 0], ax[b, 1], ax[b, 2] = sb * cc, sb * sc, cb
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _block_end(b, mb, tip, ax, xyz, caxis):
     """Where block b (matched ``mb``, see :func:`_replay_kernel`) ends on its CL segment: ``u_end``
     (along the chord for an inner block, else 1) and the axis error there (rad), with the tip and
@@ -370,7 +370,7 @@ def _block_end(b, mb, tip, ax, xyz, caxis):
     return 1.0, 0.0, np.nan, np.nan
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _block_time(b, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid):
     """Time of block b from block b-1's end (module notes; the first block has no move before it),
     with its tip path (m^2) and rotary distance (deg) for the model's rapid time."""
@@ -405,7 +405,7 @@ def _block_time(b, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid):
     return t, dtip, drot
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _round_share(t, b, motion, feed, f_round):
     """The rounding of block b's F word in its time ``t`` (s)."""
     return t * f_round / feed[b] if motion[b] == 1 and feed[b] > 0 else 0.0
@@ -476,7 +476,7 @@ def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol
         match[b] = mb
     return match, stray, back, p, n_marker, n_extra, first_extra
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _within(tip, ax, b, xyz, caxis, p, tol_mm, tol_deg):
     d = _tip_dist(tip[b, 0], tip[b, 1], tip[b, 2], xyz, p)
     return d <= tol_mm and _axis_dev(ax[b, 0], ax[b, 1], ax[b, 2], caxis, p) <= tol_deg, d
