@@ -148,7 +148,10 @@ class _Blocks:
     def rows(self, g: int, poses: np.ndarray, feeds: np.ndarray) -> None:
         """Rows of explicit poses (k, 5) with their F words (k,)."""
         poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 5)
-        self._add(_FROM_EXTRA, g, poses, np.broadcast_to(np.asarray(feeds, dtype=float), len(poses)), len(poses))
+        feeds = np.asarray(feeds, dtype=float).reshape(-1)
+        if len(feeds) != len(poses):
+            raise ValueError(f"{len(poses)} poses and {len(feeds)} feeds")
+        self._add(_FROM_EXTRA, g, poses, feeds, len(poses))
 
     @property
     def n(self) -> int:
@@ -377,32 +380,35 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
 _R2D = 180.0 / math.pi   # as np.degrees multiplies
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _cutting_kernel(offs, k_of, nblk, first, lrows, wx, wy, wz, wb, wc, time, bd, cd, rows, feeds):
-    """Fill ``rows`` / ``feeds`` of :func:`_cutting_rows`: a split segment's blocks from the
-    linearisation's rows (model B, C in rad to words), another point's one block from its words."""
-    for p in range(offs.shape[0] - 1):
-        o = offs[p]
-        c = offs[p + 1] - o
-        if c == 0:
-            continue
-        k = k_of[p]
-        if k >= 0 and nblk[k] > 1:
-            for j in range(c):
-                r = first[k] + j
-                rows[o + j, 0] = lrows[r, 1]
-                rows[o + j, 1] = lrows[r, 2]
-                rows[o + j, 2] = lrows[r, 3]
-                rows[o + j, 3] = lrows[r, 4] * _R2D * bd
-                rows[o + j, 4] = lrows[r, 5] * _R2D * cd
-                feeds[o + j] = 60.0 / lrows[r, 6]
-        else:
-            rows[o, 0] = wx[p]
-            rows[o, 1] = wy[p]
-            rows[o, 2] = wz[p]
-            rows[o, 3] = wb[p]
-            rows[o, 4] = wc[p]
-            feeds[o] = 60.0 / time[p]
+    """Fill ``rows`` / ``feeds`` of :func:`_cutting_rows`, in chunks of points on all cores: a split
+    segment's blocks from the linearisation's rows (model B, C in rad to words), another point's
+    one block from its words."""
+    for ch in prange(CHUNKS):
+        lo, hi = chunk(ch, 0, offs.shape[0] - 1)
+        for p in range(lo, hi):
+            o = offs[p]
+            c = offs[p + 1] - o
+            if c == 0:
+                continue
+            k = k_of[p]
+            if k >= 0 and nblk[k] > 1:
+                for j in range(c):
+                    r = first[k] + j
+                    rows[o + j, 0] = lrows[r, 1]
+                    rows[o + j, 1] = lrows[r, 2]
+                    rows[o + j, 2] = lrows[r, 3]
+                    rows[o + j, 3] = lrows[r, 4] * _R2D * bd
+                    rows[o + j, 4] = lrows[r, 5] * _R2D * cd
+                    feeds[o + j] = 60.0 / lrows[r, 6]
+            else:
+                rows[o, 0] = wx[p]
+                rows[o, 1] = wy[p]
+                rows[o, 2] = wz[p]
+                rows[o, 3] = wb[p]
+                rows[o, 4] = wc[p]
+                feeds[o] = 60.0 / time[p]
 
 
 def _cutting_rows(lin, cut: np.ndarray, words: tuple, time: np.ndarray, bd: int, cd: int):
