@@ -120,16 +120,19 @@ def _has_marker(buf, a, b):
 @njit(cache=True)
 def _lex_count(buf, a, b, cnt):
     """Words of ``buf[a:b]`` per letter (its letters outside comments, upper-case ASCII code) added
-    to ``cnt``; returns its newlines. Exact where the text reads without an error: every word starts
-    with a letter, and a number holds none.
+    to ``cnt``; returns its newlines and whether a byte is not ASCII (any byte, also in comments).
+    Exact where the text reads without an error: every word starts with a letter, and a number holds
+    none.
 
     A histogram of the bytes outside comments, four bytes a step into four histograms (no branch on
     the byte, no chain through one counter) while none of them starts a comment."""
     h = np.zeros((4, 256), np.int64)
+    high = 0    # the bytes or'ed: bit 7 set by a byte that is not ASCII
     i = a
     while i < b:
         if i + 4 <= b:
             c0, c1, c2, c3 = buf[i], buf[i + 1], buf[i + 2], buf[i + 3]
+            high |= c0 | c1 | c2 | c3
             if not (c0 == 40 or c0 == 59 or c1 == 40 or c1 == 59 or c2 == 40 or c2 == 59 or c3 == 40
                     or c3 == 59):
                 h[0, c0] += 1
@@ -139,32 +142,39 @@ def _lex_count(buf, a, b, cnt):
                 i += 4
                 continue
         c = buf[i]
+        high |= c
         i += 1
         if c == 40:     # ( to its ) or the end of the line
             while i < b and buf[i] != 41 and buf[i] != 10:
+                high |= buf[i]
                 i += 1
             if i < b and buf[i] == 41:
                 i += 1
         elif c == 59:   # ; to the end of the line
             while i < b and buf[i] != 10:
+                high |= buf[i]
                 i += 1
         else:
             h[0, c] += 1
     for u in range(65, 91):
         for r in range(4):
             cnt[u] += h[r, u] + h[r, u + 32]
-    return h[0, 10] + h[1, 10] + h[2, 10] + h[3, 10]
+    return h[0, 10] + h[1, 10] + h[2, 10] + h[3, 10], (high & 128) != 0
 
 
 @njit(cache=True)
-def _lex_range(buf, a, b, line, seen0, pct0, wp, tl, tval, tpos, line_ntok, marker, pow10, mant_max, last):
+def _lex_range(buf, a, b, line, seen0, pct0, wp, tl, tval, tpos, line_ntok, marker, axes, pow10, mant_max,
+               last):
     """Tokenise the lines ``buf[a:b]`` (``a`` at a line start, ``b`` after a newline or the end of
     the text, ``last``), the first of them line ``line``, into the slots ``wp`` (per letter, moved
-    on), after ``seen0`` (words before) and ``pct0`` (``%`` lines before).
+    on), after ``seen0`` (words before) and ``pct0`` (``%`` lines before); ``axes`` marks the lines
+    with an X, Y, Z, B or C word.
 
     Returns the line reading stopped at (or the last), whether an end was found, the error code
-    (``ERR_*``), whether the lines hold a word, their ``%`` lines, and whether one of those came
-    before any word of the lines (where ``seen0`` and ``pct0`` decide)."""
+    (``ERR_*``), whether the lines hold a word, their ``%`` lines, whether one of those came
+    before any word of the lines (where ``seen0`` and ``pct0`` decide), and the words flagged
+    ``SLOW``."""
+    n_slow = 0
     i = a
     pos = 0
     line_pct = False
@@ -276,6 +286,7 @@ def _lex_range(buf, a, b, line, seen0, pct0, wp, tl, tval, tpos, line_ntok, mark
         if big or nfrac > 22:
             v = float(s)
             p |= 128
+            n_slow += 1
             # only to see an M2/M30 here (parse_nc checks the exact value)
             approx = float(mant)
             for _ in range(drop):
@@ -290,6 +301,8 @@ def _lex_range(buf, a, b, line, seen0, pct0, wp, tl, tval, tpos, line_ntok, mark
         tl[k] = line
         tval[k] = v
         tpos[k] = p
+        if u >= 88 or u == 66 or u == 67:    # X Y Z, B, C
+            axes[line] = 1
         pos += 1
         if u == 77 and not neg and (approx == 2.0 or approx == 30.0):
             ended = True
@@ -298,13 +311,13 @@ def _lex_range(buf, a, b, line, seen0, pct0, wp, tl, tval, tpos, line_ntok, mark
         i = j
     if i >= b and last:
         line_ntok[line] = min(pos, 255)
-    return line, ended, err_code, has_tok, my_pct, pct_first
+    return line, ended, err_code, has_tok, my_pct, pct_first, n_slow
 
 
 @njit(cache=True)
 def _lex_bounds(buf):
     """The chunks of :func:`_lex_kernel`: ``CHUNKS`` ranges of whole lines of ``buf`` (bounds), and
-    room for their word counts per letter and newlines. (The kernel's arrays are made outside it:
+    room for their word counts per letter, newlines and whether they are ASCII. (The kernel's arrays are made outside it:
     numba would start threads for each array statement of a parallel function.)"""
     n = buf.shape[0]
     bounds = np.empty(CHUNKS + 1, np.int64)
@@ -315,7 +328,7 @@ def _lex_bounds(buf):
             s += 1
         bounds[q] = s
     bounds[CHUNKS] = n
-    return bounds, np.zeros((CHUNKS, 128), np.int64), np.zeros(CHUNKS, np.int64)
+    return bounds, np.zeros((CHUNKS, 128), np.int64), np.zeros(CHUNKS, np.int64), np.zeros(CHUNKS, np.bool_)
 
 
 @njit(cache=True)
@@ -323,7 +336,7 @@ def _lex_slots(cnt, nls):
     """From the chunks' word counts per letter and newlines: each chunk's first line, the start of
     each letter's words, each chunk's first slot per letter (twice: kept, and moved on as it
     writes), the token and line arrays, and room for the chunks' results (line, ended, error,
-    has a word, % lines, % first)."""
+    has a word, % lines, % first, slow words)."""
     line0 = np.zeros(CHUNKS, np.int64)
     for q in range(1, CHUNKS):
         line0[q] = line0[q - 1] + nls[q - 1]
@@ -336,10 +349,11 @@ def _lex_slots(cnt, nls):
         for q in range(CHUNKS):
             wp0[q, c] = total
             total += cnt[q, c]
-    res = np.zeros((CHUNKS, 6), np.int64)
+    res = np.zeros((CHUNKS, 7), np.int64)
     res[:, 0] = line0
     return (line0, starts, wp0, wp0.copy(), np.empty(total, np.int32), np.empty(total, np.float64),
-            np.zeros(total, np.uint8), np.zeros(n_lines, np.uint8), np.zeros(n_lines, np.uint8), res)
+            np.zeros(total, np.uint8), np.zeros(n_lines, np.uint8), np.zeros(n_lines, np.uint8),
+            np.zeros(n_lines, np.uint8), res)
 
 
 @njit(cache=True, parallel=True)
@@ -388,23 +402,30 @@ def _lex_kernel(buf, pow10, mant_max):
     err_line, err_code : int
         0-based line and code (``ERR_*``) of a lexical error, else -1 and 0;
         reading stops there.
+    axes : ndarray of uint8
+        Per line: it holds an X, Y, Z, B or C word.
+    slow : bool
+        Whether a token may be flagged ``SLOW`` (False: none is).
+    non_ascii : bool
+        Whether a byte of ``buf`` (anywhere) is not ASCII.
     """
     n = buf.shape[0]
-    bounds, cnt, nls = _lex_bounds(buf)
+    bounds, cnt, nls, high = _lex_bounds(buf)
     for q in prange(CHUNKS):
-        nls[q] = _lex_count(buf, bounds[q], bounds[q + 1], cnt[q])
-    line0, starts, wp0, wp, tl, tval, tpos, marker, line_ntok, res = _lex_slots(cnt, nls)
+        nls[q], high[q] = _lex_count(buf, bounds[q], bounds[q + 1], cnt[q])
+    line0, starts, wp0, wp, tl, tval, tpos, marker, line_ntok, axes, res = _lex_slots(cnt, nls)
     for q in prange(CHUNKS):
         if bounds[q] < bounds[q + 1]:
             r = _lex_range(buf, bounds[q], bounds[q + 1], line0[q], False, 0, wp[q], tl, tval, tpos, line_ntok,
-                           marker, pow10, mant_max, bounds[q + 1] == n)
-            res[q, 0], res[q, 1], res[q, 2], res[q, 3], res[q, 4], res[q, 5] = r
-    return _lex_finish(buf, bounds, cnt, line0, wp0, wp, res, starts, tl, tval, tpos, line_ntok, marker, pow10,
-                       mant_max)
+                           marker, axes, pow10, mant_max, bounds[q + 1] == n)
+            res[q, 0], res[q, 1], res[q, 2], res[q, 3], res[q, 4], res[q, 5], res[q, 6] = r
+    return _lex_finish(buf, bounds, cnt, line0, wp0, wp, res, starts, tl, tval, tpos, line_ntok, marker, axes,
+                       pow10, mant_max) + (high.any(),)
 
 
 @njit(cache=True)
-def _lex_finish(buf, bounds, cnt, line0, wp0, wp, res, starts, tl, tval, tpos, line_ntok, marker, pow10, mant_max):
+def _lex_finish(buf, bounds, cnt, line0, wp0, wp, res, starts, tl, tval, tpos, line_ntok, marker, axes, pow10,
+                mant_max):
     """The chunks of :func:`_lex_kernel` in text order: the state at each one's start (read again
     where its first ``%`` line depends on it), where reading stops, and the kernel's results.
     (Not in the parallel kernel: numba would start threads for each array statement.)"""
@@ -420,13 +441,16 @@ def _lex_finish(buf, bounds, cnt, line0, wp0, wp, res, starts, tl, tval, tpos, l
             for c in range(128):
                 wp[q, c] = wp0[q, c]
             r = _lex_range(buf, bounds[q], bounds[q + 1], line0[q], seen, n_pct, wp[q], tl, tval, tpos, line_ntok,
-                           marker, pow10, mant_max, bounds[q + 1] == n)
-            res[q, 0], res[q, 1], res[q, 2], res[q, 3], res[q, 4], res[q, 5] = r
+                           marker, axes, pow10, mant_max, bounds[q + 1] == n)
+            res[q, 0], res[q, 1], res[q, 2], res[q, 3], res[q, 4], res[q, 5], res[q, 6] = r
         if res[q, 1] or res[q, 2]:
             stop = q
             break
         seen = seen or res[q, 3] != 0
         n_pct += res[q, 4]
+    slow = False    # a word may be flagged SLOW (one read after the stop counts too)
+    for q in range(min(stop + 1, CHUNKS)):
+        slow = slow or res[q, 6] > 0
     counts = np.zeros(128, np.int64)
     for q in range(CHUNKS):
         for c in range(128):
@@ -440,9 +464,10 @@ def _lex_finish(buf, bounds, cnt, line0, wp0, wp, res, starts, tl, tval, tpos, l
         for k in range(lines_read, n_lines):
             marker[k] = 0
             line_ntok[k] = 0
+            axes[k] = 0
         return (tl, tval, tpos, starts, counts, line_ntok, marker, lines_read, res[stop, 1] != 0,
-                res[stop, 0] if res[stop, 2] else -1, res[stop, 2])
-    return tl, tval, tpos, starts, counts, line_ntok, marker, n_lines, False, -1, 0
+                res[stop, 0] if res[stop, 2] else -1, res[stop, 2], axes, slow)
+    return tl, tval, tpos, starts, counts, line_ntok, marker, n_lines, False, -1, 0, axes, slow
 
 
 def _slow_number(raw: bytes, a: int) -> float:
@@ -990,14 +1015,6 @@ def _first_repeat(lines):
     return -1
 
 
-@njit(cache=True)
-def _any_slow(tpos):
-    """Whether a token is flagged ``SLOW``."""
-    for k in range(tpos.shape[0]):
-        if tpos[k] & SLOW:
-            return True
-    return False
-
 _LETTERS = "GMXYZBCFNPSOQ"
 _ALLOWED = np.zeros(128, bool)
 for _ch in _LETTERS:
@@ -1119,42 +1136,46 @@ def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto"
     off_code = m_code_number(laser_off, "laser-off")
     if on_code == off_code:
         raise InputError(f"laser-on and laser-off codes are the same ({laser_on!r})", key="nc.laser_off")
+    # The kernel reads bytes as they are (laserpose's own uint8 program buffer in place); decoding
+    # is only needed to check UTF-8 (non-ASCII text, which the kernel sees) and, on an error, for
+    # the message (its line is taken from the bytes where they are ASCII).
     if isinstance(text, np.ndarray):
-        # laserpose's own program buffer (uint8), read in place; the line of a message is taken
-        # from it then
         buf = np.ascontiguousarray(text, dtype=np.uint8).reshape(-1)
-        if buf.size and buf.max() >= 128:
-            text = buf.tobytes().decode("utf-8")
     elif isinstance(text, (bytes, bytearray)):
-        # The kernel reads the bytes as they are; decoding is only needed to
-        # check UTF-8 (non-ASCII text) and, on an error, for the message.
         text = bytes(text)
         buf = np.frombuffer(text, dtype=np.uint8)
-        if not text.isascii():
-            text = text.decode("utf-8")
     else:
         buf = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
-    lex = lex_bytes(buf)
+    lex, axes, slow, non_ascii = _lex(buf)
+    if non_ascii and not isinstance(text, str):
+        text = (text if isinstance(text, bytes) else buf.tobytes()).decode("utf-8")
     err_line, err_code = int(lex[-2]), int(lex[-1])
     if err_code != ERR_NONE:
         _raise_at(text, path, err_line, "cannot read this line")
-    return _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, *lex[:-2])
+    return _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, *lex[:-2], axes, slow)
 
 
 def lex_bytes(buf: np.ndarray) -> tuple:
-    """Run the tokenizer kernel (see :func:`_lex_kernel` for the returned arrays).
+    """Run the tokenizer kernel (see :func:`_lex_kernel` for the returned arrays, all but the last).
 
     An ``M2``/``M30`` written with more than 15 significant digits or 22
     decimals is only known once ``float()`` has read it: then the text is read
     again up to the end of its line.
     """
+    return _lex(buf)[0]
+
+
+def _lex(buf: np.ndarray):
+    """:func:`lex_bytes`, and the kernel's ``axes``, ``slow`` and ``non_ascii`` (of all of ``buf``)."""
     lex = _lex_kernel(buf, _POW10, _MANT_MAX)
+    non_ascii = bool(lex[-1])
+    lex, axes, slow = lex[:11], lex[11], lex[12]
     if lex[-1] == ERR_NONE:
         end = _slow_end(buf, lex)
         if end is not None:
             lex = _lex_kernel(buf[:end], _POW10, _MANT_MAX)
-            lex = lex[:8] + (True,) + lex[9:]
-    return lex
+            lex, axes, slow = lex[:8] + (True,) + lex[9:11], lex[11], lex[12]
+    return lex, axes, slow, non_ascii
 
 
 def _slow_end(buf, lex):
@@ -1203,7 +1224,7 @@ def _g_message(c: int, v: float, dialect: str) -> str:
 
 
 def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, tl, tval, tpos,
-               starts, counts, line_ntok, marker, lines_read, ended) -> NCProgram:
+               starts, counts, line_ntok, marker, lines_read, ended, axes, slow) -> NCProgram:
     """The modal state and motion blocks from the kernel's arrays (vectorized numpy).
 
     Every check adds its first offending word to an error list; the earliest
@@ -1217,7 +1238,7 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
         return slice(int(starts[c]), int(starts[c] + counts[c]))
 
     # Numbers off the fast path: float() of their text.
-    slow = np.flatnonzero(tpos & SLOW) if _any_slow(tpos) else ()
+    slow = np.flatnonzero(tpos & SLOW) if slow else ()
     if len(slow):
         raw = buf.tobytes()
         tpos &= SLOW - 1
@@ -1341,7 +1362,7 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     if x_dwell.any():
         ax_l["X"], ax_v["X"] = xl[~x_dwell], val["X"][~x_dwell]
     ax_lines = tuple(np.ascontiguousarray(ax_l[ch], np.int32) for ch in _AXES)
-    bl = _block_lines(nl, ax_lines)
+    bl = _block_lines(nl, ax_lines) if x_dwell.any() else np.flatnonzero(axes[:nl])
     m = len(bl)
 
     # Motion mode, feed mode, G20 and modal F of every block (each G93/G94 resets F to 0, as
