@@ -22,7 +22,6 @@ from laserpose.core.parallel import CHUNKS, chunk
 _LIMIT = 2.0 ** 63
 _DIG2 = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode(), dtype=np.uint8).copy()
 _P10 = np.array([10 ** k for k in range(20)], dtype=np.uint64)
-_WIDTH = 21      # the most characters of one number: a sign, 19 digits and the point
 
 
 @njit(cache=True, inline="always")
@@ -40,32 +39,46 @@ def _digits(v, scale, d):
 
 
 @njit(cache=True, inline="always")
-def _put_value(buf, pos, v, scale, d, dig2, tmp):
+def _put_value(buf, pos, v, scale, d, dig2):
     """Write ``v`` with ``d`` decimals (``scale = 10**d``) at ``buf[pos]``; returns the position
-    after it. ``v`` is one :func:`_digits` accepted; ``tmp`` is scratch of ``_WIDTH`` bytes."""
-    q, _ = _digits(v, scale, d)
+    after it. ``v`` is one :func:`_digits` accepted. The digits go in from the right, two at a
+    time where they can, at the places :func:`_digits` counted."""
+    q, n = _digits(v, scale, d)
     if v < 0.0 and q != 0:
         buf[pos] = 45           # '-'
-        pos += 1
-    nd = 0                      # digits of q from the right, two at a time
-    while q >= 100 or nd < d:
+    k = pos + n
+    i = 0
+    while i < d:                # the decimals
+        if i + 2 <= d:
+            t = q // np.uint64(100)
+            j = np.int64(q - t * np.uint64(100)) * 2
+            buf[k - 1] = dig2[j + 1]
+            buf[k - 2] = dig2[j]
+            k -= 2
+            i += 2
+        else:
+            t = q // np.uint64(10)
+            buf[k - 1] = 48 + np.int64(q - t * np.uint64(10))
+            k -= 1
+            i += 1
+        q = t
+    if d > 0:
+        k -= 1
+        buf[k] = 46             # '.'
+    while q >= 100:             # the integer part, at least one digit
         t = q // np.uint64(100)
         j = np.int64(q - t * np.uint64(100)) * 2
-        tmp[nd] = dig2[j + 1]
-        tmp[nd + 1] = dig2[j]
-        nd += 2
+        buf[k - 1] = dig2[j + 1]
+        buf[k - 2] = dig2[j]
+        k -= 2
         q = t
-    while q > 0 or nd <= d:     # the last one or two (at least one before the point)
-        tmp[nd] = 48 + np.int64(q % np.uint64(10))
-        nd += 1
-        q = q // np.uint64(10)
-    for k in range(nd - 1, -1, -1):
-        if k == d - 1:
-            buf[pos] = 46       # '.'
-            pos += 1
-        buf[pos] = tmp[k]
-        pos += 1
-    return pos
+    if q >= 10:
+        j = np.int64(q) * 2
+        buf[k - 1] = dig2[j + 1]
+        buf[k - 2] = dig2[j]
+    else:
+        buf[k - 1] = 48 + np.int64(q)
+    return pos + n
 
 
 @njit(cache=True, inline="always")
@@ -85,10 +98,10 @@ def _field_len(v, c, scale, dec, poff):
 
 
 @njit(cache=True, inline="always")
-def _put_field(buf, pos, v, c, pbuf, poff, scale, dec, dig2, tmp):
+def _put_field(buf, pos, v, c, pbuf, poff, scale, dec, dig2):
     """Column ``c``'s prefix and value ``v`` at ``buf[pos]``; returns the position after them."""
     pos = _put_bytes(buf, pos, pbuf, poff[c], poff[c + 1])
-    return _put_value(buf, pos, v, scale[c], dec[c], dig2, tmp)
+    return _put_value(buf, pos, v, scale[c], dec[c], dig2)
 
 
 @njit(cache=True, parallel=True)
@@ -123,13 +136,12 @@ def _fixed_kernel(values, present, use_mask, scale, dec, pbuf, poff, suffix, dig
     buf = np.empty(ends[n], np.uint8)
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
-        tmp = np.empty(_WIDTH, np.uint8)
         for r in range(lo, hi):
             pos = ends[r]
             for c in range(m):
                 if use_mask and not present[r, c]:
                     continue
-                pos = _put_field(buf, pos, values[r, c], c, pbuf, poff, scale, dec, dig2, tmp)
+                pos = _put_field(buf, pos, values[r, c], c, pbuf, poff, scale, dec, dig2)
             _put_bytes(buf, pos, suffix, 0, suffix.shape[0])
     return buf, ends, -1, -1
 

@@ -19,7 +19,7 @@ from laserpose.core.energy import CUT
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.program import Result
 from laserpose.core.reconfigure import repose_blocks
-from laserpose.io.textfmt import _DIG2, _WIDTH, _field_len, _put_bytes, _put_field
+from laserpose.io.textfmt import _DIG2, _field_len, _put_bytes, _put_field
 
 
 #: Longest line written, characters without the newline: LinuxCNC's interpreter refuses a line
@@ -309,7 +309,6 @@ def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
     buf = np.empty(acc, np.uint8)
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
-        tmp = np.empty(_WIDTH, np.uint8)
         q = np.searchsorted(row0, lo, side="right") - 1
         for r in range(lo, hi):
             q, v = _row_values(r, q, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
@@ -317,7 +316,7 @@ def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
             pos = begin[r]
             for c in range(7):
                 if not (c == 6 and math.isnan(v[6])):
-                    pos = _put_field(buf, pos, v[c], c, pbuf, poff, scale, dec, dig2, tmp)
+                    pos = _put_field(buf, pos, v[c], c, pbuf, poff, scale, dec, dig2)
             buf[pos] = 10
     # the other lines, in their gaps: at boundary r the gap ends where row r begins
     for k in range(at.shape[0]):
