@@ -250,33 +250,52 @@ def _lex_range(buf, a, b, line, seen0, pct0, wp, tl, tval, tpos, line_ntok, mark
         if j < b and (buf[j] == 43 or buf[j] == 45):
             neg = buf[j] == 45
             j += 1
+        # Up to 15 digits the mantissa is exact without the checks of the loop below (one test a
+        # byte); a longer number is read again by it.
+        j0 = j
         mant = 0
         nd = 0
-        nfrac = 0
-        drop = 0
-        dot = False
-        big = False
+        dot_at = -1
         bad = False
         while j < b:
-            d = int(buf[j])  # an int in both numba and Python (NUMBA_DISABLE_JIT): a uint8 would wrap
-            if 48 <= d <= 57:
-                if mant <= mant_max:
-                    mant = mant * 10 + (d - 48)
-                    if dot:
-                        nfrac += 1
-                else:
-                    big = True
-                    if not dot:
-                        drop += 1
+            d = int(buf[j]) - 48    # an int in both numba and Python (NUMBA_DISABLE_JIT)
+            if 0 <= d <= 9:
+                mant = mant * 10 + d
                 nd += 1
-            elif d == 46:
-                if dot:
+            elif d == -2:    # .
+                if dot_at >= 0:
                     bad = True
                     break
-                dot = True
-            elif d != 32 and d != 9:
+                dot_at = nd
+            elif d != -16 and d != -39:    # neither a space nor a tab
                 break
             j += 1
+        nfrac = nd - dot_at if dot_at >= 0 else 0
+        big = False
+        drop = 0
+        if nd > 15:
+            j = j0
+            mant = 0
+            nd = 0
+            nfrac = 0
+            dot = False
+            while j < b:
+                d = int(buf[j])
+                if 48 <= d <= 57:
+                    if mant <= mant_max:
+                        mant = mant * 10 + (d - 48)
+                        if dot:
+                            nfrac += 1
+                    else:
+                        big = True
+                        if not dot:
+                            drop += 1
+                    nd += 1
+                elif d == 46:
+                    dot = True
+                elif d != 32 and d != 9:
+                    break
+                j += 1
         if nd == 0 or bad:
             err_code = 3
             break
