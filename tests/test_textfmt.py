@@ -106,50 +106,69 @@ def test_rows_are_the_naive_f_string_join():
 
 
 def test_program_blocks_text_against_a_python_join():
-    """The NC post's one-pass text (rows of CL points, of the store and explicit ones, F = 60 / time,
-    a fixed F or none, lines between the rows and trailing comments) against the same program
-    joined line by line in Python, each number by :func:`fixed_lines` alone."""
-    from laserpose.nc.post.core import _DECIMALS, _PREFIXES, _Blocks
+    """The NC post's one-pass text (rows of CL points, of the linearised store -- split segments'
+    rows and unsplit points' words -- and explicit ones; F = 60 / time, a fixed F or none; lines
+    between the rows and trailing comments) against the same program joined line by line in
+    Python, each number by :func:`fixed_lines` alone."""
+    from types import SimpleNamespace
+
+    from laserpose.nc.post.core import _DECIMALS, _PREFIXES, _Blocks, _cutting_layout
     rng = np.random.default_rng(11)
     n = 40
     pose = tuple(rng.uniform(-900.0, 900.0, n) for _ in range(5))
     time = rng.uniform(0.01, 3.0, n)
-    store = rng.uniform(-500.0, 500.0, (30, 5))
-    store_f = rng.uniform(1.0, 9000.0, 30)
+    # points 10-14 cut; 11 split into 3 blocks, 13 into 2, 12 "split" into 1 (its words)
+    lrows = np.column_stack([np.zeros(6), rng.uniform(-500.0, 500.0, (6, 3)), rng.uniform(-1.5, 1.5, (6, 2)),
+                             rng.uniform(0.001, 0.2, 6)])
+    lin = SimpleNamespace(seg=np.array([11, 12, 13]), nblk=np.array([3, 1, 2]), first=np.array([0, 3, 4]),
+                          rows=lrows)
+    cut = np.zeros(n, bool)
+    cut[10:15] = True
+    bd, cd = -1, 1
     out = _Blocks(pose, time)
-    out.store(store, store_f)
+    out.store(lin, *_cutting_layout(lin, cut), bd, cd)
     want = []   # (kind, payload): a line, or the (7,) values of a row and its note
 
     def row(v, note=None):
         want.append(("row", (np.asarray(v, dtype=float), note)))
+
+    def words(p, f):
+        row([1, *(c[p] for c in pose), f])
 
     out.line("%")
     want.append(("line", "%"))
     sel = np.array([3, 0, 7, 7, 39])
     out.points(1, sel)
     for p in sel:
-        row([1, *(c[p] for c in pose), 60.0 / time[p]])
+        words(p, 60.0 / time[p])
     out.line("(between)")
     want.append(("line", "(between)"))
     out.points(0, np.array([5]), np.nan)
     row([0, *(c[5] for c in pose), np.nan])
-    out.stored(1, 4, 9)
-    for j in range(4, 9):
-        row([1, *store[j], store_f[j]])
-    out.row(1, store[0] * 0.5, 123.4567, "(retract)")
-    row([1, *(store[0] * 0.5), 123.4567], "(retract)")
-    out.row(0, store[1], np.nan, "(approach start)")
-    row([0, *store[1], np.nan], "(approach start)")
+    out.stored(1, 0, 7)   # 10, 11 (3), 12, 13 (2)
+    words(10, 60.0 / time[10])
+    for i in (0, 1, 2, None, 4, 5):
+        if i is None:
+            words(12, 60.0 / time[12])
+            continue
+        r = lrows[i]
+        row([1, r[1], r[2], r[3], r[4] * (180.0 / np.pi) * bd, r[5] * (180.0 / np.pi) * cd, 60.0 / r[6]])
+    out.row(1, lrows[0, 1:6] * 0.5, 123.4567, "(retract)")
+    row([1, *(lrows[0, 1:6] * 0.5), 123.4567], "(retract)")
+    out.row(0, lrows[1, 1:6], np.nan, "(approach start)")
+    row([0, *lrows[1, 1:6], np.nan], "(approach start)")
     out.points(1, np.array([], dtype=np.int64))   # no rows: nothing
-    out.rows(1, store[10:13], store_f[:3])
+    out.stored(1, 7, 8)   # 14
+    words(14, 60.0 / time[14])
+    out.rows(1, lrows[2:5, 1:6], lrows[:3, 6])
     for j in range(3):
-        row([1, *store[10 + j], store_f[j]])
+        row([1, *lrows[2 + j, 1:6], lrows[j, 6]])
     out.points(1, np.array([1, 2]), 77.0)
     for p in (1, 2):
-        row([1, *(c[p] for c in pose), 77.0])
+        words(p, 77.0)
     out.line("M2")
     want.append(("line", "M2"))
-    assert out.n == 5 + 1 + 5 + 2 + 3 + 2
+    assert out.n == 5 + 1 + 7 + 2 + 1 + 3 + 2
     lines = []
     for kind, payload in want:
         if kind == "line":

@@ -104,6 +104,7 @@ _PBUF = np.frombuffer(b"".join(_PREFIXES), dtype=np.uint8)
 _POFF = np.concatenate([[0], np.cumsum([len(p) for p in _PREFIXES])]).astype(np.int64)
 _DEC = np.asarray(_DECIMALS, dtype=np.int64)
 _SCALE = 10.0 ** _DEC
+_R2D = 180.0 / math.pi   # as np.degrees multiplies
 #: Where a part's rows come from (:class:`_Blocks`).
 _FROM_POINTS, _FROM_STORE, _FROM_EXTRA = 0, 1, 2
 
@@ -125,7 +126,8 @@ class _Blocks:
         self._time = np.ascontiguousarray(time, dtype=float)
         self._parts: list[tuple] = []   # (source, g, rows, feed): see _add
         self._starts: list[int] = []    # first row of each part
-        self._store = (np.empty((0, 5)), np.empty(0))
+        self._store = (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                       np.zeros((0, 7)), 1.0, 1.0)
         self._n = 0
 
     def line(self, text: str) -> None:
@@ -136,10 +138,14 @@ class _Blocks:
         (G93), NaN: no F word."""
         self._add(_FROM_POINTS, g, np.asarray(sel, dtype=np.int64), feed, len(sel))
 
-    def store(self, poses: np.ndarray, feeds: np.ndarray) -> None:
-        """Rows (k, 5) and their F words (k,) that :meth:`stored` takes ranges of (one store)."""
-        self._store = (np.ascontiguousarray(poses, dtype=float).reshape(-1, 5),
-                       np.ascontiguousarray(feeds, dtype=float))
+    def store(self, lin, offs: np.ndarray, k_of: np.ndarray, bd: int, cd: int) -> None:
+        """The cutting rows that :meth:`stored` takes ranges of (one store), read where they are:
+        row j of CL point p's blocks ``offs[p]:offs[p + 1]`` is a row of the linearisation ``lin``
+        (its split segment ``k_of[p]``; model B, C in rad, times to NC words) or p's one block
+        (its words, F = 60 / time) (:func:`_cutting_layout`)."""
+        c = np.ascontiguousarray
+        self._store = (c(offs, dtype=np.int64), c(k_of, dtype=np.int64), c(lin.nblk, dtype=np.int64),
+                       c(lin.first, dtype=np.int64), c(lin.rows, dtype=float).reshape(-1, 7), float(bd), float(cd))
 
     def stored(self, g: int, start: int, stop: int) -> None:
         """Rows ``start:stop`` of the store."""
@@ -252,26 +258,36 @@ class _Blocks:
 
 
 @njit(cache=True, inline="always")
-def _row_values(r, q, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, st, stf):
+def _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, offs,
+                k_of, nblk, first, lrows, bd, cd):
     """The part of row r, found from part q on (q: that of a row before, or the part of the chunk's
-    start, ``np.searchsorted(row0, r, "right") - 1``), and the row's ``G X Y Z B C F`` (F NaN: no
-    F word)."""
+    start, ``np.searchsorted(row0, r, "right") - 1``), the CL point of a store row (p: that of a
+    store row before, or -1), and the row's ``G X Y Z B C F`` (F NaN: no F word)."""
     while row0[q + 1] <= r:
         q += 1
     j = r - row0[q] + src0[q]
     kind = source[q]
     if kind == 0:
-        p = pidx[j]
-        f = 60.0 / time[p] if by_time[q] else fixed[q]
-        return q, (g[q], px[p], py[p], pz[p], pb[p], pc[p], f)
+        i = pidx[j]
+        f = 60.0 / time[i] if by_time[q] else fixed[q]
+        return q, p, (g[q], px[i], py[i], pz[i], pb[i], pc[i], f)
     if kind == 1:
-        return q, (g[q], st[j, 0], st[j, 1], st[j, 2], st[j, 3], st[j, 4], stf[j])
-    return q, (g[q], ex[j, 0], ex[j, 1], ex[j, 2], ex[j, 3], ex[j, 4], exf[j])
+        if p < 0:
+            p = np.searchsorted(offs, j, side="right") - 1
+        while offs[p + 1] <= j:
+            p += 1
+        k = k_of[p]
+        if k >= 0 and nblk[k] > 1:
+            i = first[k] + j - offs[p]
+            return q, p, (g[q], lrows[i, 1], lrows[i, 2], lrows[i, 3], lrows[i, 4] * _R2D * bd,
+                          lrows[i, 5] * _R2D * cd, 60.0 / lrows[i, 6])
+        return q, p, (g[q], px[p], py[p], pz[p], pb[p], pc[p], 60.0 / time[p])
+    return q, p, (g[q], ex[j, 0], ex[j, 1], ex[j, 2], ex[j, 3], ex[j, 4], exf[j])
 
 
 @njit(cache=True, parallel=True)
-def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, st, stf,
-                   gaps, blob, starts, at, off, pbuf, poff, scale, dec, dig2):
+def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, offs, k_of,
+                   nblk, first, lrows, bd, cd, gaps, blob, starts, at, off, pbuf, poff, scale, dec, dig2):
     """The program's text (see :meth:`_Blocks.text`) on all cores, in two passes over chunks of
     rows as :func:`laserpose.io.textfmt.fixed_lines`: each row's length, then every row and line
     at its place. Returns ``(buf, bad_row, bad_col)`` (-1, -1 when all is well)."""
@@ -281,9 +297,10 @@ def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
         q = np.searchsorted(row0, lo, side="right") - 1
+        p = -1
         for r in range(lo, hi):
-            q, v = _row_values(r, q, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
-                               time, st, stf)
+            q, p, v = _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
+                                  time, offs, k_of, nblk, first, lrows, bd, cd)
             ln = 1
             for c in range(7):
                 if c == 6 and math.isnan(v[6]):
@@ -310,9 +327,10 @@ def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
         q = np.searchsorted(row0, lo, side="right") - 1
+        p = -1
         for r in range(lo, hi):
-            q, v = _row_values(r, q, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
-                               time, st, stf)
+            q, p, v = _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
+                                  time, offs, k_of, nblk, first, lrows, bd, cd)
             pos = begin[r]
             for c in range(7):
                 if not (c == 6 and math.isnan(v[6])):
@@ -376,43 +394,10 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
                              f"[{travel[0]:g}, {travel[1]:g}] mm", path=m.source or m.name, key="nc.retract_mm")
 
 
-_R2D = 180.0 / math.pi   # as np.degrees multiplies
-
-
-@njit(cache=True, parallel=True)
-def _cutting_kernel(offs, k_of, nblk, first, lrows, wx, wy, wz, wb, wc, time, bd, cd, rows, feeds):
-    """Fill ``rows`` / ``feeds`` of :func:`_cutting_rows`, in chunks of points on all cores: a split
-    segment's blocks from the linearisation's rows (model B, C in rad to words), another point's
-    one block from its words."""
-    for ch in prange(CHUNKS):
-        lo, hi = chunk(ch, 0, offs.shape[0] - 1)
-        for p in range(lo, hi):
-            o = offs[p]
-            c = offs[p + 1] - o
-            if c == 0:
-                continue
-            k = k_of[p]
-            if k >= 0 and nblk[k] > 1:
-                for j in range(c):
-                    r = first[k] + j
-                    rows[o + j, 0] = lrows[r, 1]
-                    rows[o + j, 1] = lrows[r, 2]
-                    rows[o + j, 2] = lrows[r, 3]
-                    rows[o + j, 3] = lrows[r, 4] * _R2D * bd
-                    rows[o + j, 4] = lrows[r, 5] * _R2D * cd
-                    feeds[o + j] = 60.0 / lrows[r, 6]
-            else:
-                rows[o, 0] = wx[p]
-                rows[o, 1] = wy[p]
-                rows[o, 2] = wz[p]
-                rows[o, 3] = wb[p]
-                rows[o, 4] = wc[p]
-                feeds[o] = 60.0 / time[p]
-
-
-def _cutting_rows(lin, cut: np.ndarray, words: tuple, time: np.ndarray, bd: int, cd: int):
-    """Rows (X Y Z B C words) and F words of every cutting point's blocks, in program order:
-    ``(offs, rows, feeds)``, the blocks of point p at ``offs[p]:offs[p + 1]``."""
+def _cutting_layout(lin, cut: np.ndarray):
+    """Where every cutting point's blocks are among all cutting rows, in program order: ``(offs,
+    k_of)``, the blocks of point p at ``offs[p]:offs[p + 1]`` (none where ``cut`` is False), of its
+    split segment ``k_of[p]`` of ``lin`` (-1: not split, one block)."""
     n = len(cut)
     k_of = np.full(n, -1, dtype=np.int64)
     k_of[lin.seg] = np.arange(len(lin.seg))
@@ -421,12 +406,7 @@ def _cutting_rows(lin, cut: np.ndarray, words: tuple, time: np.ndarray, bd: int,
     cnt[has] = lin.nblk[k_of[has]]
     offs = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(cnt, out=offs[1:])
-    rows = np.empty((int(offs[-1]), 5))
-    feeds = np.empty(int(offs[-1]))
-    c = np.ascontiguousarray
-    _cutting_kernel(offs, k_of, c(lin.nblk, dtype=np.int64), c(lin.first, dtype=np.int64), c(lin.rows, dtype=float),
-                    *(c(w, dtype=float) for w in words), c(time, dtype=float), float(bd), float(cd), rows, feeds)
-    return offs, rows, feeds
+    return offs, k_of
 
 
 def write_program(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> bytes:
@@ -524,8 +504,8 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
     # cutting rows of the whole program are gathered once (a million split segments: no Python loop).
     split_rows = None
     if lin is not None and np.any(lin.nblk > 1):
-        split_rows = _cutting_rows(lin, keep & (kind == CUT), (wx, wy, wz, wb, wc), res.time, bd, cd)
-        out.store(split_rows[1], split_rows[2])
+        split_rows = _cutting_layout(lin, keep & (kind == CUT))
+        out.store(lin, *split_rows, bd, cd)
 
     scale = np.array([1.0, 1.0, 1.0, _R2D * bd, _R2D * cd])
 
