@@ -832,14 +832,15 @@ _POSE_RUN = 2048    # blocks per run of one axis (the run's rows stay in cache f
 
 
 @njit(cache=True, parallel=True)
-def _fill_pose(bl, ax_lines, ax_vals, inch, pose):
+def _fill_pose(bl, ax_lines, ax_vals, inch, pose, repeat):
     """The end pose of every block: each axis' last word at or before it (NaN before the first).
 
     ``ax_lines``/``ax_vals``: per axis X Y Z B C, the 0-based lines (ascending,
     each a line of ``bl``) and values of its words; X, Y, Z words under G20
     (``inch`` of their block) are converted to mm. In chunks of blocks on all cores, each
     chunk starting from the words before it (a binary search per axis), and in each chunk one
-    axis at a time over runs of blocks.
+    axis at a time over runs of blocks. ``repeat[q, c]``: chunk ``q`` holds two words of axis
+    ``c`` on one line (a word it did not read; the pose is then not known).
     """
     m = bl.shape[0]
     xl, yl, zl, bl_, cl = ax_lines
@@ -860,6 +861,12 @@ def _fill_pose(bl, ax_lines, ax_vals, inch, pose):
             kz, z = _axis_fill(bl, zl, zv, inch, True, pose, 2, kz, z, s, e)
             kb, b_ = _axis_fill(bl, bl_, bv, inch, False, pose, 3, kb, b_, s, e)
             kc, c_ = _axis_fill(bl, cl, cv, inch, False, pose, 4, kc, c_, s, e)
+        last = bl[hi - 1]   # every word up to the chunk's last line read: one a block
+        repeat[q, 0] = kx != np.searchsorted(xl, last, side="right")
+        repeat[q, 1] = ky != np.searchsorted(yl, last, side="right")
+        repeat[q, 2] = kz != np.searchsorted(zl, last, side="right")
+        repeat[q, 3] = kb != np.searchsorted(bl_, last, side="right")
+        repeat[q, 4] = kc != np.searchsorted(cl, last, side="right")
 
 
 # G-code table: code*10 -> category, modal group.
@@ -963,7 +970,8 @@ def _block_state(bl, gl, gcat, f_lines, f_vals, motion, feed_mode, inch, feed):
     each G93/G94 resets it to 0 as LinuxCNC does, an F on the same line wins).
 
     Returns the first block (-1 if none) with: no motion mode; G80 in effect; G1 in G93 without an F
-    on its line; G1 in G93 with F0; G1 in G94 with a zero or no feed.
+    on its line; G1 in G93 with F0; G1 in G94 with a zero or no feed; then whether two F words
+    read stand on one line, and how many were read (those up to the last block).
     """
     ng = gl.shape[0]
     nf = f_lines.shape[0]
@@ -978,6 +986,7 @@ def _block_state(bl, gl, gcat, f_lines, f_vals, motion, feed_mode, inch, feed):
     no_f = -1
     f0 = -1
     no_feed = -1
+    f_repeat = False
     for b in range(bl.shape[0]):
         q = bl[b]
         while True:
@@ -1003,6 +1012,7 @@ def _block_state(bl, gl, gcat, f_lines, f_vals, motion, feed_mode, inch, feed):
                 i += 1
             else:
                 cur = f_vals[j]
+                f_repeat |= j > 0 and f_lines[j - 1] == f
                 j += 1
         motion[b] = mo
         feed_mode[b] = fm
@@ -1022,7 +1032,7 @@ def _block_state(bl, gl, gcat, f_lines, f_vals, motion, feed_mode, inch, feed):
                 no_mode = b
         elif mo == -1 and g80 < 0:
             g80 = b
-    return no_mode, g80, no_f, f0, no_feed
+    return no_mode, g80, no_f, f0, no_feed, f_repeat, j
 
 
 @njit(cache=True)
@@ -1052,19 +1062,22 @@ class _Errors:
     def __init__(self):
         self.items = []
 
-    def add(self, line0: int, message: str, letter: str | None = None, value: float | None = None):
-        self.items.append((int(line0), len(self.items), message, letter, value))
+    def add(self, line0: int, message: str, letter: str | None = None, value: float | None = None,
+            order: float | None = None):
+        """Add an error; of those on one line and column the one of the lowest ``order`` (default:
+        added first) is raised."""
+        self.items.append((int(line0), len(self.items) if order is None else order, message, letter, value))
 
     def first_of(self, mask, lines, message_of, letters=None, values=None):
         """Add the first True of ``mask`` (over tokens/blocks in line order)."""
         if mask.size and mask.any():
             self.at(int(np.argmax(mask)), lines, message_of, letters, values)
 
-    def at(self, k, lines, message_of, letters=None, values=None):
+    def at(self, k, lines, message_of, letters=None, values=None, order=None):
         """Add token/block ``k`` (a kernel's first offender), unless it is -1 (none)."""
         if k >= 0:
             self.add(lines[k], message_of(k), None if letters is None else letters(k),
-                     None if values is None else values(k))
+                     None if values is None else values(k), order)
 
 
 def _line_text(text: str | bytes | np.ndarray, line0: int) -> str:
@@ -1279,10 +1292,16 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     val = {ch: tval[group(ch)] for ch in _LETTERS}
     pos = {ch: tpos[group(ch)] for ch in "NO"}
 
-    for ch in "XYZBCFNPSOQ":
+    def repeats(ch, order=None):
         li = lin[ch]
-        errs.at(_first_repeat(li), li, lambda k, ch=ch: f"more than one {ch} word in one block",
-                lambda k, ch=ch: ch, lambda k, v=val[ch]: v[k])
+        errs.at(_first_repeat(li), li, lambda k: f"more than one {ch} word in one block", lambda k: ch,
+                lambda k: val[ch][k], order)
+
+    # Two words of one letter in a block: X Y Z B C and F are seen by the block and pose passes
+    # below, which read their lines anyway; their errors keep this place among the checks.
+    repeat_order = len(errs.items) - 1
+    for ch in "NPSOQ":
+        repeats(ch)
     errs.first_of(pos["N"] != 0, lin["N"], lambda k: "block number N must be the first word of its line",
                   lambda k: "N")
     errs.first_of((pos["O"] != 0) | (line_ntok[lin["O"]] != 1), lin["O"],
@@ -1390,9 +1409,9 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     feed_mode = np.empty(m, np.int16)
     inch = np.empty(m, np.bool_)
     feed = np.empty(m)
-    no_mode, g80, no_f, f0, no_feed = _block_state(
-        bl, gl, gcat, np.ascontiguousarray(f_l, np.int32), np.ascontiguousarray(f_v, np.float64), motion,
-        feed_mode, inch, feed)
+    f_lines = np.ascontiguousarray(f_l, np.int32)
+    no_mode, g80, no_f, f0, no_feed, f_repeat, f_read = _block_state(
+        bl, gl, gcat, f_lines, np.ascontiguousarray(f_v, np.float64), motion, feed_mode, inch, feed)
     errs.at(no_mode, bl, lambda k: "axis words with no motion mode: write G0 or G1 first", lambda k: _ANY_AXIS)
     errs.at(g80, bl, lambda k: "axis words after G80 (motion cancelled): write G0 or G1", lambda k: _ANY_AXIS)
     errs.at(no_f, bl,
@@ -1403,13 +1422,21 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
             lambda k: "G1 with zero feed rate: no F word since the program start or the last G93/G94",
             lambda k: "G", lambda k: 1.0)
 
-    if errs.items:
-        _raise_first(text, path, errs.items)
-
     # Poses: modal per axis (forward fill over blocks); inches converted to mm.
     pose = np.empty((m, 5))
+    ax_repeat = np.zeros((CHUNKS, 5), np.bool_)
     _fill_pose(bl, ax_lines, tuple(np.ascontiguousarray(ax_v[ch], np.float64) for ch in _AXES), inch,
-               pose)
+               pose, ax_repeat)
+    # (the dwell words are not in these passes; the F words after the last block neither)
+    again = [*ax_repeat.any(axis=0), f_repeat or _first_repeat(f_lines[max(f_read - 1, 0):]) >= 0]
+    again[0] |= bool(x_dwell.any())
+    again[5] |= bool(f_dwell.any())
+    for i, ch in enumerate("XYZBCF"):
+        if again[i]:
+            repeats(ch, repeat_order + (i + 1) / 10)
+
+    if errs.items:
+        _raise_first(text, path, errs.items)
 
     laser = _laser_state(ml_, mcode, on_code, off_code, bl)
     return NCProgram(
