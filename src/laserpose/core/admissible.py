@@ -334,8 +334,15 @@ def _fill(adm, base0, a, g, offsets, i, cb, cc, flags, b1, c1, creg, cmin, cmax,
             adm[base + c] = _hit(flags, b1, c1, creg, shift, cb[oc + c], cc[oc + c], END_TOL)
 
 
+@njit(cache=True, inline="always")
+def _model(words, k, col, direction):
+    """Model angle (rad) of block k's B (col 3) or C (col 4) word (SPEC 9: NC value = direction x
+    model angle)."""
+    return math.radians(direction * words[k, col])
+
+
 @njit(cache=True, parallel=True)
-def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2, lim, blim, clim):
+def block_admissible(axis, xyz, pts, blk, words, bdir, cdir, end_tol, singular_tol, l1, l2, lim, blim, clim):
     """Admissibility (SPEC 9) of given pose pairs, one a row: what ``verify`` checks of the laser-on
     blocks of a written program, whose angles are rounded (hence ``end_tol``, rad).
 
@@ -346,8 +353,10 @@ def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2,
     pts, blk : int64[m]
         Row r is the block ``blk[r]``, from the pose of block ``blk[r] - 1``, on the CL segment
         from point ``pts[r] - 1`` to ``pts[r]``.
-    bm, cm : float64[k]
-        Model B and C of every block of the program, rad.
+    words : float64[k, 5]
+        X Y Z B C words of every block of the program (B, C: NC values, degrees).
+    bdir, cdir : int
+        NC value = direction x model angle (SPEC 9).
     end_tol : float
         The tracked end against the block's end pose, rad.
     singular_tol, l1, l2, lim, blim, clim
@@ -371,8 +380,8 @@ def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2,
             a1 = axis[p]
             theta = arc_angle(a0, a1)
             arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
-            B0 = bm[blk[r] - 1]
-            C0 = cm[blk[r] - 1]
+            B0 = _model(words, blk[r] - 1, 3, bdir)
+            C0 = _model(words, blk[r] - 1, 4, cdir)
             ok = False
             b1 = 0.0
             c1 = 0.0
@@ -382,8 +391,8 @@ def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2,
                 ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, 1.0 if B0 > 0.0 else -1.0, abs(B0), beta1,
                                    abs(c1 - C0), l1, l2, lim, blim)
             if ok:
-                out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, bm[blk[r]],
-                                   cm[blk[r]], end_tol, singular_tol, clim)
+                out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, _model(words, blk[r], 3, bdir),
+                                   _model(words, blk[r], 4, cdir), end_tol, singular_tol, clim)
             else:
                 left[r] = True
     pend = np.flatnonzero(left)
@@ -394,13 +403,13 @@ def block_admissible(axis, xyz, pts, blk, bm, cm, end_tol, singular_tol, l1, l2,
     for k in range(n_pend):
         r = pend[k]
         p = pts[r]
-        B0 = bm[blk[r] - 1]
-        C0 = cm[blk[r] - 1]
+        B0 = _model(words, blk[r] - 1, 3, bdir)
+        C0 = _model(words, blk[r] - 1, 4, cdir)
         if abs(B0) <= singular_tol:
             B0 = 0.0                # (a rounded B of a singular pose)
         ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc = _stepped_grown(axis, xyz, p - 1, axis, xyz, p, B0, C0,
                                                                          singular_tol, l1, l2, lim, blim, ku, kb, kc)
-        out[r] = ok and _block_ok(flags, b1, c1, creg, cmin, cmax, C0, bm[blk[r]], cm[blk[r]], end_tol, singular_tol,
+        out[r] = ok and _block_ok(flags, b1, c1, creg, cmin, cmax, C0, _model(words, blk[r], 3, bdir), _model(words, blk[r], 4, cdir), end_tol, singular_tol,
                                   clim)
     return out
 

@@ -1181,25 +1181,42 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         swings=int(n_swing), output=output, tip_tol=tip_tol, axis_tol=axis_tol)
 
 
+@njit(cache=True)
+def _pair_blocks(laser, match, flags, contour, unknown):
+    """The laser-on cutting blocks b of :func:`_inadmissible` (matched to CL point p = match[b] from
+    p - 1, both of one contour, b and b - 1 of known poses) and their points: ``(blocks, points)``."""
+    m = match.shape[0]
+    sel = np.zeros(m, np.bool_)
+    cnt = 0
+    for b in range(1, m):
+        p = match[b]
+        if (laser[b] and p > 0 and (flags[b] & unknown) == 0 and contour[p] >= 0 and contour[p - 1] == contour[p]
+                and (flags[b - 1] & unknown) == 0):
+            sel[b] = True
+            cnt += 1
+    blk = np.empty(cnt, np.int64)
+    pts = np.empty(cnt, np.int64)
+    k = 0
+    for b in range(1, m):
+        if sel[b]:
+            blk[k] = b
+            pts[k] = match[b]
+            k += 1
+    return blk, pts
+
+
 def _inadmissible(pose, match, laser, flags, contour, cl: CLData, machine: Machine, tol_deg: float) -> np.ndarray:
     """Laser-on cutting blocks (matched to CL point p from p-1, both of one contour, arriving from
     the block before) whose pose pair is not admissible (SPEC 9), the tracked end within
     ``tol_deg`` of the written one (its angles are rounded)."""
     from laserpose.core.admissible import block_admissible
-    b = np.flatnonzero(laser & (match > 0) & ((flags & _UNKNOWN) == 0))
-    b = b[b > 0]
-    if b.size:
-        p = match[b]
-        b = b[(contour[p] >= 0) & (contour[p - 1] == contour[p]) & ((flags[b - 1] & _UNKNOWN) == 0)]
+    b, p = _pair_blocks(laser, match, flags, contour, _UNKNOWN)
     if b.size == 0:
         return b
-    p = match[b]
     lim = np.array([v for pair in machine.part_limits for v in pair], float)   # NC words: part frame
-    # model angles (SPEC 9: NC value = direction x model angle)
     rad = np.radians
-    ok = block_admissible(np.ascontiguousarray(cl.axis, float), np.ascontiguousarray(cl.xyz, float),
-                          p.astype(np.int64), b.astype(np.int64), rad(machine.b_direction * pose[:, 3]),
-                          rad(machine.c_direction * pose[:, 4]), math.radians(tol_deg),
+    ok = block_admissible(np.ascontiguousarray(cl.axis, float), np.ascontiguousarray(cl.xyz, float), p, b, pose,
+                          int(machine.b_direction), int(machine.c_direction), math.radians(tol_deg),
                           math.radians(machine.singular_tol_deg), float(machine.l1_mm), float(machine.l2_mm), lim,
                           rad(np.array(machine.model_b_deg, float)), rad(np.array(machine.model_c_deg, float)))
     return b[~ok]
