@@ -117,6 +117,10 @@ def _has_marker(buf, a, b):
     return False
 
 
+_COMMENT_START = np.zeros(256, np.uint8)   # ( and ;
+_COMMENT_START[[40, 59]] = 1
+
+
 @njit(cache=True)
 def _lex_count(buf, a, b, cnt):
     """Words of ``buf[a:b]`` per letter (its letters outside comments, upper-case ASCII code) added
@@ -133,8 +137,7 @@ def _lex_count(buf, a, b, cnt):
         if i + 4 <= b:
             c0, c1, c2, c3 = buf[i], buf[i + 1], buf[i + 2], buf[i + 3]
             high |= c0 | c1 | c2 | c3
-            if not (c0 == 40 or c0 == 59 or c1 == 40 or c1 == 59 or c2 == 40 or c2 == 59 or c3 == 40
-                    or c3 == 59):
+            if not (_COMMENT_START[c0] | _COMMENT_START[c1] | _COMMENT_START[c2] | _COMMENT_START[c3]):
                 h[0, c0] += 1
                 h[1, c1] += 1
                 h[2, c2] += 1
