@@ -200,3 +200,30 @@ def test_numba_is_set_up_without_scipy_and_cffi_and_they_stay_importable():
     env.pop("NUMBA_DISABLE_JIT", None)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or __import__("platform").libc_ver()[0] != "glibc",
+                    reason="glibc's malloc only")
+def test_the_program_keeps_freed_memory_for_the_next_arrays():
+    """cli._keep_freed_memory (the ``laserpose`` program only): a 200 MB array freed and made again
+    takes its pages from the heap, not fresh ones (each a page fault); without it, glibc gives the
+    memory back and the second array faults every page again."""
+    code = (
+        "import resource, sys\n"
+        "import numpy as np\n"
+        "from laserpose.cli import _keep_freed_memory\n"
+        "if sys.argv[1] == 'keep':\n"
+        "    assert _keep_freed_memory()\n"
+        "a = np.ones(25_000_000)\n"
+        "del a\n"
+        "f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt\n"
+        "b = np.ones(25_000_000)\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)\n")
+    env = dict(os.environ, NUMPY_MADVISE_HUGEPAGE="0")   # 4 KiB pages: one fault each
+    faults = {}
+    for mode in ("keep", "plain"):
+        out = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, env=env, timeout=120)
+        assert out.returncode == 0, out.stderr
+        faults[mode] = int(out.stdout)
+    pages = 25_000_000 * 8 // 4096
+    assert faults["plain"] > 0.9 * pages and faults["keep"] < 0.05 * pages, faults

@@ -5,7 +5,8 @@ leaves the process as it found it) and :func:`script` (the ``laserpose`` program
 laserpose``) first take over the signals (:mod:`.signals`: from then on a Ctrl-C, even during
 the imports, ends the run cleanly at its next checkpoint) and turn numpy's transparent huge pages
 off, and polars' allocator's retention of freed memory. :func:`script` alone also chooses whether the run's kernels are compiled or interpreted
-(:mod:`.jit`: a small run skips numba's compile).
+(:mod:`.jit`: a small run skips numba's compile), and has glibc's malloc keep freed memory for the
+next arrays (:func:`_keep_freed_memory`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,23 @@ def _run(argv, choose_jit: bool = False):
     return run(argv)
 
 
+def _keep_freed_memory() -> bool:
+    """glibc's malloc: serve large arrays from the heap and keep what is freed there for the next
+    ones, instead of a fresh mmap for each and a page fault for each of its pages. A 1e6-point run
+    allocates and frees arrays of 8-170 MB in every stage: the program kind (joint) took 5.2e5
+    page faults and 1.1-2.6 s of system time, now 3.6e5 and 0.75-1.1 s, its peak memory 12 MB more
+    (benchmarks/README.md). The program ends with ``os._exit``, so nothing is given back at the end
+    either. Only for the ``laserpose`` program (:func:`script`), and only where the C library is
+    glibc; returns whether it took effect."""
+    import ctypes
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_max = -1, -4
+    return bool(mallopt(m_mmap_max, 0)) and bool(mallopt(m_trim_threshold, 2 ** 31 - 1))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv`` (default: ``sys.argv[1:]``); returns the exit code (SPEC 7)."""
     from laserpose.cli.signals import install_signal_handlers
@@ -50,6 +68,7 @@ def script() -> None:
     """
     from laserpose.cli.signals import install_signal_handlers
     install_signal_handlers()
+    _keep_freed_memory()
     code = _run(None, choose_jit=True)
     for stream in (sys.stdout, sys.stderr):
         try:
