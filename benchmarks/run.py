@@ -176,6 +176,8 @@ def best_of(fn, repeat: int):
 
 #: Wall-clock target of the whole 1e6-point ``optimize`` by output mode (issue 10, item 7).
 CLI_LIMIT_S = {"joint": 6.0, "tcp": 5.0}
+#: The same with admissible pairs only (the default), any mode (issue 11, item 6).
+ISSUE11_CLI_LIMIT_S = 5.0
 
 
 def track_all_pairs(cl, plan, machine):
@@ -528,6 +530,9 @@ def main(argv=None) -> int:
         limit = CLI_LIMIT_S[OUTPUT]
         checks.append((f"whole CLI ({OUTPUT}), {r['kind']} N={r['points']:,} <= {limit:g} s wall", r["cli_wall_s"],
                        r["cli_wall_s"] <= limit))
+        if limit != ISSUE11_CLI_LIMIT_S:   # issue 11, item 6: the whole optimize, admissibility on
+            checks.append((f"whole CLI ({OUTPUT}, admissible pairs), {r['kind']} N={r['points']:,} <= "
+                           f"{ISSUE11_CLI_LIMIT_S:g} s wall", r["cli_wall_s"], r["cli_wall_s"] <= ISSUE11_CLI_LIMIT_S))
         checks.append((f"peak memory of that run <= 1.5 GB, {r['kind']}", r["cli_peak_rss_bytes"] / 2**30,
                        r["cli_peak_rss_bytes"] <= 1.5 * 2**30))
     checks.append(("100-point file, whole CLI <= 1.5 s wall", hundred["cli_wall_s"], hundred["cli_wall_s"] <= 1.5))

@@ -488,6 +488,13 @@ def test_output_write_fails(tmp_path, limit):
 
     env = dict(os.environ)
     env.pop("LASERPOSE_DEBUG", None)
+    # the same run without the limit first: a kernel compiled for the first time in the limited
+    # run could not write its cache file (numba's own write, not an output's)
+    warm = tmp_path / "warm"
+    warm.mkdir()
+    w = subprocess.run([sys.executable, "-m", "laserpose", "optimize", str(cl), "--nc", str(warm / "a.ngc"),
+                        "--axes-csv", str(warm / "a.csv")], capture_output=True, text=True, env=env, timeout=600)
+    assert w.returncode == 0, w.stderr
     r = subprocess.run([sys.executable, "-m", "laserpose", "optimize", str(cl), *map(str, o.args())],
                        capture_output=True, text=True, preexec_fn=small_files, env=env, timeout=120)
     failed = o.nc if limit < 300_000 else o.csv

@@ -179,3 +179,21 @@ def test_non_ascii_bytes_anywhere_are_decoded():
         for data in (raw, np.frombuffer(raw, np.uint8)):
             with pytest.raises(UnicodeDecodeError):
                 parse_nc(data, "b.ngc")
+
+
+def test_the_programs_own_buffer_reads_as_bytes_do_one_compiled_tokenizer():
+    """The uint8 buffer that ``optimize`` writes and checks is read as the file's bytes are, read
+    only: numba compiles (and caches) the tokenizer for one array type, not a second time for a
+    writable buffer (a first run in a child under RLIMIT_FSIZE failed writing that second cache
+    file)."""
+    from laserpose.nc import parser
+    text = b"G21 G90 G94\nG1 X1 Y2 Z3 B4 C5 F100\nX2\nM2\n"
+    buf = np.frombuffer(text, dtype=np.uint8).copy()
+    assert buf.flags.writeable
+    a = parse_nc(text, "a.ngc")
+    b = parse_nc(buf, "a.ngc")
+    assert buf.flags.writeable            # the caller's array is left as it was
+    assert np.array_equal(a.pose, b.pose) and np.array_equal(a.line, b.line)
+    kernel = parser._lex_kernel
+    if hasattr(kernel, "signatures"):     # compiled (not NUMBA_DISABLE_JIT)
+        assert kernel.signatures and all(not sig[0].mutable for sig in kernel.signatures), kernel.signatures

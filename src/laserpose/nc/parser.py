@@ -1202,6 +1202,11 @@ def lex_bytes(buf: np.ndarray) -> tuple:
 
 def _lex(buf: np.ndarray):
     """:func:`lex_bytes`, and the kernel's ``axes``, ``slow`` and ``non_ascii`` (of all of ``buf``)."""
+    if buf.flags.writeable:
+        # read only, as a buffer of bytes is: one compiled signature of the kernel (a writable
+        # array is another type to numba, compiled and cached once more)
+        buf = buf.view()
+        buf.flags.writeable = False
     lex = _lex_kernel(buf, _POW10, _MANT_MAX)
     non_ascii = bool(lex[-1])
     lex, axes, slow = lex[:11], lex[11], lex[12]
