@@ -309,14 +309,17 @@ def parse_cl_csv_fast(text: str | bytes, path: str) -> CLData | None:
         width, start, skip = len(header), end + 1, no
     names = [f"c{q}" for q in range(width)]
     schema = {name: (pl.Float64 if q in cols else pl.String) for q, name in enumerate(names)}
+    # (a one-byte search first: memchr, several times faster on a file without any '#'); polars reads
+    # a text without any '#' faster when it is not told to look for comments (0.3 s against 0.4 s
+    # for 1e6 rows), and the rows are the same
+    hashes = data.find(b"#", start) >= 0
     try:
         df = pl.read_csv(data, has_header=False, skip_lines=skip, schema=schema, quote_char=None,
-                         comment_prefix="#")
+                         comment_prefix="#" if hashes else None)
     except pl.exceptions.PolarsError:     # a field it cannot read, a row too long: in doubt
         return None
     nulls = df.null_count().sum_horizontal().item()
-    # (a one-byte search first: memchr, several times faster on a file without any '#')
-    comments = data.find(b"#", start) >= 0 and (data.startswith(b"#", start) or data.find(b"\n#", start) >= 0)
+    comments = hashes and (data.startswith(b"#", start) or data.find(b"\n#", start) >= 0)
     if not comments and not nulls:        # no comment or empty line (polars gives it a null row)
         lines_a = np.arange(skip + 1, skip + 1 + df.height, dtype=np.int64)
     else:
