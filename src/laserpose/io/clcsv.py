@@ -185,7 +185,7 @@ def _finish(arr: np.ndarray, lines_a: np.ndarray, contour: np.ndarray, names: li
     return CLData(np.ascontiguousarray(arr[:, :3]), axis, contour, names, lines_a, path, normalized)
 
 
-def parse_cl_csv(text: str | bytes, path: str) -> CLData:
+def parse_cl_csv(text: str | bytes, path: str, *, ascii_text: bool = False) -> CLData:
     """Parse CL CSV text.
 
     Large texts go through the fast parser first; whatever it does not
@@ -199,6 +199,8 @@ def parse_cl_csv(text: str | bytes, path: str) -> CLData:
         fast parser reads them as they are, without a decoded copy).
     path : str
         For messages.
+    ascii_text : bool, optional
+        The caller has seen that ``text`` is ASCII (not seen again: 25 ms of a 112 MB file).
 
     Returns
     -------
@@ -210,7 +212,7 @@ def parse_cl_csv(text: str | bytes, path: str) -> CLData:
         With file, line and column of the first problem.
     """
     if len(text) >= FAST_MIN_CHARS:
-        cl = parse_cl_csv_fast(text, path)
+        cl = parse_cl_csv_fast(text, path, ascii_text=ascii_text)
         if cl is not None:
             return cl
     return parse_cl_csv_precise(text.decode("ascii") if isinstance(text, bytes) else text, path)
@@ -272,16 +274,17 @@ def _data_lines(data: bytes, start: int, first_no: int):
     return numbers, ~empty[row]
 
 
-def parse_cl_csv_fast(text: str | bytes, path: str) -> CLData | None:
+def parse_cl_csv_fast(text: str | bytes, path: str, *, ascii_text: bool = False) -> CLData | None:
     """The fast parser: CLData, or None where it is in doubt (then use the precise one).
 
     Reads comma-separated ASCII text (``str``, or its ``bytes``) with ``polars.read_csv``. It
     raises only where the precise parser raises the same error: a coordinate or tool axis
     refused by :func:`check_points` or :func:`check_axes`, a contour that is not contiguous.
+    ``ascii_text``: as :func:`parse_cl_csv`.
     """
     import polars as pl
 
-    if not text.isascii():
+    if not (ascii_text or text.isascii()):
         return None
     data = text if isinstance(text, bytes) else text.encode("ascii")
     # The first content line (header or data), read as the precise parser does.

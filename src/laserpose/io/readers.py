@@ -89,7 +89,7 @@ def read_cl(path: str, fmt: str | None = None, machine=None, apt: AptOptions | N
     text = None if ascii_ else decode_utf8(data, path)
     name = format_of(path, fmt, _head(data).decode("ascii") if ascii_ else text)
     if name == "csv" and ascii_:
-        cl = parse_cl_csv(data, path)     # from the bytes: no decoded copy of a large file
+        cl = parse_cl_csv(data, path, ascii_text=True)   # from the bytes: no decoded copy of a large file
     else:
         text = data.decode("ascii") if text is None else text
         cl = parse_apt(text, path, apt) if name == "apt" else READERS[name][0](text, path)
