@@ -13,11 +13,13 @@ import pytest
 from rs274 import require_rs274, run_rs274
 
 from laserpose.cli import main
-from laserpose.core.demo import demo_cl
+from laserpose.core.demo import demo_cl, demo_loop
 from laserpose.core.linearise import linearise_result
 from laserpose.core.model import CLData
 from laserpose.core.program import optimize
 from laserpose.core.summary import between_summary, cutting_mask, summarize
+from laserpose.errors import InputError
+from laserpose.io.readers import read_cl
 from laserpose.nc.parser import parse_nc
 from laserpose.nc.post import DIALECTS, NCOptions, program_blocks
 from laserpose.nc.verify import verify_program
@@ -120,6 +122,68 @@ def test_tcp_tip_words_are_the_cl_points(demo_global, dialect):
     if off:
         body = text.splitlines()
         assert body.index(off) > max(k for k, ln in enumerate(body) if ln.startswith("G1 "))
+
+
+@pytest.mark.parametrize("dialect", ["linuxcnc", "iso", "sinumerik"])
+@pytest.mark.parametrize("numbers", [False, True])
+def test_tcp_programs_of_every_dialect_are_written_and_verify(tmp_path, capsys, esamo, dialect, numbers):
+    """``optimize --output tcp`` in each dialect (its tool-centre point lines: ISO ``G43.4 H1`` ...
+    ``G49``, Sinumerik ``TRAORI``, ``ORIAXES`` ... ``TRAFOOF``, block numbers or not) writes a program
+    that its own check and ``verify`` (the dialect named, and detected) read and pass; the same
+    lines in another dialect are refused, naming them."""
+    cl = tmp_path / "demo.csv"
+    cl.write_text("x,y,z,i,j,k\n" + "\n".join(",".join(f"{v:.6f}" for v in r) for r in demo_loop()) + "\n")
+    nc = tmp_path / "p.ngc"
+    extra = ["--block-numbers"] if numbers else []
+    assert main(["optimize", str(cl), "--output", "tcp", "--dialect", dialect, "--nc", str(nc), *extra]) == 0
+    text = nc.read_text()
+    on = {"linuxcnc": None, "iso": "G43.4 H1", "sinumerik": "TRAORI"}[dialect]
+    if on:
+        assert on in text
+    cl_data = read_cl(str(cl))
+    for read_as in (dialect, "auto"):
+        prog = parse_nc(text, "p.ngc", dialect=read_as)
+        rep = verify_program(prog, cl_data, esamo, tol_deg=0.001, output="tcp", tip_tol=TIP, axis_tol=AX)
+        assert rep.ok and rep.n_blocks > 100, (read_as, rep.problems[:3])
+    assert main(["verify", str(nc), str(cl), "--output", "tcp"]) == 0
+    capsys.readouterr()
+    if on:
+        other = "linuxcnc"
+        with pytest.raises(InputError) as info:
+            parse_nc(text, "p.ngc", dialect=other)
+        assert ("TRAORI is a Sinumerik command" if dialect == "sinumerik" else "unknown G code G43.4") in str(info.value)
+
+
+def test_the_machines_own_tcp_lines_are_read_as_nothing(esamo):
+    """``[nc] tcp_on`` / ``tcp_off`` of the machine (a cycle the dialect does not write, here
+    Sinumerik's ``TRAORI(2)``): the written program's check and ``verify`` take them for nothing,
+    where a reader without them refuses the line."""
+    from dataclasses import replace
+
+    from laserpose.nc.checks import check_written_program, tcp_lines
+    m = esamo.with_changes(nc=replace(esamo.nc, tcp_on="TRAORI({tool})", tcp_off="TRAFOOF ; off", tool=2))
+    res = optimize(demo_cl(), m, "global")
+    text, lin, _ = _program(res, "tcp", "sinumerik")
+    assert "\nTRAORI(2)\n" in text and "\nTRAFOOF ; off\n" in text
+    assert tcp_lines(m) == ("TRAORI(2)", "TRAFOOF ; off")
+    check_written_program(text.encode(), res, "p.mpf", "sinumerik", "tcp", TIP, AX)   # no error
+    with pytest.raises(InputError, match="p.mpf:.*malformed number after T"):
+        parse_nc(text, "p.mpf", dialect="sinumerik")
+
+
+def test_tool_centre_point_words_only_where_they_belong():
+    """ISO's H word needs G43.4 on its line; a Sinumerik command must stand alone on its line (an
+    N word before it, a comment after it)."""
+    assert parse_nc("G21\nG43.4 H1\nG0 X1 Y2 Z3 B0 C0\nG49\nM30\n", "p.ngc", dialect="iso").n_blocks == 1
+    for text, where, message in [("G21\nG0 X1 H1\n", "p.ngc:2:7", "H word without G43.4"),
+                                 ("G21\nTRAORI X1\n", "p.ngc:2:2", "malformed number after T"),
+                                 ("G21\nG43.4 H1 H2\n", "p.ngc:2:10", "more than one H word")]:
+        with pytest.raises(InputError) as info:
+            parse_nc(text, "p.ngc", dialect="iso" if "TRAORI" not in text else "sinumerik")
+        assert str(info.value).startswith(where + ": ") and message in str(info.value), str(info.value)
+    p = parse_nc("N10 G21\nN20   TRAORI ; on\n  ORIAXES\r\nG0 X1 Y2 Z3 B0 C0\nTRAFOOF\nM30\n", "p.ngc",
+                 dialect="sinumerik")
+    assert p.n_blocks == 1 and p.line.tolist() == [4]
 
 
 def test_directions_write_nc_values(esamo):

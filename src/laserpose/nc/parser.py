@@ -7,7 +7,7 @@ state and the retract/approach marker (:class:`NCProgram`).
 
 What is understood
 ------------------
-* Words: ``G M X Y Z B C F N P S O Q``, upper or lower case; white space may
+* Words: ``G M X Y Z B C F N P S O Q H``, upper or lower case; white space may
   stand anywhere inside a word (``X 1.5``, ``X- 1 .5``, as LinuxCNC, which
   strips white space). Numbers are ``[+-]digits[.digits]``; an exponent is
   not G-code (``X1e5`` is refused: ``E`` is no word here).
@@ -39,6 +39,11 @@ What is understood
   ``G4 F<seconds>`` (that F is no feed). The ``dialect`` argument chooses;
   with ``"auto"`` (default) ``P`` counts as seconds and, without ``P``, ``F``
   as Sinumerik seconds. The raw letter and value are kept as well.
+* Tool-centre point control (SPEC 9 ``tcp``), accepted and ignored (``verify`` is told the
+  program's mode): ISO's ``G43.4 H<n>`` (``H`` only with it; ``G49`` ends it) in dialects ``iso``
+  and ``auto``; Sinumerik's ``TRAORI``, ``ORIAXES`` and ``TRAFOOF``, each alone on its line (an
+  ``N`` word before it, a ``;`` comment after it), in ``sinumerik`` and ``auto``; in another
+  dialect such a line is refused, naming it.
 * Accepted and ignored: ``G17 G18 G19 G40 G49 G54 G61 G61.1 G64 (P Q)
   G90.1 G91.1 G98 G99``; ISO adds ``G15 G50 G50.1 G67 G69``; Sinumerik
   ``G9 G60 G500 G601 G602 G603 G641 G642 G643 G644 G645``. ``S`` (laser
@@ -72,6 +77,7 @@ more than 22 decimals leave the kernel's exact fast path and are converted by
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -874,7 +880,7 @@ def _fill_pose(bl, ax_lines, ax_vals, inch, pose, repeat):
 
 # G-code table: code*10 -> category, modal group.
 (_G_UNKNOWN, _G0, _G1, _G80, _G4, _G_IN, _G_MM, _G90, _G91, _G93, _G94, _G_IGNORE, _G64,
- _G_ARC, _G95) = range(15)
+ _G_ARC, _G95, _G43) = range(16)
 _NG = 10000
 
 
@@ -909,6 +915,7 @@ def _gtable(dialect: str):
     put([61, 61.1], _G_IGNORE, 13)
     put([64], _G64, 13)
     if dialect in ("iso", "auto"):
+        put([43.4], _G43, 8)     # tool-centre point control on (Fanuc), with H; G49 off (SPEC 9 tcp)
         put([15], _G_IGNORE, 17)
         put([50], _G_IGNORE, 11)
         put([50.1], _G_IGNORE, 22)
@@ -1047,7 +1054,7 @@ def _first_repeat(lines):
     return -1
 
 
-_LETTERS = "GMXYZBCFNPSOQ"
+_LETTERS = "GMXYZBCFNPSOQH"
 _ALLOWED = np.zeros(128, bool)
 for _ch in _LETTERS:
     _ALLOWED[ord(_ch)] = True
@@ -1131,7 +1138,7 @@ def _raise_at(text: str | bytes, path: str, line0: int, message: str, letter=Non
 
 
 def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto", laser_on: str = "M3",
-             laser_off: str = "M5") -> NCProgram:
+             laser_off: str = "M5", tcp_lines: tuple[str, ...] = ()) -> NCProgram:
     """Parse an NC program into its motion blocks.
 
     Parameters
@@ -1147,6 +1154,10 @@ def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto"
         are accepted (see the module notes). Default ``"auto"``.
     laser_on, laser_off : str, optional
         The M codes that switch the laser (default ``"M3"``, ``"M5"``).
+    tcp_lines : tuple of str, optional
+        More lines read as nothing where each stands alone on its line (after an ``N`` word,
+        before a ``;`` comment): the machine's own tool-centre point lines (``[nc] tcp_on`` /
+        ``tcp_off``, e.g. ``TRAORI(2)``), besides :data:`SINUMERIK_COMMANDS`.
 
     Returns
     -------
@@ -1181,13 +1192,61 @@ def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto"
         buf = np.frombuffer(text, dtype=np.uint8)
     else:
         buf = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
+    alone = tuple(t.strip() for t in tcp_lines if t and t.strip())
+    if dialect in ("sinumerik", "auto"):
+        alone += SINUMERIK_COMMANDS
+    if alone:
+        buf = _without_lines(text if isinstance(text, bytes) else buf.tobytes(), buf, alone)
     lex, axes, slow, non_ascii = _lex(buf)
     if non_ascii and not isinstance(text, str):
         text = (text if isinstance(text, bytes) else buf.tobytes()).decode("utf-8")
     err_line, err_code = int(lex[-2]), int(lex[-1])
     if err_code != ERR_NONE:
+        m = _SINUMERIK_LINE.fullmatch(_line_text(text, err_line).encode("utf-8"))
+        if m is not None:   # (dialects other than sinumerik and auto)
+            raise InputError(f"{m.group(1).decode()} is a Sinumerik command (tool-centre point control): read the "
+                             f"program as dialect sinumerik (dialect {dialect})", path=path, line=err_line + 1,
+                             column=m.start(1) + 1)
         _raise_at(text, path, err_line, "cannot read this line")
     return _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, *lex[:-2], axes, slow)
+
+
+#: Sinumerik's tool-centre point commands (SPEC 9 ``tcp``: TRAORI on, ORIAXES, TRAFOOF off), each
+#: alone on its line (after an N word, before a ``;`` comment): read as nothing in the dialects
+#: ``sinumerik`` and ``auto``.
+SINUMERIK_COMMANDS = ("TRAORI", "ORIAXES", "TRAFOOF")
+
+
+def _alone(words) -> re.Pattern:
+    """A line that holds one of ``words`` alone (an N word before it, a ``;`` comment after it)."""
+    alt = b"|".join(re.escape(w.encode("utf-8")) for w in words)
+    return re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]+)?(" + alt + rb")[ \t]*(?:;[^\n]*)?\r?")
+
+
+_SINUMERIK_LINE = _alone(SINUMERIK_COMMANDS)
+
+
+def _without_lines(data: bytes, buf: np.ndarray, words: tuple[str, ...]) -> np.ndarray:
+    """``buf`` (the bytes ``data``) with each of ``words`` that stands alone on its line overwritten by
+    spaces (a copy; ``buf`` itself where there is none)."""
+    line = _alone(words)
+    spans = []
+    for word in dict.fromkeys(words):
+        w = word.encode("utf-8")
+        k = data.find(w)
+        while k >= 0:
+            a = data.rfind(b"\n", 0, k) + 1
+            b = data.find(b"\n", k)
+            m = line.fullmatch(data, a, len(data) if b < 0 else b)
+            if m is not None and m.start(1) == k:
+                spans.append((k, k + len(w)))
+            k = data.find(w, k + len(w))
+    if not spans:
+        return buf
+    out = np.array(buf, dtype=np.uint8)
+    for a, b in spans:
+        out[a:b] = 32
+    return out
 
 
 def lex_bytes(buf: np.ndarray) -> tuple:
@@ -1308,7 +1367,7 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     # Two words of one letter in a block: X Y Z B C and F are seen by the block and pose passes
     # below, which read their lines anyway; their errors keep this place among the checks.
     repeat_order = len(errs.items) - 1
-    for ch in "NPSOQ":
+    for ch in "NPSOQH":
         repeats(ch)
     errs.first_of(pos["N"] != 0, lin["N"], lambda k: "block number N must be the first word of its line",
                   lambda k: "N")
@@ -1360,6 +1419,8 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     errs.first_of(~p_ok[lin["P"]], lin["P"], lambda k: "P word without G4 (dwell) or G64 to use it",
                   lambda k: "P")
     errs.first_of(~is_g64[lin["Q"]], lin["Q"], lambda k: "Q word without G64 to use it", lambda k: "Q")
+    errs.first_of(~_line_mask(nl, gl[gcat == _G43])[lin["H"]], lin["H"],
+                  lambda k: "H word without G43.4 (tool-centre point control) to use it", lambda k: "H")
 
     # Dwell: which word gives the time depends on the dialect.
     fl, xl, pl = lin["F"], lin["X"], lin["P"]
@@ -1462,7 +1523,8 @@ def _line_mask(n_lines: int, lines) -> np.ndarray:
     return out
 
 
-def read_nc(path: str, *, dialect: str = "auto", laser_on: str = "M3", laser_off: str = "M5") -> NCProgram:
+def read_nc(path: str, *, dialect: str = "auto", laser_on: str = "M3", laser_off: str = "M5",
+            tcp_lines: tuple[str, ...] = ()) -> NCProgram:
     """Read and parse an NC file (see :func:`parse_nc`).
 
     Raises
@@ -1472,4 +1534,4 @@ def read_nc(path: str, *, dialect: str = "auto", laser_on: str = "M3", laser_off
     """
     from laserpose.io.files import read_text_file
     text = read_text_file(path, what="NC program")
-    return parse_nc(text, path, dialect=dialect, laser_on=laser_on, laser_off=laser_off)
+    return parse_nc(text, path, dialect=dialect, laser_on=laser_on, laser_off=laser_off, tcp_lines=tcp_lines)

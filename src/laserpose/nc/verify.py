@@ -1256,13 +1256,14 @@ def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float =
     from laserpose.io.files import read_text_file
     text = read_text_file(program_path, what="NC program")
     shown = detect_dialect(text, program_path) if dialect is None else dialect
+    from laserpose.nc.checks import tcp_lines
     nc = parse_nc(text, program_path, dialect=shown or machine.nc.dialect, laser_on=machine.nc.laser_on,
-                  laser_off=machine.nc.laser_off)
+                  laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine))
     if shown is None and nc.dwell_line.size:
         guessed = _dwell_dialect(text, program_path, nc)
         if guessed != nc.dialect:
             nc = parse_nc(text, program_path, dialect=guessed, laser_on=machine.nc.laser_on,
-                          laser_off=machine.nc.laser_off)
+                          laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine))
     return verify_program(nc, cl, machine, tol_mm, tol_deg, output, tip_tol, axis_tol, allow_swings)
 
 
