@@ -160,12 +160,13 @@ def test_the_machines_own_tcp_lines_are_read_as_nothing(esamo):
     where a reader without them refuses the line."""
     from dataclasses import replace
 
-    from laserpose.nc.checks import check_written_program, tcp_lines
+    from laserpose.nc.checks import check_written_program
+    from laserpose.nc.parser import tcp_lines
     m = esamo.with_changes(nc=replace(esamo.nc, tcp_on="TRAORI({tool})", tcp_off="TRAFOOF ; off", tool=2))
     res = optimize(demo_cl(), m, "global")
     text, lin, _ = _program(res, "tcp", "sinumerik")
     assert "\nTRAORI(2)\n" in text and "\nTRAFOOF ; off\n" in text
-    assert tcp_lines(m) == ("TRAORI(2)", "TRAFOOF ; off")
+    assert tcp_lines(m.nc) == ("TRAORI(2)", "TRAFOOF ; off")
     check_written_program(text.encode(), res, "p.mpf", "sinumerik", "tcp", TIP, AX)   # no error
     with pytest.raises(InputError, match="p.mpf:.*malformed number after T"):
         parse_nc(text, "p.mpf", dialect="sinumerik")

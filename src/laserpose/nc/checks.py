@@ -30,19 +30,13 @@ def check_written_program(data, res, out_path: str, dialect: str, output: str = 
         If the program does not reproduce the CL points within the verifier's
         default tolerances (an internal fault: nothing is written).
     """
-    from laserpose.nc.parser import parse_nc
+    from laserpose.nc.parser import parse_nc, tcp_lines
     from laserpose.nc.verify import verify_program
     m = res.machine
     prog = parse_nc(data, out_path, dialect=dialect, laser_on=m.nc.laser_on,
-                    laser_off=m.nc.laser_off, tcp_lines=tcp_lines(m))
+                    laser_off=m.nc.laser_off, tcp_lines=tcp_lines(m.nc))
     rep = verify_program(prog, res.cl, m, tol_deg=max(0.001, m.singular_tol_deg), output=output,
                          tip_tol=tip_tol, axis_tol=axis_tol)
     if not rep.ok:
         raise VerifyError(f"{out_path}: the written program fails verification: " + "; ".join(rep.problems[:3]))
 
-
-def tcp_lines(machine) -> tuple[str, ...]:
-    """The machine's own tool-centre point lines (``[nc] tcp_on`` / ``tcp_off``, ``{tool}`` replaced
-    by ``[nc] tool``) as the NC post writes them: the reader takes them for nothing (SPEC 9)."""
-    nc = machine.nc
-    return tuple(t for t in (nc.tcp_on.replace("{tool}", str(nc.tool)) if nc.tcp_on else None, nc.tcp_off) if t)

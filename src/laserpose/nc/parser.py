@@ -1217,6 +1217,13 @@ def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto"
 SINUMERIK_COMMANDS = ("TRAORI", "ORIAXES", "TRAFOOF")
 
 
+def tcp_lines(nc) -> tuple[str, ...]:
+    """A machine's own tool-centre point lines (its ``[nc]`` table: ``tcp_on`` with ``{tool}``
+    replaced by ``tool``, ``tcp_off``) as the NC post writes them, for :func:`parse_nc`'s
+    ``tcp_lines``."""
+    return tuple(t for t in (nc.tcp_on.replace("{tool}", str(nc.tool)) if nc.tcp_on else None, nc.tcp_off) if t)
+
+
 def _alone(words) -> re.Pattern:
     """A line that holds one of ``words`` alone (an N word before it, a ``;`` comment after it)."""
     alt = b"|".join(re.escape(w.encode("utf-8")) for w in words)

@@ -85,7 +85,7 @@ from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import arc_angle, slerp, track
 from laserpose.errors import InputError, VerifyError
 from laserpose.machine import Machine
-from laserpose.nc.parser import NCProgram, parse_nc
+from laserpose.nc.parser import NCProgram, parse_nc, tcp_lines
 
 #: At most this many problems of one kind are listed; the rest are counted.
 MAX_LISTED = 20
@@ -1256,14 +1256,13 @@ def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float =
     from laserpose.io.files import read_text_file
     text = read_text_file(program_path, what="NC program")
     shown = detect_dialect(text, program_path) if dialect is None else dialect
-    from laserpose.nc.checks import tcp_lines
     nc = parse_nc(text, program_path, dialect=shown or machine.nc.dialect, laser_on=machine.nc.laser_on,
-                  laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine))
+                  laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine.nc))
     if shown is None and nc.dwell_line.size:
         guessed = _dwell_dialect(text, program_path, nc)
         if guessed != nc.dialect:
             nc = parse_nc(text, program_path, dialect=guessed, laser_on=machine.nc.laser_on,
-                          laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine))
+                          laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine.nc))
     return verify_program(nc, cl, machine, tol_mm, tol_deg, output, tip_tol, axis_tol, allow_swings)
 
 
