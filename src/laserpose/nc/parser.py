@@ -1093,6 +1093,18 @@ class _Errors:
 def _line_text(text: str | bytes | np.ndarray, line0: int) -> str:
     """Line ``line0`` (0-based) of the program; ``text`` may be its ASCII bytes (only this line is
     decoded)."""
+    line = _line_of(text, line0)
+    return line.decode("ascii") if isinstance(line, bytes) else line
+
+
+def _line_bytes(text: str | bytes | np.ndarray, line0: int) -> bytes:
+    """Line ``line0`` (0-based) of the program, as UTF-8 bytes."""
+    line = _line_of(text, line0)
+    return line if isinstance(line, bytes) else line.encode("utf-8")
+
+
+def _line_of(text: str | bytes | np.ndarray, line0: int) -> str | bytes:
+    """Line ``line0`` (0-based) of the program, as it is in ``text`` (bytes for bytes)."""
     if isinstance(text, np.ndarray):
         text = text.tobytes()
     nl = b"\n" if isinstance(text, bytes) else "\n"
@@ -1100,10 +1112,9 @@ def _line_text(text: str | bytes | np.ndarray, line0: int) -> str:
     for _ in range(line0):
         start = text.find(nl, start) + 1
         if start == 0:
-            return ""
+            return nl[:0]
     end = text.find(nl, start)
-    line = text[start:] if end < 0 else text[start:end]
-    return line.decode("ascii") if isinstance(line, bytes) else line
+    return text[start:] if end < 0 else text[start:end]
 
 
 def _column(tokens, letter, value):
@@ -1195,15 +1206,26 @@ def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto"
     alone = tuple(t.strip() for t in tcp_lines if t and t.strip())
     if dialect in ("sinumerik", "auto"):
         alone += SINUMERIK_COMMANDS
-    if alone:
-        buf = _without_lines(text if isinstance(text, bytes) else buf.tobytes(), buf, alone)
+    try:
+        return _read(text, path, buf, dialect, on_code, off_code, laser_on, laser_off)
+    except InputError as exc:
+        # A tool-centre point line the reader refuses (TRAORI, a machine's TRAORI(2)): all of them
+        # are read as nothing, and the text again. Only then: a program without one pays nothing.
+        if not alone or exc.line is None or _alone(alone).fullmatch(_line_bytes(text, exc.line - 1)) is None:
+            raise
+    raw = text if isinstance(text, bytes) else buf.tobytes()
+    return _read(text, path, _without_lines(raw, buf, alone), dialect, on_code, off_code, laser_on, laser_off)
+
+
+def _read(text, path, buf, dialect, on_code, off_code, laser_on, laser_off) -> NCProgram:
+    """:func:`parse_nc` of the bytes ``buf`` (``text``: the program as given, for messages)."""
     lex, axes, slow, non_ascii = _lex(buf)
     if non_ascii and not isinstance(text, str):
         text = (text if isinstance(text, bytes) else buf.tobytes()).decode("utf-8")
     err_line, err_code = int(lex[-2]), int(lex[-1])
     if err_code != ERR_NONE:
-        m = _SINUMERIK_LINE.fullmatch(_line_text(text, err_line).encode("utf-8"))
-        if m is not None:   # (dialects other than sinumerik and auto)
+        m = _SINUMERIK_LINE.fullmatch(_line_bytes(text, err_line))
+        if m is not None and dialect not in ("sinumerik", "auto"):
             raise InputError(f"{m.group(1).decode()} is a Sinumerik command (tool-centre point control): read the "
                              f"program as dialect sinumerik (dialect {dialect})", path=path, line=err_line + 1,
                              column=m.start(1) + 1)
