@@ -98,6 +98,21 @@ def _field_len(v, c, scale, dec, poff):
 
 
 @njit(cache=True, inline="always")
+def _row_len(v, keep, base, scale, dec, poff):
+    """Characters of one row: ``base`` (its suffix) plus the prefix and value of every column c of
+    ``v`` where ``keep[c]``; ``(length, -1)``, or ``(-1, c)`` for the first value that cannot be
+    written."""
+    ln = base
+    for c in range(len(v)):
+        if keep[c]:
+            k = _field_len(v[c], c, scale, dec, poff)
+            if k < 0:
+                return -1, c
+            ln += k
+    return ln, -1
+
+
+@njit(cache=True, inline="always")
 def _put_field(buf, pos, v, c, pbuf, poff, scale, dec, dig2):
     """Column ``c``'s prefix and value ``v`` at ``buf[pos]``; returns the position after them."""
     pos = _put_bytes(buf, pos, pbuf, poff[c], poff[c + 1])
@@ -114,18 +129,12 @@ def _fixed_kernel(values, present, use_mask, scale, dec, pbuf, poff, suffix, dig
     bad = np.full((CHUNKS, 2), -1, np.int64)
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
+        every = np.ones(m, np.bool_)
         for r in range(lo, hi):
-            ln = suffix.shape[0]
-            for c in range(m):
-                if use_mask and not present[r, c]:
-                    continue
-                k = _field_len(values[r, c], c, scale, dec, poff)
-                if k < 0:
-                    bad[ch, 0] = r
-                    bad[ch, 1] = c
-                    break
-                ln += k
-            if bad[ch, 0] >= 0:
+            ln, c = _row_len(values[r], present[r] if use_mask else every, suffix.shape[0], scale, dec, poff)
+            if c >= 0:
+                bad[ch, 0] = r
+                bad[ch, 1] = c
                 break
             ends[r + 1] = ln
     for ch in range(CHUNKS):

@@ -19,7 +19,7 @@ from laserpose.core.energy import CUT
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.program import Result
 from laserpose.core.reconfigure import repose_blocks
-from laserpose.io.textfmt import _DIG2, _field_len, _put_bytes, _put_field
+from laserpose.io.textfmt import _DIG2, _put_bytes, _put_field, _row_len
 
 
 #: Longest line written, characters without the newline: LinuxCNC's interpreter refuses a line
@@ -301,17 +301,10 @@ def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
         for r in range(lo, hi):
             q, p, v = _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
                                   time, offs, k_of, nblk, first, lrows, bd, cd)
-            ln = 1
-            for c in range(7):
-                if c == 6 and math.isnan(v[6]):
-                    continue
-                k = _field_len(v[c], c, scale, dec, poff)
-                if k < 0:
-                    bad[ch, 0] = r
-                    bad[ch, 1] = c
-                    break
-                ln += k
-            if bad[ch, 0] >= 0:
+            ln, c = _row_len(v, (True, True, True, True, True, True, not math.isnan(v[6])), 1, scale, dec, poff)
+            if c >= 0:
+                bad[ch, 0] = r
+                bad[ch, 1] = c
                 break
             begin[r + 1] = ln
     for ch in range(CHUNKS):
