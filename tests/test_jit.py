@@ -65,6 +65,38 @@ def test_choose_leaves_an_imported_numba_alone(monkeypatch):
     assert "NUMBA_DISABLE_JIT" not in os.environ
 
 
+def _imported_by(code_or_args):
+    """Modules a fresh interpreter has imported after ``python -c CODE`` or ``python -m laserpose ARGS``
+    (``-X importtime`` lists each; its exit code and stdout are not looked at)."""
+    cmd = ([sys.executable, "-X", "importtime", "-c", code_or_args] if isinstance(code_or_args, str)
+           else [sys.executable, "-X", "importtime", "-m", "laserpose", *code_or_args])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("NUMBA_DISABLE_JIT", None)
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    return {line.rsplit("|", 1)[1].strip() for line in p.stderr.splitlines() if line.startswith("import time:")
+            and "|" in line}, p
+
+
+def test_importing_the_cli_imports_no_numba():
+    mods, p = _imported_by("import laserpose, laserpose.cli, laserpose.cli.commands, laserpose.cli.progress")
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "laserpose.cli.commands" in mods   # the list is read right
+    assert not {m for m in mods if m.split(".")[0] in ("numba", "llvmlite", "numpy")}
+
+
+@pytest.mark.parametrize("args, code", [(["--help"], 0), (["--version"], 0), (["optimize", "--help"], 0),
+                                        (["optimize"], 2), (["optimize", "x.csv", "--method", "nope"], 2),
+                                        (["nope"], 2)])
+def test_help_version_and_usage_errors_import_no_numba(args, code):
+    """``laserpose --help``, ``--version`` and usage errors run no kernel: neither numba nor numpy is
+    imported (numba's import alone took 0.9 s of a 0.44-1.5 s ``--help``)."""
+    mods, p = _imported_by(args)
+    assert p.returncode == code, p.stderr[-2000:]
+    assert "laserpose.cli.commands" in mods
+    assert not {m for m in mods if m.split(".")[0] in ("numba", "llvmlite", "numpy")}
+
+
 # --- the two paths write the same bytes ---------------------------------------------------------
 
 def _env(**extra):

@@ -25,7 +25,7 @@ def _run(argv, choose_jit: bool = False):
     os.environ.setdefault("_RJEM_MALLOC_CONF", "dirty_decay_ms:0,muzzy_decay_ms:0")
     if choose_jit:   # before numba is imported: a small run skips its compile (cli/jit.py)
         from laserpose.cli.jit import choose, set_up_numba_lean
-        if not choose(argv):
+        if choose(argv) is False:   # None: --help, --version or a usage error, which need no numba
             set_up_numba_lean()
     from laserpose.cli.commands import run
     return run(argv)

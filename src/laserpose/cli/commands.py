@@ -13,7 +13,7 @@ import signal
 import sys
 
 from laserpose import __version__
-from laserpose.cli.progress import note_first_compile, stage
+from laserpose.cli.progress import forget_compile_note, note_first_compile, stage
 from laserpose.core.model import KINETIC_MODES, METHODS
 from laserpose.errors import InputError, VerifyError
 
@@ -441,10 +441,11 @@ def run(argv: list[str] | None = None) -> int:
     """Run the CLI with the signals already taken over (:func:`laserpose.cli.main`); returns the
     exit code (0 ok, 1 internal, 2 input/usage, 3 verify, 128 + N after signal N)."""
     from laserpose.io.files import Interrupted, checkpoint, interrupting_signal
-    note_first_compile()
+    listener = None
     try:
         checkpoint()   # a signal during the imports
         args = _parser().parse_args(argv)
+        listener = note_first_compile()   # after the parse: --help and usage errors import no numba
         return COMMANDS[args.command](args)
     except InputError as exc:
         print(f"laserpose: error: {exc}", file=sys.stderr)
@@ -462,3 +463,6 @@ def run(argv: list[str] | None = None) -> int:
         print(f"laserpose: internal error: {type(exc).__name__}: {exc} "
               f"(set LASERPOSE_DEBUG=1 for a traceback)", file=sys.stderr)
         return 1
+    finally:
+        if listener is not None:
+            forget_compile_note(listener)

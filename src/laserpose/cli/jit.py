@@ -58,9 +58,9 @@ def interpreted(args, environ=os.environ) -> bool:
 def choose(argv: list[str] | None) -> bool:
     """Before numba is imported: set ``NUMBA_DISABLE_JIT=1`` for a small run (:func:`interpreted`).
 
-    Returns whether the kernels will run interpreted. Does nothing where numba is imported already
-    or the user has set ``NUMBA_DISABLE_JIT``; arguments that do not parse are left to the CLI,
-    which reports them.
+    Returns whether the kernels will run interpreted, or None where the arguments do not parse or
+    name no command (``--help``, ``--version``, a usage error: the CLI reports them, and no kernel
+    runs). Does nothing where numba is imported already or the user has set ``NUMBA_DISABLE_JIT``.
     """
     if "numba" in sys.modules or "NUMBA_DISABLE_JIT" in os.environ:
         return os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
@@ -72,8 +72,10 @@ def choose(argv: list[str] | None) -> bool:
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             args = _parser().parse_args(argv)
     except SystemExit:
-        return False
-    if not getattr(args, "command", None) or not interpreted(args):
+        return None
+    if not getattr(args, "command", None):
+        return None
+    if not interpreted(args):
         return False
     os.environ["NUMBA_DISABLE_JIT"] = "1"
     return True

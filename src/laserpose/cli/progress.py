@@ -253,3 +253,11 @@ def note_first_compile(stream: TextIO | None = None, enabled: bool | None = None
     listener = _FirstCompile()
     event.register("numba:compile", listener)
     return listener
+
+
+def forget_compile_note(listener) -> None:
+    """Unregister a listener of :func:`note_first_compile` (the CLI's run leaves numba's events
+    as it found them); a later run registers one again."""
+    from numba.core import event
+    event.unregister("numba:compile", listener)
+    _compile_note["installed"] = False

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:   # numpy only for the annotations here: the CLI's --help imports this module
+    import numpy as np
 
 #: The kinetic modes of eq 16 (SPEC 3), in the order of the kernels' integer codes.
 KINETIC_MODES = ("absolute", "positive", "signed")
@@ -58,6 +60,7 @@ class CLData:
     @classmethod
     def from_arrays(cls, xyz, axis, contour=None, labels=None, path="<memory>") -> "CLData":
         """CL data from arrays (tests, demo); the axes are normalised here."""
+        import numpy as np
         xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
         axis = np.asarray(axis, dtype=float).reshape(-1, 3)
         norm = np.linalg.norm(axis, axis=1)
