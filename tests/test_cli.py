@@ -420,15 +420,22 @@ def test_python_dash_m_end_to_end(tmp_path, demo_file, esamo):
 
 
 @pytest.mark.parametrize("user_value, expect", [(None, "None 0 False"), ("1", "1 1 True")])
-def test_cli_turns_numpy_huge_pages_off_unless_the_user_set_them(user_value, expect):
-    """Importing laserpose.cli changes nothing; running its main() turns huge pages off before numpy loads."""
-    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+def test_the_program_turns_numpy_huge_pages_off_unless_the_user_set_them(user_value, expect):
+    """The ``laserpose`` program (cli.script) turns huge pages off before numpy loads; importing
+    laserpose.cli and running its main() leave the environment alone."""
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMPY_MADVISE_HUGEPAGE", "_RJEM_MALLOC_CONF")}
     if user_value is not None:
         env["NUMPY_MADVISE_HUGEPAGE"] = user_value
-    code = ("import os, laserpose.cli\n"
-            "before = os.environ.get('NUMPY_MADVISE_HUGEPAGE')\n"
+    code = ("import os, sys, laserpose.cli\n"
+            "before = dict(os.environ)\n"
             "try:\n    laserpose.cli.main(['--version'])\nexcept SystemExit:\n    pass\n"
-            "import numpy\n"
-            "print(before, os.environ['NUMPY_MADVISE_HUGEPAGE'], numpy._core.multiarray._get_madvise_hugepage())")
+            "assert dict(os.environ) == before\n"
+            "def run(argv, choose_jit=False):\n"
+            "    import numpy\n"
+            "    print(before.get('NUMPY_MADVISE_HUGEPAGE'), os.environ['NUMPY_MADVISE_HUGEPAGE'],\n"
+            "          numpy._core.multiarray._get_madvise_hugepage(), flush=True)\n"
+            "    return 0\n"
+            "laserpose.cli._run = run\n"
+            "laserpose.cli.script()\n")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == expect

@@ -1,12 +1,15 @@
 """The command line: ``laserpose optimize | compare | demo | verify`` (:mod:`.commands`).
 
-Importing this package changes nothing. :func:`main` (a function: it returns the exit code and
-leaves the process as it found it) and :func:`script` (the ``laserpose`` program and ``python -m
-laserpose``) first take over the signals (:mod:`.signals`: from then on a Ctrl-C, even during
-the imports, ends the run cleanly at its next checkpoint) and turn numpy's transparent huge pages
-off, and polars' allocator's retention of freed memory. :func:`script` alone also chooses whether the run's kernels are compiled or interpreted
-(:mod:`.jit`: a small run skips numba's compile), and has glibc's malloc keep freed memory for the
-next arrays (:func:`_keep_freed_memory`).
+Importing this package changes nothing, nor does :func:`main` (a function: it returns the exit
+code; the signals it takes over for the run (:mod:`.signals`) are given back, and the numba
+event listener of the compile notice is unregistered). Everything the ``laserpose`` program does
+to its own process lives in :func:`script` (the ``laserpose`` program and ``python -m
+laserpose``), before the heavy imports: it takes over the signals for good (from then on a Ctrl-C,
+even during the imports, ends the run cleanly at its next checkpoint), turns numpy's transparent
+huge pages off and polars' allocator's retention of freed memory, has glibc's malloc keep freed
+memory for the next arrays (:func:`_keep_freed_memory`), and chooses whether the run's kernels are
+compiled or interpreted (:mod:`.jit`: a small run skips numba's compile; ``NUMBA_DISABLE_JIT``).
+Library use (:mod:`laserpose.api`) does none of this.
 """
 
 from __future__ import annotations
@@ -15,14 +18,18 @@ import os
 import sys
 
 
-def _run(argv, choose_jit: bool = False):
-    # Before numpy is imported: no transparent huge pages for numpy's big arrays. With the usual
-    # kernel setting (THP "madvise", defrag "madvise") every 2 MiB fault may compact memory first,
-    # which costs a large run more than 4 KiB pages do (benchmarks/README.md). A value the user has set is kept.
+def _program_environment() -> None:
+    """The ``laserpose`` program only (:func:`script`), before numpy and polars are imported."""
+    # No transparent huge pages for numpy's big arrays. With the usual kernel setting (THP
+    # "madvise", defrag "madvise") every 2 MiB fault may compact memory first, which costs a large
+    # run more than 4 KiB pages do (benchmarks/README.md). A value the user has set is kept.
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
-    # Before polars is imported: its allocator (jemalloc) gives freed pages back at once instead
-    # of keeping them for 10 s; else reading a 1e6-point CSV leaves 150 MB held to the end of the run.
+    # polars' allocator (jemalloc) gives freed pages back at once instead of keeping them for
+    # 10 s; else reading a 1e6-point CSV leaves 150 MB held to the end of the run.
     os.environ.setdefault("_RJEM_MALLOC_CONF", "dirty_decay_ms:0,muzzy_decay_ms:0")
+
+
+def _run(argv, choose_jit: bool = False):
     if choose_jit:   # before numba is imported: a small run skips its compile (cli/jit.py)
         from laserpose.cli.jit import choose, set_up_numba_lean
         if choose(argv) is False:   # None: --help, --version or a usage error, which need no numba
@@ -68,6 +75,7 @@ def script() -> None:
     """
     from laserpose.cli.signals import install_signal_handlers
     install_signal_handlers()
+    _program_environment()
     _keep_freed_memory()
     code = _run(None, choose_jit=True)
     for stream in (sys.stdout, sys.stderr):

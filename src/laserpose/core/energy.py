@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from laserpose.core.jit import njit
 
 from laserpose.core.model import KINETIC_MODES
 

@@ -4,7 +4,7 @@ by one iteration alone, so it is the same, bit for bit, on any number of threads
 
 from __future__ import annotations
 
-from numba import njit
+from laserpose.core.jit import njit
 
 #: Chunks a range is split into (a few per core, so that uneven chunks even out).
 CHUNKS = 8

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit
+from laserpose.core.jit import njit
 
 from laserpose.core.admissible import admissible_kernel
 from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, mode_code

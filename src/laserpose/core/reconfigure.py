@@ -17,7 +17,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from laserpose.core.jit import njit
 
 from laserpose.core.energy import Dynamics, Evaluation, evaluate, kappa, mode_code, path_length, segment
 from laserpose.core.kinematics import Candidates

@@ -13,7 +13,7 @@ feasible candidate with the least |dB| + |dC| at every step.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from laserpose.core.jit import njit
 
 from laserpose.core.admissible import pair_layout
 from laserpose.core.energy import Dynamics, kappa, mode_code, segment

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from laserpose.core.jit import njit
 
 TWO_PI = 2.0 * math.pi
 U_ONE = 1 << 26            # u = 1 in knot units

@@ -20,7 +20,9 @@ import math
 import re
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from laserpose.core.jit import njit
 
 from laserpose.core.model import CLData
 from laserpose.core.parallel import CHUNKS, chunk

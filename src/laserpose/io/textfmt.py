@@ -15,7 +15,9 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from laserpose.core.jit import njit
 
 from laserpose.core.parallel import CHUNKS, chunk
 

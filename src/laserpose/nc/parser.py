@@ -81,7 +81,9 @@ import re
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from laserpose.core.jit import njit
 
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.errors import InputError

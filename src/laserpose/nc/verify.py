@@ -67,7 +67,9 @@ import re
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from laserpose.core.jit import njit
 
 from laserpose.core.energy import path_length
 from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, pivot

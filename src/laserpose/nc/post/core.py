@@ -12,7 +12,9 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from laserpose.core.jit import njit
 
 from laserpose import __version__
 from laserpose.core.energy import CUT

@@ -1,0 +1,93 @@
+"""The decorator of every laserpose kernel: numba's ``njit``, cached where a folder can be written.
+
+``njit(cache=True, ...)`` is numba's. numba caches a compiled kernel in ``NUMBA_CACHE_DIR``, else
+beside its source (``__pycache__``), else in the user's cache folder (``~/.cache/numba``), and
+refuses to decorate it where none of them can be written (a read-only install run by a user
+without a writable HOME: ``RuntimeError: cannot cache function``). Only then does this decorator
+step in, for this kernel alone: its cache goes to a folder of this user in the temporary directory
+(``laserpose-numba-UID``, mode 0700, used only if it is this user's own and nobody else may write
+it), and where even that cannot be written the kernel runs uncached (compiled at every run).
+
+Nothing of numba's is changed for anyone else: no environment variable, no setting of
+``numba.config``, no class; the kernel's dispatcher gets its own cache object
+(``tests/test_api.py`` checks that library use leaves the process as it found it).
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def njit(**options):
+    """numba's ``njit(**options)`` (a decorator factory; every kernel passes ``cache=True``),
+    with the fallback of this module's docstring where numba finds no cache folder."""
+    import numba
+
+    def decorate(func):
+        if not options.get("cache"):
+            return numba.njit(**options)(func)
+        try:
+            return numba.njit(**options)(func)
+        except RuntimeError as exc:   # no locator: no cache folder numba can write
+            if "cannot cache" not in str(exc):
+                raise
+        rest = {k: v for k, v in options.items() if k != "cache"}
+        disp = numba.njit(**rest)(func)
+        cache = _temp_cache(func)
+        if cache is not None and hasattr(disp, "_cache"):
+            disp._cache = cache
+        return disp
+    return decorate
+
+
+_FOLDER: list = []   # [the temporary cache folder or None], found once
+
+
+def _temp_folder() -> str | None:
+    """This user's cache folder in the temporary directory, or None where none can be written."""
+    if _FOLDER:
+        return _FOLDER[0]
+    import stat
+    import tempfile
+    folder = None
+    try:
+        folder = os.path.join(tempfile.gettempdir(), f"laserpose-numba-{os.getuid()}")
+        os.makedirs(folder, mode=0o700, exist_ok=True)
+        st = os.lstat(folder)
+        if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o022:
+            folder = tempfile.mkdtemp(prefix="laserpose-numba-")   # not ours to trust: a fresh one
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError:
+        folder = None
+    _FOLDER.append(folder)
+    return folder
+
+
+def _temp_cache(func):
+    """A numba function cache of ``func`` in :func:`_temp_folder`, or None."""
+    folder = _temp_folder()
+    if folder is None:
+        return None
+    from numba.core import caching
+
+    base = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator
+
+    class _TempLocator(base):
+        def __init__(self, py_func, py_file):
+            super().__init__(py_func, py_file)
+            self._cache_path = os.path.join(folder, self.get_suitable_cache_subpath(py_file))
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            return super(base, cls).from_function(py_func, py_file)   # (base's own asks for NUMBA_CACHE_DIR)
+
+    class _Impl(caching.CompileResultCacheImpl):
+        _locator_classes = [_TempLocator]
+
+    class _Cache(caching.FunctionCache):
+        _impl_class = _Impl
+
+    try:
+        return _Cache(func)
+    except RuntimeError:
+        return None
