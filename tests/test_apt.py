@@ -254,6 +254,18 @@ def _offset_for(cl):
     return (float(2250.0 - 0.5 * (lo[0] + hi[0])), float(1250.0 - 0.5 * (lo[1] + hi[1])), float(150.0 - hi[2]))
 
 
+def _axes_csv_tips(axes):
+    """Rows of an axes CSV, its X, Y, Z, and the tips its poses give by forward kinematics (eq 5)."""
+    with open(axes, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    X, Y, Z, B, C = (np.array([float(r[k]) for r in rows]) for k in ("x_mm", "y_mm", "z_mm", "b_deg", "c_deg"))
+    b, c = np.radians(B), np.radians(C)
+    L1, L2 = ESAMO.l1_mm, ESAMO.l2_mm
+    tip = np.column_stack([X - L2 * np.sin(b) * np.cos(c) - L1 * np.sin(c),
+                           Y - L2 * np.sin(b) * np.sin(c) + L1 * np.cos(c), Z - L2 * np.cos(b)])
+    return rows, (X, Y, Z), tip
+
+
 @pytest.mark.parametrize("name", FILES)
 def test_real_axes_csv_replays_every_cl_point(capsys, tmp_path, name):
     p = real(name)
@@ -264,13 +276,7 @@ def test_real_axes_csv_replays_every_cl_point(capsys, tmp_path, name):
             "--work-offset", ",".join(repr(v) for v in off)]
     code, _, err = cli(capsys, *args)
     assert code == 0, err
-    with open(axes, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    X, Y, Z, B, C = (np.array([float(r[k]) for r in rows]) for k in ("x_mm", "y_mm", "z_mm", "b_deg", "c_deg"))
-    b, c = np.radians(B), np.radians(C)
-    L1, L2 = ESAMO.l1_mm, ESAMO.l2_mm
-    tip = np.column_stack([X - L2 * np.sin(b) * np.cos(c) - L1 * np.sin(c),
-                           Y - L2 * np.sin(b) * np.sin(c) + L1 * np.cos(c), Z - L2 * np.cos(b)])   # eq 5
+    rows, (X, Y, Z), tip = _axes_csv_tips(axes)
     ref = np.array([q[:3] for q in pts])
     np.testing.assert_allclose(tip, ref, rtol=0, atol=1e-6)      # the part frame: NC words and CSV stay there
     assert [int(r["contour"]) for r in rows] == list(cl.contour)
@@ -336,8 +342,37 @@ APT_REFUSED_10 = [
     ("apt-cycle-no-value", G + "CYCLE/DRILL,RTRCTO\nGOTO/2010,1200,100\n", 2, ["RTRCTO without a value"]),
     ("apt-circle-start-at-centre", G + "CIRCLE/2000,1200,100,0,0,1\nGOTO/2000,1200,100\n", 2,
      ["start is at its centre"]),
-    ("apt-arc-too-many-points", "GOTO/0,1e8,0,0,0,1\nCIRCLE/0,0,0,0,0,1\nGOTO/0,1e8,0\n", 2,
-     ["more than 1000000 points"], ["--arc-tol", "0.0001"]),
+    ("apt-arc-beyond-travel", "GOTO/0,1e8,0,0,0,1\nCIRCLE/0,0,0,0,0,1\nGOTO/0,1e8,0\n", 2,
+     ["reaches X = -1e+08 mm, beyond the X travel", "reach L1 + L2 = 1100", "not expanded", "--work-offset"], ["--arc-tol", "0.0001"]),
+    # 720 turns of r = 1000 mm at 1e-4 mm: 720 x 7025 chords > 5e6, refused before any is made
+    ("apt-too-many-points", "GOTO/3250,1250,100,0,0,1\nCIRCLE/2250,1250,100,0,0,1,1000,TIMES,720\n"
+     "GOTO/3250,1250,100\n", 2, ["more than 5000000 CL points", "--arc-tol 0.0001"], ["--arc-tol", "0.0001"]),
+    ("apt-unknown-motion-statement", G + "GODLTA/0,0,10\n" + G, 2, ["GODLTA: unknown statement"]),
+    ("apt-gohome-no-from", G + "GOHOME\n", 2, ["GOHOME with no FROM before it"]),
+    ("apt-fedrat-zero", "FEDRAT/0,MMPM\n" + G, 1, ["FEDRAT/0", "above 0"]),
+    ("apt-fedrat-negative", "FEDRAT/-100\n" + G, 1, ["FEDRAT/-100", "above 0"]),
+    ("apt-cycle-negative-retract", G + "CYCLE/DRILL,RTRCTO,-50\nGOTO/2010,1200,100\n", 2,
+     ["RTRCTO -50 is below 0"]),
+    ("apt-cycle-negative-rapto", G + "CYCLE/DRILL,RAPTO,-2,FEDTO,-5\nGOTO/2010,1200,100\n", 2, ["RAPTO -2 is below 0"]),
+    ("apt-arc-antipodal", G + "CIRCLE/2000,1190,100,0,0,1,10\nGOTO/2010,1190,100,0,0,-1\n", 2,
+     ["tool axes at its ends", "opposite (antipodal)"]),
+    ("apt-circle-times-bad", G + "CIRCLE/2000,1190,100,0,0,1,10,TIMES,0\nGOTO/2000,1200,100\n", 2,
+     ["TIMES must be a whole number"]),
+    ("apt-circle-unknown-word", G + "CIRCLE/2000,1190,100,0,0,1,10,TURNS,2\nGOTO/2000,1200,100\n", 2,
+     ["unknown word 'TURNS'"]),
+    ("apt-helix-end-off", G + "CIRCLE/2000,1190,100,0,0,1,10,TIMES,2\nGOTO/2000,1200.05,90\n", 3,
+     ["arc end is 0.05 mm off the circle"]),
+    ("apt-from-after-circle", G + "CIRCLE/2000,1190,100,0,0,1,10\nFROM/2000,1200,200\n", 2,
+     ["CIRCLE with no GOTO after it", "FROM at line 3"]),
+    ("apt-nurbs-knot-count", G + "NURBS/\nKNOT/1,2,3\nCNTRL/2010,1200,100\nCNTRL/2020,1210,100\n"
+     "CNTRL/2030,1200,100\nGOTO/2040,1200,100\n", 3, ["KNOT gives 3 values for 3 CNTRL points", "takes 1"]),
+    ("apt-nurbs-values", G + "NURBS/3,4\nKNOT/1\nCNTRL/2010,1200,100\n", 2, ["cannot evaluate"]),
+    ("apt-nurbs-too-few", G + "NURBS/\nKNOT/1\nCNTRL/2010,1200,100\nGOTO/2040,1200,100\n", 2,
+     ["1 CNTRL point(s)", "at least 3"]),
+    ("apt-nurbs-knots-decrease", G + "NURBS/\nKNOT/2,1\nCNTRL/2010,1200,100\nCNTRL/2020,1210,100\n"
+     "CNTRL/2030,1200,100\nCNTRL/2040,1200,100\n", 3, ["must not decrease"]),
+    ("apt-knot-without-nurbs", G + "KNOT/1,2\n", 2, ["KNOT without a NURBS/"]),
+    ("apt-cntrl-count", G + "NURBS/\nKNOT/1\nCNTRL/2010,1200\n", 4, ["CNTRL needs 3 or 6 values, got 2"]),
     ("apt-from-wrong-count", "FROM/1,2\n" + G, 1, ["FROM needs 3 or 6 values, got 2"]),
 ]
 
@@ -456,3 +491,242 @@ def test_csys_without_trntyp_world_is_a_frame_like_msys():
     np.testing.assert_allclose(ab.xyz, [[10, 21, 30], [10, 22, 30]], atol=1e-12)
     np.testing.assert_allclose(ab.axis, [[0, 1, 0], [-1, 0, 0]], atol=1e-12)
     assert any("CSYS" in w and "absolute frame" in w for w in ab.warnings)
+
+
+# ----------------------------------------------------------------------------------------------
+# SPEC 10a (issue 22): moves executed or refused, helices, arc sense by tangency, NURBS, listings
+
+def _ref_matches(text, cl, name="p.apt", **kw):
+    pts, arcs, fulls = aptref.read(text, **kw)
+    ref = np.array([p[:6] for p in pts])
+    assert cl.n == len(pts)
+    np.testing.assert_allclose(cl.xyz, ref[:, :3], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cl.axis, ref[:, 3:], rtol=0, atol=1e-12)
+    assert list(cl.lines) == [p[7] for p in pts]
+    n, contours, via, n_arcs = aptref.counts(pts, arcs)
+    assert (len(cl.labels), int(np.sum(cl.contour < 0))) == (contours, via)
+    return pts, arcs
+
+
+# case: `apt-gohome` `apt-rapid-goto`
+def test_gohome_is_a_via_point_at_the_from_point():
+    text = ("FROM/2000,1200,300\nRAPID\nGOTO/2000,1200,100\nGOTO/2010,1200,100\nGOTO/2010,1210,100\n"
+            "GOHOME\nRAPID,GOTO/2100,1200,150\nGOTO/2110,1200,150\n")
+    cl = parse_apt(text, "p.apt")
+    _ref_matches(text, cl)
+    (q,) = np.flatnonzero(cl.lines == 6)
+    assert np.array_equal(cl.xyz[q], [2000, 1200, 300]) and cl.contour[q] == -1
+    assert cl.contour[-1] == 1 and cl.contour[-2] == 1            # RAPID, GOTO/ starts the next contour
+    assert any("GOHOME" in w and "FROM point of line 1" in w for w in cl.warnings)
+    assert not any("skipped" in w for w in cl.warnings)
+
+
+# case: `apt-no-move-statements`
+def test_statements_that_move_nothing_are_listed_and_others_refused():
+    from laserpose.io.apt import SILENT, SKIPPED
+    for w in ("GODLTA/1,0,0", "GOFWD/L1", "INDIRV/1,0,0", "ROTABL/90", "RETRCT", "MOVARC/1,2,3"):
+        with pytest.raises(Exception, match="unknown statement"):
+            parse_apt(G + w + "\n" + G, "p.apt")
+    for w in sorted(SILENT | SKIPPED):
+        cl = parse_apt(G + f"{w}/ON\n" + G, "p.apt")
+        assert cl.n == 2
+        skipped = [x for x in cl.warnings if "skipped" in x]
+        assert skipped == ([f"p.apt:2: {w} statements are skipped (nothing in them moves the head)"]
+                           if w in SKIPPED else [])
+
+
+# case: `apt-listing-header`
+def test_nx_listing_header_is_skipped_in_a_txt_file(tmp_path):
+    body = "TOOL PATH/PLANAR,TOOL,T1\nGOTO/2000,1200,100,0,0,1\nGOTO/2010,1200,100\nEND-OF-PATH\n"
+    head = ("==============================================================\n"
+            "Information listing created by :  someone\nDate                           :  03.12.2024 10:15:32\n"
+            "Current work part              :  C:\\parts\\plate.prt\nNode name                      :  ws-17\n"
+            "==============================================================\n\n")
+    p = tmp_path / "listing.txt"
+    p.write_text(head + body + "Tool Path Listing has 4 lines.\n")
+    assert format_of(str(p), None, p.read_text()) == "apt"
+    cl = read_cl(str(p))
+    assert list(cl.lines) == [9, 10] and np.array_equal(cl.xyz[1], [2010, 1200, 100])
+    assert sum("header of an NX information listing" in w and "lines 1-7" in w for w in cl.warnings) == 1
+    assert any("footer" in w for w in cl.warnings)
+
+
+def _helix_check(cl, arc, turns_deg):
+    """The points of one helix: on its cylinder, height linear in the swept angle, the whole sweep."""
+    c, n, r = np.array(arc["centre"]), np.array(arc["normal"]), arc["radius"]
+    end = int(np.flatnonzero(cl.lines == arc["end_line"])[0])
+    seg = cl.xyz[end - arc["points"]:end + 1]
+    d = seg - c
+    h = d @ n
+    rad = d - h[:, None] * n
+    assert np.all(np.abs(np.linalg.norm(rad, axis=1) - r) <= 1e-6)
+    u = rad / np.linalg.norm(rad, axis=1)[:, None]
+    turn = np.arctan2(np.cross(u[:-1], u[1:]) @ n, np.sum(u[:-1] * u[1:], axis=1))
+    assert np.all(np.sign(turn) == np.sign(turn[0]))
+    swept = np.concatenate([[0], np.cumsum(turn)])
+    assert math.degrees(abs(swept[-1])) == pytest.approx(turns_deg, abs=1e-6)
+    np.testing.assert_allclose(h, h[0] + (h[-1] - h[0]) * swept / swept[-1], atol=1e-9)
+    return seg
+
+
+# case: `apt-helix`
+def test_nx_helices_times_and_ramps():
+    # NX: clockwise about (i, j, k); TIMES,2 with the end straight below the start: 2 whole turns
+    text = ("TOOL PATH/HELIX,TOOL,T1\nGOTO/2010,1200,110,0,0,1\n"
+            "CIRCLE/2000,1200,100,0,0,1,10,0.01,20,10,TIMES,2\nGOTO/2010,1200,100\n"
+            # a single-turn ramp: end 90 deg on (clockwise) and 2 mm lower, centre at the end's height
+            "CIRCLE/2000,1200,98,0,0,1,10\nGOTO/2000,1190,98\nGOTO/1990,1190,98\nEND-OF-PATH\n")
+    cl = parse_apt(text, "p.cls")
+    pts, arcs = _ref_matches(text, cl)
+    assert cl.info["apt_helices"] == 2 and len(arcs) == 2
+    s1 = _helix_check(cl, arcs[0], 720.0)
+    assert np.allclose(s1[0], [2010, 1200, 110]) and np.allclose(s1[-1], [2010, 1200, 100])
+    s2 = _helix_check(cl, arcs[1], 90.0)
+    assert s2[1][1] < 1200                         # clockwise about +Z from (10, 0): y goes down
+    assert any("2 of them helices" in w for w in cl.warnings)
+
+
+# case: `apt-arc-sense-tangent`
+def test_arc_sense_is_the_tangent_one_where_only_one_is():
+    # SolidWorks-like (counter-clockwise rule) arcs about (0, 0, -1), opposite to the tool axis, from
+    # (10, 0) off the centre to 33.5 deg on (about +Z). The first lead-in arrives along -y: the rule's
+    # sense (clockwise about +Z) is the tangent one, a 326.5 deg loop; the second arrives along +y:
+    # only the other sense is tangent, 33.5 deg (the rule would reverse the lead-in there).
+    c = np.array([2000.0, 1200.0, 100.0])
+    end = c + 10 * np.array([math.cos(math.radians(33.5)), math.sin(math.radians(33.5)), 0])
+    text = ("UNIT/MM\nGOTO/2010,1210,100,0,0,1\nGOTO/2010,1200,100\n"
+            f"CIRCLE/2000,1200,100,0,0,-1,10\nGOTO/{float(end[0])!r},{float(end[1])!r},100\n"
+            "RAPID\nGOTO/2010,1190,100\nGOTO/2010,1200,100\n"
+            f"CIRCLE/2000,1200,100,0,0,-1,10\nGOTO/{float(end[0])!r},{float(end[1])!r},100\n")
+    cl = parse_apt(text, "p.apt")
+    pts, arcs = _ref_matches(text, cl)
+    assert [round(math.degrees(a["sweep"]), 6) for a in arcs] == [360 - 33.5, -33.5]   # about (0, 0, -1)
+    assert any("the other sense at line(s) 9" in w for w in cl.warnings)
+    assert not any("reversing" in w for w in cl.warnings)
+    # the second lead-in 30 deg off +y: no sense is tangent, the rule holds and the reversal is named
+    bent = text.replace("GOTO/2010,1190,100\n", "GOTO/2004.226497308104,1190,100\n", 1)
+    cl2 = parse_apt(bent, "p.apt")
+    _, arcs2 = _ref_matches(bent, cl2)
+    assert round(math.degrees(arcs2[1]["sweep"]), 6) == 360 - 33.5
+    assert any("line(s) 9 " in w and "reversing it by more than 90 deg" in w for w in cl2.warnings)
+    assert not any("the other sense" in w for w in cl2.warnings)
+
+
+def _cubic_file(P, knots, head="TOOL PATH/CURVE,TOOL,T1\n", tail="END-OF-PATH\n"):
+    P = [[float(v) for v in p] for p in P]
+    lines = [head + f"GOTO/{P[0][0]!r},{P[0][1]!r},{P[0][2]!r},0,0,1\nNURBS/\n",
+             "KNOT/" + ",".join(repr(float(k)) for k in knots) + "\n"]
+    lines += [f"CNTRL/{p[0]!r},{p[1]!r},{p[2]!r}\n" for p in P[1:]]
+    return "".join(lines) + tail
+
+
+# case: `apt-nurbs`
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("tol", [0.005, 0.05])
+def test_nurbs_is_the_clamped_cubic_within_arc_tol(seed, tol):
+    from scipy.interpolate import BSpline
+    rng = np.random.default_rng(seed)
+    m = 4 + 3 * seed
+    P = np.array([2000.0, 1200.0, 100.0]) + np.cumsum(rng.normal(0, 20, (m, 3)), axis=0)
+    inner = np.sort(rng.uniform(0, 7, m - 4))
+    if seed == 2:
+        inner[2] = inner[1]                          # a double knot
+    knots = list(inner) + [7.0]
+    text = _cubic_file(P, knots)
+    cl = parse_apt(text, "p.cls", AptOptions(arc_tol_mm=tol))
+    _ref_matches(text, cl, arc_tol=tol)
+    assert cl.info["apt_curves"] == 1
+    t = np.r_[[0.0] * 4, inner, [7.0] * 4]
+    spl = BSpline(t, P, 3)
+    dense = spl(np.linspace(0, 7, 20001))
+    seg = cl.xyz                                      # the GOTO, then the curve's points
+    assert np.allclose(seg[0], P[0]) and np.array_equal(seg[-1], P[-1])
+    # (every point on the curve: _ref_matches compared them with scipy's at 1e-9); the curve within tol of
+    # the chords, at 20001 parameters
+    a, b = seg[:-1], seg[1:]
+    ab = b - a
+    worst = 0.0
+    for chunk in np.array_split(dense, 40):
+        w = np.clip(np.einsum("kj,ikj->ik", ab, chunk[:, None, :] - a[None]) / np.sum(ab * ab, axis=1), 0, 1)
+        d = np.linalg.norm(a[None] + w[..., None] * ab[None] - chunk[:, None, :], axis=2).min(axis=1)
+        worst = max(worst, float(d.max()))
+    assert worst <= tol + 1e-9
+    assert worst >= 0.2 * tol            # (not needlessly many points)
+
+
+def test_nurbs_exact_parabola_and_rational_conic():
+    from laserpose.io.apt import bspline_eval
+    # y = x^2 / 100 on x in [0, 60], as a quadratic Bezier (0,0), (30,0), (60,36), raised to a cubic:
+    # (0,0), (20,0), (40,12), (60,36); two spans after a knot inserted at 0.5: still exactly the parabola
+    Q = np.array([[0, 0, 0], [20, 0, 0], [40, 12, 0], [60, 36, 0]], float)
+    # the knot 0.5 inserted (Boehm, all three alphas 1/2): knots 0,0,0,0,0.5,1,1,1,1, i.e. KNOT/0.5,1
+    P = np.array([2000.0, 1200.0, 100.0]) + np.array([Q[0], 0.5 * (Q[0] + Q[1]), 0.5 * (Q[1] + Q[2]),
+                                                      0.5 * (Q[2] + Q[3]), Q[3]])
+    text = _cubic_file(P, [0.5, 1.0])
+    cl = parse_apt(text, "p.cls", AptOptions(arc_tol_mm=0.001))
+    x, y = cl.xyz[:, 0] - 2000, cl.xyz[:, 1] - 1200
+    np.testing.assert_allclose(y, x * x / 100.0, atol=1e-9)
+    assert x[-1] == 60 and np.all(np.diff(x) > 0)
+    # a chord's midpoint is off the parabola by at most the tolerance (y'' = 1/50: sagitta (dx)^2 / 400)
+    assert np.max(np.diff(x)) ** 2 / 400 <= 0.001 + 1e-12
+    # the evaluator with weights: a quarter circle as a rational quadratic is exact
+    C = np.array([[1.0, 0], [1, 1], [0, 1]])
+    u = np.linspace(0, 1, 101)
+    pts = bspline_eval(C, [0, 0, 0, 1, 1, 1], 2, u, weights=[1, math.sqrt(0.5), 1])
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), 1.0, atol=1e-15)
+    assert np.allclose(pts[0], [1, 0]) and np.allclose(pts[-1], [0, 1])
+
+
+def test_nurbs_through_the_cli_replays(capsys, tmp_path):
+    rng = np.random.default_rng(5)
+    P = np.array([2000.0, 1200.0, 100.0]) + np.cumsum(rng.normal(0, 15, (7, 3)) * [1, 1, 0.1], axis=0)
+    text = _cubic_file(P, [1.0, 2.0, 2.5, 4.0])
+    p = tmp_path / "curve.cls"
+    p.write_text(text)
+    axes = tmp_path / "a.csv"
+    code, _, err = cli(capsys, "optimize", p, "--axes-csv", axes)
+    assert code == 0, err
+    assert "NURBS" in err and "clamped cubic" in err
+    pts, _, _ = aptref.read(text)
+    rows, (X, Y, Z), tip = _axes_csv_tips(axes)
+    np.testing.assert_allclose(tip, np.array([q[:3] for q in pts]), rtol=0, atol=1e-6)
+
+
+def test_total_points_are_bounded_across_statements():
+    text = ("GOTO/3250,1250,100,0,0,1\nCIRCLE/2250,1250,100,0,0,1,1000,TIMES,400\nGOTO/3250,1250,100\n"
+            "CIRCLE/2250,1250,100,0,0,1,1000,TIMES,400\nGOTO/3250,1250,100\n")
+    from laserpose.errors import InputError
+    per_turn = math.ceil(2 * math.pi / (2 * math.acos(1 - 1e-4 / 1000)) - 1e-12)
+    with pytest.raises(InputError) as exc:
+        parse_apt(text, "p.apt", AptOptions(arc_tol_mm=1e-4))
+    assert exc.value.line == 4
+    m = math.ceil(400 * 2 * math.pi / (2 * math.acos(1 - 1e-4 / 1000)) - 1e-12)
+    assert f"({m} before this statement, {m} for it)" in str(exc.value) and m > 400 * (per_turn - 1)
+
+
+# case: `apt-work-offset-hint`
+@pytest.mark.parametrize("name", ["swcam_tilted_3plus2.apt", "nx_planar_contour_circle.cls", "creo_profile_circles.ncl"])
+def test_travel_error_names_a_work_offset_that_works(capsys, tmp_path, name):
+    p = real(name)
+    code, _, err = cli(capsys, "optimize", p, "--axes-csv", tmp_path / "a.csv")
+    last = err.strip().splitlines()[-1]
+    assert code == 2 and "travel" in last and "CL data is in the part frame" in last, last
+    m = re.search(r"e\.g\. --work-offset (\S+) puts every pose of the file inside the X/Y/Z travel", last)
+    assert m, last
+    off = m.group(1)
+    assert re.fullmatch(r"-?\d+(\.\d+)?,-?\d+(\.\d+)?,-?\d+(\.\d+)?", off)
+    code, _, err = cli(capsys, "optimize", p, "--work-offset", off, "--axes-csv", tmp_path / "a.csv",
+                       "--nc", tmp_path / "p.ngc")
+    assert code == 0, err                           # the suggested offset works, program verified
+    rows, (X, Y, Z), _ = _axes_csv_tips(tmp_path / "a.csv")
+    o = [float(v) for v in off.split(",")]
+    for v, (lo, hi), ov in zip((X, Y, Z), (ESAMO.x_mm, ESAMO.y_mm, ESAMO.z_mm), o):
+        assert np.all(v + ov >= lo - 1e-6) and np.all(v + ov <= hi + 1e-6)
+
+
+# case: `apt-work-offset-none`
+def test_travel_error_says_when_no_offset_fits(capsys, tmp_path):
+    cl = tmp_path / "wide.apt"
+    cl.write_text("GOTO/0,0,0,0,0,1\nGOTO/6000,0,0\n")     # 6 m apart: wider than the 4.5 m X travel
+    code, _, err = cli(capsys, "optimize", cl)
+    assert code == 2 and "no single work offset puts every pose inside the X/Y/Z travel" in err, err

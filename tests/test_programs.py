@@ -14,6 +14,7 @@ from laserpose.cli import main
 from laserpose.core.energy import Dynamics
 from laserpose.core.model import CLData
 from laserpose.core.program import optimize
+from laserpose.errors import InputError
 from laserpose.io.apt import parse_apt
 from laserpose.machine import load_machine
 from laserpose.nc.parser import parse_nc
@@ -41,9 +42,9 @@ RAPID
 GOTO/2200,1300,100,0,{S},$
 {K}
 GOTO/2200,1310,100
-FROB/1
-FROB/2
-WIBBLE/3
+CUTCOM/LEFT
+CUTCOM/OFF
+AIR/ON
 END
 FINI
 """
@@ -60,8 +61,12 @@ def test_apt_contours_continuations_three_value_gotos_and_warnings():
     np.testing.assert_array_equal(cl.lines, [7, 8, 9, 13, 15, 17])
     assert cl.info["cl_feed_mm_min"] == [12000.0]
     kinds = [w.split(": ")[1].split()[0] for w in cl.warnings]
-    assert kinds == ["FROB", "WIBBLE"]          # one warning per kind, silent statements silent
+    assert kinds == ["CUTCOM", "AIR"]           # one warning per kind, silent statements silent
     assert cl.warnings[0].startswith("part.apt:18:")
+    # a statement of neither list is refused at its line (SPEC 10a: never skipped)
+    with pytest.raises(InputError, match="FROB: unknown statement") as exc:
+        parse_apt(APT.replace("AIR/ON", "FROB/1"), "part.apt")
+    assert exc.value.line == 20
 
 
 def test_apt_inches_are_converted():
@@ -76,7 +81,7 @@ def test_cli_reads_apt_and_warns_about_the_feed(tmp_path, capsys):
     out = tmp_path / "s.json"
     assert main(["optimize", str(p), "--summary-json", str(out), "--nc", str(tmp_path / "p.ngc")]) == 0
     err = capsys.readouterr().err
-    assert "12000 mm/min differ" in err and "FROB statements are skipped" in err
+    assert "12000 mm/min differ" in err and "CUTCOM statements are skipped" in err
     s = json.loads(out.read_text())
     assert s["cl_feed_mm_min"] == [12000.0]
     assert [c["points"] for c in s["contours"]] == [3, 2]

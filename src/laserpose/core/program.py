@@ -95,6 +95,19 @@ def _line_error(cl: CLData, point: int, message: str) -> InputError:
     return InputError(message, path=cl.path, line=int(cl.lines[point]))
 
 
+def _placement_hint(xyz, axis, group, machine) -> str:
+    """The end of a travel error without a work offset: the CL data is in the part frame (SPEC 10a)."""
+    from laserpose.core.placement import work_offset_for
+    off = work_offset_for(xyz, axis, group, machine)
+    head = "; no work offset is set and CL data is in the part frame: "
+    if off is None:
+        return head + ("no single work offset puts every pose inside the X/Y/Z travel (--work-offset X,Y,Z "
+                       "or [work] offset_mm places the part)")
+    text = ",".join(f"{v:g}" for v in off)
+    return head + (f"e.g. --work-offset {text} puts every pose of the file inside the X/Y/Z travel "
+                   "(or [work] offset_mm in the machine file)")
+
+
 def build_plan(cl: CLData, machine: Machine) -> Plan:
     """Nodes, segments and candidates of a program (SPEC 2, 3 and 8).
 
@@ -165,6 +178,8 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
         if any(machine.work_offset_mm) and "travel" in msg:
             msg += (" (travel in the part frame: the machine's limits minus the work offset "
                     f"({', '.join(f'{v:g}' for v in machine.work_offset_mm)}) mm)")
+        elif "travel" in msg:                         # SPEC 10a: where the part is
+            msg += _placement_hint(xyz, axis, group, machine)
         raise _line_error(cl, int(first_point[exc.index]), msg) from None
     return Plan(node_of_point, first_point, kind, d2, feed, extra, cands, np.ascontiguousarray(xyz, dtype=float),
                 np.ascontiguousarray(axis, dtype=float))

@@ -11,7 +11,7 @@ import numpy as np
 
 from laserpose.core.model import CLData
 from laserpose.errors import InputError
-from laserpose.io.apt import AptOptions, parse_apt
+from laserpose.io.apt import _LISTING_HEAD, _SEPARATOR, AptOptions, parse_apt
 from laserpose.io.clcsv import parse_cl_csv
 from laserpose.io.files import decode_utf8, read_bytes_file
 
@@ -57,6 +57,10 @@ def looks_like_apt(text: str) -> bool:
         if s.startswith("$$"):
             in_comment = s[2:].rstrip().endswith("$")
             continue
+        if _SEPARATOR.match(s):            # an NX information listing's header starts so
+            continue
+        if _LISTING_HEAD.match(s):         # NX information listing: APT (its header is skipped, SPEC 10a)
+            return True
         return bool(_APT_FIRST.match(s))
     return False
 
@@ -92,7 +96,8 @@ def read_cl(path: str, fmt: str | None = None, machine=None, apt: AptOptions | N
         cl = parse_cl_csv(data, path, ascii_text=True)   # from the bytes: no decoded copy of a large file
     else:
         text = data.decode("ascii") if text is None else text
-        cl = parse_apt(text, path, apt) if name == "apt" else READERS[name][0](text, path)
+        cl = (parse_apt(text, path, apt, part_travel(machine)) if name == "apt"
+              else READERS[name][0](text, path))
     feeds = cl.info.get("cl_feed_mm_min", [])
     if machine is not None and any(f != machine.feed_mm_min for f in feeds):
         cl.warnings.append(f"{path}: CL feed(s) {', '.join(f'{f:g}' for f in feeds)} mm/min differ from the "
@@ -100,6 +105,14 @@ def read_cl(path: str, fmt: str | None = None, machine=None, apt: AptOptions | N
     if machine is not None and "frame_line" in cl.reader:
         check_frame_axes(cl, machine, apt or AptOptions())
     return cl
+
+
+def part_travel(machine):
+    """(lo, hi, reach, work offset) for the APT reader's bounds (SPEC 10a), or None without a machine."""
+    if machine is None:
+        return None
+    lim = np.array(machine.part_limits, dtype=float)
+    return lim[:, 0], lim[:, 1], float(machine.l1_mm + machine.l2_mm), tuple(machine.work_offset_mm)
 
 
 def check_frame_axes(cl: CLData, machine, opts: AptOptions) -> None:
