@@ -24,7 +24,8 @@ Path kinds:
   program  many closed contours (holes, 200 points each) with a text ``contour`` column
   apt      the trim line as an NX-like APT file (``TOOL PATH/``, ``MSYS``, 6-value GOTOs every 4th,
            3-value ones between, a RAPID every 2000 GOTOs); ``--apt-read`` also times reading the
-           real 20,057-GOTO NX file and a 1e6-GOTO APT file alone (SPEC 10, issue 12)
+           real 20,057-GOTO NX file, a 1e6-GOTO APT file and a file of arcs, helices and NURBS curves
+           that makes 1.15e6 CL points alone (SPEC 10, issue 12; SPEC 10a, issue 22: <= 2 s)
 
 Last, on the pair-state problem of the demo loop at N = 2e4 (built from the SPEC 3-4 formulas
 here, independently of the solver), it times networkx's and scipy's Dijkstra and the solver,
@@ -115,6 +116,50 @@ def write_cl_apt(path: str, n: int) -> None:
         fh.write("\n".join(out) + "\n")
 
 
+def write_cl_apt_curves(path: str, n: int) -> None:
+    """NX-like CLSF of arcs (quarter circles), helices (TIMES,2 ramps) and NURBS curves: >= n points."""
+    out = ["TOOL PATH/BENCH,TOOL,LASER", "TLDATA/MILL,1.0000,0.0000,10.0000,0.0000,0.0000",
+           "MSYS/0.0000,0.0000,0.0000,1.0000000,0.0000000,0.0000000,0.0000000,1.0000000,0.0000000",
+           "FEDRAT/MMPM,18000.0000", "GOTO/100.0000,100.0000,100.0000,0.0000000,0.0000000,1.0000000"]
+    x, y, z = 100.0, 100.0, 100.0
+    r = 20.0
+    total = 0
+    k = 0
+    while total < n:
+        kind = k % 3
+        if kind == 0:        # a quarter circle clockwise (NX) about +Z, centre r to the right of the heading +x
+            cx, cy = x, y - r
+            ex, ey = x + r, y - r
+            out.append(f"CIRCLE/{cx:.4f},{cy:.4f},{z:.4f},0.0000000,0.0000000,1.0000000,{r:.4f},0.0100,0.5000,10.0000,0.0000")
+            out.append(f"GOTO/{ex:.4f},{ey:.4f},{z:.4f}")
+            x, y = ex, ey
+            out.append(f"GOTO/{x + 5:.4f},{y:.4f},{z:.4f}")
+            x += 5
+            total += 36 + 1
+        elif kind == 1:      # a helix: two turns of r = 5 and 1 mm down, centre at the end's height
+            out.append(f"CIRCLE/{x - 5:.4f},{y:.4f},{z - 1:.4f},0.0000000,0.0000000,1.0000000,5.0000,0.0100,0.5000,10.0000,0.0000,TIMES,2")
+            z -= 1
+            out.append(f"GOTO/{x:.4f},{y:.4f},{z:.4f}")
+            total += 160
+        else:                # a NURBS of 6 control points ahead, 3 spans
+            out.append("NURBS/")
+            out.append("KNOT/10.0000000,20.0000000,30.0000000")
+            pts = [(x + 8 * q, y + (6 if q % 2 else -6) * (q < 5), z) for q in range(1, 6)]
+            out += [f"CNTRL/{a:.4f},{b:.4f},{c:.4f}" for a, b, c in pts]
+            x, y = pts[-1][0], pts[-1][1]
+            total += 60
+        if x > 3000:
+            out.append("RAPID")
+            x, y, z = 100.0, y + 80.0, 100.0
+            if y > 2400:
+                y = 100.0
+            out.append(f"GOTO/{x:.4f},{y:.4f},{z:.4f}")
+        k += 1
+    out.append("END-OF-PATH")
+    with open(path, "w", newline="\n") as fh:
+        fh.write("\n".join(out) + "\n")
+
+
 def apt_read_table(work: str, repeat: int) -> list[str]:
     """Seconds to read APT files (``read_cl``, best of ``repeat``, after one warm-up read)."""
     from laserpose.io.readers import read_cl
@@ -127,6 +172,10 @@ def apt_read_table(work: str, repeat: int) -> list[str]:
     if not os.path.exists(big):
         write_cl_apt(big, 1_000_000)
     files.append(("NX-like APT, 1,000,000 GOTO", big))
+    curves = os.path.join(work, "apt-read-curves-1000000.cls")
+    if not os.path.exists(curves):
+        write_cl_apt_curves(curves, 1_000_000)
+    files.append(("NX-like APT of arcs, helices (TIMES,2) and NURBS, >= 1,000,000 points (SPEC 10a)", curves))
     lines = ["| APT file | bytes | points | read s |", "|---|---:|---:|---:|"]
     for label, path in files:
         read_cl(path)

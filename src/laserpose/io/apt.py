@@ -144,7 +144,15 @@ def _args(rest: str) -> list[str]:
     return [a.strip() for a in rest.split(",")]
 
 
+_NUM = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+_NUM_LIST = re.compile(rf"\s*{_NUM}\s*(?:,\s*{_NUM}\s*)*\Z")   # plain numbers only (as parse_number's)
+
+
 def _numbers(rest: str, path: str, line: int, names: str | None = None) -> list[float]:
+    if _NUM_LIST.match(rest):                 # the common case in one match; errors take the path below
+        v = [float(x) for x in rest.split(",")]
+        if all(math.isfinite(x) for x in v):
+            return v
     vals = _args(rest)
     return [parse_number(v, path, line, q + 1, names[q] if names and q < len(names) else f"value {q + 1}")
             for q, v in enumerate(vals)]
@@ -162,23 +170,31 @@ def _lines(text: str) -> list[str]:
 
 
 def _bulk_gotos(lines: list[str]):
-    """Plain ``GOTO/`` lines, parsed in bulk: (indices of those lines, their values (m, 6), NaN-padded).
+    """Plain ``GOTO/`` and ``CNTRL/`` lines, parsed in bulk: (indices of those lines, their values
+    (m, 6), NaN-padded, and whether each is a CNTRL/).
 
-    A line is plain when it is ``GOTO/`` with 3 or 6 finite numbers and no
-    ``$`` on it or at the end of the line before it. All other lines go
-    through the statement path (which names errors by line).
+    A line is plain when it is ``GOTO/`` or ``CNTRL/`` with 3 or 6 finite numbers and no ``$`` on
+    it or at the end of the line before it. All other lines go through the statement path (which
+    names errors by line).
     """
     import polars as pl
     if not lines:
-        return np.zeros(0, dtype=np.int64), np.zeros((0, 6))
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 6)), np.zeros(0, dtype=bool)
     s = pl.Series("l", lines, dtype=pl.String)
     cont = s.str.strip_chars_end().str.ends_with("$").shift(1, fill_value=False)
-    plain = s.str.starts_with("GOTO/") & ~s.str.contains("$", literal=True) & ~cont
+    goto = s.str.starts_with("GOTO/")
+    cntrl = s.str.starts_with("CNTRL/")
+    plain = (goto | cntrl) & ~s.str.contains("$", literal=True) & ~cont
     idx = np.flatnonzero(plain.to_numpy())
     if idx.size == 0:
-        return idx, np.zeros((0, 6))
+        return idx, np.zeros((0, 6)), np.zeros(0, dtype=bool)
+    is_cntrl = cntrl.gather(idx).to_numpy()
     fields = [f"field_{q}" for q in range(6)]
-    df = (pl.DataFrame({"b": s.gather(idx).str.slice(5)}).lazy()
+    body = s.gather(idx)
+    body = (body.str.slice(5) if not is_cntrl.any() else
+            pl.select(pl.when(pl.lit(pl.Series(is_cntrl))).then(body.str.slice(6)).otherwise(body.str.slice(5)))
+            .to_series())
+    df = (pl.DataFrame({"b": body}).lazy()
           .select(pl.col("b").str.count_matches(",").alias("commas"),
                   pl.col("b").str.split_exact(",", 5).alias("f"))
           .unnest("f")
@@ -189,7 +205,7 @@ def _bulk_gotos(lines: list[str]):
     ok = ((commas == 2) & np.all(np.isfinite(vals[:, :3]), axis=1)) | \
          ((commas == 5) & np.all(np.isfinite(vals), axis=1))
     vals[commas == 2, 3:] = np.nan
-    return idx[ok], vals[ok]
+    return idx[ok], vals[ok], is_cntrl[ok]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -217,14 +233,46 @@ def _vec(v) -> str:
 # ----------------------------------------------------------------------------------------------
 # Arcs
 
-def arc_frame(start, centre, normal):
-    """(u0, v0): unit radial direction of ``start`` in the circle's plane and ``normal`` x u0."""
-    c = np.asarray(centre, float)
-    n = np.asarray(normal, float)
-    u0 = np.asarray(start, float) - c
-    u0 = u0 - (u0 @ n) * n
-    u0 = u0 / np.linalg.norm(u0)
-    return u0, np.cross(n, u0)
+def _direction(a, b):
+    """Unit direction from point a to b (floats), or None for a move shorter than 1e-9 mm."""
+    dx, dy, dz = float(b[0]) - float(a[0]), float(b[1]) - float(a[1]), float(b[2]) - float(a[2])
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return (dx / d, dy / d, dz / d) if d > 1e-9 else None
+
+
+def _arc_frame(start, c, n):
+    """Pure-Python geometry of an arc (floats: a reader handles tens of thousands of them).
+
+    Returns (u0, v0, h0): the unit radial direction of ``start`` in the circle's plane, n x u0,
+    and the start's height along n.
+    """
+    sx, sy, sz = start[0] - c[0], start[1] - c[1], start[2] - c[2]
+    h0 = sx * n[0] + sy * n[1] + sz * n[2]
+    ux, uy, uz = sx - h0 * n[0], sy - h0 * n[1], sz - h0 * n[2]
+    nu = math.sqrt(ux * ux + uy * uy + uz * uz)
+    u0 = (ux / nu, uy / nu, uz / nu)
+    v0 = (n[1] * u0[2] - n[2] * u0[1], n[2] * u0[0] - n[0] * u0[2], n[0] * u0[1] - n[1] * u0[0])
+    return u0, v0, h0
+
+
+def _arc_end_angle(start, end, c, n, u0, v0):
+    """(CCW angle of the end in (-pi, pi], whole turn: the end's projection on the start's)."""
+    ex, ey, ez = end[0] - c[0], end[1] - c[1], end[2] - c[2]
+    phi = math.atan2(ex * v0[0] + ey * v0[1] + ez * v0[2], ex * u0[0] + ey * u0[1] + ez * u0[2])
+    dx, dy, dz = end[0] - start[0], end[1] - start[1], end[2] - start[2]
+    dn = dx * n[0] + dy * n[1] + dz * n[2]
+    px, py, pz = dx - dn * n[0], dy - dn * n[1], dz - dn * n[2]
+    return phi, math.sqrt(px * px + py * py + pz * pz) <= FULL_CIRCLE_MM
+
+
+def _sweep_of(phi: float, full: bool, sense: int, turns: int) -> float:
+    if full:
+        base = 2 * math.pi
+    elif sense > 0:
+        base = phi if phi > 0 else phi + 2 * math.pi
+    else:
+        base = -phi if phi < 0 else 2 * math.pi - phi
+    return sense * (base + 2 * math.pi * (turns - 1))
 
 
 def arc_sweep(start, end, centre, normal, sense: int, turns: int = 1) -> tuple[float, bool]:
@@ -235,20 +283,10 @@ def arc_sweep(start, end, centre, normal, sense: int, turns: int = 1) -> tuple[f
     projection within 1e-4 mm of the start's, as a start = end full circle) gives ``turns`` whole
     turns.
     """
-    c = np.asarray(centre, float)
-    n = np.asarray(normal, float)
-    u0, v0 = arc_frame(start, c, n)
-    d = np.asarray(end, float) - np.asarray(start, float)
-    full = float(np.linalg.norm(d - (d @ n) * n)) <= FULL_CIRCLE_MM
-    e = np.asarray(end, float) - c
-    phi = math.atan2(float(e @ v0), float(e @ u0))          # CCW angle of the end, (-pi, pi]
-    if full:
-        base = 2 * math.pi
-    elif sense > 0:
-        base = phi if phi > 0 else phi + 2 * math.pi
-    else:
-        base = -phi if phi < 0 else 2 * math.pi - phi
-    return sense * (base + 2 * math.pi * (turns - 1)), full
+    start, end, c, n = (tuple(float(v) for v in x) for x in (start, end, centre, normal))
+    u0, v0, _ = _arc_frame(start, c, n)
+    phi, full = _arc_end_angle(start, end, c, n, u0, v0)
+    return _sweep_of(phi, full, sense, turns), full
 
 
 def arc_count(radius: float, sweep: float, tol: float, full: bool) -> int:
@@ -258,50 +296,74 @@ def arc_count(radius: float, sweep: float, tol: float, full: bool) -> int:
     return max(m, 3) if full else m
 
 
-def arc_at(start, end, centre, normal, radius, sweep, ang):
-    """Points of the arc (helix: the axial offset linear in the angle) at angles ``ang`` (rad)."""
-    c = np.asarray(centre, float)
-    n = np.asarray(normal, float)
-    u0, v0 = arc_frame(start, c, n)
-    h0 = float((np.asarray(start, float) - c) @ n)
-    h1 = float((np.asarray(end, float) - c) @ n)
-    ang = np.asarray(ang, float)
-    return (c + radius * (np.cos(ang)[:, None] * u0 + np.sin(ang)[:, None] * v0)
-            + (h0 + (h1 - h0) * (ang / sweep))[:, None] * n)
+def _arc_tangent(u0, v0, n, r, dh, sweep, th):
+    """Unit direction of travel of the arc/helix at angle ``th`` (0: start, sweep: end)."""
+    sg = r if sweep > 0 else -r
+    ct, st = math.cos(th), math.sin(th)
+    ax = dh / abs(sweep)
+    x = sg * (ct * v0[0] - st * u0[0]) + ax * n[0]
+    y = sg * (ct * v0[1] - st * u0[1]) + ax * n[1]
+    z = sg * (ct * v0[2] - st * u0[2]) + ax * n[2]
+    q = math.sqrt(x * x + y * y + z * z)
+    return (x / q, y / q, z / q)
 
 
-def arc_tangents(start, end, centre, normal, radius, sweep):
-    """Unit directions of travel at the start and the end of the arc or helix."""
-    c = np.asarray(centre, float)
-    n = np.asarray(normal, float)
-    dh = float((np.asarray(end, float) - np.asarray(start, float)) @ n)
-    out = []
-    for p in (start, end):
-        q = np.asarray(p, float) - c
-        q = q - (q @ n) * n
-        q = q / np.linalg.norm(q)
-        t = math.copysign(radius, sweep) * np.cross(n, q) + (dh / abs(sweep)) * n
-        out.append(t / np.linalg.norm(t))
-    return out[0], out[1]
-
-
-def arc_extremes(start, end, centre, normal, radius, sweep):
-    """Points of the arc at its ends and where a coordinate of its circle is extreme within the sweep
-    (its bounding box for a planar arc; points of the helix, inside its bounding box, for a helix)."""
-    u0, v0 = arc_frame(start, centre, normal)
-    lo, hi = min(0.0, sweep), max(0.0, sweep)
-    ang = [0.0, sweep]
+def _arc_box(c, u0, v0, n, r, h0, dh, sweep, start, end):
+    """(lowest, highest) coordinates of points of the arc: its ends and, per coordinate, a point where
+    the circle's coordinate is extreme within the sweep (the bounding box of a planar arc; points of
+    the helix, inside its bounding box, for a helix)."""
+    lo_s, hi_s = min(0.0, sweep), max(0.0, sweep)
+    los, his = [], []
     for d in range(3):
-        if abs(u0[d]) + abs(v0[d]) < 1e-15:
-            continue
-        t0 = math.atan2(v0[d], u0[d])
-        k0 = math.ceil((lo - t0) / math.pi)
-        for k in range(k0, k0 + 64):
-            t = t0 + k * math.pi
-            if t > hi:
-                break
-            ang.append(t)
-    return arc_at(start, end, centre, normal, radius, sweep, np.array(ang))
+        vals = [start[d], end[d]]
+        if abs(u0[d]) + abs(v0[d]) > 1e-15:
+            t0 = math.atan2(v0[d], u0[d])
+            for base in (t0, t0 + math.pi):          # max, min of the circle's coordinate
+                k = math.ceil((lo_s - base) / (2 * math.pi))
+                th = base + 2 * math.pi * k
+                if th <= hi_s:
+                    vals.append(c[d] + r * (math.cos(th) * u0[d] + math.sin(th) * v0[d])
+                                + (h0 + dh * th / sweep) * n[d])
+        los.append(min(vals))
+        his.append(max(vals))
+    return los, his
+
+
+def _arcs_points(recs):
+    """CL points and tool axes of many arcs at once: ``recs`` rows (c, u0, v0, n, r, h0, dh, sweep, m,
+    end, a0, a1); per arc its m points, the last its end exactly."""
+    A = len(recs)
+    c, u0, v0, n, end, a0, a1 = (np.array([r[q] for r in recs], dtype=float).reshape(A, 3)
+                                 for q in (0, 1, 2, 3, 9, 10, 11))
+    r, h0, dh, sweep = (np.array([x[q] for x in recs], dtype=float) for q in (4, 5, 6, 7))
+    m = np.array([x[8] for x in recs], dtype=np.int64)
+    rep = np.repeat(np.arange(A), m)
+    first = np.cumsum(m) - m
+    k = np.arange(int(m.sum())) - first[rep] + 1
+    u = k / m[rep]
+    ang = sweep[rep] * u
+    pts = (c[rep] + r[rep, None] * (np.cos(ang)[:, None] * u0[rep] + np.sin(ang)[:, None] * v0[rep])
+           + (h0[rep] + dh[rep] * u)[:, None] * n[rep])
+    last = first + m - 1
+    pts[last] = end
+    return pts, _slerp_rows(a0, a1, rep, u), m
+
+
+def _slerp_rows(a0, a1, rep, u):
+    """Slerp per row from a0[rep] to a1[rep] at share u (unit axes; a1 where they are equal)."""
+    a0 = a0 / np.linalg.norm(a0, axis=1)[:, None]
+    a1 = a1 / np.linalg.norm(a1, axis=1)[:, None]
+    om = np.arccos(np.clip(np.sum(a0 * a1, axis=1), -1.0, 1.0))
+    out = a1[rep]
+    turn = om >= 1e-12
+    if turn.any():
+        rows = np.flatnonzero(turn[rep])
+        rr = rep[rows]
+        s = np.sin(om[rr])
+        w0 = np.sin((1 - u[rows]) * om[rr]) / s
+        w1 = np.sin(u[rows] * om[rr]) / s
+        out[rows] = w0[:, None] * a0[rr] + w1[:, None] * a1[rr]
+    return out
 
 
 def arc_points(start, end, centre, normal, radius, sense: int, tol: float, turns: int = 1):
@@ -332,11 +394,15 @@ def arc_points(start, end, centre, normal, radius, sense: int, tol: float, turns
     sweep : float
         Signed sweep, rad (positive counter-clockwise about ``normal``; +-2 pi for a full circle).
     """
-    sweep, full = arc_sweep(start, end, centre, normal, sense, turns)
+    start, end, c, n = (tuple(float(v) for v in x) for x in (start, end, centre, normal))
+    u0, v0, h0 = _arc_frame(start, c, n)
+    phi, full = _arc_end_angle(start, end, c, n, u0, v0)
+    sweep = _sweep_of(phi, full, sense, turns)
     m = arc_count(radius, sweep, tol, full)
-    u = np.arange(1, m + 1) / m
-    inner = arc_at(start, end, centre, normal, radius, sweep, sweep * u[:-1])
-    return np.vstack([inner, np.asarray(end, float)[None, :]]), u, sweep
+    he = sum((end[q] - c[q]) * n[q] for q in range(3))
+    z = (0.0, 0.0, 1.0)
+    pts, _, _ = _arcs_points([(c, u0, v0, n, radius, h0, he - h0, sweep, m, end, z, z)])
+    return pts, np.arange(1, m + 1) / m, sweep
 
 
 # ----------------------------------------------------------------------------------------------
@@ -379,66 +445,76 @@ def bspline_eval(ctrl, knots, degree: int, u, weights=None) -> np.ndarray:
     return out
 
 
-def _second_derivative_ctrl(P, t, p):
-    """Control points of the second derivative of a B-spline (degree p - 2; zero spans give 0)."""
-    def diff(Q, deg, tt):
-        den = tt[deg + 1:deg + len(Q)] - tt[1:len(Q)]
-        den = den[:len(Q) - 1]
-        safe = np.where(den > 0, den, 1.0)
-        return np.where((den > 0)[:, None], deg * (Q[1:] - Q[:-1]) / safe[:, None], 0.0)
-    d1 = diff(P, p, t)
-    return diff(d1, p - 1, t[1:-1])
+def cubic_counts(P, t, tol: float):
+    """(spans, chords per span) of a clamped cubic B-spline (control points ``P``, knots ``t``, plain
+    Python lists) within ``tol`` mm of it.
 
-
-def bspline_counts(ctrl, knots, degree: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """(spans, chords per span) of a non-rational B-spline of degree >= 2 within ``tol`` mm.
-
-    A chord of parameter length h deviates from the curve by at most h^2/8 max|C''| over its
-    span, and |C''| there is at most the largest norm of the second derivative's control points
-    that act on the span (convex hull), so ceil(h sqrt(max / (8 tol))) chords a span suffice.
+    A chord of parameter length h deviates from the curve by at most h^2/8 max|C''| over its span,
+    and |C''| there is at most the largest norm of the second derivative's control points that act
+    on the span (convex hull: j - 3 and j - 2 for span j), so ceil(h sqrt(max / (8 tol))) chords a
+    span suffice.
     """
-    P = np.asarray(ctrl, float)
-    t = np.asarray(knots, float)
-    p = int(degree)
     m = len(P)
-    d2 = np.linalg.norm(_second_derivative_ctrl(P, t, p), axis=1)
-    spans = np.flatnonzero(t[p:m + 1][1:] > t[p:m + 1][:-1]) + p
-    h = t[spans + 1] - t[spans]
-    # span j: the second derivative's control points j - p .. j - 2
-    win = np.array([d2[j - p:j - 1].max() if j - 1 > j - p else 0.0 for j in spans]) if len(spans) else np.zeros(0)
-    k = np.maximum(1, np.ceil(h * np.sqrt(win / (8.0 * tol)) - 1e-12)).astype(np.int64)
-    return spans, k
+    d1 = []
+    for i in range(m - 1):
+        den = t[i + 4] - t[i + 1]
+        f = 3.0 / den if den > 0 else 0.0
+        d1.append(tuple(f * (P[i + 1][q] - P[i][q]) for q in range(3)))
+    d2 = []
+    for i in range(m - 2):
+        den = t[i + 4] - t[i + 2]
+        f = 2.0 / den if den > 0 else 0.0
+        w = [f * (d1[i + 1][q] - d1[i][q]) for q in range(3)]
+        d2.append(math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]))
+    spans, ks = [], []
+    for j in range(3, m):
+        h = t[j + 1] - t[j]
+        if h > 0:
+            spans.append(j)
+            ks.append(max(1, math.ceil(h * math.sqrt(max(d2[j - 3], d2[j - 2]) / (8.0 * tol)) - 1e-12)))
+    return spans, ks
 
 
-def bspline_points(ctrl, knots, degree: int, tol: float, counts=None):
-    """Points of a non-rational B-spline after its start (its end exactly the last control point),
-    chords within ``tol`` mm of the curve, and their parameter share (the last is 1)."""
-    P = np.asarray(ctrl, float)
-    t = np.asarray(knots, float)
-    p = int(degree)
-    spans, k = counts if counts is not None else bspline_counts(P, t, p, tol)
-    lo = t[spans]
-    h = t[spans + 1] - lo
-    rep = np.repeat(np.arange(len(spans)), k)
-    first = np.repeat(np.cumsum(k) - k, k)
-    q = (np.arange(int(k.sum())) - first + 1) / k[rep]
-    u = lo[rep] + h[rep] * q
-    u[-1] = t[len(P)]
-    pts = bspline_eval(P, t, p, u)
-    pts[-1] = P[-1]
-    a, b = t[p], t[len(P)]
-    return pts, (u - a) / (b - a)
-
-
-def _slerp(a0, a1, u):
-    a0 = np.asarray(a0, float)
-    a1 = np.asarray(a1, float)
-    d = float(np.clip(a0 @ a1, -1.0, 1.0))
-    om = math.acos(d)
-    if om < 1e-12:
-        return np.repeat(a1[None, :], len(u), axis=0)
-    s = math.sin(om)
-    return (np.sin((1 - u) * om)[:, None] * a0 + np.sin(u * om)[:, None] * a1) / s
+def _curves_points(recs):
+    """CL points and tool axes of many clamped cubic B-splines at once (de Boor on gathered arrays):
+    ``recs`` rows (P, t, spans, ks, a0, a1); per curve its points after the start, the last exactly
+    its last control point."""
+    Pall = np.array([p for r in recs for p in r[0]], dtype=float)
+    tall = np.array([v for r in recs for v in r[1]], dtype=float)
+    mP = np.array([len(r[0]) for r in recs], dtype=np.int64)
+    p_off = np.cumsum(mP) - mP
+    t_off = np.cumsum(mP + 4) - (mP + 4)
+    ns = np.array([len(r[2]) for r in recs], dtype=np.int64)
+    cid = np.repeat(np.arange(len(recs)), ns)
+    j = np.array([v for r in recs for v in r[2]], dtype=np.int64)
+    k = np.array([v for r in recs for v in r[3]], dtype=np.int64)
+    rep = np.repeat(np.arange(len(j)), k)
+    first = np.cumsum(k) - k
+    q = np.arange(int(k.sum())) - first[rep] + 1
+    c = cid[rep]
+    js = j[rep]
+    tb = t_off[c]
+    lo = tall[tb + js]
+    u = lo + (tall[tb + js + 1] - lo) * (q / k[rep])
+    base = p_off[c] + js - 3
+    d = Pall[base[:, None] + np.arange(4)[None, :]]        # (samples, 4, 3)
+    for r in range(1, 4):
+        for jj in range(3, r - 1, -1):
+            i = tb + js - 3 + jj
+            den = tall[i + 4 - r] - tall[i]
+            alpha = np.where(den > 0, (u - tall[i]) / np.where(den > 0, den, 1.0), 0.0)
+            d[:, jj] = (1.0 - alpha)[:, None] * d[:, jj - 1] + alpha[:, None] * d[:, jj]
+    pts = d[:, 3]
+    per = np.bincount(c, minlength=len(recs))
+    last = np.cumsum(per) - 1
+    pts[last] = Pall[p_off + mP - 1]
+    t0 = tall[t_off + 3]
+    t1 = tall[t_off + mP]
+    share = (u - t0[c]) / (t1 - t0)[c]
+    share[last] = 1.0
+    a0 = np.array([r[4] for r in recs], dtype=float).reshape(-1, 3)
+    a1 = np.array([r[5] for r in recs], dtype=float).reshape(-1, 3)
+    return pts, _slerp_rows(a0, a1, c, share), per
 
 
 # ----------------------------------------------------------------------------------------------
@@ -457,6 +533,7 @@ class _Reader:
         self.scale = 1.0
         self.origin = np.zeros(3)
         self.R = np.eye(3)                 # maps values to the output frame (mcs: identity for MSYS)
+        self.R_identity = True             # R is the identity and the origin 0
         self.zaxis = np.array([0.0, 0.0, 1.0])   # +Z of the current frame, in values
         self.frame_line = 0                # line of the frame statement in effect (0: none)
         self.frame_words: dict[int, str] = {}
@@ -473,7 +550,9 @@ class _Reader:
         self.last_xyz: np.ndarray | None = None
         self.last_axis: np.ndarray | None = None
         self.last_dir: np.ndarray | None = None   # unit direction of the move that arrived at last_xyz
-        self.pending_arc: dict | None = None      # an arc whose sense waits for the move after it
+        self.pending_arc: tuple | None = None     # an arc whose sense waits for the move after it
+        self.arc_recs: list[tuple] = []           # settled arcs, expanded all at once at the end
+        self.curve_recs: list[tuple] = []         # settled curves, likewise
         self.flipped: list[int] = []              # CIRCLE lines whose sense tangency decided against the rule
         self.reversals: list[int] = []            # CIRCLE lines joining a neighbour reversing by > 90 deg
         self.helices = 0
@@ -554,14 +633,17 @@ class _Reader:
         if word == "CSYS" and self.world:
             # SolidWorks CAM (TRNTYP/WORLD): values are world values; the CSYS gives the axis of 3-value GOTOs.
             self.R, self.origin, self.zaxis = np.eye(3), np.zeros(3), z
+            self.R_identity = True
             self.warn(word, f"{self.path}:{line}: CSYS with TRNTYP/WORLD: values are world values, kept as "
                             f"they are; 3-value GOTOs take its Z axis {_vec(z)}")
         elif self.opts.cl_frame == "absolute":
             self.R, self.origin, self.zaxis = R, o, np.array([0.0, 0.0, 1.0])
+            self.R_identity = False
             self.warn(word, f"{self.path}:{line}: {word}: GOTO, CIRCLE and FROM values mapped to the absolute "
                             f"frame by origin {_vec(o)} mm + R p, Z axis {_vec(z)} (--cl-frame absolute)")
         else:
             self.R, self.origin, self.zaxis = np.eye(3), np.zeros(3), np.array([0.0, 0.0, 1.0])
+            self.R_identity = True
             self.warn(word, f"{self.path}:{line}: {word}: values kept in its frame, whose Z axis is {_vec(z)} "
                             f"in the absolute frame (--cl-frame absolute maps them there)")
 
@@ -573,15 +655,15 @@ class _Reader:
 
     # -- motion
     def _out(self, xyz_v: np.ndarray, axis_v: np.ndarray):
-        """Values (scaled) to the output frame."""
+        """Values (scaled) to the output frame (+ 0.0: no -0.0, as the product with R gives none)."""
+        if self.R_identity:
+            return (xyz_v * self.scale if self.scale != 1.0 else xyz_v) + 0.0, axis_v + 0.0
         return self.origin + (xyz_v * self.scale) @ self.R.T, axis_v @ self.R.T
 
     def _emit(self, xyz, axis, kind, lines, end_dir=None) -> None:
-        """Append a chunk of points; an arc waiting for the move after it is expanded first."""
+        """Append a chunk of points; an arc waiting for the move after it is settled first."""
         if self.pending_arc is not None:
-            d = xyz[0] - self.last_xyz
-            nd = float(np.linalg.norm(d))
-            self._flush_arc(d / nd if nd > 1e-9 else None)
+            self._flush_arc(_direction(self.last_xyz, xyz[0]))
         self._append(xyz, axis, kind, lines, end_dir)
 
     def _append(self, xyz, axis, kind, lines, end_dir=None) -> None:
@@ -592,19 +674,15 @@ class _Reader:
                             np.full(n, self.frame_line, dtype=np.int64)))
         if end_dir is None:                   # the last move of non-zero length (repeated points kept)
             end_dir = self.last_dir
-            q = n - 2
-            while True:
+            last = xyz[-1]
+            for q in range(n - 2, -2, -1):
                 prev = xyz[q] if q >= 0 else self.last_xyz
                 if prev is None:
                     break
-                d = xyz[-1] - prev
-                nd = float(np.linalg.norm(d))
-                if nd > 1e-9:
-                    end_dir = d / nd
+                d = _direction(prev, last)
+                if d is not None:
+                    end_dir = d
                     break
-                if q < 0:
-                    break
-                q -= 1
         self.last_dir = end_dir
         self.last_xyz = xyz[-1]
         self.last_axis = axis[-1]
@@ -662,6 +740,18 @@ class _Reader:
         """Plain GOTOs in a row (no statement between them): the bulk path."""
         if self.nurbs is not None:
             self._close_nurbs()
+        if self.circle is not None and self.R_identity:   # the GOTO that ends an arc
+            v = vals[0].tolist()
+            if math.isnan(v[3]):
+                a = self._default_axis()
+            else:
+                a = np.array(v[3:])
+                self.axis = a
+            sc = self.scale
+            self._arc(int(lines_a[0]), (v[0] * sc + 0.0, v[1] * sc + 0.0, v[2] * sc + 0.0), a + 0.0)
+            lines_a, vals = lines_a[1:], vals[1:]
+            if len(lines_a) == 0:
+                return
         if self.circle is not None or self.cycle_lift is not None or self.pending_rapid:
             self.goto(int(lines_a[0]), [x for x in vals[0] if not math.isnan(x)])
             lines_a, vals = lines_a[1:], vals[1:]
@@ -671,6 +761,16 @@ class _Reader:
                 for ln, v in zip(lines_a, vals):
                     self.goto(int(ln), [x for x in v if not math.isnan(x)])
                 return
+        if len(vals) == 1:                    # one GOTO between two statements (arcs, curves)
+            v = vals[0]
+            if math.isnan(v[3]):
+                a = self._default_axis()
+            else:
+                a = v[3:]
+                self.axis = a.copy()
+            xyz, ax = self._out(v[None, :3], a[None, :])
+            self._emit(xyz, ax, _KIND_FEED, lines_a)
+            return
         has6 = ~np.isnan(vals[:, 3])
         k = np.where(has6, np.arange(len(vals)), -1)
         np.maximum.accumulate(k, out=k)
@@ -682,6 +782,29 @@ class _Reader:
         self._emit(xyz, ax, _KIND_FEED, lines_a)
 
     def circle_stmt(self, line: int, rest: str) -> None:
+        if _NUM_LIST.match(rest):                 # values only: the common case
+            v = _numbers(rest, self.path, line)
+            turns = 1
+        else:
+            v, turns = self._circle_words(line, rest)
+        if len(v) < 6:
+            raise self.err(f"CIRCLE needs at least 6 values (centre, axis[, radius]), got {len(v)}", line)
+        nn = math.sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5])
+        if not nn > 1e-9:
+            raise self.err("CIRCLE axis (i, j, k) is zero", line)
+        n = (v[3] / nn, v[4] / nn, v[5] / nn)
+        if self.R_identity:
+            c = (v[0] * self.scale + 0.0, v[1] * self.scale + 0.0, v[2] * self.scale + 0.0)
+        else:
+            cc, nv = self._out(np.array(v[:3])[None, :], np.array(n)[None, :])
+            c, n = tuple(cc[0].tolist()), tuple(nv[0].tolist())
+        r = v[6] * self.scale if len(v) >= 7 else None
+        if r is not None and not r > 0:
+            raise self.err(f"CIRCLE radius must be positive, got {v[6]:g}", line, 7)
+        self.circle = (line, c, n, r, turns)
+
+    def _circle_words(self, line: int, rest: str):
+        """(values, turns) of a CIRCLE with words: NX helices' TIMES,n; any other word is refused."""
         args = _args(rest)
         up = [a.upper() for a in args]
         turns = 1
@@ -695,30 +818,28 @@ class _Reader:
                                line, q + 2)
             turns = int(tv)
             args = args[:q] + args[q + 2:]
+        v = []
         for q, a in enumerate(args):
-            if _WORD.match(a.upper()):
-                raise self.err(f"CIRCLE: unknown word {a!r} (values, then TIMES,n for a helix)", line, q + 1)
-        v = _numbers(",".join(args), self.path, line)
-        if len(v) < 6:
-            raise self.err(f"CIRCLE needs at least 6 values (centre, axis[, radius]), got {len(v)}", line)
-        n = np.array(v[3:6])
-        nn = np.linalg.norm(n)
-        if not nn > 1e-9:
-            raise self.err("CIRCLE axis (i, j, k) is zero", line)
-        c, n = self._out(np.array(v[:3])[None, :], (n / nn)[None, :])
-        r = v[6] * self.scale if len(v) >= 7 else None
-        if r is not None and not r > 0:
-            raise self.err(f"CIRCLE radius must be positive, got {v[6]:g}", line, 7)
-        self.circle = (line, c[0], n[0], r, turns)
+            try:
+                v.append(parse_number(a, self.path, line, q + 1, f"value {q + 1}"))
+            except InputError:
+                if _WORD.match(a.upper()):
+                    raise self.err(f"CIRCLE: unknown word {a!r} (values, then TIMES,n for a helix)", line,
+                                   q + 1) from None
+                raise
+        return v, turns
 
-    def _axes_between(self, a0, a1, u, what: str, line: int):
-        a0 = a0 / np.linalg.norm(a0)
-        a1 = a1 / np.linalg.norm(a1)
-        if float(a0 @ a1) <= ANTIPODAL_DOT:
-            raise self.err(f"{what}: the tool axes at its ends, {_vec(a0)} and {_vec(a1)}, are opposite "
-                           "(antipodal): no rotation between them is defined; give the end a tool axis that "
-                           "is not opposite to the start's", line)
-        return _slerp(a0, a1, u)
+    def _check_axes_ends(self, a0, a1, what: str, line: int):
+        """Unit end axes (tuples) of an arc or curve; opposite ones are refused (no rotation between them)."""
+        a0 = tuple(float(v) for v in a0)
+        a1 = tuple(float(v) for v in a1)
+        n0 = math.sqrt(a0[0] ** 2 + a0[1] ** 2 + a0[2] ** 2)
+        n1 = math.sqrt(a1[0] ** 2 + a1[1] ** 2 + a1[2] ** 2)
+        if (a0[0] * a1[0] + a0[1] * a1[1] + a0[2] * a1[2]) / (n0 * n1) <= ANTIPODAL_DOT:
+            raise self.err(f"{what}: the tool axes at its ends, {_vec(np.array(a0) / n0)} and {_vec(np.array(a1) / n1)}, "
+                           "are opposite (antipodal): no rotation between them is defined; give the end a tool "
+                           "axis that is not opposite to the start's", line)
+        return a0, a1
 
     def _arc(self, line: int, end: np.ndarray, end_axis: np.ndarray) -> None:
         cline, c, n, r, turns = self.circle
@@ -728,14 +849,17 @@ class _Reader:
             raise self.err("CIRCLE before any point: the arc has no start", cline)
         if self.pending_arc is not None:          # the arc before ends where this one starts
             self._flush_arc(None)
-        start = self.last_xyz
+        start = tuple(float(v) for v in self.last_xyz)
+        e = tuple(float(v) for v in end)
+        c = tuple(float(v) for v in c)
+        n = tuple(float(v) for v in n)
 
         def radial(p):
-            d = p - c
-            h = d @ n
-            return float(np.linalg.norm(d - h * n)), float(h)
+            d = (p[0] - c[0], p[1] - c[1], p[2] - c[2])
+            h = d[0] * n[0] + d[1] * n[1] + d[2] * n[2]
+            return math.sqrt(max(0.0, d[0] ** 2 + d[1] ** 2 + d[2] ** 2 - h * h)), h
         rs, hs = radial(start)
-        re_, he = radial(end)
+        re_, he = radial(e)
         if r is None:
             r = rs
         helix = turns > 1 or abs(he - hs) > ARC_END_TOL_MM
@@ -747,49 +871,53 @@ class _Reader:
                                f"(radius {r:.6g} mm; more than {ARC_END_TOL_MM:g} mm)", ln)
         if not r > 0:
             raise self.err("CIRCLE: the arc's start is at its centre (radius 0)", cline)
-        a0 = self.last_axis
-        self._axes_between(a0, end_axis, np.zeros(0), f"CIRCLE at line {cline}", cline)
-        self.pending_arc = {"cline": cline, "line": line, "start": start, "end": end, "c": c, "n": n, "r": r,
-                            "turns": turns, "helix": helix, "a0": a0, "a1": end_axis, "before": self.last_dir}
+        a0, a1 = self._check_axes_ends(self.last_axis, end_axis, f"CIRCLE at line {cline}", cline)
+        self.pending_arc = (cline, line, start, e, c, n, r, turns, helix, a0, a1, self.last_dir)
         self.last_xyz = end
         self.last_axis = end_axis
 
     def _flush_arc(self, after) -> None:
-        """Expand the pending arc: its sense by tangency to the moves before and ``after`` it (SPEC 10a)."""
-        A = self.pending_arc
+        """Settle the pending arc: its sense by tangency to the moves before and ``after`` it (SPEC 10a),
+        its bounds and its point count; its points are made with all the others at the end."""
+        cline, line, start, end, c, n, r, turns, helix, a0, a1, before = self.pending_arc
         self.pending_arc = None
-        start, end, c, n, r, turns = A["start"], A["end"], A["c"], A["n"], A["r"], A["turns"]
-        before = A["before"]
+        u0, v0, h0 = _arc_frame(start, c, n)
+        phi, full = _arc_end_angle(start, end, c, n, u0, v0)
+        dh = sum((end[q] - c[q]) * n[q] for q in range(3)) - h0
+        b = None if before is None else tuple(float(v) for v in before)
+        f = None if after is None else tuple(float(v) for v in after)
 
-        def joins(sense):
-            sweep, full = arc_sweep(start, end, c, n, sense, turns)
-            t0, t1 = arc_tangents(start, end, c, n, r, sweep)
-            cos = [float(before @ t0) if before is not None else None, float(after @ t1) if after is not None else None]
-            return sweep, full, t1, cos
-        rule = joins(self.sense)
-        other = joins(-self.sense)
-        tangent = [any(x is not None and x >= _COS_TANGENT for x in o[3]) for o in (rule, other)]
-        sweep, full, t1, cos = rule
-        if tangent[1] and not tangent[0]:
-            sweep, full, t1, cos = other
-            self.flipped.append(A["cline"])
-        if any(x is not None and x < 0.0 for x in cos):
-            self.reversals.append(A["cline"])
-        cline, line = A["cline"], A["line"]
+        def option(sense):
+            sweep = _sweep_of(phi, full, sense, turns)
+            t1 = _arc_tangent(u0, v0, n, r, dh, sweep, sweep)
+            cos = []
+            if b is not None:
+                t0 = _arc_tangent(u0, v0, n, r, dh, sweep, 0.0)
+                cos.append(b[0] * t0[0] + b[1] * t0[1] + b[2] * t0[2])
+            if f is not None:
+                cos.append(f[0] * t1[0] + f[1] * t1[1] + f[2] * t1[2])
+            return sweep, t1, cos, any(x >= _COS_TANGENT for x in cos)
+        sweep, t1, cos, tangent = option(self.sense)
+        if not tangent:
+            o = option(-self.sense)
+            if o[3]:
+                sweep, t1, cos, _ = o
+                self.flipped.append(cline)
+        if any(x < 0.0 for x in cos):
+            self.reversals.append(cline)
         self.warn("CIRCLE", "")                   # the text is written at the end (result)
-        self._check_bounds(f"CIRCLE at line {cline}", cline, arc_extremes(start, end, c, n, r, sweep))
+        if self.travel is not None:
+            lo, hi = _arc_box(c, u0, v0, n, r, h0, dh, sweep, start, end)
+            self._check_bounds(f"CIRCLE at line {cline}", cline, lo, hi)
         m = arc_count(r, sweep, self.opts.arc_tol_mm, full)
         self._count(m, "CIRCLE", cline)
-        u = np.arange(1, m + 1) / m
-        pts = np.vstack([arc_at(start, end, c, n, r, sweep, sweep * u[:-1]), end[None, :]])
-        axes = self._axes_between(A["a0"], A["a1"], u, f"CIRCLE at line {cline}", cline)
-        lines = np.full(len(pts), cline, dtype=np.int64)
-        lines[-1] = line
         self.arcs += 1
-        self.helices += A["helix"]
+        self.helices += helix
         if full:
-            self.full_circles.append({"line": cline, "centre": c.copy(), "radius": r})
-        self._append(pts, axes, _KIND_FEED, lines, end_dir=t1)
+            self.full_circles.append({"line": cline, "centre": np.array(c), "radius": r})
+        self.arc_recs.append((c, u0, v0, n, r, h0, dh, sweep, m, end, a0, a1))
+        self.chunks.append(("arc", cline, line, m, self.frame_line))
+        self.last_dir = t1
 
     def _count(self, m: int, word: str, line: int) -> None:
         """SPEC 10a: arcs, helices and curves together make at most MAX_EXPANDED_POINTS CL points."""
@@ -799,12 +927,14 @@ class _Reader:
                            f"at --arc-tol {self.opts.arc_tol_mm:g} mm ({self.expanded - m} before this "
                            f"statement, {m} for it); a larger --arc-tol makes fewer", line)
 
-    def _check_bounds(self, what: str, line: int, pts: np.ndarray) -> None:
-        """Refuse, before it is expanded, a curve that reaches beyond the travel by more than the head's reach."""
-        if self.travel is None or len(pts) == 0:
-            return
+    def _beyond(self, lo, hi) -> bool:
+        tlo, thi, reach, _ = self.travel
+        return any(lo[q] < tlo[q] - reach - 1e-9 or hi[q] > thi[q] + reach + 1e-9 for q in range(3))
+
+    def _check_bounds(self, what: str, line: int, pmin, pmax) -> None:
+        """Refuse, before it is expanded, a curve that reaches beyond the travel by more than the head's reach
+        (``pmin``, ``pmax``: lowest and highest coordinates of points of it)."""
         lo, hi, reach, offset = self.travel
-        pmin, pmax = pts.min(axis=0), pts.max(axis=0)
         for q, name in enumerate("XYZ"):
             for val, beyond in ((pmin[q], lo[q] - reach - pmin[q]), (pmax[q], pmax[q] - hi[q] - reach)):
                 if beyond > 1e-9:
@@ -824,7 +954,7 @@ class _Reader:
                            "(NX writes NURBS/ alone, then KNOT/ and CNTRL/)", line)
         if self.last_xyz is None:
             raise self.err("NURBS before any point: the curve has no start", line)
-        self.nurbs = {"line": line, "knots": [], "knot_lines": [], "ctrl": [], "axes": [], "lines": []}
+        self.nurbs = {"line": line, "knots": [], "knot_lines": [], "ctrl": [], "end_axis": None, "last": line}
 
     def knot_stmt(self, line: int, rest: str) -> None:
         if self.nurbs is None:
@@ -834,17 +964,22 @@ class _Reader:
         self.nurbs["knot_lines"].append(line)
 
     def cntrl_stmt(self, line: int, rest: str) -> None:
-        if self.nurbs is None:
-            raise self.err("CNTRL without a NURBS/ before it", line)
         v = _numbers(rest, self.path, line, "xyzijk")
         if len(v) not in (3, 6):
             raise self.err(f"CNTRL needs 3 or 6 values, got {len(v)}", line)
-        if len(v) == 6:
-            self.axis = np.array(v[3:])
-        xyz, ax = self._out(np.array(v[:3])[None, :], self._default_axis()[None, :])
-        self.nurbs["ctrl"].append(xyz[0])
-        self.nurbs["axes"].append(ax[0])
-        self.nurbs["lines"].append(line)
+        self.cntrl_run(np.array([line]), np.array([v + [math.nan] * (6 - len(v))], dtype=float))
+
+    def cntrl_run(self, lines_a: np.ndarray, vals: np.ndarray) -> None:
+        """CNTRL/ points in a row (3 or 6 values; NaN-padded): control points of the open NURBS/."""
+        if self.nurbs is None:
+            raise self.err("CNTRL without a NURBS/ before it", int(lines_a[0]))
+        has6 = ~np.isnan(vals[:, 3])
+        if has6.any():
+            self.axis = vals[np.flatnonzero(has6)[-1], 3:].copy()
+        xyz, ax = self._out(vals[:, :3], self._default_axis()[None, :])
+        self.nurbs["ctrl"] += [tuple(p) for p in xyz.tolist()]
+        self.nurbs["end_axis"] = ax[0]
+        self.nurbs["last"] = int(lines_a[-1])
 
     def _close_nurbs(self) -> None:
         """The curve read so far: a clamped cubic B-spline from the current point (SPEC 10a)."""
@@ -855,43 +990,46 @@ class _Reader:
         if len(ctrl) < 3:
             raise self.err(f"NURBS: {len(ctrl)} CNTRL point(s); a clamped cubic B-spline from the current point "
                            "needs at least 3", line)
-        P = np.vstack([self.last_xyz[None, :], np.array(ctrl)])
+        P = [tuple(float(v) for v in self.last_xyz)] + ctrl
         m = len(P)
-        k = np.array(N["knots"], dtype=float)
+        k = N["knots"]
         kl = N["knot_lines"][0] if N["knot_lines"] else line
         if len(k) == m - 3:                       # interior knots and the end knot (start 0)
-            t = np.concatenate([np.zeros(4), k[:-1], np.full(4, k[-1] if len(k) else 0.0)])
+            t = [0.0] * 4 + list(k[:-1]) + [k[-1] if k else 0.0] * 4
         elif len(k) == m + 4:                     # a whole clamped knot vector
-            t = k
-            if not (np.all(t[:4] == t[0]) and np.all(t[-4:] == t[-1])):
+            t = list(k)
+            if len(set(t[:4])) != 1 or len(set(t[-4:])) != 1:
                 raise self.err("KNOT: a whole knot vector must repeat its first and last values 4 times "
                                "(a clamped cubic B-spline)", kl)
         else:
             raise self.err(f"KNOT gives {len(k)} values for {len(ctrl)} CNTRL points: a clamped cubic B-spline "
                            f"from the current point takes {len(ctrl) - 2} (the interior knots and the end knot)", kl)
-        if np.any(np.diff(t) < 0) or not t[-1] > t[0]:
+        if any(t[q + 1] < t[q] for q in range(len(t) - 1)) or not t[-1] > t[0]:
             raise self.err("KNOT values must not decrease, and the end knot must lie above the start", kl)
-        if len(t) > 8 and np.unique(t[4:-4], return_counts=True)[1].max() > 3:
+        inner = t[4:-4]
+        if any(inner[q] == inner[q + 3] for q in range(len(inner) - 3)):
             raise self.err("KNOT: an interior knot repeated more than 3 times breaks the curve", kl)
-        a0 = self.last_axis
-        a1 = N["axes"][-1]
-        self._axes_between(a0, a1, np.zeros(0), f"NURBS at line {line}", line)
-        knots_at = bspline_eval(P, t, 3, np.unique(t[3:m + 1]))
-        self._check_bounds(f"NURBS at line {line}", line, np.vstack([knots_at, P[-1:]]))
-        counts = bspline_counts(P, t, 3, self.opts.arc_tol_mm)
-        self._count(int(counts[1].sum()), "NURBS", line)
-        pts, u = bspline_points(P, t, 3, self.opts.arc_tol_mm, counts)
-        axes = self._axes_between(a0, a1, u, f"NURBS at line {line}", line)
-        lines = np.full(len(pts), line, dtype=np.int64)
-        lines[-1] = N["lines"][-1]
+        a0, a1 = self._check_axes_ends(self.last_axis, N["end_axis"], f"NURBS at line {line}", line)
+        if self.travel is not None:
+            lo = [min(p[q] for p in P) for q in range(3)]
+            hi = [max(p[q] for p in P) for q in range(3)]
+            if self._beyond(lo, hi):              # the control points' box holds the curve; points of it:
+                at = bspline_eval(np.array(P), np.array(t), 3, np.unique(t[3:m + 1]))
+                self._check_bounds(f"NURBS at line {line}", line, at.min(axis=0), at.max(axis=0))
+        spans, ks = cubic_counts(P, t, self.opts.arc_tol_mm)
+        total = sum(ks)
+        self._count(total, "NURBS", line)
         self.pending_rapid = False
-        d0 = P[1] - P[0]
         if self.pending_arc is not None:
-            nd = float(np.linalg.norm(d0))
-            self._flush_arc(d0 / nd if nd > 1e-9 else None)
-        d1 = next((P[-1] - P[q] for q in range(m - 2, -1, -1) if np.linalg.norm(P[-1] - P[q]) > 1e-9), None)
+            self._flush_arc(_direction(P[0], P[1]))
+        far = next((p for p in reversed(P[:-1]) if math.dist(p, P[-1]) > 1e-9), None)
         self.curves += 1
-        self._append(pts, axes, _KIND_FEED, lines, end_dir=None if d1 is None else d1 / np.linalg.norm(d1))
+        self.curve_recs.append((P, t, spans, ks, a0, a1))
+        self.chunks.append(("curve", line, N["last"], total, self.frame_line))
+        if far is not None:
+            self.last_dir = _direction(far, P[-1])
+        self.last_xyz = np.array(P[-1])
+        self.last_axis = np.array(a1)
         self.warn("NURBS", f"{self.path}:{line}: NURBS: curves read as clamped cubic B-splines from the current "
                            f"point (KNOT/: interior knots and the end knot), made into CL points within "
                            f"{self.opts.arc_tol_mm:g} mm of the curve")
@@ -993,6 +1131,42 @@ class _Reader:
                            "nothing (docs/choices.md)", line)
 
     # -- result
+    def _assemble(self):
+        """The points of every chunk in order, arcs and curves made all at once (vectorised) and
+        put in their places with the read points."""
+        chunks = self.chunks
+        deferred = np.array([isinstance(ch[0], str) for ch in chunks])
+        sizes = np.array([ch[3] if d else len(ch[0]) for ch, d in zip(chunks, deferred)], dtype=np.int64)
+        start = np.cumsum(sizes) - sizes
+        total = int(sizes.sum())
+
+        def places(sel):
+            sz = sizes[sel]
+            return np.repeat(start[sel] - (np.cumsum(sz) - sz), sz) + np.arange(int(sz.sum()))
+        out = [np.empty((total, 3)), np.empty((total, 3)), np.empty(total, np.int8), np.empty(total, np.int64),
+               np.empty(total, np.int64)]
+        reg = ~deferred
+        if reg.any():
+            at = places(reg)
+            for q in range(5):
+                out[q][at] = np.concatenate([ch[q] for ch, d in zip(chunks, deferred) if not d])
+        tags = np.array([ch[0] if d else "" for ch, d in zip(chunks, deferred)])
+        for tag, recs, fn in (("arc", self.arc_recs, _arcs_points), ("curve", self.curve_recs, _curves_points)):
+            if not recs:
+                continue
+            sel = tags == tag
+            pts, ax, m = fn(recs)
+            chs = [ch for ch, t in zip(chunks, tags) if t == tag]
+            ln = np.repeat(np.array([ch[1] for ch in chs], dtype=np.int64), m)
+            ln[np.cumsum(m) - 1] = [ch[2] for ch in chs]
+            at = places(sel)
+            out[0][at] = pts
+            out[1][at] = ax
+            out[2][at] = _KIND_FEED
+            out[3][at] = ln
+            out[4][at] = np.repeat(np.array([ch[4] for ch in chs], dtype=np.int64), m)
+        return tuple(out)
+
     def result(self) -> CLData:
         if self.nurbs is not None:
             self._close_nurbs()
@@ -1002,11 +1176,7 @@ class _Reader:
             self._flush_arc(None)
         if not self.chunks:
             raise InputError("no GOTO points in the file", path=self.path)
-        xyz = np.concatenate([c[0] for c in self.chunks])
-        axis = np.concatenate([c[1] for c in self.chunks])
-        kind = np.concatenate([c[2] for c in self.chunks])
-        lines = np.concatenate([c[3] for c in self.chunks])
-        frame = np.concatenate([c[4] for c in self.chunks])
+        xyz, axis, kind, lines, frame = self._assemble()
         check_points(xyz, lines, self.path)
         axis, normalized = check_axes(axis, lines, self.path)
         contour, labels = contours_of(kind)
@@ -1108,22 +1278,30 @@ def parse_apt(text: str, path: str, options: AptOptions | None = None, travel=No
         warnings.append(f"{path}:{len(lines)}: '{lines[-1].strip()}' is the footer of an NX information "
                         "listing: ignored")
         lines = lines[:-1]
-    plain_idx, vals = _bulk_gotos(lines)
+    plain_idx, vals, is_cntrl = _bulk_gotos(lines)
     other = np.ones(len(lines), dtype=bool)
     other[plain_idx] = False
     stmts = list(_statements(((int(q) + 1, lines[q]) for q in np.flatnonzero(other)), path))
     rd = _Reader(path, opts, stmts, travel)
     plain_lines = plain_idx + 1
-    # Walk the statements in order; the plain GOTOs between two of them go in bulk.
+    change = np.flatnonzero(is_cntrl[1:] != is_cntrl[:-1]) + 1    # where GOTO runs and CNTRL runs meet
+
+    def bulk(pos: int, stop: int) -> None:
+        while pos < stop:
+            q = int(np.searchsorted(change, pos, side="right"))
+            end = min(int(change[q]) if q < len(change) else stop, stop)
+            (rd.cntrl_run if is_cntrl[pos] else rd.goto_run)(plain_lines[pos:end], vals[pos:end])
+            pos = end
+    # Walk the statements in order; the plain GOTOs and CNTRLs between two of them go in bulk.
     pos = 0
     for line, stmt in stmts:
         stop = int(np.searchsorted(plain_lines, line))
         if stop > pos:
-            rd.goto_run(plain_lines[pos:stop], vals[pos:stop])
+            bulk(pos, stop)
             pos = stop
         rd.statement(line, stmt)
     if pos < len(plain_lines):
-        rd.goto_run(plain_lines[pos:], vals[pos:])
+        bulk(pos, len(plain_lines))
     cl = rd.result()
     cl.warnings[:0] = warnings
     return cl
