@@ -72,26 +72,23 @@ def test_importing_laserpose_changes_nothing(tmp_path):
 
 
 def test_library_use_leaves_the_process_as_it_was(tmp_path):
-    """Read, optimise, linearise, post, verify (compiled kernels), and the CLI's main() on the demo:
+    """read_cl, load_machine, optimize, write_nc, verify (compiled kernels), and the CLI's main() on the demo:
     the process's environment, signals, meta path and numba's settings, classes and event
     listeners are as before."""
     code = r'''
 import numpy, numba, polars   # the libraries' own imports are theirs: the baseline is after them
 before = state()
+import laserpose
 from laserpose.core.demo import demo_csv_text
-from laserpose.core.linearise import linearise_result
-from laserpose.core.program import optimize
-from laserpose.core.summary import cutting_mask, summarize
-from laserpose.io.clcsv import parse_cl_csv
-from laserpose.machine import load_machine
-from laserpose.nc.post import DIALECTS, NCOptions, program_blocks
-from laserpose.nc.verify import verify_program
-m = load_machine("esamo-2545")
-cl = parse_cl_csv(demo_csv_text(), "demo.csv")
-res = optimize(cl, m, "global", "absolute")
-lin = linearise_result(res, "joint", 0.01, 0.05, cutting=cutting_mask(res))
-text = program_blocks(res, DIALECTS["linuxcnc"], NCOptions.of(m, output="joint", tip_tol_mm=0.01), lin).text()
-assert summarize(res)["points"] == cl.n
+with open("loop.csv", "w") as f:
+    f.write(demo_csv_text())
+m = laserpose.load_machine("esamo-2545")
+cl = laserpose.read_cl("loop.csv", m)
+run = laserpose.optimize(cl, m, "global", "absolute")
+run.write_nc("loop.ngc")
+run.write_axes_csv("loop.csv.axes")
+assert run.totals["points"] == cl.n
+assert laserpose.verify("loop.ngc", cl, m).ok
 import laserpose.cli
 code = laserpose.cli.main(["demo", "--out", "d"])
 assert code == 0, code
@@ -101,3 +98,114 @@ print("ok")
 '''
     p = _python(code, tmp_path)
     assert p.returncode == 0 and p.stdout.strip().splitlines()[-1] == "ok", p.stderr[-3000:]
+
+
+# --- the API gives what the CLI gives ----------------------------------------------------------
+
+import pytest  # noqa: E402
+
+import laserpose  # noqa: E402
+from clirun import run_main  # noqa: E402
+from realcases import real_cases_dir  # noqa: E402
+
+
+def test_the_api_names():
+    assert set(laserpose.__all__) >= {"read_cl", "load_machine", "optimize", "verify"}
+    for name in ("read_cl", "load_machine", "optimize", "verify"):
+        f = getattr(laserpose, name)
+        assert f.__doc__ and "Parameters" in f.__doc__ and "Returns" in f.__doc__, name
+    with pytest.raises(AttributeError):
+        laserpose.no_such_name
+
+
+def _demo_csv(tmp_path):
+    from laserpose.core.demo import demo_csv_text
+    p = tmp_path / "loop.csv"
+    p.write_text(demo_csv_text())
+    return p
+
+
+CASES = [("demo", [], {}),
+         ("demo", ["--method", "local", "--output", "tcp", "--dialect", "iso", "--block-numbers", "--rapid", "g0",
+                   "--kinetic", "signed", "--tip-tol", "0.02"],
+          dict(method="local", output="tcp", dialect="iso", block_numbers=True, rapid="g0", kinetic="signed",
+               tip_tol_mm=0.02)),
+         ("nx_inch_variable_axis.cls", ["--cl-frame", "absolute", "--work-offset", "2000,1200,-200"],
+          dict(cl_frame="absolute", work_offset_mm=(2000, 1200, -200))),
+         ("swcam_tilted_3plus2.apt", ["--work-offset", "2000,1200,-200", "--allow-swings", "--dialect", "sinumerik"],
+          dict(work_offset_mm=(2000, 1200, -200), allow_swings=True, dialect="sinumerik"))]
+
+
+@pytest.mark.parametrize("name, argv, kw", CASES, ids=["demo", "demo-options", "nx-absolute", "swcam-swings"])
+def test_api_and_cli_write_the_same_bytes(tmp_path, capsys, name, argv, kw):
+    """``laserpose optimize`` and ``laserpose.optimize`` on the same inputs: the same NC program,
+    axes CSV and summary JSON, byte for byte, the same totals; ``laserpose.verify`` of the
+    program passes as ``laserpose verify`` does."""
+    if name == "demo":
+        cl_path = _demo_csv(tmp_path)
+    else:
+        real = real_cases_dir()
+        if real is None:
+            pytest.skip("no ../shared/real-cases")
+        cl_path = real / "cl" / name
+    nc, axes, summ = tmp_path / "cli.nc", tmp_path / "cli-axes.csv", tmp_path / "cli.json"
+    code, out, err = run_main(capsys, "optimize", cl_path, "--nc", nc, "--axes-csv", axes, "--summary-json", summ,
+                              *argv)
+    assert code == 0, err
+    m_kw = {k: kw[k] for k in ("allow_swings", "work_offset_mm") if k in kw}
+    r_kw = {k: kw[k] for k in ("cl_frame",) if k in kw}
+    o_kw = {k: v for k, v in kw.items() if k not in m_kw and k not in r_kw}
+    machine = laserpose.load_machine("esamo-2545", **m_kw)
+    cl = laserpose.read_cl(str(cl_path), machine, **r_kw)
+    run = laserpose.optimize(cl, machine, **o_kw)
+    assert run.nc_program() == nc.read_bytes()
+    assert run.axes_csv() == axes.read_bytes()
+    assert run.summary_json() == summ.read_bytes()
+    import json
+    s = json.loads(summ.read_text())
+    assert run.totals["total_energy_j"] == s["total_energy_j"] and run.totals["points"] == cl.n
+    assert run.totals["cycle_time_s"] == s["cycle_time_s"]
+    assert run.poses["b_deg"].shape == (cl.n,)
+    # the files the API writes are the same bytes
+    run.write_nc(str(tmp_path / "api.nc"))
+    run.write_axes_csv(str(tmp_path / "api-axes.csv"))
+    assert (tmp_path / "api.nc").read_bytes() == nc.read_bytes()
+    assert (tmp_path / "api-axes.csv").read_bytes() == axes.read_bytes()
+    v_kw = {k: kw[k] for k in ("output", "tip_tol_mm", "dialect") if k in kw}
+    rep = laserpose.verify(str(nc), cl, machine, **v_kw)
+    assert rep.ok, rep.problems[:3]
+    v_argv = [a for a in argv if a in ("--allow-swings", "--cl-frame", "absolute")]
+    for opt in ("--work-offset", "--output", "--tip-tol", "--dialect"):
+        if opt in argv:
+            v_argv += [opt, argv[argv.index(opt) + 1]]
+    code, out, err = run_main(capsys, "verify", nc, cl_path, *v_argv)
+    assert code == 0, err
+    assert out.strip() == rep.format().strip()
+
+
+def test_api_errors_are_input_errors(tmp_path):
+    from laserpose.errors import InputError
+    machine = laserpose.load_machine()
+    cl = laserpose.read_cl(str(_demo_csv(tmp_path)), machine)
+    for kw in (dict(method="best"), dict(kinetic="none"), dict(tip_tol_mm=-1.0), dict(axis_tol_deg=float("nan")),
+               dict(tip_tol_mm=1e9), dict(dialect="heidenhain"), dict(rapid="g2"), dict(output="pivot")):
+        with pytest.raises(InputError):
+            laserpose.optimize(cl, machine, **kw)
+    with pytest.raises(InputError, match="work_offset_mm"):
+        laserpose.load_machine(work_offset_mm=(1, 2))
+    with pytest.raises(InputError):
+        laserpose.load_machine("no-such-machine")
+    with pytest.raises(InputError, match="format"):
+        laserpose.read_cl(str(tmp_path / "loop.csv"), format="xls")
+    with pytest.raises(InputError):
+        laserpose.read_cl(str(tmp_path / "missing.csv"))
+
+
+def test_the_docs_example_runs(tmp_path, monkeypatch):
+    """docs/api.md's first example, as written."""
+    text = (ROOT / "docs" / "api.md").read_text("utf-8")
+    code = text.split("```python\n", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "docs/api.md", "exec"), {})
+    assert (tmp_path / "loop.ngc").read_bytes().count(b"\n") > 100
+    assert (tmp_path / "loop-axes.csv").exists()

@@ -506,21 +506,20 @@ def test_written_program_failing_verification_moves_nothing(capsys, tmp_path, mo
     """An NC program that does not reproduce the CL data (an internal fault, simulated here by
     moving one block's X by 0.01 mm) is refused with exit 3 naming its line; its temporary file,
     already being written while it is verified, is removed; no output is moved into place."""
-    import laserpose.cli.commands as lcli
+    from laserpose.api import Optimization
     cl = tmp_path / "part.csv"
     cl.write_text(demo_csv_text(200))
     o = Outputs(tmp_path)
-    good = lcli._nc_bytes
+    good = Optimization.nc_unchecked
 
-    def nudged(res, args, machine, lin):
-        data, n_blocks = good(res, args, machine, lin)
-        lines = bytes(data).split(b"\n")
+    def nudged(self):
+        lines = bytes(good(self)).split(b"\n")
         k = next(i for i, t in enumerate(lines) if t.startswith(b"G1 X"))
         x = float(lines[k].split(b" ")[1][1:])
         lines[k] = lines[k].replace(b"X%.4f" % x, b"X%.4f" % (x + 0.01), 1)
-        return b"\n".join(lines), n_blocks
+        return b"\n".join(lines)
 
-    monkeypatch.setattr(lcli, "_nc_bytes", nudged)
+    monkeypatch.setattr(Optimization, "nc_unchecked", nudged)
     code, out, err = cli(capsys, "optimize", cl, *o.args())
     assert code == 3, err
     assert "fails verification" in err and "line" in err and "Traceback" not in err

@@ -1,8 +1,9 @@
 """The layers of the package: the core imports no edge, and no module import cycle exists.
 
 Layers, lowest first: ``core`` (pure numpy/numba), ``io`` (files in and out), ``machine`` (the
-machine file), ``nc`` (G-code), ``report`` (pictures), ``cli``. A module may import
-``laserpose.errors``, the package root and modules of its own layer or a lower one. Imports under
+machine file), ``nc`` (G-code), ``report`` (pictures), ``api`` (the Python API), ``cli``. A module
+may import ``laserpose.errors``, ``laserpose.version`` and modules of its own layer or a lower one;
+the package root, which re-exports the API, is above them all (no module imports it). Imports under
 ``if TYPE_CHECKING:`` (annotations only) are not counted. The walk reads the sources (AST), so
 imports inside functions count too.
 """
@@ -15,7 +16,7 @@ from pathlib import Path
 import networkx as nx
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-LAYERS = ("core", "io", "machine", "nc", "report", "cli")
+LAYERS = ("core", "io", "machine", "nc", "report", "api", "cli")
 
 
 def _module_name(path: Path) -> str:
@@ -76,15 +77,17 @@ def _graph() -> nx.DiGraph:
 
 def _layer(module: str) -> int:
     parts = module.split(".")
-    if len(parts) < 2 or parts[1] in ("errors", "__main__"):
-        return -1 if parts[-1] != "__main__" else len(LAYERS)
+    if len(parts) < 2 or parts[1] == "__main__":
+        return len(LAYERS)     # the package root (the API's names) and ``python -m laserpose``
+    if parts[1] in ("errors", "version"):
+        return -1
     return LAYERS.index(parts[1])
 
 
 def test_every_module_is_in_a_layer():
     for m in _graph().nodes:
         parts = m.split(".")
-        assert len(parts) == 1 or parts[1] in LAYERS + ("errors", "__main__"), m
+        assert len(parts) == 1 or parts[1] in LAYERS + ("errors", "version", "__main__"), m
 
 
 def test_no_module_imports_a_higher_layer():
@@ -97,7 +100,7 @@ def test_core_imports_only_core_and_errors():
     core = [m for m in g.nodes if m.startswith("laserpose.core")]
     assert len(core) >= 6
     bad = [(m, d) for m in core for d in g.successors(m)
-           if not (d.startswith("laserpose.core") or d in ("laserpose", "laserpose.errors"))]
+           if not (d.startswith("laserpose.core") or d in ("laserpose.errors", "laserpose.version"))]
     assert bad == []
 
 

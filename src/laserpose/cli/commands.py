@@ -12,50 +12,41 @@ import os
 import signal
 import sys
 
-from laserpose import __version__
+from laserpose.version import __version__
 from laserpose.cli.progress import forget_compile_note, note_first_compile, stage
 from laserpose.core.model import KINETIC_MODES, METHODS
 from laserpose.errors import InputError, VerifyError
 
 
-def _machine(spec: str, allow_swings: bool = False):
-    """The machine; ``--allow-swings`` sets ``[cut] allow_swings`` (the paper's model, SPEC 9)."""
-    from dataclasses import replace
-
-    from laserpose.machine import load_machine
-    m = load_machine(spec)
-    if allow_swings and not m.cut.allow_swings:
-        m = m.with_changes(cut=replace(m.cut, allow_swings=True))
-    return m
-
-
-def _load_inputs(args):
-    """The machine and the CL data of a command; the reader's warnings go to stderr."""
-    from laserpose.io.apt import AptOptions
-    from laserpose.io.readers import read_cl
-    machine = _with_work_offset(_machine(args.machine, args.allow_swings), args.work_offset)
-    opts = AptOptions(units=args.units, cl_frame=args.cl_frame, arc_tol_mm=args.arc_tol)
-    opts.check()
-    with stage("reading CL file"):
-        cl = read_cl(args.cl_file, args.format, machine, opts)
-    for w in cl.warnings:
-        print(f"laserpose: warning: {w}", file=sys.stderr)
-    return machine, cl
-
-
-def _with_work_offset(machine, text: str | None):
-    """``--work-offset X,Y,Z`` (mm) replaces the machine file's ``[work] offset_mm`` (SPEC 10)."""
-    if text is None:
-        return machine
+def _machine(spec: str, allow_swings: bool = False, work_offset: str | None = None):
+    """The machine (:func:`laserpose.api.load_machine`); ``--allow-swings`` sets ``[cut]
+    allow_swings`` (the paper's model, SPEC 9), ``--work-offset X,Y,Z`` (mm) replaces the machine
+    file's ``[work] offset_mm`` (SPEC 10)."""
+    from laserpose.api import load_machine
+    m = load_machine(spec, allow_swings=allow_swings)
+    if work_offset is None:
+        return m
     import math
-    parts = text.split(",")
     try:
-        vals = tuple(float(v) for v in parts)
+        vals = tuple(float(v) for v in work_offset.split(","))
     except ValueError:
         vals = ()
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise InputError(f"--work-offset must be three finite numbers X,Y,Z in mm, got {text!r}")
-    return machine.with_changes(work_offset_mm=vals)
+        raise InputError(f"--work-offset must be three finite numbers X,Y,Z in mm, got {work_offset!r}")
+    return load_machine(spec, allow_swings=allow_swings, work_offset_mm=vals)
+
+
+def _load_inputs(args):
+    """The machine and the CL data of a command (:func:`laserpose.api.read_cl`); the reader's
+    warnings go to stderr."""
+    from laserpose.api import read_cl
+    machine = _machine(args.machine, args.allow_swings, args.work_offset)
+    with stage("reading CL file"):
+        cl = read_cl(args.cl_file, machine, format=args.format, units=args.units, cl_frame=args.cl_frame,
+                     arc_tol_mm=args.arc_tol)
+    for w in cl.warnings:
+        print(f"laserpose: warning: {w}", file=sys.stderr)
+    return machine, cl
 
 
 def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
@@ -148,38 +139,17 @@ def _between_options(p: argparse.ArgumentParser) -> None:
                    help="tool-axis tolerance between the CL points, deg (default [cut] axis_tol_deg, 0.05)")
 
 
-def _check_bound(opt: str, v: float, key: str) -> None:
-    """A tolerance option obeys the upper bound of the machine file's key it stands for (one table)."""
-    from laserpose.machine.schema import UPPER_BOUNDS
-    cap, why = UPPER_BOUNDS[key]
-    if v > cap:
-        raise InputError(f"{opt} must be at most {cap:g} ({why}), got {v!r}")
+#: The options that stand for the API's arguments, for the messages.
+_BETWEEN_NAMES = ("--output", "--tip-tol", "--axis-tol")
 
 
-def _between(args, machine) -> tuple[str, float, float]:
-    """Output mode and the tip / axis tolerances of a command (options over the machine file)."""
-    import math
-    out = getattr(args, "output", None) or machine.nc.output
-    tols = []
-    for opt, v, default, key in (
-            ("--tip-tol", getattr(args, "tip_tol", None), machine.cut.tip_tol_mm, "cut.tip_tol_mm"),
-            ("--axis-tol", getattr(args, "axis_tol", None), machine.cut.axis_tol_deg, "cut.axis_tol_deg")):
-        if v is None:
-            v = default
-        elif not (math.isfinite(v) and v > 0):
-            raise InputError(f"{opt} must be a finite number > 0, got {v!r}")
-        else:
-            _check_bound(opt, v, key)
-        tols.append(float(v))
-    return out, tols[0], tols[1]
-
-
-def _linearise(res, args, measure: bool = False):
-    """The linearisation of a result's cutting segments (SPEC 9) by the command's options."""
-    from laserpose.core.linearise import linearise_result
-    from laserpose.core.summary import cutting_mask
-    out, tip, ax = _between(args, res.machine)
-    return linearise_result(res, out, tip, ax, measure=measure, cutting=cutting_mask(res))
+def _written(args, machine):
+    """How a command's programs are written (:func:`laserpose.api.prepare`): the options over the
+    machine file, checked before the solve; a function of a result giving its Optimization."""
+    from laserpose.api import prepare
+    return prepare(machine, getattr(args, "output", None), getattr(args, "tip_tol", None),
+                   getattr(args, "axis_tol", None), getattr(args, "dialect", None), getattr(args, "rapid", "g1"),
+                   getattr(args, "block_numbers", False), names=_BETWEEN_NAMES)
 
 
 def _nc_options(p: argparse.ArgumentParser) -> None:
@@ -208,49 +178,16 @@ def _short_summary(s: dict) -> str:
             f"C {s['max_step_c_deg']:.3f} deg, swings {s['swings']}, reconfigurations {s['reconfigurations']}")
 
 
-def _dialect_name(args, machine) -> str:
-    return getattr(args, "dialect", None) or machine.nc.dialect
-
-
-def _program(res, args, machine, lin):
-    """The program's blocks (``.text()`` formats them, ``.n`` counts the motion blocks)."""
-    from laserpose.nc.post import DIALECTS, NCOptions, program_blocks
-    opts = NCOptions.of(machine, rapid=getattr(args, "rapid", "g1"), output=lin.output,
-                        tip_tol_mm=lin.tip_tol_mm)
-    return program_blocks(res, DIALECTS[_dialect_name(args, machine)], opts, lin)
-
-
-def _nc_bytes(res, args, machine, lin) -> tuple:
-    """The NC program's UTF-8 bytes (a uint8 array, as formatted: written and checked without a
-    copy; bytes with block numbers), and its number of motion blocks."""
-    from laserpose.nc.post.core import _number
-    blocks = _program(res, args, machine, lin)
-    text = blocks.text()
-    if getattr(args, "block_numbers", False):
-        from laserpose.nc.post import DIALECTS
-        text = b"\n".join(_number(text.tobytes()[:-1].split(b"\n"), DIALECTS[_dialect_name(args, machine)])) + b"\n"
-    return text, blocks.n
-
-
-def _check_nc(data, res, out_path: str, args, lin) -> None:
-    """Replay the program just written against its CL data (between the blocks too) before it
-    is moved into place."""
-    from laserpose.nc.checks import check_written_program
-    check_written_program(data, res, out_path, _dialect_name(args, res.machine), lin.output, lin.tip_tol_mm,
-                          lin.axis_tol_deg)
-
-
 def cmd_optimize(args) -> int:
     from laserpose.core.compare import run_both
     from laserpose.core.program import optimize
-    from laserpose.core.summary import between_summary, summarize
     from laserpose.io.files import atomic_outputs
-    from laserpose.io.writers import axes_csv_writer, summary_json_bytes
+    from laserpose.io.writers import axes_csv_writer
 
     _check_outputs(args, [("--nc", args.nc), ("--axes-csv", args.axes_csv), ("--summary-json", args.summary_json),
                           ("--report", args.report)], [args.cl_file, args.machine])
     machine, cl = _load_inputs(args)
-    _between(args, machine)     # bad tolerances: refused before the solve
+    written = _written(args, machine)     # bad tolerances: refused before the solve
     results = None
     with stage(f"choosing poses ({args.method})"):
         if args.report or args.plots:
@@ -261,26 +198,24 @@ def cmd_optimize(args) -> int:
         else:
             res = optimize(cl, machine, args.method, args.kinetic)
             res.release_candidates()   # the peak memory of a large run is still to come
+    run = written(res, measure=bool(args.report))
     # The axes CSV (polars, outside the GIL, straight into its temporary file) is written while
     # the NC program is made and verified. The summary (numpy, 0.1 s for 1e6 points) is not: on a
     # thread it held the GIL against the writer's Python loop over the blocks and slowed that by
     # more than it took itself.
     with stage("linearising the cutting segments"):
-        lin = _linearise(res, args, measure=bool(args.report))
+        run.linearisation
     with atomic_outputs() as ao:
         if args.axes_csv:   # (a failed write is reported in the order of the options: --nc first)
             ao.write(args.axes_csv, axes_csv_writer(res), rank=1)
         if args.nc:
             with stage("writing and verifying the NC program"):
-                data, n_blocks = _nc_bytes(res, args, machine, lin)
+                data = run.nc_unchecked()
                 ao.write(args.nc, data, rank=0)   # to its temporary file while it is verified; moved only after
-                _check_nc(data, res, args.nc, args, lin)
-        else:
-            n_blocks = _program(res, args, machine, lin).n
-        s = summarize(res)
-        s.update(between_summary(lin, n_blocks))
+                run.check_nc(data, args.nc)
+        s = run.summary
         if args.summary_json:
-            ao.write(args.summary_json, summary_json_bytes(s))
+            ao.write(args.summary_json, run.summary_json())
         if results is not None:
             _write_pictures(ao, results, machine, args.report, args.plots)
     for w in s["warnings"]:
@@ -352,10 +287,9 @@ def cmd_compare(args) -> int:
 def cmd_demo(args) -> int:
     from laserpose.core.compare import compare_rows, run_both
     from laserpose.core.demo import demo_csv_text
-    from laserpose.core.summary import between_summary, summarize
+    from laserpose.core.summary import summarize
     from laserpose.io.clcsv import parse_cl_csv
     from laserpose.io.files import atomic_outputs
-    from laserpose.io.writers import axes_csv_bytes, summary_json_bytes
 
     out = args.out
     if out == "":
@@ -372,7 +306,7 @@ def cmd_demo(args) -> int:
     _check_outputs(args, [("--out", p) for p in inside if os.path.isdir(out)] + [("--report", args.report)],
                    [args.machine])
     machine = _machine(args.machine, args.allow_swings)
-    _between(args, machine)
+    written = _written(args, machine)
     text = demo_csv_text()
     cl_path = os.path.join(out, "demo-loop.csv")
     cl = parse_cl_csv(text, cl_path)
@@ -385,16 +319,14 @@ def cmd_demo(args) -> int:
         for method, res in results.items():
             if isinstance(res, str):
                 continue
-            lin = _linearise(res, args, measure=True)
-            data, n_blocks = _nc_bytes(res, args, machine, lin)
-            s = summarize(res)
-            s.update(between_summary(lin, n_blocks))
-            sums[method] = s
+            run = written(res, measure=True)
+            data = run.nc_unchecked()
+            sums[method] = run.summary
             nc_path = os.path.join(out, f"{method}.ngc")
-            _check_nc(data, res, nc_path, args, lin)
+            run.check_nc(data, nc_path)
             ao.write(nc_path, data)
-            ao.write(os.path.join(out, f"{method}-axes.csv"), axes_csv_bytes(res))
-            ao.write(os.path.join(out, f"{method}-summary.json"), summary_json_bytes(s))
+            ao.write(os.path.join(out, f"{method}-axes.csv"), run.axes_csv())
+            ao.write(os.path.join(out, f"{method}-summary.json"), run.summary_json())
         _write_pictures(ao, results, machine, report, args.plots)
     for k, v in results.items():
         if isinstance(v, str):
@@ -418,17 +350,10 @@ def cmd_demo(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    import math
-
-    from laserpose.nc.verify import verify_file
+    from laserpose.api import _verify
     machine, cl = _load_inputs(args)
-    tol_deg = args.tol_deg if args.tol_deg is not None else max(0.001, machine.singular_tol_deg)
-    for name, v, key in (("--tol-mm", args.tol_mm, "cut.tip_tol_mm"), ("--tol-deg", tol_deg, "cut.axis_tol_deg")):
-        if math.isfinite(v):    # NaN, inf and negative values: verify_program words them
-            _check_bound(name, v, key)
-    output, tip_tol, axis_tol = _between(args, machine)
-    rep = verify_file(args.program, cl, machine, args.tol_mm, tol_deg, dialect=args.dialect, output=output,
-                      tip_tol=tip_tol, axis_tol=axis_tol)
+    rep = _verify(args.program, cl, machine, args.tol_mm, args.tol_deg, args.dialect, args.output, args.tip_tol,
+                  args.axis_tol, ("--output", "--tol-mm", "--tol-deg", "--tip-tol", "--axis-tol"))
     print(rep.format())
     rep.check()
     return 0

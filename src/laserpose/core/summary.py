@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from laserpose import __version__
+from laserpose.version import __version__
 from laserpose.core.energy import CUT
 from laserpose.core.program import Result
 

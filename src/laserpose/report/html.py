@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from laserpose import __version__
+from laserpose.version import __version__
 from laserpose.report.data import (
     Line,
     axis_length,

@@ -16,7 +16,7 @@ from numba import prange
 
 from laserpose.core.jit import njit
 
-from laserpose import __version__
+from laserpose.version import __version__
 from laserpose.core.energy import CUT
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.program import Result

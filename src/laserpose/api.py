@@ -1,0 +1,412 @@
+"""The Python API: read a CL file, load a machine, optimise the poses, write and verify NC programs.
+
+The four calls of a CAM integration (docs/api.md has an example)::
+
+    import laserpose
+    machine = laserpose.load_machine("esamo-2545")
+    cl = laserpose.read_cl("part.cls", machine, cl_frame="absolute")
+    run = laserpose.optimize(cl, machine)            # method "global", kinetic "absolute"
+    print(run.totals["total_energy_j"])
+    run.write_nc("part.ngc")                         # verified before it is written
+    run.write_axes_csv("part-axes.csv")
+    report = laserpose.verify("part.ngc", cl, machine)
+    assert report.ok
+
+The ``laserpose`` command line is a thin layer over these calls: the same inputs give the same
+bytes (tests/test_api.py). Nothing here changes the process: no environment variable, signal
+handler, import hook or numba setting (the program's own tuning lives in
+:func:`laserpose.cli.script`). Bad input raises :class:`laserpose.errors.InputError` (the CLI's exit
+code 2), a program out of tolerance :class:`laserpose.errors.VerifyError` (exit 3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+from laserpose.errors import InputError
+
+if TYPE_CHECKING:
+    from laserpose.core.linearise import Linearisation
+    from laserpose.core.model import CLData
+    from laserpose.core.program import Result
+    from laserpose.machine import Machine
+    from laserpose.nc.verify import VerifyReport
+
+__all__ = ["read_cl", "load_machine", "optimize", "verify", "Optimization"]
+
+
+def load_machine(spec: str = "esamo-2545", *, allow_swings: bool = False,
+                 work_offset_mm: tuple[float, float, float] | None = None) -> "Machine":
+    """The machine: a built-in preset or a TOML machine file (SPEC 5).
+
+    Parameters
+    ----------
+    spec : str, optional
+        A preset name (``laserpose.machine.PRESETS``) or the path of a TOML file;
+        default ``"esamo-2545"``, the paper's machine.
+    allow_swings : bool, optional
+        The paper's model (SPEC 9): cutting segments may swing the head with the laser on, no
+        reconfiguration. False keeps the file's ``[cut] allow_swings``.
+    work_offset_mm : tuple of 3 float, optional
+        Where the part frame sits in machine coordinates, mm; replaces the file's ``[work]
+        offset_mm`` (SPEC 10).
+
+    Returns
+    -------
+    laserpose.machine.Machine
+
+    Raises
+    ------
+    InputError
+        For an unknown preset, a missing or malformed file or a bad offset.
+    """
+    from laserpose.machine import load_machine as _load
+    m = _load(spec)
+    if allow_swings and not m.cut.allow_swings:
+        m = m.with_changes(cut=replace(m.cut, allow_swings=True))
+    if work_offset_mm is not None:
+        try:
+            vals = tuple(float(v) for v in work_offset_mm)
+        except (TypeError, ValueError):
+            vals = ()
+        if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+            raise InputError(f"work_offset_mm must be three finite numbers X, Y, Z in mm, got {work_offset_mm!r}")
+        m = m.with_changes(work_offset_mm=vals)
+    return m
+
+
+def read_cl(path: str, machine: "Machine | None" = None, *, format: str | None = None, units: str | None = None,
+            cl_frame: str = "mcs", arc_tol_mm: float = 0.005) -> "CLData":
+    """Read the CL points of a CSV or APT / CLSF file (SPEC 6, 10).
+
+    Parameters
+    ----------
+    path : str
+        The CL file.
+    machine : Machine, optional
+        With it, a CL feed that differs from the machine's adds a warning, and a tool axis no
+        pose can reach in its frame (MSYS, CSYS) is refused.
+    format : {"csv", "apt"}, optional
+        Default: by the extension (.apt .aptsource .cl .cls .clsf .ncl are APT) or the content.
+    units : {"mm", "inch"}, optional
+        APT units, overriding the file's.
+    cl_frame : {"mcs", "absolute"}, optional
+        APT values under NX's MSYS: kept in the MCS (default) or mapped to the absolute frame.
+    arc_tol_mm : float, optional
+        Largest distance of an APT arc's chords from the arc, mm (default 0.005).
+
+    Returns
+    -------
+    laserpose.core.model.CLData
+        Points (``xyz``, unit ``axis``), contours, source lines; ``warnings`` lists what the
+        reader noticed (the CLI prints them).
+
+    Raises
+    ------
+    InputError
+        For a missing, unreadable or malformed file (naming file and line).
+    """
+    from laserpose.io.apt import AptOptions
+    from laserpose.io.readers import read_cl as _read
+    if format not in (None, "csv", "apt"):
+        raise InputError(f"format must be csv or apt, got {format!r}")
+    opts = AptOptions(units=units, cl_frame=cl_frame, arc_tol_mm=arc_tol_mm)
+    opts.check()
+    return _read(path, format, machine, opts)
+
+
+def settle_between(machine: "Machine", output: str | None, tip_tol_mm: float | None, axis_tol_deg: float | None,
+                   names: tuple[str, str, str] = ("output", "tip_tol_mm", "axis_tol_deg")) -> tuple[str, float, float]:
+    """Output mode and the tip / axis tolerances between the CL points (SPEC 9): given values over
+    the machine file's ``[nc] output``, ``[cut] tip_tol_mm`` and ``axis_tol_deg``, checked against
+    the bounds of those keys. ``names`` words the messages (the CLI's option names)."""
+    out = output or machine.nc.output
+    if out not in ("joint", "tcp"):
+        raise InputError(f"{names[0]} must be joint or tcp, got {out!r}")
+    tols = []
+    for name, v, default, key in ((names[1], tip_tol_mm, machine.cut.tip_tol_mm, "cut.tip_tol_mm"),
+                                  (names[2], axis_tol_deg, machine.cut.axis_tol_deg, "cut.axis_tol_deg")):
+        if v is None:
+            v = default
+        elif not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise InputError(f"{name} must be a finite number > 0, got {v!r}")
+        else:
+            check_bound(name, v, key)
+        tols.append(float(v))
+    return out, tols[0], tols[1]
+
+
+def check_bound(name: str, v: float, key: str) -> None:
+    """A tolerance obeys the upper bound of the machine file's key it stands for (one table)."""
+    from laserpose.machine.schema import UPPER_BOUNDS
+    cap, why = UPPER_BOUNDS[key]
+    if v > cap:
+        raise InputError(f"{name} must be at most {cap:g} ({why}), got {v!r}")
+
+
+@dataclass
+class Optimization:
+    """The poses of one program by one method, and how it is written (what :func:`optimize` returns).
+
+    Attributes
+    ----------
+    result : laserpose.core.program.Result
+        Poses and energies per CL point (``X Y Z`` mm, ``B C`` degrees, ``energy`` J, ``time`` s).
+    output : {"joint", "tcp"}
+        The NC program's X Y Z words: the pivot, or the tool tip for tool-centre-point control.
+    tip_tol_mm, axis_tol_deg : float
+        Tolerances between the CL points (SPEC 9).
+    dialect : str
+        The NC program's controller dialect.
+    rapid : {"g1", "g0"}
+        Rapid moves as G1 at the rapid feed, or G0.
+    block_numbers : bool
+        Whether the blocks are numbered N10, N20, ...
+    measure : bool
+        Whether every block's deviation is sampled (the report's numbers; else blocks far inside
+        both tolerances report an analytic bound).
+    """
+
+    result: "Result"
+    output: str
+    tip_tol_mm: float
+    axis_tol_deg: float
+    dialect: str
+    rapid: str = "g1"
+    block_numbers: bool = False
+    measure: bool = False
+    _lin: "Linearisation | None" = field(default=None, repr=False)
+    _blocks: object = field(default=None, repr=False)
+    _nc: object = field(default=None, repr=False)
+    _summary: dict | None = field(default=None, repr=False)
+
+    @property
+    def machine(self) -> "Machine":
+        return self.result.machine
+
+    @property
+    def linearisation(self) -> "Linearisation":
+        """How the cutting segments are written: blocks inserted between the CL points (SPEC 9)."""
+        if self._lin is None:
+            from laserpose.core.linearise import linearise_result
+            from laserpose.core.summary import cutting_mask
+            res = self.result
+            self._lin = linearise_result(res, self.output, self.tip_tol_mm, self.axis_tol_deg,
+                                         measure=self.measure, cutting=cutting_mask(res))
+        return self._lin
+
+    @property
+    def poses(self) -> dict:
+        """Per CL point, input order: ``x_mm y_mm z_mm`` (pivot), ``b_deg c_deg``, ``energy_j``,
+        ``segment_time_s``, and ``contour`` (numpy arrays; the axes CSV's columns)."""
+        r = self.result
+        return {"contour": r.cl.contour, "x_mm": r.X, "y_mm": r.Y, "z_mm": r.Z, "b_deg": r.B, "c_deg": r.C,
+                "energy_j": r.energy, "segment_time_s": r.time}
+
+    def _program(self):
+        if self._blocks is None:
+            from laserpose.nc.post import DIALECTS, NCOptions, program_blocks
+            lin = self.linearisation
+            opts = NCOptions.of(self.machine, rapid=self.rapid, output=lin.output, tip_tol_mm=lin.tip_tol_mm)
+            self._blocks = program_blocks(self.result, DIALECTS[self.dialect], opts, lin)
+        return self._blocks
+
+    @property
+    def summary(self) -> dict:
+        """The summary JSON's content (SPEC 6 and 9): totals, per contour, warnings, blocks."""
+        if self._summary is None:
+            from laserpose.core.summary import between_summary, summarize
+            s = summarize(self.result)
+            s.update(between_summary(self.linearisation, self._program().n))
+            self._summary = s
+        return self._summary
+
+    @property
+    def totals(self) -> dict:
+        """The program's totals: ``total_energy_j``, ``friction_energy_j``, ``kinetic_energy_j``,
+        ``cycle_time_s``, ``points``, ``swings``, ``reconfigurations``, ``blocks``."""
+        s = self.summary
+        keys = ("points", "total_energy_j", "friction_energy_j", "kinetic_energy_j", "cycle_time_s", "swings",
+                "reconfigurations", "blocks", "inserted_blocks", "max_step_b_deg", "max_step_c_deg")
+        return {k: s[k] for k in keys if k in s}
+
+    @property
+    def warnings(self) -> list[str]:
+        """What the summary warns of (the CLI prints each on stderr)."""
+        return list(self.summary["warnings"])
+
+    def nc_unchecked(self):
+        """The NC program's UTF-8 text as a uint8 array (bytes with block numbers), not yet verified."""
+        if self._nc is None:
+            text = self._program().text()
+            if self.block_numbers:
+                from laserpose.nc.post import DIALECTS
+                from laserpose.nc.post.core import _number
+                text = b"\n".join(_number(text.tobytes()[:-1].split(b"\n"), DIALECTS[self.dialect])) + b"\n"
+            self._nc = text
+        return self._nc
+
+    def check_nc(self, data, path: str = "<program>") -> None:
+        """Replay the program ``data`` against the CL points (between the blocks too).
+
+        Raises
+        ------
+        VerifyError
+            Where it does not reproduce them (an internal fault).
+        """
+        from laserpose.nc.checks import check_written_program
+        lin = self.linearisation
+        check_written_program(data, self.result, path, self.dialect, lin.output, lin.tip_tol_mm, lin.axis_tol_deg)
+
+    def nc_program(self) -> bytes:
+        """The NC program (UTF-8 bytes), verified against the CL points."""
+        data = self.nc_unchecked()
+        self.check_nc(data)
+        return bytes(data)
+
+    def write_nc(self, path: str) -> None:
+        """Write the NC program to ``path``, verified first; the file appears only complete."""
+        from laserpose.io.files import atomic_outputs
+        data = self.nc_unchecked()
+        self.check_nc(data, path)
+        with atomic_outputs() as ao:
+            ao.write(path, data)
+
+    def axes_csv(self) -> bytes:
+        """The axes CSV (SPEC 6): one row a CL point, input order."""
+        from laserpose.io.writers import axes_csv_bytes
+        return axes_csv_bytes(self.result)
+
+    def write_axes_csv(self, path: str) -> None:
+        """Write the axes CSV to ``path`` (streamed; the file appears only complete)."""
+        from laserpose.io.files import atomic_outputs
+        from laserpose.io.writers import axes_csv_writer
+        with atomic_outputs() as ao:
+            ao.write(path, axes_csv_writer(self.result))
+
+    def summary_json(self) -> bytes:
+        """The summary as the CLI's ``--summary-json`` writes it."""
+        from laserpose.io.writers import summary_json_bytes
+        return summary_json_bytes(self.summary)
+
+
+def optimize(cl: "CLData", machine: "Machine", method: str = "global", kinetic: str = "absolute", *,
+             output: str | None = None, tip_tol_mm: float | None = None, axis_tol_deg: float | None = None,
+             dialect: str | None = None, rapid: str = "g1", block_numbers: bool = False,
+             measure: bool = False, keep_candidates: bool = True) -> Optimization:
+    """Minimum-energy B/C poses of a program (SPEC 3-9), ready to be written as an NC program.
+
+    Parameters
+    ----------
+    cl : CLData
+        From :func:`read_cl`.
+    machine : Machine
+        From :func:`load_machine`.
+    method : {"global", "local"}, optional
+        The paper's global DP (default) or its local, greedy method (SPEC 4).
+    kinetic : {"absolute", "positive", "signed"}, optional
+        Cost of kinetic-energy changes (eq 16; default ``absolute``).
+    output : {"joint", "tcp"}, optional
+        The program's X Y Z words (default: the machine's ``[nc] output``).
+    tip_tol_mm, axis_tol_deg : float, optional
+        Tolerances between the CL points (default: the machine's ``[cut]`` keys).
+    dialect : str, optional
+        Controller dialect (``laserpose.machine.DIALECTS``; default the machine's ``[nc] dialect``).
+    rapid : {"g1", "g0"}, optional
+        Rapid moves as G1 at the rapid feed (default) or G0.
+    block_numbers : bool, optional
+        Number the blocks N10, N20, ...
+    measure : bool, optional
+        Sample every block's deviation (slower; the summary's deviations are then measured).
+    keep_candidates : bool, optional
+        False lets go of every candidate pose once the choice is made (saves memory on large
+        programs; the HTML report needs them).
+
+    Returns
+    -------
+    Optimization
+        ``totals``, ``poses``, ``summary``, ``nc_program()``, ``write_nc()``, ``axes_csv()``,
+        ``write_axes_csv()``.
+
+    Raises
+    ------
+    InputError
+        For unreachable points, no feasible sequence, or a bad option.
+    """
+    from laserpose.core.model import KINETIC_MODES, METHODS
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if kinetic not in KINETIC_MODES:
+        raise InputError(f"kinetic must be one of {', '.join(KINETIC_MODES)}, got {kinetic!r}")
+    opt = prepare(machine, output, tip_tol_mm, axis_tol_deg, dialect, rapid, block_numbers)
+    from laserpose.core.program import optimize as _optimize
+    res = _optimize(cl, machine, method, kinetic)
+    if not keep_candidates:
+        res.release_candidates()
+    return opt(res, measure=measure)
+
+
+def prepare(machine: "Machine", output: str | None = None, tip_tol_mm: float | None = None,
+            axis_tol_deg: float | None = None, dialect: str | None = None, rapid: str = "g1",
+            block_numbers: bool = False, names: tuple[str, str, str] = ("output", "tip_tol_mm", "axis_tol_deg")):
+    """Check how a program is to be written before the poses are chosen; returns a function of a
+    :class:`~laserpose.core.program.Result` (and ``measure``) giving its :class:`Optimization`."""
+    from laserpose.machine import DIALECTS
+    out, tip, ax = settle_between(machine, output, tip_tol_mm, axis_tol_deg, names)
+    dia = dialect or machine.nc.dialect
+    if dia not in DIALECTS:
+        raise InputError(f"dialect must be one of {', '.join(DIALECTS)}, got {dia!r}")
+    if rapid not in ("g1", "g0"):
+        raise InputError(f"rapid must be g1 or g0, got {rapid!r}")
+    return lambda res, measure=False: Optimization(res, out, tip, ax, dia, rapid, bool(block_numbers), measure)
+
+
+def verify(program: str, cl: "CLData", machine: "Machine", *, tol_mm: float = 0.001, tol_deg: float | None = None,
+           dialect: str | None = None, output: str | None = None, tip_tol_mm: float | None = None,
+           axis_tol_deg: float | None = None) -> "VerifyReport":
+    """Replay an NC program file against its CL data (what ``laserpose verify`` runs).
+
+    Parameters
+    ----------
+    program : str
+        Path of the NC program.
+    cl : CLData
+        Its CL data (:func:`read_cl`).
+    machine : Machine
+        The machine (:func:`load_machine`); its ``[nc]`` laser codes read the program.
+    tol_mm : float, optional
+        Tip tolerance at the CL points, mm (default 0.001).
+    tol_deg : float, optional
+        Tool-axis tolerance, degrees (default 0.001, at least the machine's ``singular_tol_deg``).
+    dialect : {"auto", "linuxcnc", "iso", "sinumerik"}, optional
+        Default: as the program's text shows, else the machine's.
+    output, tip_tol_mm, axis_tol_deg : optional
+        The program's mode and the tolerances between the CL points it was written to (default:
+        the machine's).
+
+    Returns
+    -------
+    laserpose.nc.verify.VerifyReport
+        ``ok``, ``problems``, ``max_tip_mm``, ``max_axis_deg``, ``format()``; ``check()`` raises
+        :class:`~laserpose.errors.VerifyError` when not ``ok``.
+
+    Raises
+    ------
+    InputError
+        For a missing or malformed program or a bad tolerance.
+    """
+    return _verify(program, cl, machine, tol_mm, tol_deg, dialect, output, tip_tol_mm, axis_tol_deg,
+                   ("output", "tol_mm", "tol_deg", "tip_tol_mm", "axis_tol_deg"))
+
+
+def _verify(program, cl, machine, tol_mm, tol_deg, dialect, output, tip_tol_mm, axis_tol_deg, names):
+    from laserpose.nc.verify import verify_file
+    if tol_deg is None:
+        tol_deg = max(0.001, machine.singular_tol_deg)
+    for name, v, key in ((names[1], tol_mm, "cut.tip_tol_mm"), (names[2], tol_deg, "cut.axis_tol_deg")):
+        if math.isfinite(v):    # NaN, inf and negative values: verify_program words them
+            check_bound(name, v, key)
+    out, tip, ax = settle_between(machine, output, tip_tol_mm, axis_tol_deg, (names[0],) + tuple(names[3:]))
+    return verify_file(program, cl, machine, tol_mm, tol_deg, dialect=dialect, output=out, tip_tol=tip, axis_tol=ax)
