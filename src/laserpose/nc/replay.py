@@ -1,0 +1,426 @@
+"""The replay of an NC program: forward kinematics, time and checks of every block, in one kernel.
+
+:func:`_replay_kernel` (through :func:`laserpose.nc.verify.verify_program`) runs every motion
+block's end pose through forward kinematics (eq 5, 6), times it as a controller would
+(:func:`_block_time`), checks the machine limits and the laser, matches it to its CL point
+(:mod:`laserpose.nc.matching`) and checks it between its ends (SPEC 9), in chunks of blocks on all
+cores; the flags it sets are worded by :mod:`laserpose.nc.verify_report`.
+"""
+
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from laserpose.core.energy import path_length
+from laserpose.core.jit import njit
+from laserpose.core.linearise import (
+    CHECK_SAMPLES, EXACT_SHARE, axis_angle, block_deviation, chord_distance, chord_tip_bound, deviation_bound,
+)
+from laserpose.core.parallel import CHUNKS, chunk
+from laserpose.core.tracking import arc_angle, slerp, track
+from laserpose.nc.matching import (
+    _BETWEEN, _CHORD, _CUT_OFF, _dev, EXTRA, _LIMIT_SHIFT, MARKER, _match_blocks, _MOVE_ON, _OFF, _ORDER, _RAPID_ON,
+    _STRAY, _SWING, _TIME, _UNKNOWN,
+)
+
+
+@njit(cache=True, error_model="numpy")
+def _forward_range(pose, l1, l2, tcp, bdir, cdir, tip, ax, lo, hi):
+    """Tip (mm) and tool axis of the end poses of blocks ``lo:hi`` into ``tip``, ``ax``: eq 5, 6 in
+    the operation order of :func:`laserpose.core.kinematics.forward` (model angles = direction x NC
+    values; in ``tcp`` mode the X Y Z words are the tip)."""
+    for b in range(lo, hi):
+        br = math.radians(pose[b, 3])
+        cr = math.radians(pose[b, 4])
+        mbr = br if bdir == 1 else -br
+        mcr = cr if cdir == 1 else -cr
+        sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
+        if tcp:
+            tip[b, 0], tip[b, 1], tip[b, 2] = pose[b, 0], pose[b, 1], pose[b, 2]
+        else:
+            tip[b, 0] = pose[b, 0] - l2 * sb * cc - l1 * sc
+            tip[b, 1] = pose[b, 1] - l2 * sb * sc + l1 * cc
+            tip[b, 2] = pose[b, 2] - l2 * cb
+        ax[b, 0], ax[b, 1], ax[b, 2] = sb * cc, sb * sc, cb
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _block_end(b, mb, tip, ax, xyz, caxis):
+    """Where block b (matched ``mb``, see :func:`_replay_kernel`) ends on its CL segment: ``u_end``
+    (along the chord for an inner block, else 1) and the axis error there (rad), with the tip and
+    axis deviation (mm, deg) of a block matched to a CL point (else NaN)."""
+    tx, ty, tz = tip[b, 0], tip[b, 1], tip[b, 2]
+    a0, a1, a2 = ax[b, 0], ax[b, 1], ax[b, 2]
+    if mb <= -3:
+        seg = -3 - mb
+        p0 = xyz[seg - 1]
+        p1 = xyz[seg]
+        dxv = p1[0] - p0[0]
+        dyv = p1[1] - p0[1]
+        dzv = p1[2] - p0[2]
+        dd = dxv * dxv + dyv * dyv + dzv * dzv
+        th = arc_angle(caxis[seg - 1], caxis[seg])
+        if dd > 1e-6:        # where the block is along the chord, by its tip ...
+            u_end = ((tx - p0[0]) * dxv + (ty - p0[1]) * dyv + (tz - p0[2]) * dzv) / dd
+        elif th > 1e-9:      # ... or, turning on the spot, by its axis along a(u)
+            ca = caxis[seg - 1]
+            u_end = axis_angle(a0, a1, a2, ca[0], ca[1], ca[2]) / th
+        else:
+            u_end = 0.5
+        rx, ry, rz = slerp(caxis[seg - 1], caxis[seg], th, min(1.0, max(0.0, u_end)))
+        return u_end, axis_angle(a0, a1, a2, rx, ry, rz), np.nan, np.nan
+    if mb >= 0:
+        d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, mb)
+        return 1.0, math.radians(ang) if math.isfinite(ang) else 0.0, d, ang
+    return 1.0, 0.0, np.nan, np.nan
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _block_time(b, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid):
+    """Time of block b from block b-1's end (module notes; the first block has no move before it),
+    with its tip path (m^2) and rotary distance (deg) for the model's rapid time."""
+    if b == 0:
+        dx = dy = dz = db = dc = 0.0
+        dtip = 0.0
+    else:
+        dx, dy, dz = pose[b, 0] - pose[b - 1, 0], pose[b, 1] - pose[b - 1, 1], pose[b, 2] - pose[b - 1, 2]
+        db, dc = pose[b, 3] - pose[b - 1, 3], pose[b, 4] - pose[b - 1, 4]
+        qx = (tip[b, 0] - tip[b - 1, 0]) / 1000.0
+        qy = (tip[b, 1] - tip[b - 1, 1]) / 1000.0
+        qz = (tip[b, 2] - tip[b - 1, 2]) / 1000.0
+        dtip = qx * qx + qy * qy + qz * qz
+    dxyz = math.sqrt(dx * dx + dy * dy + dz * dz)
+    drot = math.hypot(db, dc)
+    g1 = motion[b] == 1
+    inv = feed_mode[b] == 93
+    if g1 and inv:
+        t = 60.0 / feed[b]
+    elif g1:
+        if dxyz == 0 and drot == 0:
+            t = 0.0
+        elif dx != 0 or dy != 0 or dz != 0:
+            t = 60.0 * dxyz / (feed[b] * (25.4 if inch[b] else 1.0))
+        else:
+            t = 60.0 * drot / feed[b]
+    else:
+        r = math.radians(drot)
+        t = path_length(dtip, r, 0.0, k_dl) / rapid
+    if (b == 0 and not (g1 and inv)) or not math.isfinite(t):
+        t = 0.0
+    return t, dtip, drot
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _round_share(t, b, motion, feed, f_round):
+    """The rounding of block b's F word in its time ``t`` (s)."""
+    return t * f_round / feed[b] if motion[b] == 1 and feed[b] > 0 else 0.0
+
+
+@njit(cache=True)
+def _replay_arrays(m, n):
+    """The arrays of :func:`_replay_kernel` for m blocks and n CL points (made outside it: numba
+    would start threads for each array statement of a parallel function)."""
+    return (np.zeros(n, np.bool_), np.empty((m, 3)), np.empty((m, 3)),
+            np.full((m, 2), np.nan),   # between the ends: tip (mm), axis (deg), sampled or a bound
+            np.full(m, np.nan),        # a cutting block's end: its distance from its segment's chord
+            np.empty(m), np.empty(m), np.empty(m), np.full(m, np.nan), np.zeros(m, np.uint32),
+            np.zeros(CHUNKS, np.int64), np.zeros(CHUNKS), np.zeros(CHUNKS), np.zeros(CHUNKS, np.int64))
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, contour, l1, l2,
+                   lim, tol_mm, tol_deg, k_dl, rapid, tcp, bdir, cdir, tip_tol, axis_tol, singular_tol,
+                   allow_swings, between_check, cut_feed, mv_anchor, mv_where, mv_lift, mv_pose, mv_type,
+                   t_rel, f_round, pos_round, ang_round):
+    """Kinematics, matching, deviations, limits, laser and times of every block.
+
+    The matching is one pass in block order (:func:`_match_blocks`); kinematics and everything
+    after the matching run in chunks of blocks on all cores, each block written by one chunk, so
+    the results are the same on any number of threads.
+
+    Parameters
+    ----------
+    pose : ndarray, shape (m, 5)
+        End poses X, Y, Z (mm), B, C (deg).
+    motion, feed_mode, feed, inch, laser : ndarray, shape (m,)
+        As :class:`laserpose.nc.parser.NCProgram` (laser for the machine's codes).
+    xyz, caxis : ndarray, shape (n, 3)
+        CL tips (mm) and unit axes.
+    contour : ndarray of int64, shape (n,)
+    l1, l2 : float
+        Head offsets, mm (eq 5, 6).
+    lim : ndarray, shape (5, 2)
+        Lowest and highest allowed value per axis, tolerance included: mm for
+        X, Y, Z, rad for B, C.
+    tol_mm, tol_deg : float
+        Tolerances, ``SLACK`` included.
+    k_dl, rapid : float
+        Eq-12 rotary length factor (m/rad) and rapid feed (m/s).
+    tcp : bool
+        X Y Z words are the tip (SPEC 9 ``tcp``), else the pivot.
+    bdir, cdir : int
+        NC value = direction x model angle (SPEC 9).
+    tip_tol, axis_tol : float
+        Between-block tolerances, mm and rad, slack included (SPEC 9: v = k/64, 5 %).
+    singular_tol : float
+        rad.
+    allow_swings : bool
+        A laser-on block out of tolerance between its ends whose pair is not admissible
+        (tracking from its start pose does not reach its end pose) passes, checked at its ends.
+    between_check : bool
+        Check between the ends and take inner blocks (else block ends only, as before SPEC 9).
+    cut_feed : float
+        Cutting feed, m/s.
+    mv_anchor, mv_where, mv_lift : ndarray, shape (k,)
+    mv_pose : ndarray, shape (k, 5)
+    mv_type : ndarray, shape (k,)
+        The laser-off moves that reach no CL point (:func:`laser_off_moves`; NaN: no fixed pose).
+    t_rel, f_round, pos_round, ang_round : float
+        Time tolerance: relative, plus the rounding of the written F (units of F), X/Y/Z (mm)
+        and B/C (rad) words.
+
+    Returns
+    -------
+    match : ndarray of int64, shape (m,)
+        CL point of every block; ``MARKER`` for a laser-off move of ``mv_*`` or a stray one,
+        ``EXTRA`` for a block left over, -3 - q for an inner block of segment q.
+    tip_dev, axis_dev : ndarray, shape (m,)
+        mm and deg; NaN for blocks without a CL point.
+    times : ndarray, shape (m,)
+        s.
+    flags : ndarray of uint32, shape (m,)
+        ``_UNKNOWN``, ``_LIMIT``, ``_OFF``, ``_CUT_OFF``, ``_MOVE_ON``, ``_BETWEEN``, ``_CHORD``,
+        ``_ORDER``, ``_SWING``, ``_TIME``, ``_RAPID_ON``, ``_STRAY`` bits.
+    repeat : ndarray of bool, shape (n,)
+        CL points equal (all six values) to the one before.
+    p_end : int
+        First CL point no block reached.
+    any_flags : int
+        OR of all flags.
+    max_tip, max_axis : float
+        Largest finite deviations of the matched blocks (0 if none).
+    n_marker, n_extra, first_extra : int
+        Laser-off moves of ``mv_*``, blocks left over and the first of them (-1).
+    model_times : ndarray, shape (m,)
+        s, the model's time (eq 12) of the segment a block ends (NaN where not timed).
+    """
+    m = pose.shape[0]
+    n = xyz.shape[0]
+    (repeat, tip, ax, between, chord_end, tip_dev, axis_dev, times, model_times, flags, c_any, c_tip, c_axis,
+     c_swing) = _replay_arrays(m, n)
+    for q in prange(CHUNKS):
+        lo1, hi1 = chunk(q, 1, n)
+        for k in range(lo1, hi1):
+            repeat[k] = (xyz[k, 0] == xyz[k - 1, 0] and xyz[k, 1] == xyz[k - 1, 1] and xyz[k, 2] == xyz[k - 1, 2]
+                         and caxis[k, 0] == caxis[k - 1, 0] and caxis[k, 1] == caxis[k - 1, 1]
+                         and caxis[k, 2] == caxis[k - 1, 2])
+        lo1, hi1 = chunk(q, 0, m)
+        _forward_range(pose, l1, l2, tcp, bdir, cdir, tip, ax, lo1, hi1)
+    match, stray_b, back_b, p_end, n_marker, n_extra, first_extra = _match_blocks(
+        tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol_deg, tip_tol, between_check, mv_anchor,
+        mv_where, mv_lift, mv_pose, mv_type)
+    # The rest per block, in chunks on all cores: what a block takes from the ones before (the
+    # previous block's end, the last block at a CL point, the time since then) is found again at a
+    # chunk's start from the matches.
+    for q in prange(CHUNKS):
+        lo, hi = chunk(q, 0, m)
+        if lo >= hi:
+            continue
+        qa = np.zeros(5)       # the block's start and end (words, model rad) for the between check
+        qb = np.zeros(5)
+        no_knots = np.empty(0, np.int64)
+        no_f = np.empty(0)
+        seg_p = -1             # the CL segment the last cutting block lay on, and its u there
+        seg_u = 0.0
+        prev_err = 0.0         # axis error at the previous block's end
+        if lo > 0:
+            u0, prev_err, d0, ang0 = _block_end(lo - 1, match[lo - 1], tip, ax, xyz, caxis)
+            if match[lo - 1] <= -3:
+                seg_p = -3 - match[lo - 1]
+                seg_u = u0
+            br = math.radians(pose[lo - 1, 3])
+            cr = math.radians(pose[lo - 1, 4])
+            qa[0], qa[1], qa[2] = pose[lo - 1, 0], pose[lo - 1, 1], pose[lo - 1, 2]
+            qa[3] = br if bdir == 1 else -br
+            qa[4] = cr if cdir == 1 else -cr
+        last_b = lo - 1       # the block that reached the last CL point (its pose: the cut from it)
+        while last_b >= 0 and match[last_b] < 0 and not back_b[last_b]:
+            last_b -= 1
+        k = lo - 1
+        while k >= 0 and match[k] < 0:
+            k -= 1
+        last_pt = match[k] if k >= 0 else -1
+        rs = lo - 1
+        while rs >= 0 and match[rs] < 0 and match[rs] != MARKER:
+            rs -= 1
+        acc_t = 0.0           # time of the blocks since then (a segment's inner blocks), and its rounding
+        acc_r = 0.0
+        for k in range(rs + 1, lo):
+            t = _block_time(k, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid)[0]
+            acc_t += t
+            acc_r += _round_share(t, k, motion, feed, f_round)
+        c_or = 0
+        mx_tip = 0.0
+        mx_axis = 0.0
+        nsw = 0
+        for b in range(lo, hi):
+            x, y, z, bd, cd = pose[b, 0], pose[b, 1], pose[b, 2], pose[b, 3], pose[b, 4]
+            br = math.radians(bd)          # NC values (limits)
+            cr = math.radians(cd)
+            mbr = br if bdir == 1 else -br  # model angles (kinematics)
+            mcr = cr if cdir == 1 else -cr
+            tx, ty, tz = tip[b, 0], tip[b, 1], tip[b, 2]
+            f = 0
+            for a in range(5):
+                if math.isnan(pose[b, a]):
+                    f |= 1 << a
+            if tcp:   # the words are the tip; the travel limits hold for the pivot (eq 7)
+                sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
+                v = (tx + l2 * sb * cc + l1 * sc, ty + l2 * sb * sc - l1 * cc, tz + l2 * cb, br, cr)
+            else:
+                v = (x, y, z, br, cr)
+            for a in range(5):
+                if v[a] < lim[a, 0] or v[a] > lim[a, 1]:
+                    f |= 1 << (_LIMIT_SHIFT + a)
+            if motion[b] == 0 and laser[b]:
+                f |= _RAPID_ON
+            mb = match[b]
+            stray = stray_b[b]
+            if stray:
+                f |= _STRAY
+            cutting = False
+            inner = mb <= -3
+            seg = -3 - mb if inner else mb
+            u_end, end_err, d, ang = _block_end(b, mb, tip, ax, xyz, caxis)
+            tip_dev[b] = d
+            axis_dev[b] = ang
+            if inner:
+                cutting = True
+                if end_err > axis_tol:
+                    f |= _CHORD
+                if seg == seg_p and u_end <= seg_u or u_end <= 0.0 or u_end >= 1.0:
+                    f |= _ORDER
+            elif mb >= 0:
+                if math.isfinite(d) and d > mx_tip:
+                    mx_tip = d
+                if math.isfinite(ang) and ang > mx_axis:
+                    mx_axis = ang
+                if (f & _UNKNOWN) == 0 and not (d <= tol_mm and ang <= tol_deg):
+                    f |= _OFF
+                kc = contour[mb]
+                cutting = mb > 0 and contour[mb - 1] == kc and kc >= 0
+                if between_check and cutting:
+                    chord_end[b] = chord_distance(tx, ty, tz, xyz[mb - 1], xyz[mb])
+            if mb != EXTRA and not stray:
+                if cutting and not laser[b]:
+                    f |= _CUT_OFF
+                elif not cutting and laser[b]:
+                    f |= _MOVE_ON
+            # between the block's ends (SPEC 9), for a cutting block after a block on the same segment
+            # or at its start point
+            qb[0], qb[1], qb[2], qb[3], qb[4] = x, y, z, mbr, mcr
+            if between_check and cutting and b > 0 and laser[b] and (f & _UNKNOWN) == 0:
+                ptx, pty, ptz = tip[b - 1, 0], tip[b - 1, 1], tip[b - 1, 2]
+                ua = seg_u if seg_p == seg else 0.0
+                p0 = xyz[seg - 1]
+                p1 = xyz[seg]
+                th = arc_angle(caxis[seg - 1], caxis[seg])
+                ub = min(1.0, max(0.0, u_end))
+                terr = max(chord_distance(ptx, pty, ptz, p0, p1), chord_distance(tx, ty, tz, p0, p1))
+                bt, ba = deviation_bound(qa[3], qa[4], qb[3], qb[4], ua, ub, th, l1, l2, tcp,
+                                         max(prev_err, end_err), terr)
+                if not (tcp or bt <= tip_tol) and ba <= axis_tol:
+                    bt = min(bt, chord_tip_bound(ptx, pty, ptz, tx, ty, tz, qa[3], qa[4], qb[3], qb[4], p0, p1,
+                                                 l1, l2)[0])
+                between[b, 0] = bt
+                between[b, 1] = math.degrees(ba)
+                if not (bt <= EXACT_SHARE * tip_tol and ba <= EXACT_SHARE * axis_tol):
+                    # within by the bound: the bound stands for it; else sampled
+                    dt, da = bt, ba
+                    if not (bt <= tip_tol and ba <= axis_tol):
+                        dt, da = block_deviation(qa, qb, ua, ub, p0, p1, caxis[seg - 1], caxis[seg], th, l1, l2,
+                                                 tcp, CHECK_SAMPLES, bt, ba, terr, max(prev_err, end_err))
+                    if not (dt <= tip_tol and da <= axis_tol):
+                        swing = False
+                        if ua == 0.0 and ub == 1.0 and not inner:
+                            _, b1, c1, c_reg, fl = track(caxis[seg - 1], caxis[seg], qa[3], qa[4], singular_tol,
+                                                         qb[4], no_knots, no_f, no_f)
+                            tolc = math.radians(1e-6)
+                            if fl & 1:
+                                swing = not (qb[3] == 0.0 and abs(qb[4] - c_reg) <= 0.5 * math.pi)
+                            else:
+                                swing = not (abs(b1 - qb[3]) <= tolc and abs(c1 - qb[4]) <= tolc)
+                        if swing:
+                            nsw += 1
+                            if not allow_swings:
+                                f |= _SWING
+                        else:
+                            f |= _BETWEEN
+                    between[b, 0] = dt
+                    between[b, 1] = math.degrees(da)
+            if inner:
+                seg_p = seg
+                seg_u = u_end
+            else:
+                seg_p = -1
+            prev_err = end_err
+            qa[0], qa[1], qa[2], qa[3], qa[4] = qb[0], qb[1], qb[2], qb[3], qb[4]
+
+            t, dtip, drot = _block_time(b, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid)
+            times[b] = t
+            g1 = motion[b] == 1
+
+            # time against the model (eq 12): a cutting segment at the feed, its blocks (inner ones
+            # included) together, from the block that reached the CL point before; every other move
+            # alone at the rapid feed
+            acc_t += t
+            acc_r += _round_share(t, b, motion, feed, f_round)
+            timed = b > 0 and not stray and (mb >= 0 or mb == MARKER) and (f & _UNKNOWN) == 0
+            if timed and cutting and last_b >= 0:
+                sq = 0.0
+                for a in range(3):
+                    e = (xyz[mb, a] - xyz[last_pt, a]) / 1000.0
+                    sq += e * e
+                rb = math.radians(bd - pose[last_b, 3])
+                rc = math.radians(cd - pose[last_b, 4])
+                tm = path_length(sq, rb, rc, k_dl) / cut_feed
+                model_times[b] = tm
+                if not abs(acc_t - tm) <= t_rel * tm + acc_r + 2.0 * math.sqrt(2.0) * k_dl * ang_round / cut_feed:
+                    f |= _TIME
+            elif timed and not cutting:
+                r = math.radians(drot)
+                tm = path_length(dtip, r, 0.0, k_dl) / rapid
+                model_times[b] = tm
+                allow = (t_rel * tm + acc_r + 2.0 * (math.sqrt(3.0) * pos_round + (abs(l1) + abs(l2)) * ang_round)
+                         / 1000.0 / rapid + 2.0 * math.sqrt(2.0) * k_dl * ang_round / rapid)
+                if not abs(acc_t - tm) <= allow:
+                    f |= _TIME
+            if mb >= 0 or mb == MARKER:
+                acc_t = 0.0
+                acc_r = 0.0
+            if mb >= 0:
+                last_b = b
+                last_pt = mb
+            elif back_b[b]:   # back at the point after a re-pose: the next cut starts from this pose
+                last_b = b
+            flags[b] = f
+            c_or |= f
+        c_any[q] = c_or
+        c_tip[q] = mx_tip
+        c_axis[q] = mx_axis
+        c_swing[q] = nsw
+    any_flags = 0
+    max_tip = 0.0
+    max_axis = 0.0
+    n_swing = 0
+    for q in range(CHUNKS):
+        any_flags |= c_any[q]
+        max_tip = max(max_tip, c_tip[q])
+        max_axis = max(max_axis, c_axis[q])
+        n_swing += c_swing[q]
+    return (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
+            n_extra, first_extra, between, n_swing, chord_end, model_times)
