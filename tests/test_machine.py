@@ -234,3 +234,62 @@ def test_new_optional_keys_and_defaults():
     assert (m.nc.output, m.nc.tool, m.nc.tcp_on, m.nc.tcp_off, m.nc.clearance_mm) == (
         "tcp", 7, "TRAORI(1)", "TRAFOOF", 25.0)
     assert m.nc.park == (0.0, 0.0, 900.0, 0.0, 0.0)
+
+
+# --- the schema: each key declared once -----------------------------------------------------------
+
+def test_every_key_is_declared_once_and_its_default_is_what_a_file_without_it_gets():
+    """KEYS is the one table: the parser's key list, the bounds and the dataclass defaults come
+    from it. A file with the required keys only gets every other key's default (each checked
+    against what it arrives as), and every default passes the key's own checks."""
+    from laserpose.machine import schema
+    names = [k.name for k in schema.KEYS]
+    assert len(names) == len(set(names))
+    assert sorted(f"{t}.{k}" if t else k for t, ks in schema._SCHEMA.items() for k in ks) == sorted(names)
+    assert schema.UPPER_BOUNDS == {k.name: (k.upper, k.why) for k in schema.KEYS if k.upper is not None}
+    required = [k for k in schema.KEYS if k.required]
+    assert {k.name for k in required} == {"kinematics.type", "kinematics.l1_mm", "kinematics.l2_mm", "limits.b_deg",
+                                          "limits.c_deg", "dynamics.feed_mm_min", "dynamics.k_dl_mm_per_rad",
+                                          "dynamics.inertia_b_kgm2", "dynamics.inertia_c_kgm2",
+                                          "dynamics.torque_b_max_nm", "dynamics.torque_c_max_nm",
+                                          "dynamics.k_e_b_nms", "dynamics.k_e_c_nms"}
+    drop = [k.name for k in schema.KEYS if not k.required]
+    m = parse_machine_text(toml(drop=drop), "bare.toml")
+    for k in schema.KEYS:
+        if k.required or not k.attr:
+            continue
+        where, _, attr = k.attr.rpartition(".")
+        got = getattr(m.nc if where == "nc" else m.cut if where == "cut" else m, attr)
+        if k.name == "name":
+            assert got == "bare"
+        elif k.name == "dynamics.rapid_mm_min":
+            assert got == m.feed_mm_min == 18000.0
+        else:
+            assert got == k.default, k.name
+        if k.default is not None and k.kind != "range":
+            value = k.default
+            text = ("true" if value else "false") if isinstance(value, bool) else \
+                f'"{value}"' if isinstance(value, str) else repr(list(value)) if isinstance(value, tuple) else repr(value)
+            parse_machine_text(toml({k.name: text}), "m.toml")   # the default passes its own checks
+    assert len(schema.KEYS) >= 38 and all(k.doc and k.kind for k in schema.KEYS)
+
+
+@pytest.mark.parametrize("key", ["kinematics.l1_mm", "cut.tip_tol_mm", "nc.pierce_dwell_s", "nc.tool"])
+def test_a_bound_of_the_table_is_the_bound_the_parser_applies(key):
+    from laserpose.machine import schema
+    k = schema.KEY[key]
+    ok = k.upper if k.kind == "num" else int(k.upper)
+    bad = k.upper * 1.5 if k.kind == "num" else int(k.upper) + 1
+    parse_machine_text(toml({key: repr(ok)}), "m.toml")
+    with pytest.raises(InputError, match=re.escape(k.why)):
+        parse_machine_text(toml({key: repr(bad)}), "m.toml")
+
+
+def test_docs_machine_md_lists_every_key_as_the_schema_declares_it():
+    from pathlib import Path
+
+    from laserpose.machine.schema import keys_markdown
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "machine.md").read_text("utf-8")
+    assert keys_markdown() in doc, ("docs/machine.md is not the schema's table: regenerate it with "
+                                    "python -c \"from laserpose.machine.schema import keys_markdown as k; "
+                                    "print(k(), end='')\"")

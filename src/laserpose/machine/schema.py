@@ -25,23 +25,159 @@ OUTPUTS = ("joint", "tcp")
 
 _INF = math.inf
 MAX_C_SPAN_DEG = 7200.0
+#: Largest magnitude of any number in a machine file, in the key's unit (as for CL coordinates):
+#: beyond it squares and sums in the model overflow, and no machine has such a value.
+MAX_MAGNITUDE = 1e9
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of the machine file (SPEC 5, 8, 9, 10), declared once: its checks, its default, where
+    its value goes and what it means.
+
+    Attributes
+    ----------
+    name : str
+        ``table.key`` (``name`` at the top level).
+    kind : str
+        ``str``, ``num`` (a float; TOML integers too), ``int``, ``bool``, ``range`` ([min, max]),
+        ``vec3``, ``vec5``.
+    unit : str
+        The value's unit, "" for none.
+    doc : str
+        What it is.
+    check : str
+        A rule of the kind: ``>0``, ``>=0``, ``dir`` (1 or -1), ``head-bc``, ``dialect``, ``output``,
+        ``line`` (one line), ``b`` (B limits inside (-180, 180)), ``c`` (a C span of at most
+        :data:`MAX_C_SPAN_DEG`).
+    required : bool
+        Whether a machine file must give it.
+    default : object
+        The value where the file leaves it out (``default_doc`` words one that depends on another
+        key).
+    upper : float or None
+        Largest magnitude, in the key's unit (None: :data:`MAX_MAGNITUDE`), and ``why``
+        (docs/choices.md).
+    attr : str
+        Where the value goes: a :class:`Machine` field, ``nc.<field>`` (:class:`NCSettings`) or
+        ``cut.<field>`` (:class:`CutSettings`); "" for nowhere (``kinematics.type``).
+    """
+
+    name: str
+    kind: str
+    unit: str
+    doc: str
+    check: str = ""
+    required: bool = False
+    default: object = None
+    default_doc: str = ""
+    upper: float | None = None
+    why: str = ""
+    attr: str = ""
+
+
+_HEAD = "a head offset of more than 10 m"
+_FEED = "a feed of more than 1e6 mm/min (16.7 m/s)"
+_FREE = (-_INF, _INF)
+
+#: Every key of the machine file, in the order of SPEC 5 and 8-10.
+KEYS: tuple[Key, ...] = (
+    Key("name", "str", "", "the machine's name", default_doc="the file's name without its extension",
+        attr="name"),
+    Key("kinematics.type", "str", "", "the kinematics: only a head-head B/C machine", check="head-bc",
+        required=True),
+    Key("kinematics.l1_mm", "num", "mm", "L1, from the pivot along the B head (SPEC 2)", required=True, upper=1e4,
+        why=_HEAD, attr="l1_mm"),
+    Key("kinematics.l2_mm", "num", "mm", "L2, from the B axis to the tool tip (SPEC 2)", required=True, upper=1e4,
+        why=_HEAD, attr="l2_mm"),
+    Key("kinematics.singular_tol_deg", "num", "deg", "a tool axis within this of +Z is vertical (C free)",
+        check=">=0", default=0.001, upper=1.0,
+        why="a tool axis tilted by more than 1 degree is no vertical axis: its C matters", attr="singular_tol_deg"),
+    Key("kinematics.b_direction", "int", "", "NC value of B = direction x model angle (SPEC 9)", check="dir",
+        default=1, attr="b_direction"),
+    Key("kinematics.c_direction", "int", "", "NC value of C = direction x model angle (SPEC 9)", check="dir",
+        default=1, attr="c_direction"),
+    Key("limits.x_mm", "range", "mm", "X travel, inclusive", default=_FREE, default_doc="no limit", attr="x_mm"),
+    Key("limits.y_mm", "range", "mm", "Y travel, inclusive", default=_FREE, default_doc="no limit", attr="y_mm"),
+    Key("limits.z_mm", "range", "mm", "Z travel, inclusive", default=_FREE, default_doc="no limit", attr="z_mm"),
+    Key("limits.b_deg", "range", "deg", "B limits (NC values), inside (-180, 180)", check="b", required=True,
+        attr="b_deg"),
+    Key("limits.c_deg", "range", "deg", "C limits (NC values)", check="c", required=True, attr="c_deg"),
+    Key("dynamics.feed_mm_min", "num", "mm/min", "F, the cutting feed", check=">0", required=True, upper=1e6,
+        why=_FEED, attr="feed_mm_min"),
+    Key("dynamics.rapid_mm_min", "num", "mm/min", "the rapid feed", check=">0", default_doc="feed_mm_min",
+        upper=1e6, why=_FEED, attr="rapid_mm_min"),
+    Key("dynamics.k_dl_mm_per_rad", "num", "mm/rad", "k_dl of eq 12", check=">0", required=True, upper=1e5,
+        why="more than 100 m of path per radian", attr="k_dl_mm_per_rad"),
+    Key("dynamics.mass_b_kg", "num", "kg", "m_B (reported, not used by the energy model)", check=">=0",
+        upper=1e6, why="more than 1000 t", attr="mass_b_kg"),
+    Key("dynamics.mass_c_kg", "num", "kg", "m_C (likewise)", check=">=0", upper=1e6, why="more than 1000 t",
+        attr="mass_c_kg"),
+    Key("dynamics.inertia_b_kgm2", "num", "kg m^2", "J_B", check=">0", required=True, upper=1e6,
+        why="more than 1e6 kg m^2", attr="inertia_b_kgm2"),
+    Key("dynamics.inertia_c_kgm2", "num", "kg m^2", "J_C + J_B^C", check=">0", required=True, upper=1e6,
+        why="more than 1e6 kg m^2", attr="inertia_c_kgm2"),
+    Key("dynamics.torque_b_max_nm", "num", "N m", "M_Bmax", check=">0", required=True, upper=1e6,
+        why="more than 1e6 N m", attr="torque_b_max_nm"),
+    Key("dynamics.torque_c_max_nm", "num", "N m", "M_Cmax", check=">0", required=True, upper=1e6,
+        why="more than 1e6 N m", attr="torque_c_max_nm"),
+    Key("dynamics.k_e_b_nms", "num", "N m s/rad", "k_E,B", check=">0", required=True, upper=1e6,
+        why="more than 1e6 N m s/rad", attr="k_e_b_nms"),
+    Key("dynamics.k_e_c_nms", "num", "N m s/rad", "k_E,C", check=">0", required=True, upper=1e6,
+        why="more than 1e6 N m s/rad", attr="k_e_c_nms"),
+    Key("nc.dialect", "str", "", "controller dialect (linuxcnc, iso, sinumerik)", check="dialect",
+        default="linuxcnc", attr="nc.dialect"),
+    Key("nc.laser_on", "str", "", "the M code that switches the laser on", default="M3", attr="nc.laser_on"),
+    Key("nc.laser_off", "str", "", "the M code that switches it off", default="M5", attr="nc.laser_off"),
+    Key("nc.pierce_dwell_s", "num", "s", "G4 after laser on", check=">=0", default=0.0, upper=60.0,
+        why="a pierce dwell of more than a minute; ms for s?", attr="nc.pierce_dwell_s"),
+    Key("nc.retract_mm", "num", "mm", "retract and approach along the tool axis at each contour's ends (SPEC 8)",
+        check=">=0", default=0.0, upper=1e4, why="a retract of more than 10 m", attr="nc.retract_mm"),
+    Key("nc.output", "str", "", "X Y Z words: the pivot (joint) or the tool tip (tcp) (SPEC 9)", check="output",
+        default="joint", attr="nc.output"),
+    Key("nc.tool", "int", "", "iso: G43.4 H<tool>", check=">=0", default=1, upper=99999,
+        why="a tool number of more than 5 digits", attr="nc.tool"),
+    Key("nc.tcp_on", "str", "", "the line that switches tool-centre-point control on", check="line",
+        default_doc="the dialect's own", attr="nc.tcp_on"),
+    Key("nc.tcp_off", "str", "", "the line that switches it off", check="line", default_doc="the dialect's own",
+        attr="nc.tcp_off"),
+    Key("nc.clearance_mm", "num", "mm", "approach from / retract to, along the tool axis", check=">=0",
+        default=10.0, upper=1e4, why="a clearance of more than 10 m", attr="nc.clearance_mm"),
+    Key("nc.park", "vec5", "mm, deg", "X Y Z B C words of a last move", default_doc="none", attr="nc.park"),
+    Key("cut.tip_tol_mm", "num", "mm", "tip tolerance between the CL points (SPEC 9)", check=">0", default=0.01,
+        upper=1.0, why="a tip more than 1 mm off the cut is no cut", attr="cut.tip_tol_mm"),
+    Key("cut.axis_tol_deg", "num", "deg", "tool-axis tolerance between the CL points (SPEC 9)", check=">0",
+        default=0.05, upper=1.0, why="a beam more than 1 degree off its axis", attr="cut.axis_tol_deg"),
+    Key("cut.allow_swings", "bool", "", "the paper's model: no admissibility, no reconfiguration (SPEC 9)",
+        default=False, attr="cut.allow_swings"),
+    Key("cut.reconfigure_mm", "num", "mm", "retract of a reconfiguration", check=">0",
+        default_doc="[nc] clearance_mm", upper=1e4, why="a retract of more than 10 m", attr="cut.reconfigure_mm"),
+    Key("work.offset_mm", "vec3", "mm", "where the part frame sits in machine coordinates (SPEC 10)",
+        default=(0.0, 0.0, 0.0), attr="work_offset_mm"),
+)
+#: The keys by name.
+KEY = {k.name: k for k in KEYS}
+
+
+def _default(name: str):
+    return KEY[name].default
 
 
 @dataclass(frozen=True)
 class NCSettings:
     """The optional ``[nc]`` table (SPEC section 8)."""
 
-    dialect: str = "linuxcnc"
-    laser_on: str = "M3"
-    laser_off: str = "M5"
-    pierce_dwell_s: float = 0.0
-    retract_mm: float = 0.0
-    output: str = "joint"                 # joint | tcp (SPEC 9)
-    tool: int = 1                         # iso: G43.4 H<tool>
-    tcp_on: str | None = None             # None: the dialect's own wrapper (SPEC 9)
-    tcp_off: str | None = None
-    clearance_mm: float = 10.0            # approach from / retract to, along the tool axis
-    park: tuple[float, ...] | None = None  # X Y Z B C words of a last move, or none
+    dialect: str = _default("nc.dialect")
+    laser_on: str = _default("nc.laser_on")
+    laser_off: str = _default("nc.laser_off")
+    pierce_dwell_s: float = _default("nc.pierce_dwell_s")
+    retract_mm: float = _default("nc.retract_mm")
+    output: str = _default("nc.output")
+    tool: int = _default("nc.tool")
+    tcp_on: str | None = _default("nc.tcp_on")        # None: the dialect's own wrapper (SPEC 9)
+    tcp_off: str | None = _default("nc.tcp_off")
+    clearance_mm: float = _default("nc.clearance_mm")
+    park: tuple[float, ...] | None = _default("nc.park")
 
 
 @dataclass(frozen=True)
@@ -49,10 +185,10 @@ class CutSettings:
     """The optional ``[cut]`` table (SPEC 9): tolerances of the blocks between the CL points, the
     paper's model (swings allowed) and the retract of a reconfiguration."""
 
-    tip_tol_mm: float = 0.01
-    axis_tol_deg: float = 0.05
-    allow_swings: bool = False            # the paper's model: no admissibility, no reconfiguration
-    reconfigure_mm: float | None = None   # retract of a reconfiguration; None: [nc] clearance_mm
+    tip_tol_mm: float = _default("cut.tip_tol_mm")
+    axis_tol_deg: float = _default("cut.axis_tol_deg")
+    allow_swings: bool = _default("cut.allow_swings")
+    reconfigure_mm: float | None = _default("cut.reconfigure_mm")   # None: [nc] clearance_mm
 
 
 def _model_range(lim, direction):
@@ -91,10 +227,10 @@ class Machine:
     k_e_c_nms: float
     nc: NCSettings = field(default_factory=NCSettings)
     source: str = ""
-    work_offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    work_offset_mm: tuple[float, float, float] = _default("work.offset_mm")
     cut: CutSettings = field(default_factory=CutSettings)
-    b_direction: int = 1                  # NC value = direction x model angle (SPEC 9)
-    c_direction: int = 1
+    b_direction: int = _default("kinematics.b_direction")   # NC value = direction x model angle (SPEC 9)
+    c_direction: int = _default("kinematics.c_direction")
 
     @property
     def part_limits(self) -> tuple[tuple[float, float], ...]:
@@ -168,91 +304,17 @@ class Machine:
         return rows
 
 
-# (table, key) -> kind. Kinds: "str", "num", "range", and the check applied.
-_SCHEMA: dict[str, dict[str, tuple[str, str, bool]]] = {
-    "": {"name": ("str", "", False)},
-    "kinematics": {
-        "type": ("str", "head-bc", True),
-        "l1_mm": ("num", "", True),
-        "l2_mm": ("num", "", True),
-        "singular_tol_deg": ("num", ">=0", False),
-        "b_direction": ("int", "dir", False),
-        "c_direction": ("int", "dir", False),
-    },
-    "limits": {
-        "x_mm": ("range", "", False),
-        "y_mm": ("range", "", False),
-        "z_mm": ("range", "", False),
-        "b_deg": ("range", "b", True),
-        "c_deg": ("range", "c", True),
-    },
-    "dynamics": {
-        "feed_mm_min": ("num", ">0", True),
-        "rapid_mm_min": ("num", ">0", False),
-        "k_dl_mm_per_rad": ("num", ">0", True),
-        "mass_b_kg": ("num", ">=0", False),
-        "mass_c_kg": ("num", ">=0", False),
-        "inertia_b_kgm2": ("num", ">0", True),
-        "inertia_c_kgm2": ("num", ">0", True),
-        "torque_b_max_nm": ("num", ">0", True),
-        "torque_c_max_nm": ("num", ">0", True),
-        "k_e_b_nms": ("num", ">0", True),
-        "k_e_c_nms": ("num", ">0", True),
-    },
-    "nc": {
-        "dialect": ("str", "dialect", False),
-        "laser_on": ("str", "", False),
-        "laser_off": ("str", "", False),
-        "pierce_dwell_s": ("num", ">=0", False),
-        "retract_mm": ("num", ">=0", False),
-        "output": ("str", "output", False),
-        "tool": ("int", ">=0", False),
-        "tcp_on": ("str", "line", False),
-        "tcp_off": ("str", "line", False),
-        "clearance_mm": ("num", ">=0", False),
-        "park": ("vec5", "", False),
-    },
-    "cut": {
-        "tip_tol_mm": ("num", ">0", False),
-        "axis_tol_deg": ("num", ">0", False),
-        "allow_swings": ("bool", "", False),
-        "reconfigure_mm": ("num", ">0", False),
-    },
-    "work": {
-        "offset_mm": ("vec3", "", False),    # where the part frame sits in machine coordinates (SPEC 10)
-    },
-}
+# table -> key -> (kind, check, required), from KEYS ("" is the top level).
+_SCHEMA: dict[str, dict[str, tuple[str, str, bool]]] = {}
+for _k in KEYS:
+    _table, _, _name = _k.name.rpartition(".")
+    _SCHEMA.setdefault(_table, {})[_name] = (_k.kind, _k.check, _k.required)
+_SCHEMA.setdefault("", {})
 _OPTIONAL_TABLES = {"nc", "cut"}
 
-#: Largest magnitude of any number in a machine file, in the key's unit (as for CL coordinates):
-#: beyond it squares and sums in the model overflow, and no machine has such a value.
-MAX_MAGNITUDE = 1e9
-#: Tighter upper bounds, in the key's unit, and why (docs/choices.md). The retract is also bounded
-#: by the X/Y/Z travel (:func:`parse_machine`).
-UPPER_BOUNDS = {
-    "kinematics.l1_mm": (1e4, "a head offset of more than 10 m"),
-    "kinematics.l2_mm": (1e4, "a head offset of more than 10 m"),
-    "kinematics.singular_tol_deg": (1.0, "a tool axis tilted by more than 1 degree is no vertical axis: "
-                                         "its C matters"),
-    "dynamics.feed_mm_min": (1e6, "a feed of more than 1e6 mm/min (16.7 m/s)"),
-    "dynamics.rapid_mm_min": (1e6, "a feed of more than 1e6 mm/min (16.7 m/s)"),
-    "dynamics.k_dl_mm_per_rad": (1e5, "more than 100 m of path per radian"),
-    "dynamics.mass_b_kg": (1e6, "more than 1000 t"),
-    "dynamics.mass_c_kg": (1e6, "more than 1000 t"),
-    "dynamics.inertia_b_kgm2": (1e6, "more than 1e6 kg m^2"),
-    "dynamics.inertia_c_kgm2": (1e6, "more than 1e6 kg m^2"),
-    "dynamics.torque_b_max_nm": (1e6, "more than 1e6 N m"),
-    "dynamics.torque_c_max_nm": (1e6, "more than 1e6 N m"),
-    "dynamics.k_e_b_nms": (1e6, "more than 1e6 N m s/rad"),
-    "dynamics.k_e_c_nms": (1e6, "more than 1e6 N m s/rad"),
-    "nc.pierce_dwell_s": (60.0, "a pierce dwell of more than a minute; ms for s?"),
-    "nc.retract_mm": (1e4, "a retract of more than 10 m"),
-    "nc.clearance_mm": (1e4, "a clearance of more than 10 m"),
-    "nc.tool": (99999, "a tool number of more than 5 digits"),
-    "cut.tip_tol_mm": (1.0, "a tip more than 1 mm off the cut is no cut"),
-    "cut.axis_tol_deg": (1.0, "a beam more than 1 degree off its axis"),
-    "cut.reconfigure_mm": (1e4, "a retract of more than 10 m"),
-}
+#: Tighter upper bounds than :data:`MAX_MAGNITUDE`, in the key's unit, and why (docs/choices.md), from
+#: KEYS. The retract is also bounded by the X/Y/Z travel (:func:`parse_machine`).
+UPPER_BOUNDS = {k.name: (k.upper, k.why) for k in KEYS if k.upper is not None}
 #: One M code: the laser is switched by it alone (``M3``, ``M03``, ``m7``).
 _M_CODE = re.compile(r"[Mm]\d+")
 
@@ -340,8 +402,8 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
 
 def _check_together(values: dict, path: str) -> None:
     """Rules between keys: a retract and a clearance within the travel, two different laser codes."""
-    r = values.get("nc.retract_mm", 0.0)
-    spans = [(hi - lo, a) for a in ("x", "y", "z") for lo, hi in [values.get(f"limits.{a}_mm", (-_INF, _INF))]]
+    r = values.get("nc.retract_mm", 0.0)      # (only a retract or a clearance the file gives)
+    spans = [(hi - lo, a) for a in ("x", "y", "z") for lo, hi in [values.get(f"limits.{a}_mm", _FREE)]]
     span, axis = min(spans)
     if r > span:
         raise InputError(f"a retract of {r:g} mm is longer than the {axis.upper()} travel ({span:g} mm)",
@@ -350,7 +412,7 @@ def _check_together(values: dict, path: str) -> None:
     if c > span:
         raise InputError(f"a clearance of {c:g} mm is longer than the {axis.upper()} travel ({span:g} mm)",
                          path=path, key="nc.clearance_mm")
-    on, off = values.get("nc.laser_on", "M3"), values.get("nc.laser_off", "M5")
+    on, off = values.get("nc.laser_on", _default("nc.laser_on")), values.get("nc.laser_off", _default("nc.laser_off"))
     if int(on.strip()[1:]) == int(off.strip()[1:]):
         raise InputError(f"laser on and laser off are the same M code ({on!r}, {off!r})", path=path,
                          key="nc.laser_off")
@@ -413,31 +475,17 @@ def parse_machine(data: dict, path: str) -> Machine:
                 raise InputError("missing required key", path=path, key=full)
     _check_together(values, path)
 
-    g = values.get
-    free = (-_INF, _INF)
-    feed = g("dynamics.feed_mm_min")
-    nc = NCSettings(
-        dialect=g("nc.dialect", "linuxcnc"), laser_on=g("nc.laser_on", "M3"),
-        laser_off=g("nc.laser_off", "M5"), pierce_dwell_s=g("nc.pierce_dwell_s", 0.0),
-        retract_mm=g("nc.retract_mm", 0.0), output=g("nc.output", "joint"), tool=g("nc.tool", 1),
-        tcp_on=g("nc.tcp_on"), tcp_off=g("nc.tcp_off"), clearance_mm=g("nc.clearance_mm", 10.0),
-        park=g("nc.park"))
-    cut = CutSettings(tip_tol_mm=g("cut.tip_tol_mm", 0.01), axis_tol_deg=g("cut.axis_tol_deg", 0.05),
-                      allow_swings=g("cut.allow_swings", False), reconfigure_mm=g("cut.reconfigure_mm"))
-    return Machine(
-        name=g("name", os.path.splitext(os.path.basename(path))[0]),
-        l1_mm=g("kinematics.l1_mm"), l2_mm=g("kinematics.l2_mm"),
-        singular_tol_deg=g("kinematics.singular_tol_deg", 0.001),
-        x_mm=g("limits.x_mm", free), y_mm=g("limits.y_mm", free), z_mm=g("limits.z_mm", free),
-        b_deg=g("limits.b_deg"), c_deg=g("limits.c_deg"),
-        feed_mm_min=feed, rapid_mm_min=g("dynamics.rapid_mm_min", feed),
-        k_dl_mm_per_rad=g("dynamics.k_dl_mm_per_rad"),
-        mass_b_kg=g("dynamics.mass_b_kg"), mass_c_kg=g("dynamics.mass_c_kg"),
-        inertia_b_kgm2=g("dynamics.inertia_b_kgm2"), inertia_c_kgm2=g("dynamics.inertia_c_kgm2"),
-        torque_b_max_nm=g("dynamics.torque_b_max_nm"), torque_c_max_nm=g("dynamics.torque_c_max_nm"),
-        k_e_b_nms=g("dynamics.k_e_b_nms"), k_e_c_nms=g("dynamics.k_e_c_nms"),
-        nc=nc, source=path, work_offset_mm=g("work.offset_mm", (0.0, 0.0, 0.0)), cut=cut,
-        b_direction=g("kinematics.b_direction", 1), c_direction=g("kinematics.c_direction", 1))
+    fields: dict[str, dict] = {"": {}, "nc": {}, "cut": {}}
+    for k in KEYS:
+        if k.attr:
+            where, _, attr = k.attr.rpartition(".")
+            fields[where][attr] = values.get(k.name, k.default)
+    top = fields[""]
+    if top["name"] is None:
+        top["name"] = os.path.splitext(os.path.basename(path))[0]
+    if top["rapid_mm_min"] is None:
+        top["rapid_mm_min"] = top["feed_mm_min"]
+    return Machine(**top, nc=NCSettings(**fields["nc"]), cut=CutSettings(**fields["cut"]), source=path)
 
 
 def parse_machine_text(text: str, path: str) -> Machine:
@@ -457,3 +505,34 @@ def load_machine(spec: str = "esamo-2545") -> Machine:
     from laserpose.io.files import read_text_file
     text = read_text_file(spec, what="machine file", hint=f"presets: {', '.join(PRESETS)}")
     return parse_machine_text(text, spec)
+
+
+def keys_markdown() -> str:
+    """The table of every machine-file key, as docs/machine.md holds it (tests/test_machine.py):
+    ``python -c "from laserpose.machine.schema import keys_markdown as k; print(k(), end='')"``."""
+    def value(v):
+        if v is None:
+            return "none"
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return f'"{v}"'
+        if isinstance(v, tuple):
+            return "[" + ", ".join(value(x) if not isinstance(x, float) or math.isfinite(x) else "" for x in v) + "]"
+        return f"{v:g}"
+
+    rows = ["| key | type | unit | bounds | default | what |", "|---|---|---|---|---|---|"]
+    for k in KEYS:
+        bounds = {">0": "> 0", ">=0": ">= 0", "dir": "1 or -1", "b": "inside (-180, 180)",
+                  "c": f"span <= {MAX_C_SPAN_DEG:g}", "dialect": " / ".join(DIALECTS),
+                  "output": " / ".join(OUTPUTS), "head-bc": '"head-bc"', "line": "one line"}.get(k.check, "")
+        if k.kind in ("num", "int", "range", "vec3", "vec5"):
+            cap = f"abs <= {(k.upper if k.upper is not None else MAX_MAGNITUDE):g}"
+            bounds = f"{bounds}, {cap}" if bounds else cap
+        if k.name.startswith("nc.laser"):
+            bounds = "one M code"
+        default = "required" if k.required else (k.default_doc or value(k.default)) if k.default != _FREE \
+            else k.default_doc
+        rows.append(f"| `{k.name}` | {k.kind} | {k.unit} | {bounds} | {default} | {k.doc} |")
+    return "\n".join(rows) + "\n"
+
