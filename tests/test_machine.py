@@ -229,11 +229,11 @@ def test_new_optional_keys_and_defaults():
         "joint", 1, None, None, 10.0, None)
     m = parse_machine_text(toml({"cut.tip_tol_mm": "0.002", "cut.axis_tol_deg": "0.1", "nc.output": '"tcp"',
                                  "nc.tool": "7", "nc.tcp_on": '"TRAORI(1)"', "nc.tcp_off": '"TRAFOOF"',
-                                 "nc.clearance_mm": "25", "nc.park": "[0, 0, 900, 0, 0]"}), "m.toml")
+                                 "nc.clearance_mm": "25", "nc.park": "[1000, 1000, 100, 0, 0]"}), "m.toml")
     assert (m.cut.tip_tol_mm, m.cut.axis_tol_deg) == (0.002, 0.1)
     assert (m.nc.output, m.nc.tool, m.nc.tcp_on, m.nc.tcp_off, m.nc.clearance_mm) == (
         "tcp", 7, "TRAORI(1)", "TRAFOOF", 25.0)
-    assert m.nc.park == (0.0, 0.0, 900.0, 0.0, 0.0)
+    assert m.nc.park == (1000.0, 1000.0, 100.0, 0.0, 0.0)   # (tcp: the tip; the pivot 800 mm above, 300 off in -Y)
 
 
 # --- the schema: each key declared once -----------------------------------------------------------

@@ -138,6 +138,35 @@ def settle_between(machine: "Machine", output: str | None, tip_tol_mm: float | N
     return out, tols[0], tols[1]
 
 
+def fastest_turn(cl) -> tuple[float, str]:
+    """The CL path's fastest turn of the tool axis between two points of a contour, deg/mm (segments
+    of 1 um or more), and where it is (``file:line``)."""
+    import numpy as np
+    if cl is None or cl.n < 2:
+        return 0.0, ""
+    a, x = np.asarray(cl.axis, float), np.asarray(cl.xyz, float)
+    contour = np.asarray(cl.contour)
+    same = (contour[1:] >= 0) & (contour[1:] == contour[:-1])
+    length = np.linalg.norm(x[1:] - x[:-1], axis=1)
+    ang = np.degrees(np.arccos(np.clip(np.sum(a[1:] * a[:-1], axis=1), -1.0, 1.0)))
+    rate = np.where(same & (length >= 1e-3), ang / np.maximum(length, 1e-3), 0.0)
+    k = int(np.argmax(rate))
+    return float(rate[k]), f"into {cl.path}:{int(cl.lines[k + 1])}"
+
+
+def check_floor(machine: "Machine", output: str, tip: float, ax: float, given: tuple, names: tuple, cl=None) -> None:
+    """The tolerances a program is written to are at least what its words' rounding can meet
+    (:func:`laserpose.machine.schema.check_tolerance_floor`; on the CL data ``cl`` where given);
+    ``given``: whether each was given (else the machine file's key is named)."""
+    from laserpose.machine.schema import check_tolerance_floor
+    src = machine.source or machine.name
+    keys = tuple(None if g else k for g, k in zip(given, ("cut.tip_tol_mm", "cut.axis_tol_deg")))
+    check_tolerance_floor(tip, ax, machine.l1_mm, machine.l2_mm, output, machine.name,
+                          tuple(n if g else k.split(".")[1] for g, n, k in zip(given, names, ("cut.tip_tol_mm",
+                                                                                                "cut.axis_tol_deg"))),
+                          tuple(None if k is None else src for k in keys), keys, fastest_turn(cl))
+
+
 def check_bound(name: str, v: float, key: str) -> None:
     """A tolerance obeys the upper bound of the machine file's key it stands for (one table)."""
     from laserpose.machine.schema import UPPER_BOUNDS
@@ -193,8 +222,15 @@ class Optimization:
             from laserpose.core.linearise import linearise_result
             from laserpose.core.summary import cutting_mask
             res = self.result
-            self._lin = linearise_result(res, self.output, self.tip_tol_mm, self.axis_tol_deg,
-                                         measure=self.measure, cutting=cutting_mask(res))
+            from laserpose.machine.schema import rounding_axis_deg, rounding_tip_mm
+            m = res.machine
+            # to the tolerances less what the rounding of the written words can add (docs/choices.md),
+            # reported with the tolerances themselves
+            r_tip = rounding_tip_mm(m.l1_mm, m.l2_mm, self.output)
+            lin = linearise_result(res, self.output, self.tip_tol_mm - r_tip,
+                                   self.axis_tol_deg - rounding_axis_deg() - r_tip * fastest_turn(res.cl)[0],
+                                   measure=self.measure, cutting=cutting_mask(res))
+            self._lin = replace(lin, tip_tol_mm=self.tip_tol_mm, axis_tol_deg=self.axis_tol_deg)
         return self._lin
 
     @property
@@ -340,7 +376,7 @@ def optimize(cl: "CLData", machine: "Machine", method: str = "global", kinetic: 
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if kinetic not in KINETIC_MODES:
         raise InputError(f"kinetic must be one of {', '.join(KINETIC_MODES)}, got {kinetic!r}")
-    opt = prepare(machine, output, tip_tol_mm, axis_tol_deg, dialect, rapid, block_numbers)
+    opt = prepare(machine, output, tip_tol_mm, axis_tol_deg, dialect, rapid, block_numbers, cl=cl)
     from laserpose.core.program import optimize as _optimize
     res = _optimize(cl, machine, method, kinetic)
     if not keep_candidates:
@@ -350,11 +386,14 @@ def optimize(cl: "CLData", machine: "Machine", method: str = "global", kinetic: 
 
 def prepare(machine: "Machine", output: str | None = None, tip_tol_mm: float | None = None,
             axis_tol_deg: float | None = None, dialect: str | None = None, rapid: str = "g1",
-            block_numbers: bool = False, names: tuple[str, str, str] = ("output", "tip_tol_mm", "axis_tol_deg")):
-    """Check how a program is to be written before the poses are chosen; returns a function of a
+            block_numbers: bool = False, names: tuple[str, str, str] = ("output", "tip_tol_mm", "axis_tol_deg"),
+            cl=None):
+    """Check how a program is to be written before the poses are chosen (the tolerances against
+    what the written words can meet, on the CL data ``cl`` where given); returns a function of a
     :class:`~laserpose.core.program.Result` (and ``measure``) giving its :class:`Optimization`."""
     from laserpose.machine import DIALECTS
     out, tip, ax = settle_between(machine, output, tip_tol_mm, axis_tol_deg, names)
+    check_floor(machine, out, tip, ax, (tip_tol_mm is not None, axis_tol_deg is not None), names[1:], cl)
     dia = dialect or machine.nc.dialect
     if dia not in DIALECTS:
         raise InputError(f"dialect must be one of {', '.join(DIALECTS)}, got {dia!r}")

@@ -143,13 +143,14 @@ def _between_options(p: argparse.ArgumentParser) -> None:
 _BETWEEN_NAMES = ("--output", "--tip-tol", "--axis-tol")
 
 
-def _written(args, machine):
+def _written(args, machine, cl=None):
     """How a command's programs are written (:func:`laserpose.api.prepare`): the options over the
-    machine file, checked before the solve; a function of a result giving its Optimization."""
+    machine file, checked before the solve (on the CL data ``cl``); a function of a result giving its
+    Optimization."""
     from laserpose.api import prepare
     return prepare(machine, getattr(args, "output", None), getattr(args, "tip_tol", None),
                    getattr(args, "axis_tol", None), getattr(args, "dialect", None), getattr(args, "rapid", "g1"),
-                   getattr(args, "block_numbers", False), names=_BETWEEN_NAMES)
+                   getattr(args, "block_numbers", False), names=_BETWEEN_NAMES, cl=cl)
 
 
 def _nc_options(p: argparse.ArgumentParser) -> None:
@@ -187,7 +188,7 @@ def cmd_optimize(args) -> int:
     _check_outputs(args, [("--nc", args.nc), ("--axes-csv", args.axes_csv), ("--summary-json", args.summary_json),
                           ("--report", args.report)], [args.cl_file, args.machine])
     machine, cl = _load_inputs(args)
-    written = _written(args, machine)     # bad tolerances: refused before the solve
+    written = _written(args, machine, cl)     # bad tolerances: refused before the solve
     results = None
     with stage(f"choosing poses ({args.method})"):
         if args.report or args.plots:
@@ -310,6 +311,7 @@ def cmd_demo(args) -> int:
     text = demo_csv_text()
     cl_path = os.path.join(out, "demo-loop.csv")
     cl = parse_cl_csv(text, cl_path)
+    written = _written(args, machine, cl)
     with stage("choosing poses (global and local)"):
         results = run_both(cl, machine, args.kinetic)
     sums = {}

@@ -316,7 +316,68 @@ _OPTIONAL_TABLES = {"nc", "cut"}
 #: KEYS. The retract is also bounded by the X/Y/Z travel (:func:`parse_machine`).
 UPPER_BOUNDS = {k.name: (k.upper, k.why) for k in KEYS if k.upper is not None}
 #: One M code: the laser is switched by it alone (``M3``, ``M03``, ``m7``).
-_M_CODE = re.compile(r"[Mm]\d+")
+_M_CODE = re.compile(r"[Mm]\d{1,5}")
+#: M codes that no machine-file line may be (the laser's, a tool-centre point switch): what each
+#: does to a program (issue 23: ``laser_on = "M2"`` ended the program at the first cut,
+#: ``laser_off = "M99"`` loops it on Fanuc).
+RESERVED_M = {0: "stops the program", 1: "an optional stop", 2: "ends the program",
+              30: "ends the program", 60: "a pallet-change stop", 47: "repeats the program",
+              98: "calls a subprogram", 99: "returns from a subprogram (Fanuc: loops the program)",
+              6: "a tool change", 61: "sets the tool number",
+              **{k: "a digital or analog output that needs a P/E word" for k in range(62, 69)}}
+#: The forms of ``[nc] tcp_on`` / ``tcp_off``: each a switch of tool-centre point control and
+#: nothing else (issue 23: ``tcp_on = "G91"`` was written before every move and passed verify).
+#: (pattern, on or off, dialects, what it is); any of them may have a comment of its dialect after it.
+TCP_FORMS = (
+    (re.compile(r"G0*43\.4(?:[ \t]*H(?:\{tool\}|\d{1,5}))?", re.I), "on", ("iso",), "ISO's G43.4 H<n>"),
+    (re.compile(r"G0*49", re.I), "off", ("iso",), "ISO's G49"),
+    (re.compile(r"TRAORI(?:\([ \t]*(?:\{tool\}|\d{1,2})[ \t]*\))?"), "on", ("sinumerik",),
+     "Sinumerik's TRAORI or TRAORI(<n>)"),
+    (re.compile(r"TRAFOOF"), "off", ("sinumerik",), "Sinumerik's TRAFOOF"),
+    (re.compile(r"[Mm]\d{1,5}"), "either", DIALECTS, "one M code (such as Heidenhain's M128 / M129)"),
+)
+_TCP_COMMENT = {"sinumerik": r"(?:[ \t]*;[^\n\r]*)?", "iso": r"(?:[ \t]*\([^()\n\r]*\))?"}
+#: Longest ``[nc]`` line (the forms above and a short comment; every written line is at most 250).
+MAX_NC_LINE = 80
+
+
+def tcp_switch(text: str) -> tuple[str, tuple[str, ...], str] | None:
+    """What a ``[nc] tcp_on`` / ``tcp_off`` line is: ``(on | off | either, dialects, what)`` of its
+    form in :data:`TCP_FORMS` (a comment of the dialect after it), or None for any other line."""
+    t = text.strip()
+    for pat, kind, dialects, what in TCP_FORMS:
+        for d in dialects:
+            tail = _TCP_COMMENT.get(d, r"(?:[ \t]*\([^()\n\r]*\))?")
+            if re.fullmatch(pat.pattern + tail, t, pat.flags):
+                return kind, dialects, what
+    return None
+
+
+def m_number(text: str) -> int | None:
+    """The number of a line that is one M code (``M03`` -> 3), else None."""
+    t = text.strip()
+    m = re.match(r"[Mm](\d{1,5})(?![\d.])", t)
+    return int(m.group(1)) if m and (t[m.end():].strip() == "" or t[m.end():].lstrip()[:1] in "(;") else None
+
+
+def check_tcp_dialect(nc: "NCSettings", dialect: str, path: str) -> None:
+    """``[nc] tcp_on`` / ``tcp_off`` must be a form of ``dialect`` (the program's, which the command
+    line may change): ``TRAORI`` in an ISO program is refused by its controller.
+
+    Raises
+    ------
+    InputError
+        Naming the key.
+    """
+    for key in ("tcp_on", "tcp_off"):
+        v = getattr(nc, key)
+        if v is None:
+            continue
+        kind, dialects, what = tcp_switch(v)
+        if dialect not in dialects:
+            raise InputError(f"{v!r} is {what}, which the {dialect} dialect does not have (an NC program of "
+                             f"dialect {dialect} with output tcp; dialects of this form: {', '.join(dialects)})",
+                             path=path, key=f"nc.{key}")
 
 
 def _is_num(v) -> bool:
@@ -345,6 +406,21 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
         if key.startswith("nc.laser") and not _M_CODE.fullmatch(v.strip()):
             bad(f"must be one M code (such as 'M3'), got {v!r}: other words on the laser line "
                 "(a G94, an S power) would change the program's modes unseen")
+        if key.startswith("nc.laser") and int(v.strip()[1:]) in RESERVED_M:
+            bad(f"{v.strip()} {RESERVED_M[int(v.strip()[1:])]}: it cannot switch the laser")
+        if check == "line":
+            if len(v) > MAX_NC_LINE:
+                bad(f"a line of {len(v)} characters (at most {MAX_NC_LINE}): a tool-centre point switch is "
+                    "one short command")
+            form = tcp_switch(v)
+            if form is None or (key == "nc.tcp_on" and form[0] == "off") or (key == "nc.tcp_off" and form[0] == "on"):
+                want = "on" if key == "nc.tcp_on" else "off"
+                forms = ", ".join(w for _, k, _, w in TCP_FORMS if k in (want, "either"))
+                bad(f"{v!r} is no switch of tool-centre point control {want}: the line goes into the program "
+                    f"as it is, so it must be one of: {forms}, alone (a comment may follow)")
+            code = m_number(v)
+            if code is not None and code in RESERVED_M:
+                bad(f"{v.strip()} {RESERVED_M[code]}: it cannot switch tool-centre point control")
         return v
     if kind == "num":
         if not _is_num(v):
@@ -416,6 +492,123 @@ def _check_together(values: dict, path: str) -> None:
     if int(on.strip()[1:]) == int(off.strip()[1:]):
         raise InputError(f"laser on and laser off are the same M code ({on!r}, {off!r})", path=path,
                          key="nc.laser_off")
+    codes = {int(on.strip()[1:]): "nc.laser_on", int(off.strip()[1:]): "nc.laser_off"}
+    for key in ("nc.tcp_on", "nc.tcp_off"):
+        v = values.get(key)
+        code = None if v is None else m_number(v)
+        if code is not None:
+            if code in codes:
+                raise InputError(f"{v!r} is the M code of {codes[code]} too: one code, one function",
+                                 path=path, key=key)
+            codes[code] = key
+    if "nc.dialect" in values:
+        nc = NCSettings(tcp_on=values.get("nc.tcp_on"), tcp_off=values.get("nc.tcp_off"))
+        check_tcp_dialect(nc, values["nc.dialect"], path)
+    lo, hi = values.get("limits.b_deg", (-1.0, 1.0))
+    if not lo < hi:
+        raise InputError(f"the B range [{lo:g}, {hi:g}] is empty: a head-bc machine tilts its head (a fixed "
+                         "B is a 3-axis machine, for which no pose needs choosing)", path=path, key="limits.b_deg")
+    l1, l2 = values.get("kinematics.l1_mm", 0.0), values.get("kinematics.l2_mm", 0.0)
+    if "cut.tip_tol_mm" in values or "cut.axis_tol_deg" in values:
+        check_tolerance_floor(values.get("cut.tip_tol_mm", 0.01), values.get("cut.axis_tol_deg", 0.05), l1, l2,
+                              values.get("nc.output", "joint"), values.get("name", os.path.basename(path)),
+                              ("tip_tol_mm", "axis_tol_deg"), (path, path), ("cut.tip_tol_mm", "cut.axis_tol_deg"))
+    park = values.get("nc.park")
+    if park is not None:
+        check_park(park, l1, l2, values.get("nc.output", "joint"), values.get("work.offset_mm", (0.0, 0.0, 0.0)),
+                   [values.get(f"limits.{a}", (-_INF, _INF)) for a in ("x_mm", "y_mm", "z_mm")],
+                   values.get("limits.b_deg"), values.get("limits.c_deg"), values.get("kinematics.b_direction", 1),
+                   values.get("kinematics.c_direction", 1), path)
+
+
+def check_park(park, l1, l2, output, offset, travel, b_lim, c_lim, b_dir, c_dir, path) -> None:
+    """``[nc] park = [X, Y, Z, B, C]`` (NC words in the part frame: the pivot in ``joint`` output,
+    the tip in ``tcp``) must lie within the travel at the work offset and within the B and C limits.
+
+    Raises
+    ------
+    InputError
+        Naming ``nc.park``.
+    """
+    x, y, z, b, c = park
+    for a, (v, lim) in enumerate(zip((b, c), (b_lim, c_lim))):
+        if lim is not None and not lim[0] - 1e-9 <= v <= lim[1] + 1e-9:
+            raise InputError(f"the park pose's {'BC'[a]} {v:g} deg is outside the {'BC'[a]} limits "
+                             f"[{lim[0]:g}, {lim[1]:g}] deg", path=path, key="nc.park")
+    xyz = [x, y, z]
+    what = "X Y Z"
+    if output == "tcp":   # the travel holds for the pivot (eq 7 at the model angles)
+        from laserpose.core.kinematics import pivot
+        xyz = [float(v) for v in pivot([x, y, z], math.radians(b * b_dir), math.radians(c * c_dir), l1, l2)]
+        what = "pivot X Y Z (tcp output: the park words are the tip)"
+    for a in range(3):
+        v = xyz[a] + offset[a]
+        lo, hi = travel[a]
+        if not lo - 1e-6 <= v <= hi + 1e-6:
+            raise InputError(f"the park pose takes {'XYZ'[a]} to {v:.4f} mm ({what} at the work offset), outside "
+                             f"the {'XYZ'[a]} travel [{lo:g}, {hi:g}] mm", path=path, key="nc.park")
+
+
+#: Decimals of the written X/Y/Z words (mm) and B/C words (degrees): the NC post's formats.
+XYZ_DECIMALS = 4
+ANGLE_DECIMALS = 5
+
+
+def rounding_tip_mm(l1_mm: float, l2_mm: float, output: str) -> float:
+    """Largest tip error the rounding of the written words alone can make, mm: X/Y/Z to
+    ``XYZ_DECIMALS`` (half a unit of the last place on each axis), and in ``joint`` output B and C to
+    ``ANGLE_DECIMALS`` (the tip is at most ``l2`` from the B axis, ``l1 + l2`` from the C axis)."""
+    xyz = 0.5 * 10.0 ** -XYZ_DECIMALS * math.sqrt(3.0)
+    if output == "tcp":
+        return xyz
+    ang = math.radians(0.5 * 10.0 ** -ANGLE_DECIMALS)
+    return xyz + ang * (abs(l2_mm) + abs(l1_mm) + abs(l2_mm))
+
+
+def rounding_axis_deg() -> float:
+    """Largest tool-axis error the rounding of the B and C words alone can make, degrees."""
+    return 2 * 0.5 * 10.0 ** -ANGLE_DECIMALS
+
+
+def smallest_tolerances(l1_mm: float, l2_mm: float, output: str, turn_deg_per_mm: float = 0.0) -> tuple[float, float]:
+    """The smallest tip (mm) and axis (deg) tolerances a written program can be held to: twice what
+    the words' rounding alone can make (the linearisation keeps the rest, at least as much, for its
+    blocks), rounded up to 2 significant digits (docs/choices.md). The axis also moves by the tip's
+    rounding: a block's place u on its segment comes from its tip, and a(u) turns by up to
+    ``turn_deg_per_mm`` (the CL path's fastest turn of the tool axis per mm)."""
+    def up(v):
+        e = math.floor(math.log10(v)) - 1
+        return math.ceil(v / 10.0 ** e - 1e-9) * 10.0 ** e
+    tip = rounding_tip_mm(l1_mm, l2_mm, output)
+    return up(2 * tip), up(2 * (rounding_axis_deg() + tip * turn_deg_per_mm))
+
+
+def check_tolerance_floor(tip_mm: float, axis_deg: float, l1_mm: float, l2_mm: float, output: str, name: str,
+                          names: tuple[str, str], paths: tuple = (None, None), keys: tuple = (None, None),
+                          turn: tuple[float, str] = (0.0, "")) -> None:
+    """Refuse a tip or axis tolerance below :func:`smallest_tolerances` (issue 23: ``--tip-tol 1e-9``
+    ran 119 s and then failed its own check; ``1e-300`` never ended). ``turn``: the CL path's
+    fastest turn of the tool axis, deg/mm, and where it is.
+
+    Raises
+    ------
+    InputError
+        Naming the option (``names``) or, with ``keys``, the machine file's key.
+    """
+    lo_tip, lo_ax = smallest_tolerances(l1_mm, l2_mm, output, turn[0])
+    tip = rounding_tip_mm(l1_mm, l2_mm, output)
+    by_u = (f"; the tool axis turns by up to {turn[0]:.4g} deg/mm ({turn[1]}), so the tip's rounding moves a(u) "
+            f"by up to {tip * turn[0]:.2g} deg") if turn[0] > 0 else ""
+    for k, (v, lo, unit, words) in enumerate((
+            (tip_mm, lo_tip, "mm", f"X Y Z are written to {XYZ_DECIMALS} decimals"
+             + ("" if output == "tcp" else f" and B C to {ANGLE_DECIMALS}")
+             + f", which alone put the tip up to {tip:.6f} mm off"),
+            (axis_deg, lo_ax, "deg", f"B C are written to {ANGLE_DECIMALS} decimals, which alone turn the "
+             f"tool axis up to {rounding_axis_deg():g} deg" + by_u))):
+        if v < lo:
+            msg = (f"{names[k]} {v:g} {unit} is below {lo:g} {unit}, the smallest the written program can meet "
+                   f"on machine {name} in {output} output ({words})")
+            raise InputError(msg, path=paths[k], key=keys[k])
 
 
 def _vector(v, bad) -> tuple:

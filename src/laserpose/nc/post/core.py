@@ -342,14 +342,14 @@ def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
 def check_machine_values(res: Result, opts: NCOptions) -> None:
     """Refuse, naming the machine key and the CL line, a program that a machine value makes
     unwritable: a G93 F word out of range (a feed so low that F rounds to 0, a segment so short that
-    F overflows), a retract or approach that leaves the X/Y/Z travel (SPEC 8).
+    F overflows), a retract or approach (SPEC 8), or the approach from and retract to the clearance,
+    that leaves the X/Y/Z travel; the park pose out of the travel at the run's work offset.
 
     Raises
     ------
     InputError
         ``machine-file: key 'KEY': ... at CL-file:LINE ...``.
     """
-    from laserpose.core.kinematics import TRAVEL_TOL
     from laserpose.errors import InputError
     cl, m = res.cl, res.machine
     nop = res.plan.node_of_point
@@ -369,6 +369,14 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
             f"is beyond what a G93 F word holds (< {MAX_F:g}): the segment is too short for its feed"
         raise InputError(f"the move to {cl.path}:{int(cl.lines[p])} takes {t[p]:.6g} s, so its G93 F word "
                          f"60/t = {f[p]:.6g} {why}", path=m.source or m.name, key=key)
+    if opts.park is not None:   # (at load with the file's offset and output; here with the run's)
+        from laserpose.machine.schema import check_park
+        check_park(opts.park, m.l1_mm, m.l2_mm, opts.output, m.work_offset_mm, [m.x_mm, m.y_mm, m.z_mm], m.b_deg,
+                   m.c_deg, m.b_direction, m.c_direction, m.source or m.name)
+    h = opts.clearance_mm
+    if h > 0:   # the approach from the clearance above point 0, the retract to it above the last
+        _lift_in_travel(res, np.array([0, cl.n - 1]), h, "nc.clearance_mm",
+                        ("approach from the clearance above", "retract to the clearance above"))
     if r <= 0 or cl.n < 2:
         return
     if m.rapid_mm_min / r >= MAX_F:
@@ -377,16 +385,26 @@ def check_machine_values(res: Result, opts: NCOptions) -> None:
     leave = np.r_[rapid_in[1:], False] & (cl.contour >= 0)   # a contour's last point: retract
     arrive = rapid_in & (cl.contour >= 0)                      # a contour's first point: approach
     lifted = np.flatnonzero(leave | arrive)
-    xyz = np.column_stack([res.X[lifted], res.Y[lifted], res.Z[lifted]]) + r * cl.axis[lifted]
+    _lift_in_travel(res, lifted, r, "nc.retract_mm", ("approach to", "retract from"), leave[lifted])
+
+
+def _lift_in_travel(res: Result, points, lift: float, key: str, what: tuple[str, str], leaving=None) -> None:
+    """Refuse, naming ``key``, a move ``lift`` mm along the tool axis of CL points ``points`` (the
+    pivot moves with the tip) that leaves the X/Y/Z travel; ``what[leaving]`` names the move."""
+    from laserpose.core.kinematics import TRAVEL_TOL
+    from laserpose.errors import InputError
+    cl, m = res.cl, res.machine
+    points = np.asarray(points, np.int64)
+    leaving = np.arange(len(points)) > 0 if leaving is None else np.asarray(leaving, bool)
+    xyz = np.column_stack([res.X[points], res.Y[points], res.Z[points]]) + lift * cl.axis[points]
     for a, ((lo, hi), travel, off) in enumerate(zip(m.part_limits, (m.x_mm, m.y_mm, m.z_mm), m.work_offset_mm)):
         out = np.flatnonzero((xyz[:, a] < lo - TRAVEL_TOL) | (xyz[:, a] > hi + TRAVEL_TOL))
         if out.size:
             k = int(out[0])
-            p = int(lifted[k])
-            what = "retract from" if leave[p] else "approach to"
-            raise InputError(f"the {what} {cl.path}:{int(cl.lines[p])} along the tool axis takes "
+            p = int(points[k])
+            raise InputError(f"the {what[int(leaving[k])]} {cl.path}:{int(cl.lines[p])} along the tool axis takes "
                              f"{'XYZ'[a]} to {xyz[k, a] + off:.4f} mm, outside the {'XYZ'[a]} travel "
-                             f"[{travel[0]:g}, {travel[1]:g}] mm", path=m.source or m.name, key="nc.retract_mm")
+                             f"[{travel[0]:g}, {travel[1]:g}] mm", path=m.source or m.name, key=key)
 
 
 def _cutting_layout(lin, cut: np.ndarray):
@@ -433,6 +451,9 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
     c = dialect.comment
     check_machine_values(res, opts)
     tcp = opts.output == "tcp"
+    if tcp:
+        from laserpose.machine.schema import check_tcp_dialect
+        check_tcp_dialect(opts, dialect.name, m.source or m.name)
     bd, cd = opts.b_direction, opts.c_direction
     from laserpose.core.linearise import end_words
     wx, wy, wz = end_words(res, opts.output)
