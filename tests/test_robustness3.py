@@ -194,3 +194,88 @@ def test_the_smallest_tolerances_give_programs_that_verify(capsys, tmp_path):
                 assert code == 0, (name, output, err)
                 code, out, err = cli(capsys, "verify", nc, cl, "--output", output, *tol)
                 assert code == 0, (name, output, out[-500:])
+
+
+# ----------------------------------------------------------------------------------------------
+# What a user would expect: dialect sniffing, O-words, pipes
+
+@pytest.fixture
+def loops(capsys, tmp_path):
+    """A LinuxCNC program ``optimize`` writes (two contours, retract, pierce dwells ``G4 P0.500``)."""
+    from test_robustness import LOOPS, VERIFY_TOML
+    cl = tmp_path / "loops.csv"
+    cl.write_text(LOOPS)
+    m = tmp_path / "m.toml"
+    m.write_text(VERIFY_TOML)
+    nc = tmp_path / "loops.ngc"
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--nc", nc)
+    assert code == 0, err
+    return cl, m, nc
+
+
+# case: `verify-semicolon-comment-linuxcnc`
+def test_one_semicolon_comment_keeps_a_linuxcnc_program_linuxcnc(capsys, tmp_path, loops):
+    """LinuxCNC reads ``;`` comments too: one of them made ``verify`` read the program as Sinumerik
+    and refuse it at an unrelated ``G4 P0.500`` ("P word with G4: Sinumerik gives the dwell as G4 F")."""
+    cl, m, nc = loops
+    text = nc.read_text()
+    assert "\nM3\nG4 P0.500\n" in text
+    edited = tmp_path / "semi.ngc"
+    edited.write_text(text.replace("\nM3\n", "\nM3 ; laser on\n", 1))
+    code, out, err = cli(capsys, "verify", edited, cl, "--machine", m)
+    assert code == 0, err
+    assert "1.000000 s dwell" in out, out
+    # a Sinumerik program (no ( ) comment line, no G64) is still read as one
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--nc", tmp_path / "s.mpf", "--dialect", "sinumerik")
+    assert code == 0, err
+    code, out, err = cli(capsys, "verify", tmp_path / "s.mpf", cl, "--machine", m)
+    assert code == 0 and "1.000000 s dwell" in out, err
+
+
+# case: `verify-o-word`
+@pytest.mark.parametrize("line", ["o100 sub", "O100 call", "o<cut> call", "N20 o7 while [#1 LT 3]"])
+def test_o_word_control_flow_is_named(capsys, tmp_path, loops, line):
+    """``O100 sub`` was refused as "malformed number after S"."""
+    cl, m, nc = loops
+    lines = nc.read_text().split("\n")
+    k = next(i for i, s in enumerate(lines) if s.startswith("G54"))
+    lines.insert(k + 1, line)
+    edited = tmp_path / "o.ngc"
+    edited.write_text("\n".join(lines))
+    code, _, err = cli(capsys, "verify", edited, cl, "--machine", m)
+    assert_refused(code, err, where(edited, k + 2, 1 if not line.startswith("N") else 5), "O-word",
+                   "subroutines and control flow", "are not supported")
+
+
+def _py(*argv, **kw):
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ)
+    env.pop("LASERPOSE_DEBUG", None)
+    return subprocess.run([sys.executable, "-m", "laserpose", *map(str, argv)], capture_output=True, env=env,
+                          **kw)
+
+
+# case: `out-broken-pipe` `out-dev-stdout-pipe`
+def test_pipes(tmp_path):
+    """``optimize ... | true`` ended in "internal error: BrokenPipeError"; ``--nc /dev/stdout`` into
+    a pipe said "No such file or directory"."""
+    import subprocess
+    import sys
+    cl = tmp_path / "part.csv"
+    cl.write_text(GOOD_CSV)
+    nc = tmp_path / "o.ngc"
+    # stdout closed before laserpose prints: the summary line cannot be written
+    proc = subprocess.Popen([sys.executable, "-m", "laserpose", "optimize", cl, "--nc", nc], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert proc.returncode == 141, err      # 128 + SIGPIPE, as a shell reports a process a pipe ended
+    assert err.splitlines() == ["laserpose: standard output was closed before everything was printed (broken "
+                                "pipe): the rest is not shown"], err
+    assert nc.exists()                      # the program was written before the summary was printed
+    r = subprocess.run(f"{sys.executable} -m laserpose optimize {cl} --nc /dev/stdout | cat", shell=True,
+                       capture_output=True, text=True)
+    assert_refused(2, r.stderr, where("/dev/stdout"), "output is a FIFO, not a regular file")

@@ -380,6 +380,14 @@ def run(argv: list[str] | None = None) -> int:
     except VerifyError as exc:
         print(f"laserpose: verify: {exc}", file=sys.stderr)
         return 3
+    except BrokenPipeError:   # stdout's reader went away (``laserpose ... | head -1``)
+        try:   # no second failure when Python flushes stdout at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        print("laserpose: standard output was closed before everything was printed (broken pipe): the rest "
+              "is not shown", file=sys.stderr)
+        return 128 + signal.SIGPIPE
     except KeyboardInterrupt as exc:   # Interrupted at a checkpoint, or a KeyboardInterrupt of ours
         signum = exc.signum if isinstance(exc, Interrupted) else (interrupting_signal() or signal.SIGINT)
         print(f"laserpose: interrupted ({signal.Signals(signum).name}); no output written", file=sys.stderr)

@@ -77,11 +77,14 @@ def check_output_path(path: str, inputs: list[str], option: str | None = None) -
     if path.endswith(("/", os.sep)):
         raise InputError("output path ends with '/': it names a folder, not a file", path=path)
     try:
-        os.stat(path)
+        followed = os.stat(path)
     except FileNotFoundError:
-        pass
+        followed = None
     except OSError as exc:   # ELOOP, ENOTDIR (a file used as a folder in the path), ...
         raise InputError(f"cannot use the output path: {exc.strerror}", path=path) from None
+    if followed is not None and not (stat.S_ISREG(followed.st_mode) or stat.S_ISDIR(followed.st_mode)):
+        # (before the link is resolved: /dev/stdout into a pipe is a link to "pipe:[N]", no path)
+        _refuse_kind(followed, path)
     target = output_target(path)
     if not os.path.isdir(os.path.dirname(target)):
         raise InputError("output folder does not exist", path=path)
@@ -90,9 +93,7 @@ def check_output_path(path: str, inputs: list[str], option: str | None = None) -
         if stat.S_ISDIR(st.st_mode):
             raise InputError("output path is a directory", path=path)
         if not stat.S_ISREG(st.st_mode):
-            kind = next((k for test, k in _KINDS if test(st.st_mode)), "not a regular file")
-            raise InputError(f"output is {kind}, not a regular file: laserpose replaces regular files "
-                             "only (leave the option out to skip this output)", path=path)
+            _refuse_kind(st, path)
         if not os.access(target, os.W_OK):
             raise InputError("no permission to write the output (the file is read-only)", path=path)
     for inp in inputs:
@@ -101,6 +102,12 @@ def check_output_path(path: str, inputs: list[str], option: str | None = None) -
                 raise InputError("output would overwrite the input file", path=path)
         except OSError:
             pass
+
+
+def _refuse_kind(st, path: str) -> None:
+    kind = next((k for test, k in _KINDS if test(st.st_mode)), "not a regular file")
+    raise InputError(f"output is {kind}, not a regular file: laserpose replaces regular files "
+                     "only (leave the option out to skip this output)", path=path)
 
 
 def _lstat(path: str):

@@ -628,9 +628,20 @@ def _read(text, path, buf, dialect, on_code, off_code, laser_on, laser_off) -> N
             raise InputError(f"{m.group(1).decode()} is a Sinumerik command (tool-centre point control): read the "
                              f"program as dialect sinumerik (dialect {dialect})", path=path, line=err_line + 1,
                              column=m.start(1) + 1)
+        m = _O_WORD.match(_line_bytes(text, err_line))
+        if m is not None:
+            raise InputError(f"O-word {m.group(1).decode()} {m.group(2).decode().lower()}: subroutines and "
+                             "control flow (sub, call, if, while, repeat, ...) are not supported: the program must "
+                             "be straight G0/G1 blocks, as laserpose writes it", path=path, line=err_line + 1,
+                             column=m.start(1) + 1)
         _raise_at(text, path, err_line, "cannot read this line")
     return _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, *lex[:-2], axes, slow)
 
+
+#: A LinuxCNC O-word of a subroutine or of control flow (``o100 sub``, ``O<name> call``, ``o1 if``).
+_O_WORD = re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]*)?([Oo][ \t]*(?:[0-9]+|<[^>\n]*>))[ \t]*"
+                     rb"(sub|endsub|call|return|if|elseif|else|endif|while|endwhile|do|repeat|endrepeat|break|"
+                     rb"continue)\b", re.I)
 
 #: Sinumerik's tool-centre point commands (SPEC 9 ``tcp``: TRAORI on, ORIAXES, TRAFOOF off), each
 #: alone on its line (after an N word, before a ``;`` comment): read as nothing in the dialects

@@ -406,14 +406,16 @@ def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float =
 
 _ISO_START = re.compile(r"\s*%[^\n]*\n(?:\s*(?:\([^\n]*\))?\s*\n)*\s*O\d+")
 _SINUMERIK_WORDS = re.compile(r"^\s*(?:N\d+\s*)?(?:G70\b|G71\b|G700\b|G710\b|TRAORI\b)", re.M)
+_PAREN_OR_G64 = re.compile(r"^[ \t]*(?:N\d+[ \t]*)?(?:\(|.*\bG0*64\b)", re.M | re.I)
 _DWELL_P = re.compile(r"\s*(?:N\d+\s*)?(G0*4)\s*P\s*([-+]?[\d.]+)", re.I)
 
 
 def detect_dialect(text: str, path: str) -> str | None:
     """The dialect a program's text shows (``verify`` without ``--dialect``), or None.
 
-    ISO/Fanuc: it starts with ``%`` and an ``O`` program number; Sinumerik: a ``;`` comment, or
-    ``G70``/``G71``/``TRAORI`` in its first 64 kB. Cheap on a million lines (a search for one
+    ISO/Fanuc: it starts with ``%`` and an ``O`` program number; Sinumerik: a ``;`` comment where
+    the first 64 kB hold no ``( )`` comment line and no ``G64`` (LinuxCNC's marks: it reads ``;``
+    comments too), or ``G70``/``G71``/``TRAORI`` in its first 64 kB. Cheap on a million lines (a search for one
     character, patterns on the start only).
 
     Raises
@@ -429,7 +431,10 @@ def detect_dialect(text: str, path: str) -> str | None:
     while semi >= 0:
         start = text.rfind("\n", 0, semi) + 1
         if "(" not in text[start:semi]:      # not inside a ( ) comment
-            found.append("sinumerik")
+            # LinuxCNC reads ';' comments too: one is Sinumerik's only where the text has no ( )
+            # comment line and no G64 (issue 23: one ';' made a LinuxCNC program Sinumerik)
+            if not _PAREN_OR_G64.search(head):
+                found.append("sinumerik")
             break
         end = text.find("\n", semi)
         semi = -1 if end < 0 else text.find(";", end)
