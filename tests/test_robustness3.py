@@ -13,6 +13,7 @@ import pytest
 from clirun import run_main as cli
 from test_errors import GOOD_CSV, PRESET_TOML, Outputs, assert_refused, toml_with, where
 from test_robustness import _machine_run as _run
+from test_robustness import two_loops  # noqa: F401  (a fixture)
 
 from laserpose.core.demo import demo_csv_text
 
@@ -200,17 +201,9 @@ def test_the_smallest_tolerances_give_programs_that_verify(capsys, tmp_path):
 # What a user would expect: dialect sniffing, O-words, pipes
 
 @pytest.fixture
-def loops(capsys, tmp_path):
+def loops(two_loops):
     """A LinuxCNC program ``optimize`` writes (two contours, retract, pierce dwells ``G4 P0.500``)."""
-    from test_robustness import LOOPS, VERIFY_TOML
-    cl = tmp_path / "loops.csv"
-    cl.write_text(LOOPS)
-    m = tmp_path / "m.toml"
-    m.write_text(VERIFY_TOML)
-    nc = tmp_path / "loops.ngc"
-    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--nc", nc)
-    assert code == 0, err
-    return cl, m, nc
+    return two_loops
 
 
 # case: `verify-semicolon-comment-linuxcnc`
@@ -245,16 +238,6 @@ def test_o_word_control_flow_is_named(capsys, tmp_path, loops, line):
     code, _, err = cli(capsys, "verify", edited, cl, "--machine", m)
     assert_refused(code, err, where(edited, k + 2, 1 if not line.startswith("N") else 5), "O-word",
                    "subroutines and control flow", "are not supported")
-
-
-def _py(*argv, **kw):
-    import os
-    import subprocess
-    import sys
-    env = dict(os.environ)
-    env.pop("LASERPOSE_DEBUG", None)
-    return subprocess.run([sys.executable, "-m", "laserpose", *map(str, argv)], capture_output=True, env=env,
-                          **kw)
 
 
 # case: `out-broken-pipe` `out-dev-stdout-pipe`
