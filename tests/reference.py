@@ -222,7 +222,7 @@ def is_cut(contour, a, b):
     return contour[a] == contour[b] and contour[a] >= 0
 
 
-def program_energy(xyz, axis, contour, B, C, machine, mode="absolute"):
+def program_energy(xyz, axis, contour, B, C, machine, mode="absolute", feeds=None):
     """Energies of a chosen pose sequence, per point (SPEC 3 and 8).
 
     Parameters: CL points ``xyz`` (mm) and ``axis``, ``contour`` (-1 for via points),
@@ -234,6 +234,9 @@ def program_energy(xyz, axis, contour, B, C, machine, mode="absolute"):
     Returns a dict: ``energy``, ``friction``, ``kinetic``, ``time`` (lists per point),
     ``total``, ``friction_total``, ``kinetic_total``, ``time_total``, ``rapid_energy``,
     ``feasible`` (every used segment feasible).
+
+    ``feeds`` (SPEC 10a): per point the CL data's feed (mm/min) of the cut arriving at it; NaN or
+    None: the machine's ``feed_mm_min``.
     """
     r = machine.nc.retract_mm
     dyn = Dyn(machine)
@@ -253,7 +256,8 @@ def program_energy(xyz, axis, contour, B, C, machine, mode="absolute"):
             if contour[b] >= 0:
                 pb = tuple(xyz[b][q] + r * axis[b][q] for q in range(3))
                 extra += r / 1000.0 / dyn.F_rapid
-        seg[k] = segment(_d2(pa, pb), B[b] - B[a], C[b] - C[a], dyn.F if cut[k] else dyn.F_rapid, dyn)
+        f_cut = dyn.F if feeds is None or math.isnan(feeds[b]) else feeds[b] / 60000.0
+        seg[k] = segment(_d2(pa, pb), B[b] - B[a], C[b] - C[a], f_cut if cut[k] else dyn.F_rapid, dyn)
         seg[k]["t"] += extra
     energy = [0.0] * n
     friction = [0.0] * n

@@ -181,6 +181,10 @@ CSV_REFUSED = [
     ("csv-empty", b"", None, None, ["no CL points"], None),
     ("csv-only-comments", b"# made by CAM\n\n   \n# nothing else\n", None, None, ["no CL points"], None),
     ("csv-only-header", b"x,y,z,i,j,k\n", None, None, ["no CL points"], None),
+    ("csv-feed-zero", f"x,y,z,i,j,k,feed_mm_min\n{P0},1000\n{P1},0\n".encode(), 3, 7,
+     ["feed_mm_min is '0': a feed must be above 0"], None),
+    ("csv-feed-not-a-number", f"x,y,z,i,j,k,feed_mm_min\n{P0},fast\n{P1},1000\n".encode(), 2, 7,
+     ["feed_mm_min is 'fast': not a number"], None),
     ("csv-too-few-columns", f"{P0}\n2010,1200,100,0.1,0\n".encode(), 2, None, ["5 values", "6"], None),
     ("csv-too-many-columns", f"{P0}\n{P1},7\n".encode(), 2, None, ["7 values", "6"], None),
     ("csv-too-few-whitespace", f"{P0}\n2010 1200 100 0.1 0\n".encode(), 2, None, ["5 values"], None),
@@ -788,6 +792,7 @@ USAGE_REFUSED = [
     ("cli-unknown-option", ["optimize", "{cl}", "--bogus"], "--bogus"),
     ("cli-bad-method", ["optimize", "{cl}", "--method", "best"], "--method"),
     ("cli-bad-kinetic", ["optimize", "{cl}", "--kinetic", "total"], "--kinetic"),
+    ("cli-bad-feed", ["optimize", "{cl}", "--feed", "fast"], "--feed"),
     ("cli-bad-format", ["optimize", "{cl}", "--format", "dxf"], "--format"),
     ("cli-bad-dialect", ["optimize", "{cl}", "--dialect", "fanuc"], "--dialect"),
     ("cli-bad-rapid", ["optimize", "{cl}", "--rapid", "g2"], "--rapid"),
@@ -1392,7 +1397,7 @@ def _ids_in_tests() -> set[str]:
     import test_apt   # SPEC 10's cases (tests/test_apt.py)
     ids |= {c[0] for c in test_apt.APT_REFUSED_10} | {c[0] for c in test_apt.OPTION_REFUSED}
     for f in (Path(__file__), Path(test_apt.__file__), Path(__file__).with_name("test_robustness.py"),
-              Path(__file__).with_name("test_robustness3.py")):
+              Path(__file__).with_name("test_robustness3.py"), Path(__file__).with_name("test_feeds.py")):
         for line in re.findall(r"(?m)^# case: (.*)$", f.read_text("utf-8")):
             ids |= set(re.findall(r"`([a-z0-9-]+)`", line))
     return ids

@@ -81,7 +81,7 @@ def test_cli_reads_apt_and_warns_about_the_feed(tmp_path, capsys):
     out = tmp_path / "s.json"
     assert main(["optimize", str(p), "--summary-json", str(out), "--nc", str(tmp_path / "p.ngc")]) == 0
     err = capsys.readouterr().err
-    assert "12000 mm/min differ" in err and "CUTCOM statements are skipped" in err
+    assert "CL feed(s) 12000 mm/min used" in err and "CUTCOM statements are skipped" in err
     s = json.loads(out.read_text())
     assert s["cl_feed_mm_min"] == [12000.0]
     assert [c["points"] for c in s["contours"]] == [3, 2]

@@ -78,7 +78,7 @@ def load_machine(spec: str = "esamo-2545", *, allow_swings: bool = False,
 
 
 def read_cl(path: str, machine: "Machine | None" = None, *, format: str | None = None, units: str | None = None,
-            cl_frame: str = "mcs", arc_tol_mm: float = 0.005) -> "CLData":
+            cl_frame: str = "mcs", arc_tol_mm: float = 0.005, feed: str = "cl") -> "CLData":
     """Read the CL points of a CSV or APT / CLSF file (SPEC 6, 10).
 
     Parameters
@@ -96,6 +96,9 @@ def read_cl(path: str, machine: "Machine | None" = None, *, format: str | None =
         APT values under NX's MSYS: kept in the MCS (default) or mapped to the absolute frame.
     arc_tol_mm : float, optional
         Largest distance of an APT arc's chords from the arc, mm (default 0.005).
+    feed : {"cl", "machine"}, optional
+        ``cl`` (default): each cut at the CL data's feed (APT FEDRAT, a CSV column feed_mm_min;
+        SPEC 10a); ``machine``: every cut at the machine's feed_mm_min (the paper's constant F).
 
     Returns
     -------
@@ -112,7 +115,7 @@ def read_cl(path: str, machine: "Machine | None" = None, *, format: str | None =
     from laserpose.io.readers import read_cl as _read
     if format not in (None, "csv", "apt"):
         raise InputError(f"format must be csv or apt, got {format!r}")
-    opts = AptOptions(units=units, cl_frame=cl_frame, arc_tol_mm=arc_tol_mm)
+    opts = AptOptions(units=units, cl_frame=cl_frame, arc_tol_mm=arc_tol_mm, feed=feed)
     opts.check()
     return _read(path, format, machine, opts)
 

@@ -43,7 +43,7 @@ def _load_inputs(args):
     machine = _machine(args.machine, args.allow_swings, args.work_offset)
     with stage("reading CL file"):
         cl = read_cl(args.cl_file, machine, format=args.format, units=args.units, cl_frame=args.cl_frame,
-                     arc_tol_mm=args.arc_tol)
+                     arc_tol_mm=args.arc_tol, feed=args.feed)
     for w in cl.warnings:
         print(f"laserpose: warning: {w}", file=sys.stderr)
     return machine, cl
@@ -68,6 +68,9 @@ def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
                    help="APT values under NX MSYS: kept in the MCS (default) or mapped to the absolute frame")
     p.add_argument("--arc-tol", type=float, default=0.005, metavar="MM",
                    help="largest distance of an APT arc's chords from the arc, mm (default 0.005)")
+    p.add_argument("--feed", choices=("cl", "machine"), default="cl",
+                   help="cutting feed: the CL data's (APT FEDRAT, a CSV column feed_mm_min; default) or the "
+                        "machine's feed_mm_min for every cut (the paper's constant F)")
     _swing_option(p)
 
 

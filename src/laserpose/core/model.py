@@ -40,6 +40,9 @@ class CLData:
     reader : dict
         Reader data the edges use and the summary does not show (APT: the
         frame statement of each point, the full circles).
+    feed : ndarray, shape (n,), or None
+        The CL data's feed of the move arriving at each point, mm/min (APT ``FEDRAT`` in force, a
+        CSV's ``feed_mm_min`` column); NaN where the data gives none; None: no feeds (SPEC 10a).
     """
 
     xyz: np.ndarray
@@ -52,6 +55,7 @@ class CLData:
     info: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     reader: dict = field(default_factory=dict)
+    feed: "np.ndarray | None" = None
 
     @property
     def n(self) -> int:
@@ -73,3 +77,16 @@ class CLData:
             labels = [str(k) for k in range(int(contour.max(initial=-1)) + 1)]
         return cls(xyz, axis, contour, list(labels), np.arange(1, n + 1), path,
                    int(np.sum(np.abs(norm - 1.0) > 1e-9)))
+
+
+def segment_feeds(cl: CLData, machine, first_point=None):
+    """Cutting feed (m/s) of the segment arriving at each node (SPEC 10a): the CL data's feed of its
+    first point where it gives one, else the machine's ``feed_mm_min`` (a scalar without CL feeds:
+    the paper's constant F)."""
+    import numpy as np
+    if cl.feed is None:
+        return machine.feed_si
+    f = np.asarray(cl.feed, dtype=float)
+    if first_point is not None:
+        f = f[first_point]
+    return np.where(np.isnan(f), machine.feed_si, f / 60000.0)

@@ -17,7 +17,7 @@ from laserpose.core.jit import njit
 from laserpose.core.admissible import admissible_kernel
 from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, mode_code
 from laserpose.core.kinematics import Candidates, inverse
-from laserpose.core.model import METHODS, CLData
+from laserpose.core.model import METHODS, CLData, segment_feeds
 from laserpose.core.reconfigure import (Reconfigurations, evaluate_with, reconfigurations, repose_node, repose_table,
                                         solve_lex)
 from laserpose.core.solver import solve_global, solve_local
@@ -165,7 +165,7 @@ def build_plan(cl: CLData, machine: Machine) -> Plan:
         d2[0] = 0.0
     else:
         d2 = _step_d2(np.ascontiguousarray(xyz, dtype=float))
-    feed = np.where(kind == CUT, machine.feed_si, machine.rapid_si)
+    feed = np.where(kind == CUT, segment_feeds(cl, machine, first_point), machine.rapid_si)
 
     rad = np.radians
     try:

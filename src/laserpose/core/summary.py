@@ -108,7 +108,8 @@ def c_travel_warnings(res: Result, cut: np.ndarray | None = None) -> list[str]:
         s = seg[idx == q]
         tilts = np.r_[tilt[s], tilt[s - 1]]
         t = float(res.time[s].sum())
-        t_path = float(length[q]) / (res.machine.feed_mm_min / 60.0)
+        step = np.linalg.norm(cl.xyz[s] - cl.xyz[s - 1], axis=1) / 1000.0      # each at its own feed (SPEC 10a)
+        t_path = float(np.sum(step / res.plan.feed[res.plan.node_of_point[s]]))
         calm = float(tilts.max()) * 1.01
         out.append(f"contour {cl.labels[q]!r} ({cl.path}:{int(cl.lines[s[0] - 1])}-{int(cl.lines[s[-1]])}): C turns "
                    f"{travel[q]:.0f} deg over {length[q]:.1f} mm of near-vertical path (tool axis tilt "

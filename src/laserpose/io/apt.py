@@ -28,6 +28,7 @@ from laserpose.io.clcsv import check_axes, check_points, parse_number
 INCH = 25.4
 UNITS = ("mm", "inch")
 CL_FRAMES = ("mcs", "absolute")
+FEEDS = ("cl", "machine")
 ARC_TOL_MIN_MM = 1e-4          # finer chords than 0.1 um only multiply points
 ARC_END_TOL_MM = 0.01          # SPEC 10: arc ends off the circle by more are an error
 FULL_CIRCLE_MM = 1e-4          # start = end within this: a full circle
@@ -72,17 +73,23 @@ class AptOptions:
         them by origin + R p (axes by R a).
     arc_tol_mm : float
         Largest distance of an arc's chords from the arc, mm.
+    feed : {"cl", "machine"}
+        ``cl``: each move at the CL data's feed (``FEDRAT``, a CSV's ``feed_mm_min``; SPEC 10a);
+        ``machine``: every cut at the machine's ``feed_mm_min`` (the paper's constant F).
     """
 
     units: str | None = None
     cl_frame: str = "mcs"
     arc_tol_mm: float = 0.005
+    feed: str = "cl"
 
     def check(self) -> None:
         if self.units not in (None,) + UNITS:
             raise InputError(f"--units must be mm or inch, got {self.units!r}")
         if self.cl_frame not in CL_FRAMES:
             raise InputError(f"--cl-frame must be mcs or absolute, got {self.cl_frame!r}")
+        if self.feed not in FEEDS:
+            raise InputError(f"--feed must be cl or machine, got {self.feed!r}")
         if not (math.isfinite(self.arc_tol_mm) and self.arc_tol_mm >= ARC_TOL_MIN_MM):
             raise InputError(f"--arc-tol must be a finite number of at least {ARC_TOL_MIN_MM:g} mm, "
                              f"got {self.arc_tol_mm!r}")
@@ -544,6 +551,8 @@ class _Reader:
         self.cycle_lines: list[int] = []
         self.world = False                 # SolidWorks TRNTYP/WORLD in effect
         self.feeds: list[float] = []
+        self.feed_now = math.nan                  # FEDRAT in force, mm/min (NaN: none yet)
+        self.chunk_feeds: list[float] = []        # the feed of each chunk's moves
         self.arcs = 0
         self.full_circles: list[dict] = []
         self.chunks: list[tuple] = []      # (xyz, axis, kind, lines, frame_line)
@@ -672,6 +681,7 @@ class _Reader:
             kind = np.full(n, kind, dtype=np.int8)
         self.chunks.append((xyz, axis, kind, np.asarray(lines, dtype=np.int64),
                             np.full(n, self.frame_line, dtype=np.int64)))
+        self.chunk_feeds.append(self.feed_now)
         if end_dir is None:                   # the last move of non-zero length (repeated points kept)
             end_dir = self.last_dir
             last = xyz[-1]
@@ -872,14 +882,14 @@ class _Reader:
         if not r > 0:
             raise self.err("CIRCLE: the arc's start is at its centre (radius 0)", cline)
         a0, a1 = self._check_axes_ends(self.last_axis, end_axis, f"CIRCLE at line {cline}", cline)
-        self.pending_arc = (cline, line, start, e, c, n, r, turns, helix, a0, a1, self.last_dir)
+        self.pending_arc = (cline, line, start, e, c, n, r, turns, helix, a0, a1, self.last_dir, self.feed_now)
         self.last_xyz = end
         self.last_axis = end_axis
 
     def _flush_arc(self, after) -> None:
         """Settle the pending arc: its sense by tangency to the moves before and ``after`` it (SPEC 10a),
         its bounds and its point count; its points are made with all the others at the end."""
-        cline, line, start, end, c, n, r, turns, helix, a0, a1, before = self.pending_arc
+        cline, line, start, end, c, n, r, turns, helix, a0, a1, before, feed = self.pending_arc
         self.pending_arc = None
         u0, v0, h0 = _arc_frame(start, c, n)
         phi, full = _arc_end_angle(start, end, c, n, u0, v0)
@@ -917,6 +927,7 @@ class _Reader:
             self.full_circles.append({"line": cline, "centre": np.array(c), "radius": r})
         self.arc_recs.append((c, u0, v0, n, r, h0, dh, sweep, m, end, a0, a1))
         self.chunks.append(("arc", cline, line, m, self.frame_line))
+        self.chunk_feeds.append(feed)
         self.last_dir = t1
 
     def _count(self, m: int, word: str, line: int) -> None:
@@ -1026,6 +1037,7 @@ class _Reader:
         self.curves += 1
         self.curve_recs.append((P, t, spans, ks, a0, a1))
         self.chunks.append(("curve", line, N["last"], total, self.frame_line))
+        self.chunk_feeds.append(self.feed_now)
         if far is not None:
             self.last_dir = _direction(far, P[-1])
         self.last_xyz = np.array(P[-1])
@@ -1066,9 +1078,14 @@ class _Reader:
             raise self.err(f"FEDRAT/{num[0]}: a feed must be above 0", line, vals.index(num[0]) + 1)
         mods = {v.upper() for v in vals if _WORD.match(v.upper())}
         if mods & {"IPR", "MMPR"}:
-            return                           # per revolution: no mm/min without the spindle speed
+            if self.opts.feed == "cl":
+                raise self.err(f"FEDRAT/{rest.strip()}: a feed per revolution ({min(mods & {'IPR', 'MMPR'})}) gives no "
+                               "mm/min without the spindle speed; --feed machine runs the file at the machine's "
+                               "feed", line)
+            return
         if "IPM" in mods or (self.scale == INCH and "MMPM" not in mods):
             f *= INCH
+        self.feed_now = f
         if f not in self.feeds:
             self.feeds.append(f)
 
@@ -1165,7 +1182,8 @@ class _Reader:
             out[2][at] = _KIND_FEED
             out[3][at] = ln
             out[4][at] = np.repeat(np.array([ch[4] for ch in chs], dtype=np.int64), m)
-        return tuple(out)
+        feed = np.repeat(np.array(self.chunk_feeds, dtype=float), sizes) if self.feeds else None
+        return (*out, feed)
 
     def result(self) -> CLData:
         if self.nurbs is not None:
@@ -1176,7 +1194,7 @@ class _Reader:
             self._flush_arc(None)
         if not self.chunks:
             raise InputError("no GOTO points in the file", path=self.path)
-        xyz, axis, kind, lines, frame = self._assemble()
+        xyz, axis, kind, lines, frame, feed = self._assemble()
         check_points(xyz, lines, self.path)
         axis, normalized = check_axes(axis, lines, self.path)
         contour, labels = contours_of(kind)
@@ -1208,7 +1226,8 @@ class _Reader:
             info["cl_feed_mm_min"] = self.feeds
         reader = {"frame_line": frame, "frame_words": self.frame_words, "full_circles": self.full_circles}
         return CLData(xyz, axis, contour, labels, lines, self.path, normalized, info=info,
-                      warnings=[self.warned[k] for k in self.order], reader=reader)
+                      warnings=[self.warned[k] for k in self.order], reader=reader,
+                      feed=feed if self.opts.feed == "cl" else None)
 
 
 def _line_list(lines: list[int], most: int = 12) -> str:

@@ -168,7 +168,7 @@ def _header_of(f: list[str], no: int, path: str):
     return header, cols, ccol
 
 
-def _row_of(s: str, no: int, header, cols, ccol, path: str):
+def _row_of(s: str, no: int, header, cols, ccol, path: str, fcol: int = -1):
     """The six numbers and the contour label of the data line ``s`` (stripped), line ``no``."""
     f = _fields(s)
     width = len(header) if header is not None else 6
@@ -178,13 +178,30 @@ def _row_of(s: str, no: int, header, cols, ccol, path: str):
                          f"({'too many' if len(f) > width else 'too few'} columns)",
                          path=path, line=no)
     row = [parse_number(f[c], path, no, c + 1, REQUIRED[q]) for q, c in enumerate(cols)]
+    if fcol >= 0:
+        row.append(_feed_value(f[fcol], path, no, fcol + 1))
     return row, (f[ccol].strip() if ccol >= 0 else "0")
 
 
-def _finish(arr: np.ndarray, lines_a: np.ndarray, contour: np.ndarray, names: list[str], path: str) -> CLData:
+FEED_COLUMN = "feed_mm_min"   # SPEC 10a: the feed of the move arriving at the point, mm/min
+
+
+def _feed_value(text: str, path: str, no: int, col: int) -> float:
+    v = parse_number(text, path, no, col, FEED_COLUMN)
+    if not v > 0:
+        raise InputError(f"{FEED_COLUMN} is {text!r}: a feed must be above 0", path=path, line=no, column=col)
+    return v
+
+
+def _feed_col(header) -> int:
+    return header.index(FEED_COLUMN) if header is not None and FEED_COLUMN in header else -1
+
+
+def _finish(arr: np.ndarray, lines_a: np.ndarray, contour: np.ndarray, names: list[str], path: str,
+            feed=None) -> CLData:
     check_points(arr[:, :3], lines_a, path)
     axis, normalized = check_axes(arr[:, 3:6], lines_a, path)
-    return CLData(np.ascontiguousarray(arr[:, :3]), axis, contour, names, lines_a, path, normalized)
+    return CLData(np.ascontiguousarray(arr[:, :3]), axis, contour, names, lines_a, path, normalized, feed=feed)
 
 
 def parse_cl_csv(text: str | bytes, path: str, *, ascii_text: bool = False) -> CLData:
@@ -225,6 +242,7 @@ def parse_cl_csv_precise(text: str, path: str) -> CLData:
     header: list[str] | None = None
     cols = None
     ccol = -1
+    fcol = -1
     rows: list[list[float]] = []
     labels: list[str] = []
     lines: list[int] = []
@@ -236,10 +254,11 @@ def parse_cl_csv_precise(text: str, path: str) -> CLData:
             info = _header_of(_fields(s), no, path)
             if info is not None:
                 header, cols, ccol = info
+                fcol = _feed_col(header)
                 continue
             cols = list(range(6))
             ccol = -1
-        row, label = _row_of(s, no, header, cols, ccol, path)
+        row, label = _row_of(s, no, header, cols, ccol, path, fcol)
         rows.append(row)
         labels.append(label)
         lines.append(no)
@@ -247,7 +266,8 @@ def parse_cl_csv_precise(text: str, path: str) -> CLData:
         raise InputError("no CL points (the file is empty or holds only comments and a header)", path=path)
     lines_a = np.array(lines, dtype=np.int64)
     contour, names = contours_from_labels(labels, lines_a, path)
-    return _finish(np.array(rows, dtype=float), lines_a, contour, names, path)
+    arr = np.array(rows, dtype=float)
+    return _finish(arr, lines_a, contour, names, path, arr[:, 6].copy() if fcol >= 0 else None)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -309,9 +329,11 @@ def parse_cl_csv_fast(text: str | bytes, path: str, *, ascii_text: bool = False)
         return None
     if info is None:
         width, cols, ccol, start, skip = 6, list(range(6)), -1, pos, no - 1
+        fcol = -1
     else:
         header, cols, ccol = info
         width, start, skip = len(header), end + 1, no
+        fcol = _feed_col(header)
     names = [f"c{q}" for q in range(width)]
     schema = {name: (pl.Float64 if q in cols else pl.String) for q, name in enumerate(names)}
     # (a one-byte search first: memchr, several times faster on a file without any '#'); polars reads
@@ -342,6 +364,14 @@ def parse_cl_csv_fast(text: str | bytes, path: str, *, ascii_text: bool = False)
     arr = df.select([names[c] for c in cols]).to_numpy(order="c")
     if not np.isfinite(arr).all():
         return None
+    feed = None
+    if fcol >= 0:                         # anything but plain positive numbers: the precise parser names it
+        ftext = df[names[fcol]].str.strip_chars(_ASCII_SPACE)
+        if not ftext.str.contains(r"^[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$").all():
+            return None
+        feed = ftext.cast(pl.Float64, strict=False).to_numpy()
+        if not (np.isfinite(feed).all() and (feed > 0).all()):
+            return None
     if ccol >= 0:
         lab = df[names[ccol]].str.strip_chars(_ASCII_SPACE)
         run = (lab != lab.shift(1)).fill_null(True).to_numpy()
@@ -351,4 +381,4 @@ def parse_cl_csv_fast(text: str | bytes, path: str, *, ascii_text: bool = False)
         contour = np.repeat(idx, np.diff(np.append(first, df.height)))
     else:
         contour, labels = np.zeros(df.height, dtype=np.int64), ["0"]
-    return _finish(arr, lines_a, contour, labels, path)
+    return _finish(arr, lines_a, contour, labels, path, feed)

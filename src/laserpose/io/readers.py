@@ -98,10 +98,22 @@ def read_cl(path: str, fmt: str | None = None, machine=None, apt: AptOptions | N
         text = data.decode("ascii") if text is None else text
         cl = (parse_apt(text, path, apt, part_travel(machine)) if name == "apt"
               else READERS[name][0](text, path))
+    opts = apt or AptOptions()
     feeds = cl.info.get("cl_feed_mm_min", [])
+    if cl.feed is not None and not feeds:         # a CSV's feed_mm_min column
+        given = cl.feed[np.isfinite(cl.feed)]
+        feeds = sorted({float(given.min()), float(given.max())}) if given.size else []
+    if opts.feed == "machine":
+        cl.feed = None
     if machine is not None and any(f != machine.feed_mm_min for f in feeds):
-        cl.warnings.append(f"{path}: CL feed(s) {', '.join(f'{f:g}' for f in feeds)} mm/min differ from the "
-                           f"machine's {machine.feed_mm_min:g} mm/min; the machine's feed is used")
+        shown = ("-".join(f"{f:g}" for f in feeds) if cl.info.get("cl_feed_mm_min") is None
+                 else ", ".join(f"{f:g}" for f in feeds))
+        if opts.feed == "machine":
+            cl.warnings.append(f"{path}: CL feed(s) {shown} mm/min differ from the machine's "
+                               f"{machine.feed_mm_min:g} mm/min; the machine's feed is used (--feed machine)")
+        else:
+            cl.warnings.append(f"{path}: CL feed(s) {shown} mm/min used, each for its moves (moves without one at the "
+                               f"machine's {machine.feed_mm_min:g} mm/min; --feed machine runs every cut at it)")
     if machine is not None and "frame_line" in cl.reader:
         check_frame_axes(cl, machine, apt or AptOptions())
     return cl

@@ -173,8 +173,9 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
         (tracking from its start pose does not reach its end pose) passes, checked at its ends.
     between_check : bool
         Check between the ends and take inner blocks (else block ends only, as before SPEC 9).
-    cut_feed : float
-        Cutting feed, m/s.
+    cut_feed : ndarray, shape (n,)
+        Cutting feed of the segment arriving at each CL point, m/s (SPEC 10a: the CL data's, else
+        the machine's).
     mv_anchor, mv_where, mv_lift : ndarray, shape (k,)
     mv_pose : ndarray, shape (k, 5)
     mv_type : ndarray, shape (k,)
@@ -387,9 +388,9 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
                     sq += e * e
                 rb = math.radians(bd - pose[last_b, 3])
                 rc = math.radians(cd - pose[last_b, 4])
-                tm = path_length(sq, rb, rc, k_dl) / cut_feed
+                tm = path_length(sq, rb, rc, k_dl) / cut_feed[mb]
                 model_times[b] = tm
-                if not abs(acc_t - tm) <= t_rel * tm + acc_r + 2.0 * math.sqrt(2.0) * k_dl * ang_round / cut_feed:
+                if not abs(acc_t - tm) <= t_rel * tm + acc_r + 2.0 * math.sqrt(2.0) * k_dl * ang_round / cut_feed[mb]:
                     f |= _TIME
             elif timed and not cutting:
                 r = math.radians(drot)

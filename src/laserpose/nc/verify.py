@@ -68,7 +68,7 @@ import re
 import numpy as np
 
 from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, pivot
-from laserpose.core.model import CLData
+from laserpose.core.model import CLData, segment_feeds
 from laserpose.errors import InputError
 from laserpose.machine import Machine
 from laserpose.nc.matching import (  # noqa: F401  (_dev, LaserOffMove: the verifier's names too)
@@ -180,6 +180,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
     contour = np.asarray(cl.contour, np.int64)
     moves = laser_off_moves(machine)
+    cut_feed = np.ascontiguousarray(np.broadcast_to(segment_feeds(cl, machine), (n,)), dtype=float)
     (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
      n_extra, first_extra, between, n_swing, chord_end, model_times) = _replay_kernel(
         pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
@@ -189,7 +190,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK,
         float(machine.k_dl_si), float(machine.rapid_si), output == "tcp", int(machine.b_direction),
         int(machine.c_direction), tip_tol * BETWEEN_SLACK + SLACK, math.radians(axis_tol * BETWEEN_SLACK) + SLACK,
-        math.radians(machine.singular_tol_deg), bool(allow_swings), between_check, float(machine.feed_si),
+        math.radians(machine.singular_tol_deg), bool(allow_swings), between_check, cut_feed,
         np.array([0 if mv.anchor == "last" else 1 for mv in moves], np.int64),
         np.array([mv.where for mv in moves], np.int64), np.array([mv.lift_mm for mv in moves], float),
         np.array([mv.pose if mv.pose is not None else (np.nan,) * 5 for mv in moves], float).reshape(-1, 5),
@@ -302,7 +303,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     def time_text(k):
         b = slow[k]
         if match[b] >= 0 and match[b] > 0 and contour[match[b]] >= 0 and contour[match[b] - 1] == contour[match[b]]:
-            what = f"the cut to {cl_where(int(match[b]))} at {machine.feed_mm_min:g} mm/min"
+            what = f"the cut to {cl_where(int(match[b]))} at {cut_feed[match[b]] * 60000.0:g} mm/min"
         else:
             what = f"a laser-off move at the rapid feed {machine.rapid_mm_min:g} mm/min"
         mode = "G93" if nc.feed_mode[b] == 93 else "G94" if nc.motion[b] == 1 else "G0"
