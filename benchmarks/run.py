@@ -48,7 +48,8 @@ import numpy as np
 
 SIZES = (1_000, 10_000, 100_000, 1_000_000)
 KINDS = ("demo", "trim", "program", "apt")
-STAGES = ("read", "plan_ik", "global", "local", "evaluate", "track", "linearise", "write_nc", "verify", "axes_csv")
+STAGES = ("read", "plan_ik", "global", "local", "evaluate", "track", "linearise", "write_nc", "verify", "planner",
+          "axes_csv")
 OUTPUT = "joint"         # --output: the NC programs' mode (SPEC 9)
 
 # ---------------------------------------------------------------------------------------------
@@ -257,7 +258,9 @@ def stages(path: str, machine, repeat: int) -> dict:
     args = ap.Namespace(dialect=None, rapid="g1", block_numbers=False, output=OUTPUT, tip_tol=None, axis_tol=None)
     t["linearise"], lin = best_of(lambda: cli._linearise(res, args), repeat)
     t["write_nc"], (data, n_blocks) = best_of(lambda: cli._nc_bytes(res, args, machine, lin), repeat)
-    t["verify"], _ = best_of(lambda: cli._check_nc(data, res, path + ".ngc", args, lin), repeat)
+    t["verify"], prog = best_of(lambda: cli._check_nc(data, res, path + ".ngc", args, lin), repeat)
+    from laserpose.nc.planner import plan as plan_motion
+    t["planner"], _ = best_of(lambda: plan_motion(prog, machine), repeat)   # SPEC 11's controller block
     t["blocks"] = n_blocks
     t["inserted_blocks"] = lin.inserted_blocks
     t["axes_csv"], _ = best_of(lambda: axes_csv_bytes(res), repeat)
@@ -453,7 +456,7 @@ def machine_info() -> str:
 
 def print_table(rows: list[dict]) -> None:
     head = ["path", "N", "read", "plan+IK", "global", "local", "evaluate", "track", "linearise", "write NC",
-            "verify", "axes CSV", "blocks", "CLI wall", "CLI cpu", "CLI peak MB", "CLI us/pt"]
+            "verify", "planner", "axes CSV", "blocks", "CLI wall", "CLI cpu", "CLI peak MB", "CLI us/pt"]
     out = [head]
     for r in rows:
         out.append([r["kind"], f"{r['points']:,}", *(fmt_s(r[s]) for s in STAGES), f"{r['blocks']:,}",
@@ -544,7 +547,7 @@ def main(argv=None) -> int:
             ra = next(r for r in rows if r["kind"] == kind and r["points"] == a)
             rb = next(r for r in rows if r["kind"] == kind and r["points"] == b)
             parts = [f"{s} {(rb[s] / ra[s]) / (b / a):.2f}" for s in ("read", "plan_ik", "global", "write_nc",
-                                                                       "verify")]
+                                                                       "verify", "planner")]
             parts.append(f"CLI {(rb['cli_wall_s'] / ra['cli_wall_s']) / (b / a):.2f}")
             print(f"  {kind:8s} " + ", ".join(parts))
 

@@ -135,9 +135,9 @@ class SimMachine:
         """The simulated machine of a laserpose machine file.
 
         Soft limits: the file's X/Y/Z (pivot) and B/C (NC values) limits.
-        B and C: velocity limit M_max / k_E (where the friction torque of eq 18-20
-        reaches the motor's), acceleration M_max / J.  X/Y/Z:
-        ``LINEAR_VEL_MM_S``, ``linear_acc``.  For ``5axiskins`` the X/Y/Z
+        Velocity and acceleration limits: the file's ``[axes]`` (SPEC 11); where it has none,
+        B and C get M_max / k_E (where the friction torque of eq 18-20 reaches the motor's)
+        and M_max / J, X/Y/Z ``LINEAR_VEL_MM_S`` and ``linear_acc`` (which, given, wins).  For ``5axiskins`` the X/Y/Z
         joints are the pivot minus (0, 0, l2), so their limits are the file's
         shifted by that, and ``tip_limits`` (default: the joint limits) bounds
         the tip, LinuxCNC's X Y Z axes there.
@@ -152,12 +152,17 @@ class SimMachine:
         elif kins != "trivkins":
             raise ValueError(kins)
         tips = dict(tip_limits or joints) if kins == "5axiskins" else joints
-        axes = {a: Axis(*tips[a], LINEAR_VEL_MM_S, linear_acc) for a in "XYZ"}
+        ax = m.get("axes", {})        # SPEC 11's [axes], where the file has them
+        axes = {a: Axis(*tips[a], float(ax.get(f"{a.lower()}_vel_mm_s", LINEAR_VEL_MM_S)),
+                        float(ax.get(f"{a.lower()}_acc_mm_s2", linear_acc)) if linear_acc == LINEAR_ACC_MM_S2
+                        else linear_acc) for a in "XYZ"}
         for a in "BC":
             torque = float(dyn[f"torque_{a.lower()}_max_nm"])
             axes[a] = Axis(*map(float, lim[f"{a.lower()}_deg"]),
-                           math.degrees(torque / float(dyn[f"k_e_{a.lower()}_nms"])),
-                           math.degrees(torque / float(dyn[f"inertia_{a.lower()}_kgm2"])))
+                           float(ax.get(f"{a.lower()}_vel_deg_s",
+                                        math.degrees(torque / float(dyn[f"k_e_{a.lower()}_nms"])))),
+                           float(ax.get(f"{a.lower()}_acc_deg_s2",
+                                        math.degrees(torque / float(dyn[f"inertia_{a.lower()}_kgm2"])))))
         return cls(kins=kins, axes=axes, joints_xyz=joints, l1=l1, l2=l2,
                    b_direction=int(kin.get("b_direction", 1)),
                    c_direction=int(kin.get("c_direction", 1)))

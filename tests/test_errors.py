@@ -1414,6 +1414,7 @@ def _ids_in_tests() -> set[str]:
 # case: `accept-rotation-on-the-spot` `accept-bom-crlf` `accept-header-names` `apt-latin1`
 # case: `apt-accepted` `apt-inches-feed-warning` `apt-unknown-statement` `apt-rapid-via`
 # case: `apt-lowercase` `interrupt-sigint` `interrupt-sigterm` `verify-ok` `verify-out-of-tolerance`
+# case: `verify-planned-motion-leaves-path` `estimate-bad-program` `machine-axes-bad` (tests/test_planner.py, test_machine.py)
 # case: `local-stuck-compare` `local-stuck-message` `verify-cl-missing` `verify-program-directory` `interrupt-at-temp-creation` `main-after-interrupt` `out-write-fails` `written-program-fails-verify` `singular-next-to-unreachable` `accept-repeated-start-retract`
 
 def test_docs_table_matches_tests():

@@ -293,3 +293,40 @@ def test_docs_machine_md_lists_every_key_as_the_schema_declares_it():
     assert keys_markdown() in doc, ("docs/machine.md is not the schema's table: regenerate it with "
                                     "python -c \"from laserpose.machine.schema import keys_markdown as k; "
                                     "print(k(), end='')\"")
+# SPEC 11: [axes] and [controller]
+AXES_BAD = [(f"axes.{k}", v) for k in ("x_vel_mm_s", "y_acc_mm_s2", "z_vel_mm_s", "b_vel_deg_s", "c_acc_deg_s2")
+            for v in ("0.0", "-1.0", "nan", "inf", "true", '"fast"')] + [
+    ("axes.a_vel_deg_s", "100.0"), ("controller.planner", '"linuxcnc-2.10"'), ("controller.planner", "2.9"),
+    ("controller.period_s", "0.0"), ("controller.period_s", "-0.001"), ("controller.period_s", "1.0"),
+    ("controller.blend_tol_mm", "0.0"), ("controller.blend_tol_mm", "-0.01"), ("controller.blend_tol_mm", "5.0"),
+    ("controller.lookahead", "50"),
+]
+
+
+@pytest.mark.parametrize("key, value", AXES_BAD)
+def test_bad_axes_and_controller_values_name_the_key(key, value):
+    assert_names_key(toml({key: value}), key)
+
+
+def test_axis_limits_defaults_come_from_the_motors():
+    """SPEC 11: absent keys give X/Y/Z 1000 mm/s, 20000 mm/s^2; B/C M_max/k_E and M_max/J."""
+    m = parse_machine_text(toml(), "m.toml")
+    vel, acc = m.axis_limits()
+    assert vel[:3] == (1000.0, 1000.0, 1000.0) and acc[:3] == (20000.0, 20000.0, 20000.0)
+    assert vel[3] == pytest.approx(572.9577951308232) and vel[4] == pytest.approx(math.degrees(18 / 1.8))
+    assert acc[3] == pytest.approx(7639.437268410976) and acc[4] == pytest.approx(2578.3100780887044)
+    assert (m.controller.planner, m.controller.period_s, m.blend_tol_mm) == ("linuxcnc-2.9", 0.001, 0.01)
+    m = parse_machine_text(toml({"axes.x_acc_mm_s2": "5000", "axes.c_vel_deg_s": "90.0",
+                                 "controller.period_s": "0.0005", "controller.blend_tol_mm": "0.004"}), "m.toml")
+    vel, acc = m.axis_limits()
+    assert (acc[0], acc[1], vel[4]) == (5000.0, 20000.0, 90.0)
+    assert (m.controller.period_s, m.blend_tol_mm) == (0.0005, 0.004)
+
+
+@pytest.mark.parametrize("preset", ["esamo-2545", "linuxcnc-5axiskins"])
+def test_presets_state_the_default_axis_limits(preset):
+    """Both presets write [axes] out, with the values SPEC 11's defaults give their motors."""
+    m = load_machine(preset)
+    assert m.axes.b_acc_deg_s2 is not None and m.axes.x_vel_mm_s == 1000.0
+    given, default = m.axis_limits(), m.with_changes(axes=type(m.axes)()).axis_limits()
+    assert list(given[0] + given[1]) == pytest.approx(list(default[0] + default[1]), rel=1e-15)

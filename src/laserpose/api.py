@@ -34,7 +34,7 @@ if TYPE_CHECKING:
     from laserpose.machine import Machine
     from laserpose.nc.verify import VerifyReport
 
-__all__ = ["read_cl", "load_machine", "optimize", "verify", "Optimization"]
+__all__ = ["read_cl", "load_machine", "optimize", "verify", "estimate", "Optimization"]
 
 
 def load_machine(spec: str = "esamo-2545", *, allow_swings: bool = False,
@@ -213,6 +213,7 @@ class Optimization:
     _blocks: object = field(default=None, repr=False)
     _nc: object = field(default=None, repr=False)
     _summary: dict | None = field(default=None, repr=False)
+    _final: tuple | None = field(default=None, repr=False)
 
     @property
     def machine(self) -> "Machine":
@@ -252,9 +253,7 @@ class Optimization:
             self._blocks = program_blocks(self.result, DIALECTS[self.dialect], opts, lin)
         return self._blocks
 
-    @property
-    def summary(self) -> dict:
-        """The summary JSON's content (SPEC 6 and 9): totals, per contour, warnings, blocks."""
+    def _base_summary(self) -> dict:
         if self._summary is None:
             from laserpose.core.summary import between_summary, summarize
             s = summarize(self.result)
@@ -263,10 +262,32 @@ class Optimization:
         return self._summary
 
     @property
+    def summary(self) -> dict:
+        """The summary JSON's content (SPEC 6, 9 and 11): totals, per contour, warnings, blocks, and
+        the ``controller`` block (the program on the machine's planner model)."""
+        s = dict(self._base_summary())
+        s["controller"] = self.controller
+        return s
+
+    @property
+    def controller(self) -> dict:
+        """The program on the controller (SPEC 11): time, laser-on time, energy, the planned
+        motion's deviations, and ``exact_stops``, the blocks that stop at both ends because the
+        blended motion would leave the cut there (:meth:`nc_program` writes them)."""
+        return self._nc_final()[2]
+
+    def _nc_final(self, path: str = "<program>"):
+        if self._final is None:
+            data = self.nc_unchecked()
+            prog = self.check_nc(data, path)
+            self._final = keep_to_path(self, data, prog, path)
+        return self._final
+
+    @property
     def totals(self) -> dict:
         """The program's totals: ``total_energy_j``, ``friction_energy_j``, ``kinetic_energy_j``,
         ``cycle_time_s``, ``points``, ``swings``, ``reconfigurations``, ``blocks``."""
-        s = self.summary
+        s = self._base_summary()
         keys = ("points", "total_energy_j", "friction_energy_j", "kinetic_energy_j", "cycle_time_s", "swings",
                 "reconfigurations", "blocks", "inserted_blocks", "max_step_b_deg", "max_step_c_deg")
         return {k: s[k] for k in keys if k in s}
@@ -274,7 +295,7 @@ class Optimization:
     @property
     def warnings(self) -> list[str]:
         """What the summary warns of (the CLI prints each on stderr)."""
-        return list(self.summary["warnings"])
+        return list(self._base_summary()["warnings"])
 
     def nc_unchecked(self):
         """The NC program's UTF-8 text as a uint8 array (bytes with block numbers), not yet verified."""
@@ -287,8 +308,9 @@ class Optimization:
             self._nc = text
         return self._nc
 
-    def check_nc(self, data, path: str = "<program>") -> None:
-        """Replay the program ``data`` against the CL points (between the blocks too).
+    def check_nc(self, data, path: str = "<program>"):
+        """Replay the program ``data`` against the CL points (between the blocks too); returns the
+        parsed program.
 
         Raises
         ------
@@ -297,19 +319,22 @@ class Optimization:
         """
         from laserpose.nc.checks import check_written_program
         lin = self.linearisation
-        check_written_program(data, self.result, path, self.dialect, lin.output, lin.tip_tol_mm, lin.axis_tol_deg)
+        return check_written_program(data, self.result, path, self.dialect, lin.output, lin.tip_tol_mm,
+                                     lin.axis_tol_deg)
+
+    def nc_final(self, path: str = "<program>"):
+        """The NC program as written (a uint8 array): verified against the CL points, planned on
+        the controller, with exact stops where the blended motion would leave the cut (SPEC 11)."""
+        return self._nc_final(path)[0]
 
     def nc_program(self) -> bytes:
-        """The NC program (UTF-8 bytes), verified against the CL points."""
-        data = self.nc_unchecked()
-        self.check_nc(data)
-        return bytes(data)
+        """The NC program (UTF-8 bytes): :meth:`nc_final`."""
+        return bytes(self.nc_final())
 
     def write_nc(self, path: str) -> None:
         """Write the NC program to ``path``, verified first; the file appears only complete."""
         from laserpose.io.files import atomic_outputs
-        data = self.nc_unchecked()
-        self.check_nc(data, path)
+        data = self.nc_final(path)
         with atomic_outputs() as ao:
             ao.write(path, data)
 
@@ -405,6 +430,126 @@ def prepare(machine: "Machine", output: str | None = None, tip_tol_mm: float | N
     return lambda res, measure=False: Optimization(res, out, tip, ax, dia, rapid, bool(block_numbers), measure)
 
 
+def _insert_lines(data, before: dict):
+    """The program bytes with ``before[L]`` (lines) inserted before its line L (1-based)."""
+    import numpy as np
+    buf = data if isinstance(data, np.ndarray) else np.frombuffer(bytes(data), np.uint8)
+    nl = np.flatnonzero(buf == 10)
+    parts, at = [], 0
+    for line in sorted(before):
+        start = 0 if line <= 1 else int(nl[line - 2]) + 1
+        parts.append(buf[at:start].tobytes())
+        parts.append("".join(x + "\n" for x in before[line]).encode())
+        at = start
+    parts.append(buf[at:].tobytes())
+    return np.frombuffer(b"".join(parts), np.uint8)
+
+
+def keep_to_path(opt: Optimization, data, prog, path: str):
+    """SPEC 11: plan a written program on the machine's planner model; where the planned motion,
+    laser on, leaves the tip bound (``tip_tol + blend_tol``) or the axis bound (``2 axis_tol``)
+    while a block runs, both joins of that block become exact stops (the dialect's ``exact_stop``
+    before the block before it, its path tolerance again after it), and the program is planned
+    again (at most three rounds; docs/choices.md says what the stops cost).
+
+    Returns the program's bytes (uint8), its parse and the controller block.
+    """
+    import numpy as np
+
+    from laserpose.cli.progress import stage
+    from laserpose.nc.planner import plan, plan_on_path
+    from laserpose.nc.planner.motion import MAX_PATH_PERIODS
+    from laserpose.nc.post import DIALECTS
+    machine, lin, kinetic = opt.machine, opt.linearisation, opt.result.mode
+    dialect = DIALECTS[opt.dialect]
+    tip_bound, axis_bound = lin.tip_tol_mm + machine.blend_tol_mm, 2.0 * lin.axis_tol_deg
+    with stage(f"planning the motion on the controller ({machine.controller.planner})"):
+        whole = plan(prog, machine, kinetic=kinetic)
+    if whole.n_cycles > MAX_PATH_PERIODS:
+        c = whole.summary()
+        c["path_check"] = (f"not done: {whole.n_cycles:,} servo periods, more than {MAX_PATH_PERIODS:,} "
+                           "(the planned deviations are sampled period by period)")
+        c["exact_stops"] = []
+        return data, prog, c
+    original, lines0, stops = data, prog.line, set()
+    with stage(f"checking the planned motion against the path ({machine.controller.planner})"):
+        for attempt in range(4):
+            p, dev, bt, ba = plan_on_path(prog, machine, opt.result.cl, lin.output, kinetic=kinetic)
+            bad = np.flatnonzero((bt > tip_bound) | (ba > axis_bound))
+            if len(bad) == 0 or dialect.exact_stop is None or attempt == 3:
+                break
+            # motion-block ordinals (stable under inserted lines): each such block and the one before
+            ords = np.searchsorted(prog.line, p.inp.line[bad])
+            new = set(ords.tolist()) | set((ords - 1)[ords > 0].tolist())
+            if new <= stops:
+                break
+            stops |= new
+            runs = sorted(stops)
+            before: dict[int, list[str]] = {}
+            first = runs[0]
+            for q, k in enumerate(runs):
+                if q + 1 < len(runs) and runs[q + 1] == k + 1:
+                    continue
+                before.setdefault(int(lines0[first]), []).append(dialect.exact_stop)
+                if k + 1 < len(lines0):
+                    before.setdefault(int(lines0[k + 1]), []).append(dialect.path_tolerance(machine.blend_tol_mm))
+                if q + 1 < len(runs):
+                    first = runs[q + 1]
+            data = _insert_lines(original, before)
+            prog = opt.check_nc(data, path)
+    c = p.summary(dev)
+    c["exact_stops"] = [int(prog.line[k]) for k in sorted(stops)]
+    if len(bad):
+        c["warning"] = (f"the planned motion leaves the path at {len(bad)} block(s) even with exact stops "
+                        f"(tip {dev['max_tip_deviation_mm']:.4f} mm at line {dev['max_tip_deviation_line']}, axis "
+                        f"{dev['max_axis_deviation_deg']:.4f} deg at line {dev['max_axis_deviation_line']})")
+    return data, prog, c
+
+
+def estimate(program: str, machine: "Machine", cl: "CLData | None" = None, *, output: str | None = None,
+             dialect: str = "auto", kinetic: str = "absolute") -> dict:
+    """A program's time, energy and path on the controller (SPEC 11; ``laserpose estimate``).
+
+    Parameters
+    ----------
+    program : str
+        Path of an NC program the parser reads (laserpose's or another's).
+    machine : Machine
+        Its ``[axes]`` limits and ``[controller]`` planner.
+    cl : CLData, optional
+        The CL data the program cuts: then also the planned motion's deviations from it.
+    output : {"joint", "tcp"}, optional
+        What the program's X Y Z are (default the machine's ``[nc] output``).
+    dialect : {"auto", "linuxcnc", "iso", "sinumerik"}, optional
+        How to read dwell words.
+    kinetic : {"absolute", "positive", "signed"}, optional
+
+    Returns
+    -------
+    dict
+        The controller block: ``planner``, ``time_s``, ``laser_on_s``, ``energy_j``,
+        ``programmed_time_s``, ``standstill_s``, ``contours``, ``lost`` (the 10 blocks that lose the
+        most time) and, with ``cl``, ``max_tip_deviation_mm``, ``max_axis_deviation_deg`` and their
+        lines; plus ``blocks``, the number of motion blocks.
+
+    Raises
+    ------
+    InputError
+        For a missing or malformed program.
+    """
+    from laserpose.nc.parser import read_nc, tcp_lines
+    from laserpose.nc.planner import plan, plan_on_path
+    prog = read_nc(program, dialect=dialect, laser_on=machine.nc.laser_on, laser_off=machine.nc.laser_off,
+                   tcp_lines=tcp_lines(machine.nc))
+    if cl is None:
+        c = plan(prog, machine, kinetic=kinetic).summary()
+    else:
+        p, dev, _, _ = plan_on_path(prog, machine, cl, output or machine.nc.output, kinetic=kinetic)
+        c = p.summary(dev)
+    c["blocks"] = int(len(prog.line))
+    return c
+
+
 def verify(program: str, cl: "CLData", machine: "Machine", *, tol_mm: float = 0.001, tol_deg: float | None = None,
            dialect: str | None = None, output: str | None = None, tip_tol_mm: float | None = None,
            axis_tol_deg: float | None = None) -> "VerifyReport":
@@ -451,4 +596,35 @@ def _verify(program, cl, machine, tol_mm, tol_deg, dialect, output, tip_tol_mm, 
         if math.isfinite(v):    # NaN, inf and negative values: verify_program words them
             check_bound(name, v, key)
     out, tip, ax = settle_between(machine, output, tip_tol_mm, axis_tol_deg, (names[0],) + tuple(names[3:]))
-    return verify_file(program, cl, machine, tol_mm, tol_deg, dialect=dialect, output=out, tip_tol=tip, axis_tol=ax)
+    rep = verify_file(program, cl, machine, tol_mm, tol_deg, dialect=dialect, output=out, tip_tol=tip, axis_tol=ax)
+    if rep.ok:
+        _verify_planned(rep, program, cl, machine, dialect, out, tip, ax)
+    return rep
+
+
+def _verify_planned(rep, program, cl, machine, dialect, output, tip_tol, axis_tol) -> None:
+    """SPEC 11: the blended motion on the controller's planner keeps to the path, laser on (tip
+    within ``tip_tol + blend_tol``, axis within ``2 axis_tol``); else a problem naming the block's
+    line. The report's ``planned`` holds the controller block."""
+    import numpy as np
+
+    from laserpose.cli.progress import stage
+    from laserpose.nc.parser import read_nc, tcp_lines
+    from laserpose.nc.planner import plan_on_path
+    prog = read_nc(program, dialect=dialect or "auto", laser_on=machine.nc.laser_on,
+                   laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine.nc))
+    with stage(f"planning the motion on the controller ({machine.controller.planner})"):
+        p, dev, bt, ba = plan_on_path(prog, machine, cl, output)
+    rep.planned = p.summary(dev)
+    rep.planned["tip_bound_mm"] = tip_tol + machine.blend_tol_mm
+    rep.planned["axis_bound_deg"] = 2.0 * axis_tol
+    for what, arr, bound, unit in (("tip", bt, rep.planned["tip_bound_mm"], "mm"),
+                                   ("tool axis", ba, rep.planned["axis_bound_deg"], "deg")):
+        bad = arr > bound
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            rep.ok = False
+            rep.problems.append(f"line {int(p.inp.line[k])}: the blended motion on the controller leaves the path "
+                                f"there: {what} {arr[k]:.6g} {unit} off, more than {bound:g} {unit} (SPEC 11; "
+                                f"{int(bad.sum())} block(s) in all)")
+            return

@@ -101,7 +101,17 @@ def _parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="both methods side by side (the paper's table)")
     c.add_argument("cl_file")
     _common(c)
+    _between_options(c)
     _report_options(c)
+
+    e = sub.add_parser("estimate", help="a program's time, energy and path on the controller (SPEC 11)")
+    e.add_argument("program")
+    e.add_argument("cl_file", nargs="?", help="its CL data: also the planned motion's deviations from it")
+    _common(e)
+    e.add_argument("--dialect", choices=READ_DIALECTS, default=None,
+                   help="how to read dwell words (default: as the program shows)")
+    e.add_argument("--output", choices=("joint", "tcp"), default=None,
+                   help="what the program's X Y Z are (default the machine's [nc] output)")
 
     v = sub.add_parser("verify", help="replay an NC program against its CL data (exit 3 when out of tolerance)")
     v.add_argument("program")
@@ -212,20 +222,28 @@ def cmd_optimize(args) -> int:
     with atomic_outputs() as ao:
         if args.axes_csv:   # (a failed write is reported in the order of the options: --nc first)
             ao.write(args.axes_csv, axes_csv_writer(res), rank=1)
+        with stage("writing and verifying the NC program"):
+            data = run.nc_final(args.nc or "<program>")   # verified, planned, stopped where blends leave the cut
         if args.nc:
-            with stage("writing and verifying the NC program"):
-                data = run.nc_unchecked()
-                ao.write(args.nc, data, rank=0)   # to its temporary file while it is verified; moved only after
-                run.check_nc(data, args.nc)
+            ao.write(args.nc, data, rank=0)
         s = run.summary
         if args.summary_json:
             ao.write(args.summary_json, run.summary_json())
         if results is not None:
-            _write_pictures(ao, results, machine, args.report, args.plots)
-    for w in s["warnings"]:
+            _write_pictures(ao, results, machine, args.report, args.plots, written)
+    for w in s["warnings"] + ([s["controller"]["warning"]] if "warning" in s["controller"] else []):
         print(f"laserpose: warning: {w}", file=sys.stderr)
     print(_short_summary(s))
+    print(_controller_line(s["controller"]))
     return 0
+
+
+def _controller_line(c: dict) -> str:
+    dev = "" if c.get("max_tip_deviation_mm") is None else (
+        f", planned deviation tip {c['max_tip_deviation_mm']:.4f} mm, axis {c['max_axis_deviation_deg']:.4f} deg")
+    stops = f", {len(c['exact_stops'])} exact stop(s)" if c.get("exact_stops") else ""
+    return (f"on the controller ({c['planner']}): {c['time_s']:.3f} s (laser on {c['laser_on_s']:.3f} s), "
+            f"energy {c['energy_j']:.3f} J" + dev + stops)
 
 
 def _check_outputs(args, named: list[tuple[str, str | None]], inputs: list[str]) -> None:
@@ -255,16 +273,34 @@ def _check_outputs(args, named: list[tuple[str, str | None]], inputs: list[str])
         raise InputError("two outputs name the same file")
 
 
-def _write_pictures(ao, results, machine, report: str | None, plots: str | None) -> None:
-    """HTML report and PNG figures, into the batch ``ao`` of the run's other outputs."""
+def _write_pictures(ao, results, machine, report: str | None, plots: str | None, written=None) -> None:
+    """HTML report and PNG figures, into the batch ``ao`` of the run's other outputs; ``written``
+    (how the programs are written) adds the report's view of them on the controller."""
     if report:
         from laserpose.report.html import write_report
+        ctrl = _report_controller(results, written) if written is not None else None
         with stage("writing the HTML report"):
-            ao.write(report, write_report(results, machine).encode("utf-8"))
+            ao.write(report, write_report(results, machine, controller=ctrl).encode("utf-8"))
     if plots:
         from laserpose.report.png import write_plots
         with stage("drawing the PNG figures"):
             write_plots(results, machine, plots, outputs=ao)
+
+
+def _report_controller(results, written) -> dict:
+    """The report's view of each method's program on the controller (SPEC 11)."""
+    from laserpose.report.data import controller_info
+    out = {}
+    with stage("planning the motion on the controller for the report"):
+        for method, res in results.items():
+            if isinstance(res, str):
+                continue
+            opt = written(res)
+            prog = opt._nc_final()[1]
+            lin = opt.linearisation
+            out[method] = controller_info(prog, res.machine, res.cl, lin.output, lin.tip_tol_mm, lin.axis_tol_deg,
+                                          res.mode)
+    return out
 
 
 def cmd_compare(args) -> int:
@@ -273,12 +309,16 @@ def cmd_compare(args) -> int:
     from laserpose.io.files import atomic_outputs
     _check_outputs(args, [("--report", args.report)], [args.cl_file, args.machine])
     machine, cl = _load_inputs(args)
+    written = _written(args, machine)
     with stage("choosing poses (global and local)"):
         results = run_both(cl, machine, args.kinetic)
     sums = {k: (summarize(v) if not isinstance(v, str) else v) for k, v in results.items()}
+    for k, v in results.items():
+        if not isinstance(v, str):
+            sums[k]["controller"] = written(v).controller
     if args.report or args.plots:
         with atomic_outputs() as ao:
-            _write_pictures(ao, results, machine, args.report, args.plots)
+            _write_pictures(ao, results, machine, args.report, args.plots, written)
     print(f"{cl.path}: {cl.n} points, {len(cl.labels)} contour(s), machine {machine.name}, "
           f"kinetic {args.kinetic}")
     print(_fmt_table(compare_rows(sums)))
@@ -325,14 +365,13 @@ def cmd_demo(args) -> int:
             if isinstance(res, str):
                 continue
             run = written(res, measure=True)
-            data = run.nc_unchecked()
-            sums[method] = run.summary
             nc_path = os.path.join(out, f"{method}.ngc")
-            run.check_nc(data, nc_path)
+            data = run.nc_final(nc_path)
+            sums[method] = run.summary
             ao.write(nc_path, data)
             ao.write(os.path.join(out, f"{method}-axes.csv"), run.axes_csv())
             ao.write(os.path.join(out, f"{method}-summary.json"), run.summary_json())
-        _write_pictures(ao, results, machine, report, args.plots)
+        _write_pictures(ao, results, machine, report, args.plots, written)
     for k, v in results.items():
         if isinstance(v, str):
             sums[k] = v
@@ -364,7 +403,33 @@ def cmd_verify(args) -> int:
     return 0
 
 
-COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo, "verify": cmd_verify}
+def cmd_estimate(args) -> int:
+    """``laserpose estimate PROGRAM [CL]``: any program the parser reads, on the machine's planner."""
+    from laserpose.api import estimate
+    machine = _machine(args.machine, args.allow_swings, args.work_offset)
+    cl = _load_inputs(args)[1] if args.cl_file else None
+    with stage(f"planning the motion on the controller ({machine.controller.planner})"):
+        c = estimate(args.program, machine, cl, output=args.output, dialect=args.dialect or "auto",
+                     kinetic=args.kinetic)
+    print(f"{args.program}: {c['blocks']} motion blocks on {machine.name}, planner {c['planner']}")
+    ratio = f", ratio {c['time_s'] / c['programmed_time_s']:.2f}" if c["programmed_time_s"] > 0 else ""
+    print(f"time on the controller {c['time_s']:.3f} s (programmed {c['programmed_time_s']:.3f} s{ratio})")
+    print(f"laser on {c['laser_on_s']:.3f} s in {len(c['contours'])} contour(s); energy on the controller "
+          f"{c['energy_j']:.3f} J (friction {c['friction_energy_j']:.3f}, kinetic {c['kinetic_energy_j']:.3f})")
+    print("the blocks that lose the most time:")
+    rows = [["line", "programmed [s]", "controller [s]", "lost [s]"]]
+    rows += [[str(r["line"]), f"{r['programmed_s']:.4f}", f"{r['controller_s']:.4f}", f"{r['lost_s']:.4f}"]
+             for r in c["lost"]]
+    print(_fmt_table(rows))
+    if cl is not None:
+        print(f"planned deviation, laser on: tip {c['max_tip_deviation_mm']:.4f} mm (line "
+              f"{c['max_tip_deviation_line']}), axis {c['max_axis_deviation_deg']:.4f} deg (line "
+              f"{c['max_axis_deviation_line']})")
+    return 0
+
+
+COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo, "verify": cmd_verify,
+            "estimate": cmd_estimate}
 
 
 def run(argv: list[str] | None = None) -> int:

@@ -14,12 +14,19 @@ def compare_rows(summaries: dict) -> list[list[str]]:
             ("kinetic energy [J]", "kinetic_energy_j", "{:.3f}"), ("cycle time [s]", "cycle_time_s", "{:.3f}"),
             ("largest |dB| [deg]", "max_step_b_deg", "{:.3f}"), ("largest |dC| [deg]", "max_step_c_deg", "{:.3f}"),
             ("swings (|dC| > 90 deg)", "swings", "{:d}"), ("reconfigurations", "reconfigurations", "{:d}")]
+    if "controller" in glo:     # SPEC 11: the same programs on the controller's planner, under the model's
+        spec[4:4] = [("time on the controller [s]", ("controller", "time_s"), "{:.3f}"),
+                     ("energy on the controller [J]", ("controller", "energy_j"), "{:.3f}")]
+
+    def get(s, key):
+        return s[key[0]][key[1]] if isinstance(key, tuple) else s[key]
+
     for label, key, fmt in spec:
-        g = glo[key]
+        g = get(glo, key)
         if isinstance(loc, str):
             rows.append([label, loc if key == "total_energy_j" else "-", fmt.format(g), "n/a"])
             continue
-        lv = loc[key]
+        lv = get(loc, key)
         if isinstance(lv, float) and lv != 0:
             red = f"{100.0 * (lv - g) / lv:.1f} %"
         else:

@@ -23,6 +23,9 @@ DIALECTS = ("linuxcnc", "iso", "sinumerik")
 READ_DIALECTS = ("auto", *DIALECTS)
 OUTPUTS = ("joint", "tcp")
 
+#: LinuxCNC planner models (SPEC 11); the modules live in ``laserpose.nc.planner``.
+PLANNERS = ("linuxcnc-2.9",)
+
 _INF = math.inf
 MAX_C_SPAN_DEG = 7200.0
 #: Largest magnitude of any number in a machine file, in the key's unit (as for CL coordinates):
@@ -154,6 +157,21 @@ KEYS: tuple[Key, ...] = (
         default_doc="[nc] clearance_mm", upper=1e4, why="a retract of more than 10 m", attr="cut.reconfigure_mm"),
     Key("work.offset_mm", "vec3", "mm", "where the part frame sits in machine coordinates (SPEC 10)",
         default=(0.0, 0.0, 0.0), attr="work_offset_mm"),
+    *(Key(f"axes.{a}_{q}", "num", unit, f"{a.upper()} {what} limit (LinuxCNC's [AXIS_{a.upper()}] {ini}, SPEC 11)",
+          check=">0", default_doc=dflt, attr=f"axes.{a}_{q}")
+      for a in "xyzbc"
+      for q, unit, what, ini, dflt in (
+          (("vel_mm_s", "mm/s", "velocity", "MAX_VELOCITY", "1000"),
+           ("acc_mm_s2", "mm/s^2", "acceleration", "MAX_ACCELERATION", "20000")) if a in "xyz" else
+          (("vel_deg_s", "deg/s", "velocity", "MAX_VELOCITY", "torque_max / k_e"),
+           ("acc_deg_s2", "deg/s^2", "acceleration", "MAX_ACCELERATION", "torque_max / inertia")))),
+    Key("controller.planner", "str", "", "the planner model of the controller (SPEC 11)", check="planner",
+        default="linuxcnc-2.9", attr="controller.planner"),
+    Key("controller.period_s", "num", "s", "the servo (and trajectory) period", check=">0", default=0.001,
+        upper=0.1, why="a servo period of more than 100 ms", attr="controller.period_s"),
+    Key("controller.blend_tol_mm", "num", "mm", "the G64 P the programs are written with", check=">0",
+        default_doc="[cut] tip_tol_mm", upper=1.0, why="a blend more than 1 mm off the cut is no cut",
+        attr="controller.blend_tol_mm"),
 )
 #: The keys by name.
 KEY = {k.name: k for k in KEYS}
@@ -189,6 +207,42 @@ class CutSettings:
     axis_tol_deg: float = _default("cut.axis_tol_deg")
     allow_swings: bool = _default("cut.allow_swings")
     reconfigure_mm: float | None = _default("cut.reconfigure_mm")   # None: [nc] clearance_mm
+
+
+#: Axis limits that SPEC 11 gives X/Y/Z when ``[axes]`` omits them: mm/s and mm/s^2.
+DEFAULT_LINEAR_VEL_MM_S = 1000.0
+DEFAULT_LINEAR_ACC_MM_S2 = 20000.0
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """The optional ``[axes]`` table (SPEC 11): every axis's velocity and acceleration limit.
+
+    X/Y/Z in mm/s and mm/s^2, B/C in deg/s and deg/s^2, as LinuxCNC's ``[AXIS_*] MAX_VELOCITY`` /
+    ``MAX_ACCELERATION`` of the program's coordinates. ``None``: SPEC 11's default
+    (:meth:`Machine.axis_limits`).
+    """
+
+    x_vel_mm_s: float | None = None
+    x_acc_mm_s2: float | None = None
+    y_vel_mm_s: float | None = None
+    y_acc_mm_s2: float | None = None
+    z_vel_mm_s: float | None = None
+    z_acc_mm_s2: float | None = None
+    b_vel_deg_s: float | None = None
+    b_acc_deg_s2: float | None = None
+    c_vel_deg_s: float | None = None
+    c_acc_deg_s2: float | None = None
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """The optional ``[controller]`` table (SPEC 11): the planner model, its servo period and the
+    ``G64 P`` tolerance the programs are written with (``None``: ``[cut] tip_tol_mm``)."""
+
+    planner: str = _default("controller.planner")
+    period_s: float = _default("controller.period_s")
+    blend_tol_mm: float | None = _default("controller.blend_tol_mm")
 
 
 def _model_range(lim, direction):
@@ -231,6 +285,36 @@ class Machine:
     cut: CutSettings = field(default_factory=CutSettings)
     b_direction: int = _default("kinematics.b_direction")   # NC value = direction x model angle (SPEC 9)
     c_direction: int = _default("kinematics.c_direction")
+    axes: AxisLimits = field(default_factory=AxisLimits)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+
+    def axis_limits(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Velocity and acceleration limit of X, Y, Z, B, C (SPEC 11).
+
+        Returns
+        -------
+        vel, acc : tuple of 5 floats
+            mm/s (deg/s for B, C) and mm/s^2 (deg/s^2). Absent keys: X/Y/Z 1000 mm/s and
+            20000 mm/s^2; B and C from the motors, velocity ``M_max / k_E`` (where the friction
+            torque of eq 18-20 reaches the motor's) and acceleration ``M_max / J``.
+        """
+        a = self.axes
+        motor_v = (math.degrees(self.torque_b_max_nm / self.k_e_b_nms),
+                   math.degrees(self.torque_c_max_nm / self.k_e_c_nms))
+        motor_a = (math.degrees(self.torque_b_max_nm / self.inertia_b_kgm2),
+                   math.degrees(self.torque_c_max_nm / self.inertia_c_kgm2))
+        vel = tuple(DEFAULT_LINEAR_VEL_MM_S if v is None else v for v in (a.x_vel_mm_s, a.y_vel_mm_s, a.z_vel_mm_s))
+        acc = tuple(DEFAULT_LINEAR_ACC_MM_S2 if v is None else v for v in (a.x_acc_mm_s2, a.y_acc_mm_s2, a.z_acc_mm_s2))
+        vel += tuple(d if v is None else v for v, d in zip((a.b_vel_deg_s, a.c_vel_deg_s), motor_v))
+        acc += tuple(d if v is None else v for v, d in zip((a.b_acc_deg_s2, a.c_acc_deg_s2), motor_a))
+        return vel, acc
+
+    @property
+    def blend_tol_mm(self) -> float:
+        """The ``G64 P`` the programs are written with (SPEC 11): ``[controller] blend_tol_mm``,
+        default ``[cut] tip_tol_mm``."""
+        t = self.controller.blend_tol_mm
+        return self.cut.tip_tol_mm if t is None else t
 
     @property
     def part_limits(self) -> tuple[tuple[float, float], ...]:
@@ -399,6 +483,8 @@ def _check_value(path: str, key: str, kind: str, check: str, v):
             bad(f"unsupported kinematics type {v!r} (supported: 'head-bc')")
         if check == "dialect" and v not in DIALECTS:
             bad(f"unknown dialect {v!r} (one of: {', '.join(DIALECTS)})")
+        if check == "planner" and v not in PLANNERS:
+            bad(f"unknown planner {v!r} (one of: {', '.join(PLANNERS)})")
         if check == "output" and v not in OUTPUTS:
             bad(f"unknown output {v!r} (one of: {', '.join(OUTPUTS)})")
         if (key.startswith("nc.laser") or check == "line") and any(ch in v for ch in "\r\n"):
@@ -668,7 +754,7 @@ def parse_machine(data: dict, path: str) -> Machine:
                 raise InputError("missing required key", path=path, key=full)
     _check_together(values, path)
 
-    fields: dict[str, dict] = {"": {}, "nc": {}, "cut": {}}
+    fields: dict[str, dict] = {"": {}, "nc": {}, "cut": {}, "axes": {}, "controller": {}}
     for k in KEYS:
         if k.attr:
             where, _, attr = k.attr.rpartition(".")
@@ -678,7 +764,8 @@ def parse_machine(data: dict, path: str) -> Machine:
         top["name"] = os.path.splitext(os.path.basename(path))[0]
     if top["rapid_mm_min"] is None:
         top["rapid_mm_min"] = top["feed_mm_min"]
-    return Machine(**top, nc=NCSettings(**fields["nc"]), cut=CutSettings(**fields["cut"]), source=path)
+    return Machine(**top, nc=NCSettings(**fields["nc"]), cut=CutSettings(**fields["cut"]), source=path,
+                   axes=AxisLimits(**fields["axes"]), controller=ControllerSettings(**fields["controller"]))
 
 
 def parse_machine_text(text: str, path: str) -> Machine:
@@ -718,7 +805,8 @@ def keys_markdown() -> str:
     for k in KEYS:
         bounds = {">0": "> 0", ">=0": ">= 0", "dir": "1 or -1", "b": "inside (-180, 180)",
                   "c": f"span <= {MAX_C_SPAN_DEG:g}", "dialect": " / ".join(DIALECTS),
-                  "output": " / ".join(OUTPUTS), "head-bc": '"head-bc"', "line": "one line"}.get(k.check, "")
+                  "output": " / ".join(OUTPUTS), "head-bc": '"head-bc"', "line": "one line",
+                  "planner": " / ".join(PLANNERS)}.get(k.check, "")
         if k.kind in ("num", "int", "range", "vec3", "vec5"):
             cap = f"abs <= {(k.upper if k.upper is not None else MAX_MAGNITUDE):g}"
             bounds = f"{bounds}, {cap}" if bounds else cap

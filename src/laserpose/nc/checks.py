@@ -6,7 +6,7 @@ from laserpose.errors import VerifyError
 
 
 def check_written_program(data, res, out_path: str, dialect: str, output: str = "joint",
-                          tip_tol: float | None = None, axis_tol: float | None = None) -> None:
+                          tip_tol: float | None = None, axis_tol: float | None = None):
     """Parse the program text and replay forward kinematics against the CL data.
 
     Parameters
@@ -24,6 +24,11 @@ def check_written_program(data, res, out_path: str, dialect: str, output: str = 
         The program's mode and the tolerances it was linearised to (SPEC 9): every laser-on
         block is checked between its ends too.
 
+    Returns
+    -------
+    NCProgram
+        The parsed program (the planner model reads it, SPEC 11).
+
     Raises
     ------
     VerifyError
@@ -39,4 +44,5 @@ def check_written_program(data, res, out_path: str, dialect: str, output: str = 
                          tip_tol=tip_tol, axis_tol=axis_tol)
     if not rep.ok:
         raise VerifyError(f"{out_path}: the written program fails verification: " + "; ".join(rep.problems[:3]))
+    return prog
 

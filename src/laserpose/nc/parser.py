@@ -146,6 +146,13 @@ class NCProgram:
         The dwell in seconds, by the dialect.
     m_line, m_code : ndarray of int64
         Every M code (1-based line, code), in order.
+    path_line : ndarray of int64
+        1-based line of each path-control word (``G61``, ``G61.1``, ``G64``; Sinumerik ``G60``,
+        ``G64``, ``G641``-``G645``), in order.
+    path_tol : ndarray of float64
+        Its blend tolerance: the ``G64 P`` value (mm), 0 for a ``G64`` without P (blend with no
+        bound), -1 for exact path (``G61``), -2 for exact stop (``G61.1``, Sinumerik ``G60``).
+        Read by the planner models (SPEC 11).
     n_lines : int
         Lines read (up to the program end).
     end_line : int
@@ -170,6 +177,8 @@ class NCProgram:
     dwell_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     m_line: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     m_code: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    path_line: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    path_tol: np.ndarray = field(default_factory=lambda: np.zeros(0))
     n_lines: int = 0
     end_line: int = 0
     dialect: str = "auto"
@@ -874,13 +883,37 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
         _raise_first(text, path, errs.items)
 
     laser = _laser_state(ml_, mcode, on_code, off_code, bl)
+    path_line, path_tol = _path_control(gl, gv, ggrp, lin["P"], val["P"], inch, bl)
     return NCProgram(
         path=path, line=bl + 1, motion=motion, feed_mode=feed_mode, feed=feed,
         pose=pose, laser=np.asarray(laser, bool), marker=marker[bl].view(np.bool_), inch=inch,
         dwell_line=dwell_line, dwell_letter=dwell_letter, dwell_value=np.asarray(dwell_value, float),
         dwell_s=np.asarray(dwell_s, float), m_line=ml_.astype(np.int64) + 1, m_code=mcode,
         n_lines=nl, end_line=nl if ended else 0, dialect=dialect, laser_on=laser_on,
-        laser_off=laser_off)
+        laser_off=laser_off, path_line=path_line, path_tol=path_tol)
+
+
+def _path_control(gl, gv, ggrp, p_lines, p_vals, inch, bl) -> tuple[np.ndarray, np.ndarray]:
+    """Lines and tolerances of the path-control words (modal group 13): see ``NCProgram``.
+
+    A ``G64 P`` in G20 is converted to mm by the G20 state of the next motion block (the
+    parser keeps the units per block only).
+    """
+    sel = np.flatnonzero(ggrp == 13)
+    lines = np.asarray(gl[sel], np.int64)
+    code = np.asarray(gv[sel], np.float64)
+    tol = np.where(code == 61.0, -1.0, np.where(np.isin(code, (61.1, 60.0)), -2.0, 0.0))
+    g64 = np.flatnonzero(code == 64.0)
+    if len(g64) and len(p_lines):
+        pl = np.asarray(p_lines, np.int64)
+        k = np.searchsorted(pl, lines[g64])
+        ok = (k < len(pl)) & (pl[np.minimum(k, len(pl) - 1)] == lines[g64])
+        p = np.asarray(p_vals, np.float64)[np.minimum(k, len(pl) - 1)]
+        if len(bl):
+            nb = np.minimum(np.searchsorted(bl, lines[g64]), len(bl) - 1)
+            p = np.where(inch[nb], p * 25.4, p)
+        tol[g64] = np.where(ok, p, 0.0)
+    return lines + 1, tol
 
 
 def _line_mask(n_lines: int, lines) -> np.ndarray:

@@ -96,6 +96,7 @@ class VerifyReport:
     program: str = ""
     cl_path: str = ""
     machine: str = ""
+    planned: dict | None = None       # SPEC 11: the program on the controller's planner model
 
     def format(self, max_problems: int = 10) -> str:
         """A short human-readable report.
@@ -126,6 +127,11 @@ class VerifyReport:
             f"  time                {self.total_time_s:.6f} s in motion blocks"
             + (f", {self.dwell_time_s:.6f} s dwell" if self.dwell_time_s else ""),
         ]
+        if self.planned is not None:
+            c = self.planned
+            lines.append(f"  planned motion ({c['planner']}): {c['time_s']:.3f} s on the controller, tip "
+                         f"{c['max_tip_deviation_mm']:.6f} mm (bound {c['tip_bound_mm']:g} mm), axis "
+                         f"{c['max_axis_deviation_deg']:.6f} deg (bound {c['axis_bound_deg']:g} deg), laser on")
         if self.ok:
             lines.append("  OK")
         else:

@@ -205,3 +205,39 @@ def decimation_note(n: int, max_points: int = MAX_PLOT_POINTS, max_3d: int = MAX
                      "and swings.")
     parts.append("Tables and totals use every point.")
     return " ".join(parts)
+
+
+#: The report draws the planned speed of programs of at most this many servo periods.
+MAX_SPEED_PERIODS = 2_000_000
+
+
+def controller_info(prog, machine, cl, output: str, tip_tol: float, axis_tol: float,
+                    kinetic: str = "absolute") -> dict:
+    """What the report shows of a program on the controller (SPEC 11, issue 21).
+
+    Returns a dict: ``summary`` (the controller block), ``lines``, ``btip``, ``baxis`` (each
+    block's line and largest planned deviation, laser on), ``tip_bound``, ``axis_bound``
+    (``tip_tol + blend_tol``, ``2 axis_tol``), ``lost`` (the 10 blocks that lose the most time) and
+    ``speed`` (planned tip speed against time, and the programmed one; None for a program of more
+    than :data:`MAX_SPEED_PERIODS` periods).
+    """
+    from laserpose.nc.planner import plan, plan_on_path
+    from laserpose.nc.planner.deviation import joints_of, tip_and_axis
+    from laserpose.nc.planner.motion import joint_filter
+    p, dev, btip, baxis = plan_on_path(prog, machine, cl, output, kinetic=kinetic)
+    info = {"summary": p.summary(dev), "lines": p.inp.line, "btip": btip, "baxis": baxis,
+            "tip_bound": tip_tol + machine.blend_tol_mm, "axis_bound": 2.0 * axis_tol, "lost": p.lost(10),
+            "speed": None}
+    if p.n_cycles <= MAX_SPEED_PERIODS:
+        ps = plan(prog, machine, samples=True, kinetic=kinetic)
+        tip, _ = tip_and_axis(joints_of(joint_filter(ps.samples, ps.inp.pos[0]), machine, output), machine)
+        v = np.r_[0.0, np.linalg.norm(np.diff(tip, axis=0), axis=1) / ps.period_s]
+        t = np.arange(len(v)) * ps.period_s
+        ptip, _ = tip_and_axis(joints_of(ps.inp.pos, machine, output), machine)
+        seg = np.linalg.norm(np.diff(ptip, axis=0), axis=1)
+        pt = ps.inp.programmed_s + np.where(ps.inp.wait, ps.inp.wait_s, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            vp = np.where(ps.inp.programmed_s > 0, seg / ps.inp.programmed_s, 0.0)
+        tp = np.r_[0.0, np.cumsum(pt)]
+        info["speed"] = (t, v, tp, np.r_[vp, 0.0])
+    return info

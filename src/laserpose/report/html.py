@@ -506,12 +506,63 @@ def _cards(sums: dict, local_msg: str | None) -> str:
         out.append(f'<div class="card"><div class="k">largest step, global</div>'
                    f'<div class="v">C {glo["max_step_c_deg"]:.1f}°</div>'
                    f'<div class="s">B {glo["max_step_b_deg"]:.1f}°</div></div>')
+    c = glo.get("controller")
+    if c:
+        lc = loc.get("controller") if isinstance(loc, dict) else None
+        extra = (f" · local {lc['time_s']:.3f} s, global saves {_reduction(lc['time_s'], c['time_s'])}"
+                 if lc else "")
+        out.append(f'<div class="card"><div class="k">global on the controller ({_esc(c["planner"])})</div>'
+                   f'<div class="v">{c["time_s"]:.3f} s</div>'
+                   f'<div class="s">programmed {c["programmed_time_s"]:.3f} s · laser on {c["laser_on_s"]:.3f} s'
+                   f' · energy {c["energy_j"]:.1f} J{extra}</div></div>')
     out.append("</div>")
     return "\n".join(out)
 
 
+def _fig_controller(go, make_subplots, ctrl: dict, max_points: int):
+    """SPEC 11: the planned tip speed beside the programmed one, and where the planned motion
+    leaves the tolerance (issue 21): the largest deviation of each block, laser on."""
+    fig = make_subplots(rows=3, cols=1, vertical_spacing=0.13,
+                        subplot_titles=("tip speed [mm/s]: programmed (each block at its F) and planned "
+                                        "(the controller's model)",
+                                        "planned tip deviation from the CL chords, per block [mm]",
+                                        "planned tool-axis deviation from a(u), per block [deg]"))
+    for method, info in ctrl.items():
+        color = METHOD_COLORS[method]
+        if info.get("speed") is not None:
+            t, v, tp, vp = info["speed"]
+            step = max(1, len(t) // max_points)
+            fig.add_trace(go.Scattergl(x=t[::step], y=v[::step], mode="lines", name=f"{method}: planned",
+                                       line=dict(color=color, width=1.5), legendgroup=method), row=1, col=1)
+            fig.add_trace(go.Scattergl(x=tp, y=vp, mode="lines", name=f"{method}: programmed",
+                                       line=dict(color=color, width=1, dash="dot", shape="hv"),
+                                       legendgroup=method), row=1, col=1)
+        lines = info["lines"]
+        step = max(1, len(lines) // max_points)
+        for row, key in ((2, "btip"), (3, "baxis")):
+            fig.add_trace(go.Scattergl(x=lines[::step], y=info[key][::step], mode="markers",
+                                       marker=dict(color=color, size=4), name=f"{method}: {key[1:]}",
+                                       legendgroup=method, showlegend=False), row=row, col=1)
+    any_info = next(iter(ctrl.values()))
+    for row, key in ((2, "tip_bound"), (3, "axis_bound")):
+        fig.add_hline(y=any_info[key], line=dict(color=SWING_COLOR, dash="dash", width=1), row=row, col=1)
+    fig.update_xaxes(title_text="time [s]", row=1, col=1)
+    fig.update_xaxes(title_text="program line", row=3, col=1)
+    _base_layout(fig, 760, "On the controller")
+    return fig
+
+
+def _lost_table(ctrl: dict) -> str:
+    info = ctrl.get("global") or next(iter(ctrl.values()))
+    rows = [["line", "programmed [s]", "on the controller [s]", "lost [s]"]]
+    rows += [[str(r["line"]), f"{r['programmed_s']:.4f}", f"{r['controller_s']:.4f}", f"{r['lost_s']:.4f}"]
+             for r in info["lost"]]
+    return _table(rows)
+
+
 def build_report(results: dict, machine, *, title: str | None = None,
-                 max_points: int = MAX_PLOT_POINTS, max_3d_points: int = MAX_3D_POINTS) -> str:
+                 max_points: int = MAX_PLOT_POINTS, max_3d_points: int = MAX_3D_POINTS,
+                 controller: dict | None = None) -> str:
     """The report as an HTML string (see :func:`write_report`)."""
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
@@ -525,6 +576,9 @@ def build_report(results: dict, machine, *, title: str | None = None,
     local_msg = results.get("local") if isinstance(results.get("local"), str) else None
     methods = feasible_methods(results)
     sums = {m: summarize(r) for m, r in methods}
+    for m, info in (controller or {}).items():
+        if m in sums:
+            sums[m]["controller"] = info["summary"]
     if "local" in results and local_msg is not None:
         sums["local"] = local_msg
     cl = glo.cl
@@ -567,6 +621,15 @@ def build_report(results: dict, machine, *, title: str | None = None,
          "(pointing from the cut point to the head) every few points, dashed lines rapid moves. "
          "Large circles mark where the local method swings. Drag to rotate, scroll to zoom."),
     ]
+    if controller:
+        figs.append(("controller", _fig_controller(go, make_subplots, controller, max_points),
+                     "SPEC 11: the programs on the controller's planner model "
+                     f"(<code>{_esc(machine.controller.planner)}</code>). Top: the tip speed the controller "
+                     "gives (solid) beside the speed each block asks for (dotted): blends, accelerations and "
+                     "short blocks make the difference. Middle and bottom: the largest deviation of the planned "
+                     "motion (LinuxCNC's joint interpolation) from the CL path while each block runs, laser "
+                     "on; the dashed lines are the bounds (tip tolerance + blend tolerance, twice the axis "
+                     "tolerance). Below: the blocks that lose the most time.<br>" + _lost_table(controller)))
     config = {"displaylogo": False, "responsive": True, "scrollZoom": False,
               "toImageButtonOptions": {"format": "png", "scale": 2}}
     fig_html = []
@@ -626,7 +689,8 @@ def build_report(results: dict, machine, *, title: str | None = None,
 
 
 def write_report(results: dict, machine, path_or_none: str | None = None, *, title: str | None = None,
-                 max_points: int = MAX_PLOT_POINTS, max_3d_points: int = MAX_3D_POINTS) -> str:
+                 max_points: int = MAX_PLOT_POINTS, max_3d_points: int = MAX_3D_POINTS,
+                 controller: dict | None = None) -> str:
     """Build the self-contained interactive HTML report, and write it when a path is given.
 
     Parameters
@@ -648,6 +712,10 @@ def write_report(results: dict, machine, path_or_none: str | None = None, *, tit
         bucket); the page says when they are.
     max_3d_points : int, optional
         Most CL points in the 3D view before it is thinned.
+    controller : dict, optional
+        Method -> the program on the controller (``summary``, ``lines``, ``btip``, ``baxis``,
+        ``tip_bound``, ``axis_bound``, ``lost``, ``speed``: :func:`laserpose.report.data.controller_info`):
+        the headline card, the speed and deviation figure and the blocks that lose the most time.
 
     Returns
     -------
@@ -655,7 +723,8 @@ def write_report(results: dict, machine, path_or_none: str | None = None, *, tit
         The HTML text; plotly.js is embedded inline (no CDN), so the one file
         opens offline. About 5 MB: plotly.js itself is about 4.8 MB.
     """
-    text = build_report(results, machine, title=title, max_points=max_points, max_3d_points=max_3d_points)
+    text = build_report(results, machine, title=title, max_points=max_points, max_3d_points=max_3d_points,
+                        controller=controller)
     if path_or_none is not None:
         from laserpose.io.files import atomic_outputs
         with atomic_outputs() as ao:

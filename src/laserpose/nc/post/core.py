@@ -45,9 +45,12 @@ class Dialect:
     postamble: tuple[str, ...] = ()
     end: tuple[str, ...] = ()
     work_offset: str = "G54"
-    #: the header's path tolerance (SPEC 9: set to the tip tolerance), or None where the dialect
-    #: has no program word for it
+    #: the header's path tolerance (SPEC 11: ``[controller] blend_tol_mm``, default the tip
+    #: tolerance), or None where the dialect has no program word for it
     path_tolerance: Callable[[float], str] | None = None
+    #: an exact stop for the blocks that follow (SPEC 11: where a blend would leave the cut), or
+    #: None where the dialect has none
+    exact_stop: str | None = None
     #: tool-centre-point control on / off (SPEC 9); ``{tool}`` is replaced by ``[nc] tool``
     tcp_on: tuple[str, ...] = ()
     tcp_off: tuple[str, ...] = ()
@@ -81,7 +84,8 @@ class NCOptions:
     tcp_off: str | None = None
     clearance_mm: float = 0.0    # approach from / retract to this far along the tool axis
     park: tuple[float, ...] | None = None
-    tip_tol_mm: float = 0.01     # the header's path tolerance
+    tip_tol_mm: float = 0.01     # the tolerance the blocks are linearised to
+    blend_tol_mm: float | None = None   # the header's path tolerance (G64 P, SPEC 11); None: tip_tol_mm
     b_direction: int = 1         # NC value = direction x model angle (SPEC 9)
     c_direction: int = 1
 
@@ -93,7 +97,7 @@ class NCOptions:
                 "retract_mm": nc.retract_mm, "output": nc.output, "tool": nc.tool, "tcp_on": nc.tcp_on,
                 "tcp_off": nc.tcp_off, "clearance_mm": nc.clearance_mm, "park": nc.park,
                 "tip_tol_mm": machine.cut.tip_tol_mm, "b_direction": machine.b_direction,
-                "c_direction": machine.c_direction}
+                "c_direction": machine.c_direction, "blend_tol_mm": machine.controller.blend_tol_mm}
         base.update(changes)
         return cls(**base)
 
@@ -485,7 +489,7 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
         out.line(text)
     out.line(dialect.work_offset)
     if dialect.path_tolerance is not None:
-        out.line(dialect.path_tolerance(opts.tip_tol_mm))
+        out.line(dialect.path_tolerance(opts.tip_tol_mm if opts.blend_tol_mm is None else opts.blend_tol_mm))
     if tcp:
         on = (opts.tcp_on,) if opts.tcp_on is not None else dialect.tcp_on
         for text in on:

@@ -1,0 +1,397 @@
+"""A program's motion on the controller: the planner's input from the parsed blocks, its servo-period
+poses, and the time, energy and deviation SPEC 11 defines on them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from laserpose.errors import InputError
+
+#: Task latency of a command that waits for the motion queue to empty (an M code, a dwell), in
+#: seconds: LinuxCNC's milltask goes on a task cycle or a few after the motion ends (measured on
+#: the simulated machine: 1-4 servo periods, and spikes of 50-80 periods on a loaded host,
+#: docs/linuxcnc.md). The model stands this long at every wait; the LinuxCNC tests compare the
+#: motion without the standstills.
+TASK_LATENCY_S = 0.004
+#: M codes that do not wait for the motion queue (LinuxCNC's synchronised outputs M62-M65).
+_NO_WAIT = (62, 63, 64, 65)
+
+
+@dataclass
+class PlanInput:
+    """The blocks as the planner receives them (one row a block after the first motion block).
+
+    ``pos`` (n + 1, 5): the first block's end pose, then each block's end pose (X Y Z mm, B C
+    degrees, as written); ``line`` (n,): the block's source line; ``rapid``, ``g93``, ``feed``
+    (1/min in G93, mm/min or deg/min in G94), ``term0`` and ``tol`` (the path control in force),
+    ``wait`` and ``wait_s`` (the queue empties before the block: M codes and dwells; the time
+    the planner stands), ``laser``, and ``programmed_s`` (the block's time at its F).
+    """
+
+    pos: np.ndarray
+    line: np.ndarray
+    rapid: np.ndarray
+    g93: np.ndarray
+    feed: np.ndarray
+    term0: np.ndarray
+    tol: np.ndarray
+    wait: np.ndarray
+    wait_s: np.ndarray
+    atspeed: np.ndarray
+    laser: np.ndarray
+    programmed_s: np.ndarray
+    start_line: int = 0
+
+
+def plan_input(nc, machine, *, latency_s: float = TASK_LATENCY_S) -> PlanInput:
+    """The planner's queue from a parsed program (:class:`~laserpose.nc.parser.NCProgram`).
+
+    The head starts at rest at the end of the first motion block (the program's first rapid,
+    SPEC 11). Blocks that move no axis are dropped (LinuxCNC queues none). Raises
+    :class:`InputError` where no block sets all five axes.
+    """
+    from laserpose.nc.planner.linuxcnc29 import EXACT, PARABOLIC, STOP
+    pose = np.asarray(nc.pose, float)
+    full = np.flatnonzero(np.all(np.isfinite(pose), axis=1))
+    if len(full) == 0:
+        raise InputError("no motion block sets all of X, Y, Z, B and C: nothing to plan", path=nc.path)
+    s = int(full[0])
+    pos = pose[s:]
+    keep = np.r_[True, np.any(np.diff(pos, axis=0) != 0.0, axis=1)]
+    idx = s + np.flatnonzero(keep)
+    pos = pose[idx]
+    blk = idx[1:]
+    line = np.asarray(nc.line, np.int64)
+    bl = line[blk]
+    # path control in force at each block (LinuxCNC starts in G64 without P)
+    pl = np.asarray(getattr(nc, "path_line", np.zeros(0, np.int64)), np.int64)
+    pt = np.asarray(getattr(nc, "path_tol", np.zeros(0)), float)
+    k = np.searchsorted(pl, bl, side="right") - 1
+    tolv = np.where(k >= 0, pt[np.maximum(k, 0)] if len(pt) else 0.0, 0.0)
+    # G61 (exact path: LinuxCNC still joins tangent X/Y/Z-only blocks), G61.1 (exact stop)
+    term0 = np.where(tolv < -1.5, STOP, np.where(tolv < 0.0, EXACT, PARABOLIC)).astype(np.int8)
+    tol = np.maximum(tolv, 0.0)
+    # the queue empties before a block when an M code or a dwell stands between it and the last
+    prev = line[idx[:-1]]
+    wait_s = np.zeros(len(blk))
+    wait = np.zeros(len(blk), bool)
+    m_line = np.asarray(nc.m_line, np.int64)
+    m_code = np.asarray(nc.m_code, np.int64)
+    waiting = m_line[~np.isin(m_code, _NO_WAIT)]
+    for lines_, extra in ((waiting, np.zeros(len(waiting))),
+                          (np.asarray(nc.dwell_line, np.int64), np.asarray(nc.dwell_s, float))):
+        if len(lines_) == 0:
+            continue
+        j = np.searchsorted(bl, lines_, side="left")      # an M code on a block's line runs before it
+        ok = (j < len(bl))
+        j, lines_, extra = j[ok], lines_[ok], extra[ok]
+        ok = lines_ > prev[j]
+        np.logical_or.at(wait, j[ok], True)
+        np.add.at(wait_s, j[ok], extra[ok])
+    wait_s = wait_s + np.where(wait, latency_s, 0.0)
+    # the first feed block after a spindle start waits for it at speed (LinuxCNC's atspeed)
+    rapid = np.asarray(nc.motion, np.int8)[blk] == 0
+    atspeed = np.zeros(len(blk), bool)
+    starts = m_line[np.isin(m_code, (3, 4))]
+    if len(starts) and len(blk):
+        feed_idx = np.flatnonzero(~rapid)
+        j = np.searchsorted(bl[feed_idx], starts, side="left")
+        atspeed[feed_idx[j[j < len(feed_idx)]]] = True
+    g93 = np.asarray(nc.feed_mode, np.int16)[blk] == 93
+    feed = np.asarray(nc.feed, float)[blk].copy()
+    inch = np.asarray(nc.inch, bool)[blk]
+    d = np.diff(pos, axis=0)
+    lx = np.sqrt((d[:, :3] ** 2).sum(axis=1))
+    la = np.sqrt((d[:, 3:] ** 2).sum(axis=1))
+    feed = np.where(~g93 & inch & (lx > 0), feed * 25.4, feed)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        programmed = np.where(rapid, 0.0, np.where(g93, 60.0 / feed, 60.0 * np.where(lx > 0, lx, la) / feed))
+    return PlanInput(pos=np.ascontiguousarray(pos), line=bl, rapid=rapid, g93=g93,
+                     feed=np.nan_to_num(feed), term0=term0, tol=tol, wait=wait, wait_s=wait_s, atspeed=atspeed,
+                     laser=np.asarray(nc.laser, bool)[blk], programmed_s=np.nan_to_num(programmed),
+                     start_line=int(line[idx[0]]))
+
+
+@dataclass
+class Plan:
+    """The planned motion (SPEC 11), from rest at the first block's start to rest at the end.
+
+    ``cycles`` (n,): servo periods each block is the one reported (LinuxCNC's program line);
+    ``friction_j``, ``kinetic_j`` (n,): the energy of the joint motion while the block is
+    reported; ``first``, ``last`` (n,): its first and last period with joint motion (-1: none);
+    ``samples`` (m, 5): the planner's pose at the end of each period (when asked for),
+    ``seg_of`` (m,): the block reported then (-1 while the planner stands before a block).
+    """
+
+    inp: PlanInput
+    period_s: float
+    n_cycles: int
+    cycles: np.ndarray
+    friction_j: np.ndarray
+    kinetic_j: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    samples: np.ndarray | None = None
+    seg_of: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def block_time_s(self) -> np.ndarray:
+        """Each block's time on the controller (its reported periods), s."""
+        return self.cycles * self.period_s
+
+    def span_s(self, blocks: np.ndarray | slice | None = None) -> float:
+        """Periods from the first to the last with joint motion among ``blocks`` (all: None)."""
+        f = self.first if blocks is None else self.first[blocks]
+        la = self.last if blocks is None else self.last[blocks]
+        ok = f >= 0
+        if not ok.any():
+            return 0.0
+        return float(la[ok].max() - f[ok].min() + 1) * self.period_s
+
+    @property
+    def standstill_s(self) -> float:
+        """The time the model stands at waits (task latency and dwells), inside ``time_s``."""
+        return float(self.inp.wait_s.sum())
+
+    @property
+    def time_s(self) -> float:
+        """SPEC 11 ``time_s``: from the head at its first pose to the end of the last motion."""
+        return self.span_s()
+
+    def contours(self) -> list[tuple[int, int]]:
+        """(first, stop) block ranges of the laser-on runs, in order."""
+        on = np.r_[False, self.inp.laser, False].astype(np.int8)
+        d = np.diff(on)
+        return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+
+    @property
+    def laser_on_s(self) -> float:
+        """The laser-on time: each contour's span of joint motion, summed."""
+        return float(sum(self.span_s(slice(a, b)) for a, b in self.contours()))
+
+    @property
+    def energy_j(self) -> float:
+        """SPEC 11 ``energy_j``: eq 15-22 on the joint motion, period by period, over ``time_s``."""
+        return float(self.friction_j.sum() + self.kinetic_j.sum())
+
+    def lost(self, count: int = 10) -> list[dict]:
+        """The blocks that lose the most time: controller time minus programmed time, largest first."""
+        lost = self.block_time_s - self.inp.programmed_s
+        order = np.argsort(-lost, kind="stable")[:count]
+        return [{"line": int(self.inp.line[k]), "programmed_s": float(self.inp.programmed_s[k]),
+                 "controller_s": float(self.block_time_s[k]), "lost_s": float(lost[k])} for k in order]
+
+    def summary(self, deviations: dict | None = None) -> dict:
+        """The summary JSON's ``controller`` block (SPEC 11); ``deviations`` from :func:`plan_on_path`."""
+        out = {"planner": self.extra.get("planner", ""), "period_s": self.period_s,
+               "time_s": self.time_s, "laser_on_s": self.laser_on_s, "energy_j": self.energy_j,
+               "friction_energy_j": float(self.friction_j.sum()), "kinetic_energy_j": float(self.kinetic_j.sum()),
+               "programmed_time_s": float(self.inp.programmed_s.sum()), "standstill_s": self.standstill_s}
+        out.update(deviations or {"max_tip_deviation_mm": None, "max_axis_deviation_deg": None})
+        out["lost"] = self.lost(10)
+        out["contours"] = [{"index": q, "first_line": int(self.inp.line[a]), "last_line": int(self.inp.line[b - 1]),
+                            "time_s": self.span_s(slice(a, b)),
+                            "energy_j": float(self.friction_j[a:b].sum() + self.kinetic_j[a:b].sum())}
+                           for q, (a, b) in enumerate(self.contours())]
+        return out
+
+
+def _limits(machine):
+    vel, acc = machine.axis_limits()
+    return np.array(vel, float), np.array(acc, float)
+
+
+_KINETIC = {"absolute": 0, "positive": 1, "signed": 2}
+#: ``optimize`` checks the planned motion against the path (and stops where it leaves it) for
+#: programs of at most this many servo periods (about an hour and a half on the machine): the
+#: check samples every period, one core, about 0.5 us a period with the path search.
+MAX_PATH_PERIODS = 5_000_000
+
+
+def plan(nc, machine, *, samples: bool = False, latency_s: float = TASK_LATENCY_S,
+         kinetic: str = "absolute") -> Plan:
+    """Run the machine's planner model (``[controller] planner``) over a parsed program.
+
+    Parameters
+    ----------
+    nc : NCProgram
+    machine : Machine
+        Its ``[axes]`` limits, ``[controller]`` settings and dynamics (for the energy).
+    samples : bool
+        Keep the planner's pose of every servo period (memory: 48 bytes a period).
+    kinetic : str
+        SPEC 3's κ: ``absolute``, ``positive`` or ``signed``.
+    """
+    from laserpose.nc.planner.registry import PLANNERS
+    mod = PLANNERS[machine.controller.planner]
+    inp = plan_input(nc, machine, latency_s=latency_s)
+    period = float(machine.controller.period_s)
+    vmax, amax = _limits(machine)
+    v_limit = float(max(vmax[:3]))
+    n = len(inp.rapid)
+    cap = 2 * n + 1
+    q = {k: np.zeros(cap) for k in ("target", "nominal", "reqvel", "maxvel", "maxacc", "tol", "kink", "finalvel")}
+    spos = np.zeros((cap, 5))
+    epos = np.zeros((cap, 5))
+    block = np.zeros(cap, np.int64)
+    kind = np.zeros(cap, np.int8)
+    arc = np.zeros((cap, 12))
+    term = np.zeros(cap, np.int8)
+    uvec = np.zeros((cap, 3))
+    rotary = np.zeros(cap, np.bool_)
+    blend_prev = np.zeros(cap, np.bool_)
+    finalized = np.zeros(cap, np.bool_)
+    seg_wait = np.zeros(cap, np.bool_)
+    m = mod.prepare(inp.pos, inp.rapid, inp.g93, inp.feed, inp.term0, inp.tol, inp.wait, inp.atspeed, vmax, amax,
+                    v_limit, period, spos, epos, block, kind, arc, q["target"], q["nominal"], q["reqvel"],
+                    q["maxvel"], q["maxacc"], term, q["tol"], uvec, rotary, blend_prev, finalized, q["kink"],
+                    q["finalvel"], seg_wait)
+    geo, fs, fl, blk = mod.pack(m, spos, epos, block, kind, arc, q["target"], q["reqvel"], q["maxvel"], q["maxacc"],
+                                term, q["tol"], uvec, rotary, blend_prev, finalized, q["finalvel"], inp.rapid,
+                                seg_wait, period, v_limit)
+    econst = np.array([machine.inertia_b_kgm2, machine.inertia_c_kgm2, machine.torque_b_max_nm,
+                       machine.torque_c_max_nm, machine.k_e_b_nms, machine.k_e_c_nms], float)
+    extra = {"planner": mod.NAME, "term": term[:m].copy(), "kind": kind[:m].copy(), "block": blk,
+             "geo": geo, "fs0": fs.copy(), "fl0": fl.copy(), "mod": mod, "econst": econst, "v_limit": v_limit}
+    cycles = np.zeros(n, np.int64)
+    blk_e = np.zeros((n, 2))
+    span = np.full((n, 2), -1, np.int64)
+    kin = _KINETIC[kinetic]
+    if samples:
+        est = int(1.5 * (inp.programmed_s.sum() + inp.wait_s.sum()) / period) + 4 * n + 1000
+        while True:
+            buf = np.empty((est, 5))
+            seg = np.empty(est, np.int64)
+            f2, l2 = fs.copy(), fl.copy()
+            cycles[:] = 0
+            blk_e[:] = 0.0
+            span[:] = -1
+            c = mod.run(geo, f2, l2, blk, 0, m, inp.wait_s, v_limit, period, buf, seg, cycles, econst, kin, blk_e,
+                        span, 0)
+            if c <= est:
+                break
+            est = c
+        extra["starts"] = np.array([0, m], np.int64)
+        return Plan(inp, period, c, cycles, blk_e[:, 0], blk_e[:, 1], span[:, 0], span[:, 1],
+                    samples=buf[:c], seg_of=seg[:c], extra=extra)
+    # stretches between waits long enough for the joint interpolator to settle, a few per core
+    waits = np.flatnonzero(fl[:, mod.B_WAIT].astype(bool) & (inp.wait_s[blk] >= mod.SETTLE * period - 1e-12))
+    waits = waits[waits > 0]
+    parts = min(len(waits) + 1, 64)
+    starts = np.unique(np.r_[0, waits[np.linspace(0, len(waits), parts, endpoint=False).astype(int)]
+                             if len(waits) else [], m].astype(np.int64)) if m else np.zeros(1, np.int64)
+    extra["starts"] = starts
+    group_cycles = np.zeros(max(len(starts) - 1, 0), np.int64)
+    mod.run_groups(geo, fs, fl, blk, starts, inp.wait_s, v_limit, period, cycles, econst, kin, blk_e, span,
+                   group_cycles)
+    # each stretch's spans from its own start: add the periods before it
+    offs = np.r_[0, np.cumsum(group_cycles)[:-1]] if len(group_cycles) else np.zeros(0, np.int64)
+    gidx = np.searchsorted(starts, np.arange(m), side="right") - 1
+    blk_off = np.zeros(n, np.int64)
+    blk_off[blk] = offs[gidx]
+    span = np.where(span >= 0, span + blk_off[:, None], -1)
+    c = int(group_cycles.sum())
+    return Plan(inp, period, c, cycles, blk_e[:, 0], blk_e[:, 1], span[:, 0], span[:, 1], extra=extra)
+
+
+def joint_filter(samples: np.ndarray, rest: np.ndarray | None = None) -> np.ndarray:
+    """LinuxCNC's joint interpolation of the planner's poses: command k is
+    ``(p[k-3] + 4 p[k-2] + p[k-1]) / 6`` (measured, docs/linuxcnc.md); before the first pose the
+    head stands at ``rest`` (default: the first pose)."""
+    first = samples[:1] if rest is None else np.asarray(rest, float).reshape(1, -1)
+    p = np.concatenate([np.repeat(first, 3, axis=0), samples])
+    return (p[:-3] + 4.0 * p[1:-2] + p[2:-1]) / 6.0
+
+
+def plan_on_path(nc, machine, cl, output: str, *, latency_s: float = TASK_LATENCY_S,
+                 kinetic: str = "absolute") -> tuple[Plan, dict, np.ndarray, np.ndarray]:
+    """:func:`plan`, and the planned motion's deviation from the CL path, laser on (SPEC 11).
+
+    The stretches between waits run one after the other with their servo-period poses (memory for
+    the longest only), through LinuxCNC's joint interpolation and the machine's kinematics.
+
+    Returns
+    -------
+    plan : Plan
+    deviations : dict
+        ``max_tip_deviation_mm``, ``max_axis_deviation_deg`` (laser on), and the line of the
+        block where each is largest.
+    block_tip_mm, block_axis_deg : (n,) float64
+        The largest deviation while each block is the reported one (0: laser off).
+    """
+    from laserpose.nc.planner.deviation import joints_of, path_deviation
+    p = plan(nc, machine, latency_s=latency_s, kinetic=kinetic)
+    ex = p.extra
+    mod, geo, blk = ex["mod"], ex["geo"], ex["block"]
+    fs, fl = ex["fs0"].copy(), ex["fl0"].copy()
+    inp = p.inp
+    n = len(inp.rapid)
+    m = len(blk)
+    # every stretch between waits alone (the memory of the longest), as plan() splits them
+    waits = np.flatnonzero(fl[:, mod.B_WAIT].astype(bool) & (inp.wait_s[blk] >= mod.SETTLE * p.period_s - 1e-12))
+    starts = np.unique(np.r_[0, waits[waits > 0], m]).astype(np.int64) if m else np.zeros(1, np.int64)
+    btip = np.zeros(n)
+    baxis = np.zeros(n)
+    econst, period, v_limit = ex["econst"], p.period_s, ex["v_limit"]
+    for q in range(len(starts) - 1):
+        a, b = int(starts[q]), int(starts[q + 1])
+        blocks = np.unique(blk[a:b])
+        est = int(1.5 * (inp.programmed_s[blocks].sum() + inp.wait_s[blocks].sum()) / period) + 8 * (b - a) + 100
+        while True:
+            buf = np.empty((est, 5))
+            seg = np.empty(est, np.int64)
+            f2, l2 = fs.copy(), fl.copy()
+            c = mod.run(geo, f2, l2, blk, a, b, inp.wait_s, v_limit, period, buf, seg, np.zeros(n, np.int64),
+                        econst, 0, np.zeros((n, 2)), np.full((n, 2), -1, np.int64), mod.SETTLE if q > 0 else 0)
+            if c <= est:
+                break
+            est = c
+        joints = joints_of(joint_filter(buf[:c], geo[a, :5]), machine, output)
+        # the joint command lags the planner by two periods: its block is the one reported then
+        rep = np.r_[np.full(2, -1, np.int64), seg[:c - 2]] if c > 2 else np.full(c, -1, np.int64)
+        on = (rep >= 0) & inp.laser[np.maximum(rep, 0)]
+        t, ax, _ = path_deviation(joints, on, cl, machine)
+        k = np.flatnonzero(on)
+        np.maximum.at(btip, rep[k], t[k])
+        np.maximum.at(baxis, rep[k], ax[k])
+    it, ia = int(np.argmax(btip)) if n else 0, int(np.argmax(baxis)) if n else 0
+    dev = {"max_tip_deviation_mm": float(btip.max()) if n else 0.0,
+           "max_axis_deviation_deg": float(baxis.max()) if n else 0.0,
+           "max_tip_deviation_line": int(inp.line[it]) if n else 0,
+           "max_axis_deviation_line": int(inp.line[ia]) if n else 0}
+    return p, dev, btip, baxis
+
+
+def motion_time(joints: np.ndarray, period: float, mask: np.ndarray | None = None) -> float:
+    """Periods from the first to the last in which a joint command changes (where ``mask``)."""
+    moving = np.r_[False, np.any(np.abs(np.diff(joints, axis=0)) > 1e-9, axis=1)]
+    if mask is not None:
+        moving &= mask
+    k = np.flatnonzero(moving)
+    return 0.0 if len(k) == 0 else (k[-1] - k[0] + 1) * period
+
+
+def step_energy(bc_deg: np.ndarray, period: float, machine, kinetic: str = "absolute") -> tuple[float, float]:
+    """Friction and kinetic energy of a sampled B/C motion, step by step (SPEC 11 on eq 15-22).
+
+    ``bc_deg`` (m, 2): B and C at each period. Between consecutive samples ω = Δθ / period;
+    friction ``(M_max - k_E |ω|) |Δθ|``; kinetic κ(ΔE) between consecutive steps, from rest and
+    back to rest. Returns (friction J, kinetic J).
+    """
+    th = np.radians(np.asarray(bc_deg, float))
+    d = np.diff(th, axis=0)
+    w = d / period
+    fr = ((machine.torque_b_max_nm - machine.k_e_b_nms * np.abs(w[:, 0])) * np.abs(d[:, 0])
+          + (machine.torque_c_max_nm - machine.k_e_c_nms * np.abs(w[:, 1])) * np.abs(d[:, 1])).sum()
+    e = 0.5 * machine.inertia_b_kgm2 * w[:, 0] ** 2 + 0.5 * machine.inertia_c_kgm2 * w[:, 1] ** 2
+    de = np.diff(np.r_[0.0, e, 0.0])
+    if kinetic == "positive":
+        kin = np.maximum(de, 0.0).sum()
+    elif kinetic == "signed":
+        kin = de.sum()
+    else:
+        kin = np.abs(de).sum()
+    return float(fr), float(kin)
