@@ -259,7 +259,7 @@ def test_every_key_is_declared_once_and_its_default_is_what_a_file_without_it_ge
         if k.required or not k.attr:
             continue
         where, _, attr = k.attr.rpartition(".")
-        got = getattr(m.nc if where == "nc" else m.cut if where == "cut" else m, attr)
+        got = getattr({"nc": m.nc, "cut": m.cut, "axes": m.axes, "controller": m.controller}.get(where, m), attr)
         if k.name == "name":
             assert got == "bare"
         elif k.name == "dynamics.rapid_mm_min":

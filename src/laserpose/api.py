@@ -456,15 +456,13 @@ def keep_to_path(opt: Optimization, data, prog, path: str):
     """
     import numpy as np
 
-    from laserpose.cli.progress import stage
     from laserpose.nc.planner import plan, plan_on_path
     from laserpose.nc.planner.motion import MAX_PATH_PERIODS
     from laserpose.nc.post import DIALECTS
     machine, lin, kinetic = opt.machine, opt.linearisation, opt.result.mode
     dialect = DIALECTS[opt.dialect]
     tip_bound, axis_bound = lin.tip_tol_mm + machine.blend_tol_mm, 2.0 * lin.axis_tol_deg
-    with stage(f"planning the motion on the controller ({machine.controller.planner})"):
-        whole = plan(prog, machine, kinetic=kinetic)
+    whole = plan(prog, machine, kinetic=kinetic)
     if whole.n_cycles > MAX_PATH_PERIODS:
         c = whole.summary()
         c["path_check"] = (f"not done: {whole.n_cycles:,} servo periods, more than {MAX_PATH_PERIODS:,} "
@@ -472,31 +470,30 @@ def keep_to_path(opt: Optimization, data, prog, path: str):
         c["exact_stops"] = []
         return data, prog, c
     original, lines0, stops = data, prog.line, set()
-    with stage(f"checking the planned motion against the path ({machine.controller.planner})"):
-        for attempt in range(4):
-            p, dev, bt, ba = plan_on_path(prog, machine, opt.result.cl, lin.output, kinetic=kinetic)
-            bad = np.flatnonzero((bt > tip_bound) | (ba > axis_bound))
-            if len(bad) == 0 or dialect.exact_stop is None or attempt == 3:
-                break
-            # motion-block ordinals (stable under inserted lines): each such block and the one before
-            ords = np.searchsorted(prog.line, p.inp.line[bad])
-            new = set(ords.tolist()) | set((ords - 1)[ords > 0].tolist())
-            if new <= stops:
-                break
-            stops |= new
-            runs = sorted(stops)
-            before: dict[int, list[str]] = {}
-            first = runs[0]
-            for q, k in enumerate(runs):
-                if q + 1 < len(runs) and runs[q + 1] == k + 1:
-                    continue
-                before.setdefault(int(lines0[first]), []).append(dialect.exact_stop)
-                if k + 1 < len(lines0):
-                    before.setdefault(int(lines0[k + 1]), []).append(dialect.path_tolerance(machine.blend_tol_mm))
-                if q + 1 < len(runs):
-                    first = runs[q + 1]
-            data = _insert_lines(original, before)
-            prog = opt.check_nc(data, path)
+    for attempt in range(4):
+        p, dev, bt, ba = plan_on_path(prog, machine, opt.result.cl, lin.output, kinetic=kinetic)
+        bad = np.flatnonzero((bt > tip_bound) | (ba > axis_bound))
+        if len(bad) == 0 or dialect.exact_stop is None or attempt == 3:
+            break
+        # motion-block ordinals (stable under inserted lines): each such block and the one before
+        ords = np.searchsorted(prog.line, p.inp.line[bad])
+        new = set(ords.tolist()) | set((ords - 1)[ords > 0].tolist())
+        if new <= stops:
+            break
+        stops |= new
+        runs = sorted(stops)
+        before: dict[int, list[str]] = {}
+        first = runs[0]
+        for q, k in enumerate(runs):
+            if q + 1 < len(runs) and runs[q + 1] == k + 1:
+                continue
+            before.setdefault(int(lines0[first]), []).append(dialect.exact_stop)
+            if k + 1 < len(lines0):
+                before.setdefault(int(lines0[k + 1]), []).append(dialect.path_tolerance(machine.blend_tol_mm))
+            if q + 1 < len(runs):
+                first = runs[q + 1]
+        data = _insert_lines(original, before)
+        prog = opt.check_nc(data, path)
     c = p.summary(dev)
     c["exact_stops"] = [int(prog.line[k]) for k in sorted(stops)]
     if len(bad):
@@ -608,13 +605,11 @@ def _verify_planned(rep, program, cl, machine, dialect, output, tip_tol, axis_to
     line. The report's ``planned`` holds the controller block."""
     import numpy as np
 
-    from laserpose.cli.progress import stage
     from laserpose.nc.parser import read_nc, tcp_lines
     from laserpose.nc.planner import plan_on_path
     prog = read_nc(program, dialect=dialect or "auto", laser_on=machine.nc.laser_on,
                    laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine.nc))
-    with stage(f"planning the motion on the controller ({machine.controller.planner})"):
-        p, dev, bt, ba = plan_on_path(prog, machine, cl, output)
+    p, dev, bt, ba = plan_on_path(prog, machine, cl, output)
     rep.planned = p.summary(dev)
     rep.planned["tip_bound_mm"] = tip_tol + machine.blend_tol_mm
     rep.planned["axis_bound_deg"] = 2.0 * axis_tol
