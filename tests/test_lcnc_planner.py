@@ -72,6 +72,18 @@ def parts() -> dict[str, tuple[np.ndarray, str]]:
     out["cspin"] = (np.column_stack([2000 + 60 * s, np.full(len(s), 1200.0), np.full(len(s), 100.0), axis]), "")
     # the demo at a quarter of the X/Y/Z acceleration
     out["demo-acc5000"] = (demo_loop(), "acc5000")
+    # issue 21's worst cases: a steep B tilt over a short block next to a block that turns only
+    # C, and a short block before a corner
+    tilt = np.radians([10.0, 10.0, 19.65, 19.65, 19.65])
+    az = np.radians([0.0, 0.0, 0.0, 25.0, 25.0])
+    x = np.array([2000.0, 2030.0, 2032.2, 2040.0, 2070.0])
+    out["btilt"] = (np.column_stack([x, np.full(5, 1200.0), np.full(5, 100.0), np.sin(tilt) * np.cos(az),
+                                     np.sin(tilt) * np.sin(az), np.cos(tilt)]), "")
+    ang = math.radians(17.0)
+    pts = np.array([[2000.0, 1200.0], [2040.0, 1200.0], [2040.42, 1200.0],
+                    [2040.42 + 40 * math.cos(ang), 1200.0 + 40 * math.sin(ang)]])
+    b = np.radians([5.0, 5.5, 5.6, 7.0])
+    out["corner"] = (np.column_stack([pts, np.full(4, 100.0), np.sin(b), np.zeros(4), np.cos(b)]), "")
     return out
 
 

@@ -161,7 +161,7 @@ def test_verify_refuses_a_blend_that_leaves_the_path(tilt_tcp, capsys):
     d, csv, args = tilt_tcp
     code, out, err = run_main(capsys, "verify", d / "t.ngc", csv, *args)
     assert code == 0, err
-    assert "planned motion" in out
+    assert "planned motion (linuxcnc-2.9)" in out
     blended = d / "blended.ngc"
     blended.write_text("".join(ln for ln in (d / "t.ngc").read_text().splitlines(keepends=True)
                                if ln.strip() != "G61" and not (ln.startswith("G64") and blended.exists())))
@@ -171,5 +171,6 @@ def test_verify_refuses_a_blend_that_leaves_the_path(tilt_tcp, capsys):
     code, out, err = run_main(capsys, "verify", blended, csv, *args)
     assert code == 3, (out, err)
     assert "the blended motion on the controller leaves the path" in err and "tool axis" in err
-    line = int(err.split(f"{blended}:")[1].split(":")[0])
+    import re
+    line = int(re.search(r"line (\d+): the blended motion", err).group(1))
     assert blended.read_text().splitlines()[line - 1].startswith("G1")
