@@ -463,6 +463,12 @@ def keep_to_path(opt: Optimization, data, prog, path: str):
     dialect = DIALECTS[opt.dialect]
     tip_bound, axis_bound = lin.tip_tol_mm + machine.blend_tol_mm, 2.0 * lin.axis_tol_deg
     whole = plan(prog, machine, kinetic=kinetic)
+    if dialect.exact_stop is None:
+        c = whole.summary()
+        c["path_check"] = (f"not done: the planner model is LinuxCNC's, the program's dialect {opt.dialect} "
+                           "blends by its controller's own rules")
+        c["exact_stops"] = []
+        return data, prog, c
     if whole.n_cycles > MAX_PATH_PERIODS:
         c = whole.summary()
         c["path_check"] = (f"not done: {whole.n_cycles:,} servo periods, more than {MAX_PATH_PERIODS:,} "
@@ -472,7 +478,8 @@ def keep_to_path(opt: Optimization, data, prog, path: str):
     original, lines0, stops = data, prog.line, set()
     for attempt in range(4):
         p, dev, bt, ba = plan_on_path(prog, machine, opt.result.cl, lin.output, kinetic=kinetic)
-        bad = np.flatnonzero((bt > tip_bound) | (ba > axis_bound))
+        # where a blend leaves the path (a block's own path is SPEC 9's, checked before)
+        bad = np.flatnonzero(((bt > tip_bound) | (ba > axis_bound)) & p.blended())
         if len(bad) == 0 or dialect.exact_stop is None or attempt == 3:
             break
         # motion-block ordinals (stable under inserted lines): each such block and the one before
@@ -594,15 +601,28 @@ def _verify(program, cl, machine, tol_mm, tol_deg, dialect, output, tip_tol_mm, 
             check_bound(name, v, key)
     out, tip, ax = settle_between(machine, output, tip_tol_mm, axis_tol_deg, (names[0],) + tuple(names[3:]))
     rep = verify_file(program, cl, machine, tol_mm, tol_deg, dialect=dialect, output=out, tip_tol=tip, axis_tol=ax)
-    if rep.ok:
+    if rep.ok and _program_dialect(program, dialect, machine) == "linuxcnc":
+        # the planner model is LinuxCNC's: it judges LinuxCNC programs (an ISO or Sinumerik program
+        # runs on another controller, with its own blending words)
         _verify_planned(rep, program, cl, machine, dialect, out, tip, ax)
     return rep
 
 
+def _program_dialect(program: str, dialect: str | None, machine) -> str:
+    """The dialect a program is read in: the given one, else what its text shows, else the machine's."""
+    if dialect not in (None, "auto"):
+        return dialect
+    from laserpose.io.files import read_text_file
+    from laserpose.nc.verify import detect_dialect
+    return detect_dialect(read_text_file(program, what="NC program")[:65536], program) or machine.nc.dialect
+
+
 def _verify_planned(rep, program, cl, machine, dialect, output, tip_tol, axis_tol) -> None:
     """SPEC 11: the blended motion on the controller's planner keeps to the path, laser on (tip
-    within ``tip_tol + blend_tol``, axis within ``2 axis_tol``); else a problem naming the block's
-    line. The report's ``planned`` holds the controller block."""
+    within ``tip_tol + blend_tol``, axis within ``2 axis_tol``) at every block that blends with a
+    neighbour; else a problem naming the block's line. (A block that stops at both ends moves on its
+    own path, which SPEC 9's check of the blocks judged.) The report's ``planned`` holds the
+    controller block."""
     import numpy as np
 
     from laserpose.nc.parser import read_nc, tcp_lines
@@ -613,9 +633,10 @@ def _verify_planned(rep, program, cl, machine, dialect, output, tip_tol, axis_to
     rep.planned = p.summary(dev)
     rep.planned["tip_bound_mm"] = tip_tol + machine.blend_tol_mm
     rep.planned["axis_bound_deg"] = 2.0 * axis_tol
+    blended = p.blended()
     for what, arr, bound, unit in (("tip", bt, rep.planned["tip_bound_mm"], "mm"),
                                    ("tool axis", ba, rep.planned["axis_bound_deg"], "deg")):
-        bad = arr > bound
+        bad = (arr > bound) & blended
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
             rep.ok = False

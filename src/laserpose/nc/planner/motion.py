@@ -151,6 +151,18 @@ class Plan:
             return 0.0
         return float(la[ok].max() - f[ok].min() + 1) * self.period_s
 
+    def blended(self) -> np.ndarray:
+        """(n,) bool: the block blends parabolically with a neighbour (LinuxCNC's G64 join of a
+        block that moves B or C), the joins where the planned motion can leave the block's own path."""
+        from laserpose.nc.planner.linuxcnc29 import PARABOLIC
+        term, blk = self.extra["term"], self.extra["block"]
+        n = len(self.inp.rapid)
+        end = np.zeros(n, bool)
+        np.logical_or.at(end, blk, term == PARABOLIC)       # a join at the block's end
+        out = end.copy()
+        out[1:] |= end[:-1] & ~self.inp.wait[1:]           # ... or at its start
+        return out
+
     @property
     def standstill_s(self) -> float:
         """The time the model stands at waits (task latency and dwells), inside ``time_s``."""
