@@ -216,7 +216,9 @@ CSV_REFUSED = [
     ("unreachable-y", f"{P0}\n2000,9000,100,0.1,0,0.995\n".encode(), 2, None, ["no pose", "Y travel"], None),
     ("unreachable-z", f"{P0}\n2000,1200,900,0.1,0,0.995\n".encode(), 2, None, ["no pose", "Z travel"], None),
     ("infeasible-path", f"{P0}\n{P1}\n{ROT}\n".encode(), 3, None,
-     ["no feasible candidate sequence", "contour '0'", "last CL line reached: 2"], MACHINE_WEAK),
+     ["no feasible candidate sequence", "contour '0'", "last CL line reached: 2", "where the last candidate was lost",
+      "20 need a C motor torque M_max - k_E*|w| below zero (|w_C| up to 114.6 deg/s, the motor allows 3.183)"],
+     MACHINE_WEAK),
     ("csv-latin1", b"x,y,z,i,j,k\n# G\xe9om\xe9trie\n" + P0.encode() + b"\n", 2, 4, ["not UTF-8", "0xe9"], None),
     ("csv-utf16", "x,y,z,i,j,k\n".encode("utf-16"), 1, 1, ["not UTF-8"], None),
 ]
@@ -304,7 +306,8 @@ def test_no_sequence_even_with_reconfigurations(capsys, tmp_path, outs):
     code, _, err = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
     line = int(re.search(r"helix\.csv:(\d+):", err).group(1))
     assert_refused(code, err, where(cl, line), "global: no admissible, feasible candidate sequence in contour '0'",
-                   "even with reconfigurations", "last CL line reached")
+                   "even with reconfigurations", "last CL line reached", "where the last candidate was lost",
+                   "4 are not admissible", "the candidates that could go on were lost earlier")
     code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local", *outs.args())
     line = int(re.search(r"helix\.csv:(\d+):", err).group(1))
     assert_refused(code, err, where(cl, line), "local: no admissible, feasible step in contour '0'")

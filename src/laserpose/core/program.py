@@ -8,6 +8,7 @@ between contours and via points.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -229,9 +230,61 @@ class Result:
         self.plan.cands = Candidates(c.offsets, gone, gone, gone, gone, gone, c.singular)
 
 
-def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = False) -> InputError:
+def _stuck_steps(plan: Plan, machine: Machine, node: int, admissible: bool) -> str:
+    """What stops every step into ``node`` from the poses of the node before (SPEC 10a): of all
+    candidate pairs, how many need a torque below zero (B or C motor, the largest |w|) and how
+    many are not admissible (SPEC 9)."""
+    from laserpose.core.energy import segment
+    o, cb, cc = plan.cands.offsets, plan.cands.b, plan.cands.c
+    if node < 1 or plan.cands.b.size == 0:
+        return ""
+    dyn = Dynamics.of(machine)
+    kdl, jb, jc, mb, mc, keb, kec = (float(v) for v in dyn.vector())
+    cut = plan.kind[node] == CUT
+    adm = aoff = None
+    if admissible and cut:
+        adm, aoff = admissible_pairs(plan, machine)
+    K = int(o[node + 1] - o[node])
+    pairs = torque_b = torque_c = swings = free = 0
+    wmax = [0.0, 0.0]
+    for a in range(int(o[node - 1]), int(o[node])):
+        for b in range(int(o[node]), int(o[node + 1])):
+            pairs += 1
+            _, wb, wc, _, _, ok = segment(float(plan.d2[node]), float(cb[b] - cb[a]), float(cc[b] - cc[a]),
+                                          float(plan.feed[node]), kdl, jb, jc, mb, mc, keb, kec)
+            bad_b = mb - keb * abs(wb) < 0.0
+            bad_c = mc - kec * abs(wc) < 0.0
+            torque_b += bad_b
+            torque_c += bad_c
+            if bad_b:
+                wmax[0] = max(wmax[0], abs(wb))
+            if bad_c:
+                wmax[1] = max(wmax[1], abs(wc))
+            not_adm = adm is not None and not adm[aoff[node] + (a - o[node - 1]) * K + (b - o[node])]
+            swings += not_adm
+            free += ok and not not_adm
+    parts = []
+    if torque_b:
+        parts.append(f"{torque_b} need a B motor torque M_max - k_E*|w| below zero (|w_B| up to "
+                     f"{math.degrees(wmax[0]):.4g} deg/s, the motor allows {math.degrees(mb / keb):.4g})")
+    if torque_c:
+        parts.append(f"{torque_c} need a C motor torque M_max - k_E*|w| below zero (|w_C| up to "
+                     f"{math.degrees(wmax[1]):.4g} deg/s, the motor allows {math.degrees(mc / kec):.4g})")
+    if swings:
+        parts.append(f"{swings} are not admissible (a swing with the laser on, or the head leaves the B, C or "
+                     "X/Y/Z limits between the points)")
+    text = f"; of the {pairs} steps into it from every pose at the line before, " + ", ".join(parts or ["none fails"])
+    if free:
+        text += (f"; {free} would go on, from poses that no sequence reaches: the candidates that could go on "
+                 "were lost earlier")
+    return text
+
+
+def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = False,
+               machine: Machine | None = None) -> InputError:
     """An InputError naming the contour and the last CL line reached (``admissible``: the
-    methods used admissible pairs and reconfigurations, SPEC 9)."""
+    methods used admissible pairs and reconfigurations, SPEC 9); with ``machine``, also what
+    stops the steps into the point where the last candidate was lost (SPEC 10a)."""
     node = exc.index
     p = int(plan.first_point[node])
     reached = int(plan.first_point[node - 1]) if node > 0 else p
@@ -257,8 +310,9 @@ def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = 
     else:
         what = (f"global: no feasible candidate sequence in {where}: every pose sequence needs a "
                 f"segment whose torque M_max - k_E*|w| is below zero")
-    return InputError(f"{what} (last CL line reached: {cl.lines[reached]}, stuck at line {cl.lines[p]})",
-                      path=cl.path, line=int(cl.lines[p]))
+    why = _stuck_steps(plan, machine, node, admissible) if machine is not None else ""
+    return InputError(f"{what} (last CL line reached: {cl.lines[reached]}, stuck at line {cl.lines[p]}, where the "
+                      f"last candidate was lost{why})", path=cl.path, line=int(cl.lines[p]))
 
 
 def _limits(machine: Machine):
@@ -395,5 +449,5 @@ def optimize(cl: CLData, machine: Machine, method: str = "global", mode: str = "
     try:
         choice, pre = choose(plan, machine, method, mode)
     except InfeasibleError as exc:
-        raise node_error(cl, plan, exc, not machine.cut.allow_swings) from None
+        raise node_error(cl, plan, exc, not machine.cut.allow_swings, machine) from None
     return result_of(cl, plan, machine, choice, method, mode, pre)
