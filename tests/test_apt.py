@@ -274,6 +274,10 @@ def test_real_axes_csv_replays_every_cl_point(capsys, tmp_path, name):
     axes = tmp_path / "a.csv"
     args = ["optimize", p, "--method", "local", "--axes-csv", axes, "--cl-frame", frame_of(name),
             "--work-offset", ",".join(repr(v) for v in off)]
+    if name == "nx_variable_contour_ust_a2.cls":
+        # its tool axis turns by up to 120 deg/mm, so since db25edb (issue 23) the preset's
+        # axis_tol_deg 0.05 is refused as below what the written program can meet (0.061 deg)
+        args += ["--axis-tol", "0.1"]
     code, _, err = cli(capsys, *args)
     assert code == 0, err
     rows, (X, Y, Z), tip = _axes_csv_tips(axes)
