@@ -239,9 +239,7 @@ def track_all_pairs(cl, plan, machine):
 
 def stages(path: str, machine, repeat: int) -> dict:
     """Seconds of each stage of ``optimize`` (best of ``repeat``), in this process."""
-    import argparse as ap
-
-    import laserpose.cli.commands as cli
+    from laserpose.api import prepare
     from laserpose.core.program import build_plan, choose, result_of
     from laserpose.io.readers import read_cl
     from laserpose.io.writers import axes_csv_bytes
@@ -254,11 +252,22 @@ def stages(path: str, machine, repeat: int) -> dict:
     t["evaluate"], res = best_of(lambda: result_of(cl, plan, machine, choice, "global", "absolute", pre),
                                  repeat)
     t["track"], _ = best_of(lambda: track_all_pairs(cl, plan, machine), repeat)
-    # What cmd_optimize does for --nc (its private helpers, with the default options).
-    args = ap.Namespace(dialect=None, rapid="g1", block_numbers=False, output=OUTPUT, tip_tol=None, axis_tol=None)
-    t["linearise"], lin = best_of(lambda: cli._linearise(res, args), repeat)
-    t["write_nc"], (data, n_blocks) = best_of(lambda: cli._nc_bytes(res, args, machine, lin), repeat)
-    t["verify"], prog = best_of(lambda: cli._check_nc(data, res, path + ".ngc", args, lin), repeat)
+    # What cmd_optimize does for --nc (laserpose.api's Optimization, with the default options):
+    # each stage timed on a fresh Optimization given the stages before it.
+    written = prepare(machine, OUTPUT)
+    t["linearise"], lin = best_of(lambda: written(res).linearisation, repeat)
+
+    def given_lin():
+        run = written(res)
+        run._lin = lin
+        return run
+
+    def text():
+        run = given_lin()
+        return run.nc_unchecked(), run._program().n
+
+    t["write_nc"], (data, n_blocks) = best_of(text, repeat)
+    t["verify"], prog = best_of(lambda: given_lin().check_nc(data, path + ".ngc"), repeat)
     from laserpose.nc.planner import plan as plan_motion
     t["planner"], _ = best_of(lambda: plan_motion(prog, machine), repeat)   # SPEC 11's controller block
     t["blocks"] = n_blocks
