@@ -156,8 +156,8 @@ def test_tcp_programs_of_every_dialect_are_written_and_verify(tmp_path, capsys, 
 
 def test_the_machines_own_tcp_lines_are_read_as_nothing(esamo):
     """``[nc] tcp_on`` / ``tcp_off`` of the machine (a cycle the dialect does not write, here
-    Sinumerik's ``TRAORI(2)``): the written program's check and ``verify`` take them for nothing,
-    where a reader without them refuses the line."""
+    Sinumerik's ``TRAORI(2)``): the written program's check and ``verify`` read them as the switches
+    they are (issue 23: not blanked as any line the machine names; another dialect refuses them)."""
     from dataclasses import replace
 
     from laserpose.nc.checks import check_written_program
@@ -168,8 +168,11 @@ def test_the_machines_own_tcp_lines_are_read_as_nothing(esamo):
     assert "\nTRAORI(2)\n" in text and "\nTRAFOOF ; off\n" in text
     assert tcp_lines(m.nc) == ("TRAORI(2)", "TRAFOOF ; off")
     check_written_program(text.encode(), res, "p.mpf", "sinumerik", "tcp", TIP, AX)   # no error
-    with pytest.raises(InputError, match="p.mpf:.*malformed number after T"):
-        parse_nc(text, "p.mpf", dialect="sinumerik")
+    p = parse_nc(text, "p.mpf", dialect="sinumerik")
+    assert p.tcp_word == ["TRAORI(2)", "TRAFOOF"] and p.tcp_on.tolist() == [True, False]
+    assert p.tcp_line[0] < p.line[0] and p.tcp_line[1] > p.line[-1]
+    with pytest.raises(InputError, match="p.mpf:.*TRAORI.2. is a Sinumerik command"):
+        parse_nc(text, "p.mpf", dialect="iso")
 
 
 def test_tool_centre_point_words_only_where_they_belong():

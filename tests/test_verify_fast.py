@@ -428,6 +428,16 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
     probs.add_many(dwell_on, lambda k: (
         f"line {dwell_on[k]}: dwell with the laser on inside a cut (only the pierce dwell, right after "
         f"{machine.nc.laser_on} and before the first move, may have the laser on)"), "dwells inside a cut")
+    # The modal state (issue 23) is no part of the replay: its checks (laserpose.nc.modal, tested
+    # against edited programs in test_robustness3.py) run here on the reference's own match.
+    from laserpose.nc import modal
+    out = machine.nc.output
+    modal.check_tcp(nc, machine, out, probs)
+    modal.check_g64(nc, machine.cut.tip_tol_mm, probs)
+    modal.check_m_codes(nc, machine, probs)
+    modal.check_laser(nc, machine, probs)
+    modal.check_dwells(nc, probs)
+    modal.check_retracts(nc, cl, machine, out, match, tol_mm, probs, cl_where)
     problems = probs.sorted()
     return RefReport(
         ok=not problems, problems=problems, max_tip_mm=max_tip, max_axis_deg=max_axis,

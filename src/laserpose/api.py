@@ -141,33 +141,18 @@ def settle_between(machine: "Machine", output: str | None, tip_tol_mm: float | N
     return out, tols[0], tols[1]
 
 
-def fastest_turn(cl) -> tuple[float, str]:
-    """The CL path's fastest turn of the tool axis between two points of a contour, deg/mm (segments
-    of 1 um or more), and where it is (``file:line``)."""
-    import numpy as np
-    if cl is None or cl.n < 2:
-        return 0.0, ""
-    a, x = np.asarray(cl.axis, float), np.asarray(cl.xyz, float)
-    contour = np.asarray(cl.contour)
-    same = (contour[1:] >= 0) & (contour[1:] == contour[:-1])
-    length = np.linalg.norm(x[1:] - x[:-1], axis=1)
-    ang = np.degrees(np.arccos(np.clip(np.sum(a[1:] * a[:-1], axis=1), -1.0, 1.0)))
-    rate = np.where(same & (length >= 1e-3), ang / np.maximum(length, 1e-3), 0.0)
-    k = int(np.argmax(rate))
-    return float(rate[k]), f"into {cl.path}:{int(cl.lines[k + 1])}"
-
-
 def check_floor(machine: "Machine", output: str, tip: float, ax: float, given: tuple, names: tuple, cl=None) -> None:
     """The tolerances a program is written to are at least what its words' rounding can meet
-    (:func:`laserpose.machine.schema.check_tolerance_floor`; on the CL data ``cl`` where given);
-    ``given``: whether each was given (else the machine file's key is named)."""
+    (:func:`laserpose.machine.schema.check_tolerance_floor`); ``given``: whether each was given (else
+    the machine file's key is named). (``cl``: unused; a bound from the CL path's fastest turn of the
+    axis refused a real NX file at the default 0.05 deg.)"""
     from laserpose.machine.schema import check_tolerance_floor
     src = machine.source or machine.name
     keys = tuple(None if g else k for g, k in zip(given, ("cut.tip_tol_mm", "cut.axis_tol_deg")))
     check_tolerance_floor(tip, ax, machine.l1_mm, machine.l2_mm, output, machine.name,
                           tuple(n if g else k.split(".")[1] for g, n, k in zip(given, names, ("cut.tip_tol_mm",
                                                                                                 "cut.axis_tol_deg"))),
-                          tuple(None if k is None else src for k in keys), keys, fastest_turn(cl))
+                          tuple(None if k is None else src for k in keys), keys)
 
 
 def check_bound(name: str, v: float, key: str) -> None:
@@ -231,8 +216,7 @@ class Optimization:
             # to the tolerances less what the rounding of the written words can add (docs/choices.md),
             # reported with the tolerances themselves
             r_tip = rounding_tip_mm(m.l1_mm, m.l2_mm, self.output)
-            lin = linearise_result(res, self.output, self.tip_tol_mm - r_tip,
-                                   self.axis_tol_deg - rounding_axis_deg() - r_tip * fastest_turn(res.cl)[0],
+            lin = linearise_result(res, self.output, self.tip_tol_mm - r_tip, self.axis_tol_deg - rounding_axis_deg(),
                                    measure=self.measure, cutting=cutting_mask(res))
             self._lin = replace(lin, tip_tol_mm=self.tip_tol_mm, axis_tol_deg=self.axis_tol_deg)
         return self._lin

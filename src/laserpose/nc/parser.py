@@ -160,6 +160,14 @@ class NCProgram:
     dialect : str
     laser_on, laser_off : str
         The codes the ``laser`` column was computed with.
+    tcp_line, tcp_on, tcp_word
+        Switches of tool-centre point control, in line order: 1-based line, on (``G43.4``,
+        ``TRAORI``, ``TRAORI(n)``) or off (``G49``, ``TRAFOOF``), the word as written. (A machine's
+        own M-code switches are among ``m_code``.)
+    g64_line, g64_p
+        Every ``G64``: 1-based line and its P word (NaN for a bare ``G64``).
+    s_line, s_value
+        Every S word: 1-based line and value.
     """
 
     path: str
@@ -184,6 +192,13 @@ class NCProgram:
     dialect: str = "auto"
     laser_on: str = "M3"
     laser_off: str = "M5"
+    tcp_line: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    tcp_on: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    tcp_word: list = field(default_factory=list)
+    g64_line: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    g64_p: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    s_line: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    s_value: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_blocks(self) -> int:
@@ -574,9 +589,8 @@ def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto"
     laser_on, laser_off : str, optional
         The M codes that switch the laser (default ``"M3"``, ``"M5"``).
     tcp_lines : tuple of str, optional
-        More lines read as nothing where each stands alone on its line (after an ``N`` word,
-        before a ``;`` comment): the machine's own tool-centre point lines (``[nc] tcp_on`` /
-        ``tcp_off``, e.g. ``TRAORI(2)``), besides :data:`SINUMERIK_COMMANDS`.
+        Unused (a machine's own tool-centre point lines are forms the reader knows: ISO's
+        ``G43.4 H<n>`` and ``G49``, Sinumerik's ``TRAORI(<n>)``, an M code; kept for callers).
 
     Returns
     -------
@@ -611,21 +625,22 @@ def parse_nc(text: str | bytes | np.ndarray, path: str, *, dialect: str = "auto"
         buf = np.frombuffer(text, dtype=np.uint8)
     else:
         buf = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
-    alone = tuple(t.strip() for t in tcp_lines if t and t.strip())
-    if dialect in ("sinumerik", "auto"):
-        alone += SINUMERIK_COMMANDS
     try:
         return _read(text, path, buf, dialect, on_code, off_code, laser_on, laser_off)
     except InputError as exc:
-        # A tool-centre point line the reader refuses (TRAORI, a machine's TRAORI(2)): all of them
-        # are read as nothing, and the text again. Only then: a program without one pays nothing.
-        if not alone or exc.line is None or _alone(alone).fullmatch(_line_bytes(text, exc.line - 1)) is None:
+        # A Sinumerik tool-centre point line (TRAORI, TRAORI(2), ORIAXES, TRAFOOF), which the reader
+        # refuses: all of them are read as switches that move nothing (their lines recorded), and the
+        # text again. Only then: a program without one pays nothing. No other line is ever blanked
+        # (issue 23: a machine's tcp_on = "G91" was, and verify passed the program).
+        if (dialect not in ("sinumerik", "auto") or exc.line is None
+                or _SINUMERIK_LINE.fullmatch(_line_bytes(text, exc.line - 1)) is None):
             raise
     raw = text if isinstance(text, bytes) else buf.tobytes()
-    return _read(text, path, _without_lines(raw, buf, alone), dialect, on_code, off_code, laser_on, laser_off)
+    without, events = _without_lines(raw, buf)
+    return _read(text, path, without, dialect, on_code, off_code, laser_on, laser_off, events)
 
 
-def _read(text, path, buf, dialect, on_code, off_code, laser_on, laser_off) -> NCProgram:
+def _read(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, events=None) -> NCProgram:
     """:func:`parse_nc` of the bytes ``buf`` (``text``: the program as given, for messages)."""
     lex, axes, slow, non_ascii = _lex(buf)
     if non_ascii and not isinstance(text, str):
@@ -644,7 +659,8 @@ def _read(text, path, buf, dialect, on_code, off_code, laser_on, laser_off) -> N
                              "be straight G0/G1 blocks, as laserpose writes it", path=path, line=err_line + 1,
                              column=m.start(1) + 1)
         _raise_at(text, path, err_line, "cannot read this line")
-    return _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, *lex[:-2], axes, slow)
+    return _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, *lex[:-2], axes, slow,
+                      events)
 
 
 #: A LinuxCNC O-word of a subroutine or of control flow (``o100 sub``, ``O<name> call``, ``o1 if``).
@@ -653,52 +669,48 @@ _O_WORD = re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]*)?([Oo][ \t]*(?:[0-9]+|<[
                      rb"continue)\b", re.I)
 
 #: Sinumerik's tool-centre point commands (SPEC 9 ``tcp``: TRAORI on, ORIAXES, TRAFOOF off), each
-#: alone on its line (after an N word, before a ``;`` comment): read as nothing in the dialects
-#: ``sinumerik`` and ``auto``.
+#: alone on its line (after an N word, before a ``;`` comment): read as switches that move nothing
+#: in the dialects ``sinumerik`` and ``auto``; ``TRAORI(<n>)`` (a machine's ``[nc] tcp_on``) too.
 SINUMERIK_COMMANDS = ("TRAORI", "ORIAXES", "TRAFOOF")
 
 
 def tcp_lines(nc) -> tuple[str, ...]:
     """A machine's own tool-centre point lines (its ``[nc]`` table: ``tcp_on`` with ``{tool}``
-    replaced by ``tool``, ``tcp_off``) as the NC post writes them, for :func:`parse_nc`'s
-    ``tcp_lines``."""
+    replaced by ``tool``, ``tcp_off``) as the NC post writes them."""
     return tuple(t for t in (nc.tcp_on.replace("{tool}", str(nc.tool)) if nc.tcp_on else None, nc.tcp_off) if t)
 
 
-def _alone(words) -> re.Pattern:
-    """A line that holds one of ``words`` alone (an N word before it, a ``;`` comment after it)."""
-    alt = b"|".join(re.escape(w.encode("utf-8")) for w in words)
-    return re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]+)?(" + alt + rb")[ \t]*(?:;[^\n]*)?\r?")
+_SINUMERIK_WORD = rb"TRAORI(?:\([ \t]*[0-9]{1,2}[ \t]*\))?|ORIAXES|TRAFOOF"
+_SINUMERIK_LINE = re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]+)?(" + _SINUMERIK_WORD + rb")[ \t]*(?:;[^\n]*)?\r?")
 
 
-_SINUMERIK_LINE = _alone(SINUMERIK_COMMANDS)
-
-
-def _without_lines(data: bytes, buf: np.ndarray, words: tuple[str, ...]) -> np.ndarray:
-    """``buf`` (the bytes ``data``) with each of ``words`` that stands alone on its line overwritten by
-    spaces (a copy; ``buf`` itself where there is none)."""
-    line = _alone(words)
+def _without_lines(data: bytes, buf: np.ndarray):
+    """``buf`` (the bytes ``data``) with each Sinumerik tool-centre point command that stands alone on
+    its line overwritten by spaces (a copy), and those commands: ``(0-based lines, words)``."""
     spans = []
-    for word in dict.fromkeys(words):
-        w = word.encode("utf-8")
+    for word in SINUMERIK_COMMANDS:   # (a search for each word: a million lines pay no regex each)
+        w = word.encode()
         k = data.find(w)
         while k >= 0:
             a = data.rfind(b"\n", 0, k) + 1
             b = data.find(b"\n", k)
-            m = line.fullmatch(data, a, len(data) if b < 0 else b)
+            m = _SINUMERIK_LINE.fullmatch(data, a, len(data) if b < 0 else b)
             if m is not None and m.start(1) == k:
-                spans.append((k, k + len(w)))
+                spans.append((k, m.end(1)))
             k = data.find(w, k + len(w))
-    if not spans:
-        return buf
+    spans.sort()
     out = np.array(buf, dtype=np.uint8)
+    nl = np.flatnonzero(np.frombuffer(data, np.uint8) == 10)
+    lines, words = [], []
     for a, b in spans:
         out[a:b] = 32
-    return out
+        lines.append(int(np.searchsorted(nl, a)))
+        words.append(data[a:b].decode())
+    return out, (np.asarray(lines, np.int64), words)
 
 
 def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, tl, tval, tpos,
-               starts, counts, line_ntok, marker, lines_read, ended, axes, slow) -> NCProgram:
+               starts, counts, line_ntok, marker, lines_read, ended, axes, slow, events=None) -> NCProgram:
     """The modal state and motion blocks from the kernel's arrays (vectorized numpy).
 
     Every check adds its first offending word to an error list; the earliest
@@ -884,13 +896,37 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
 
     laser = _laser_state(ml_, mcode, on_code, off_code, bl)
     path_line, path_tol = _path_control(gl, gv, ggrp, lin["P"], val["P"], inch, bl)
+    # Switches of tool-centre point control: G43.4 (on), G49 (off), Sinumerik's commands (read as
+    # nothing above), in line order.
+    g_on, g_off = gcat == _G43, np.abs(gv - 49.0) < 1e-9
+    t_l = [gl[g_on], gl[g_off]]
+    t_on = [np.ones(int(g_on.sum()), bool), np.zeros(int(g_off.sum()), bool)]
+    t_w = [f"G{_num(v)}" for v in gv[g_on]] + [f"G{_num(v)}" for v in gv[g_off]]
+    if events is not None:
+        keep = np.array([w != "ORIAXES" for w in events[1]], bool)
+        t_l.append(events[0][keep])
+        t_on.append(np.array([w.startswith("TRAORI") for w in events[1]], bool)[keep])
+        t_w += [w for w in events[1] if w != "ORIAXES"]
+    t_l = np.concatenate(t_l).astype(np.int64)
+    o = np.argsort(t_l, kind="stable")
+    t_l = t_l[o]
+    t_on = np.concatenate(t_on)[o]
+    t_w = [t_w[k] for k in o]
+    # G64 and its P word (NaN: bare), S words
+    g64_p = np.full(len(g64_l), np.nan)
+    if len(g64_l) and len(pl):
+        k = np.searchsorted(pl, g64_l)
+        hit = (k < len(pl)) & (pl[np.minimum(k, len(pl) - 1)] == g64_l)
+        g64_p[hit] = val["P"][k[hit]]
     return NCProgram(
         path=path, line=bl + 1, motion=motion, feed_mode=feed_mode, feed=feed,
         pose=pose, laser=np.asarray(laser, bool), marker=marker[bl].view(np.bool_), inch=inch,
         dwell_line=dwell_line, dwell_letter=dwell_letter, dwell_value=np.asarray(dwell_value, float),
         dwell_s=np.asarray(dwell_s, float), m_line=ml_.astype(np.int64) + 1, m_code=mcode,
         n_lines=nl, end_line=nl if ended else 0, dialect=dialect, laser_on=laser_on,
-        laser_off=laser_off, path_line=path_line, path_tol=path_tol)
+        laser_off=laser_off, path_line=path_line, path_tol=path_tol, tcp_line=t_l + 1, tcp_on=t_on, tcp_word=t_w,
+        g64_line=np.asarray(g64_l, np.int64) + 1, g64_p=g64_p, s_line=np.asarray(lin["S"], np.int64) + 1,
+        s_value=np.asarray(val["S"], float))
 
 
 def _path_control(gl, gv, ggrp, p_lines, p_vals, inch, bl) -> tuple[np.ndarray, np.ndarray]:

@@ -333,6 +333,15 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
             f"B {pose[bad[k], 3]:.5f} C {pose[bad[k], 4]:.5f}, or leaves a limit between the points: a swing "
             f"with the beam on; --allow-swings checks block ends only)"), "inadmissible laser-on blocks")
 
+    # What the controller does with the program's modal state (issue 23, nc/modal.py)
+    from laserpose.nc import modal
+    modal.check_tcp(nc, machine, output, probs)
+    modal.check_g64(nc, tip_tol, probs)
+    modal.check_m_codes(nc, machine, probs)
+    modal.check_laser(nc, machine, probs)
+    modal.check_dwells(nc, probs)
+    modal.check_retracts(nc, cl, machine, output, match, tol_mm, probs, cl_where)
+
     problems = probs.sorted()
     return VerifyReport(
         ok=not problems, problems=problems, max_tip_mm=float(max_tip), max_axis_deg=float(max_axis),
