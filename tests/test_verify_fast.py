@@ -102,6 +102,7 @@ class RefReport:
     output: str
     tip_tol: float
     axis_tol: float
+    planned: dict | None = None     # SPEC 11: set by laserpose.verify only (the planner model)
 
 
 def _check_tolerances(tol_mm, tol_deg, machine: Machine):
@@ -510,7 +511,7 @@ from test_verify import MACHINE, POSES, _two_contours, cl_of, program  # noqa: E
 
 _FLOATS = ("max_tip_mm", "max_axis_deg", "total_time_s", "dwell_time_s")
 _EXACT = ("ok", "problems", "n_blocks", "n_points", "n_needed", "tol_mm", "tol_deg", "program", "cl_path",
-          "machine", "swings", "output", "tip_tol", "axis_tol")
+          "machine", "swings", "output", "tip_tol", "axis_tol", "planned")
 _ARRAYS = ("match", "out_of_limits", "laser_wrong")
 _FLOAT_ARRAYS = ("block_times", "model_times", "tip_mm", "axis_deg", "between_tip_mm", "between_axis_deg")
 
