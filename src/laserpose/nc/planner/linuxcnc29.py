@@ -539,32 +539,6 @@ def _blend_velocities(fs, fl, geo, v_limit):
     return this, nxt
 
 
-@njit(cache=True)
-def seg_pose(q, sp, geo, fs, fl, out):
-    """The pose of segment q at progress ``sp`` (tcGetPos): a line interpolates all five axes by
-    its path length, an arc runs its consumed line part, then the circle."""
-    if fl[q, B_KIND] == LINE:
-        f = sp / fs[q, F_TARGET]
-        for a in range(5):
-            out[a] = geo[q, G_SP + a] + f * (geo[q, G_EP + a] - geo[q, G_SP + a])
-        return
-    r = geo[q, G_ARC + 9]
-    ll = geo[q, G_ARC + 11]
-    if sp < ll:
-        # the consumed line part: from the line's start towards the arc's start
-        for i in range(3):
-            a0 = geo[q, G_ARC + i] + r * geo[q, G_ARC + 3 + i]
-            out[i] = geo[q, G_SP + i] + (sp / ll) * (a0 - geo[q, G_SP + i])
-    else:
-        ang = (sp - ll) / r
-        ca = math.cos(ang)
-        sa = math.sin(ang)
-        for i in range(3):
-            out[i] = geo[q, G_ARC + i] + r * (ca * geo[q, G_ARC + 3 + i] + sa * geo[q, G_ARC + 6 + i])
-    out[3] = geo[q, G_SP + 3]
-    out[4] = geo[q, G_SP + 4]
-
-
 # ---------------------------------------------------------------------------------------------
 # The servo cycles: one loop, no calls with array arguments inside it (numba counts the
 # references of every array passed, about 30 ns each here: more than the work of a period).
