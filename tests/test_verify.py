@@ -802,8 +802,7 @@ def test_many_problems_are_capped():
 def test_tolerances_checked():
     nc = parse_nc(program(POSES), "p.ngc")
     cl = cl_of(POSES)
-    with pytest.raises(InputError, match="--tol-deg 0.0005 is below the machine's singular_tol_deg 0.001"):
-        verify_program(nc, cl, MACHINE, tol_deg=0.0005)
+    assert verify_program(nc, cl, MACHINE, tol_deg=0.0005).ok     # regular poses: to rounding
     with pytest.raises(InputError, match="--tol-mm must be a finite number >= 0"):
         verify_program(nc, cl, MACHINE, tol_mm=-1)
     with pytest.raises(InputError, match="--tol-mm must be a finite number >= 0"):
@@ -878,3 +877,60 @@ def test_singular_pose_within_singular_tolerance():
         rep = verify_program(parse_nc(program(poses), "p.ngc"), cl, MACHINE)
         assert rep.max_axis_deg == pytest.approx(tilt, rel=1e-9)
         assert rep.ok is ok
+
+
+def _tilted(cl, k, deg):
+    """``cl`` with CL point k's tool axis tilted ``deg`` further from the vertical, its azimuth kept."""
+    axis = np.array(cl.axis, float).reshape(-1, 3)
+    beta = math.atan2(math.hypot(axis[k, 0], axis[k, 1]), axis[k, 2]) + math.radians(deg)
+    az = math.atan2(axis[k, 1], axis[k, 0])
+    axis[k] = (math.sin(beta) * math.cos(az), math.sin(beta) * math.sin(az), math.cos(beta))
+    return CLData.from_arrays(np.array(cl.xyz, float), axis, None, path=cl.path)
+
+
+def test_singular_slack_only_at_singular_points():
+    """SPEC 2: a singular pose (B = 0) may be off its CL axis by singular_tol_deg; every other pose
+    reproduces its CL axis to rounding. The slack of the singular points once applied to all: on a
+    machine with singular_tol_deg 0.5, a block 0.3 deg off a regular CL axis passed, and inner
+    blocks of a segment that turns the axis about a standing tip were taken for its end."""
+    m = MACHINE.with_changes(singular_tol_deg=0.5)
+    poses = [(1500.0, 1200.0, 700.0, 0.0, 0.0), (1510.0, 1200.0, 700.0, 0.0, 0.0),
+             (1520.0, 1200.0, 700.0, 10.0, 20.0), (1530.0, 1200.0, 700.0, 10.0, 20.0)]
+    nc = parse_nc(program(poses), "p.ngc")
+    cl = cl_of(poses)
+    assert verify_program(nc, cl, m).ok
+    # CL point 1 at 0.3 deg from the vertical (singular at 0.5): its B = 0 pose is 0.3 deg off it
+    rep = verify_program(nc, _tilted(cl, 1, 0.3), m)
+    assert rep.ok, rep.problems
+    assert rep.axis_deg[1] == pytest.approx(0.3, abs=1e-6) and rep.match[1] == 1
+    # ... not at singular_tol_deg 0.2, nor is a regular CL point 0.3 deg off its pose
+    rep = verify_program(nc, _tilted(cl, 1, 0.3), MACHINE.with_changes(singular_tol_deg=0.2))
+    assert not rep.ok
+    rep = verify_program(nc, _tilted(cl, 2, 0.3), m)
+    assert not rep.ok and any("line 8:" in p and "tool axis 0.300000 deg" in p for p in rep.problems), rep.problems
+    assert verify_program(nc, _tilted(cl, 2, 0.3), m, tol_deg=0.31).ok
+
+
+def test_axis_turning_about_a_standing_tip_on_a_machine_with_a_large_singular_tol(tmp_path):
+    """The fuzzer's machine (singular_tol_deg 1) and CL data: a segment that turns the tool axis by
+    90 deg of azimuth at 5.7 deg tilt about a standing tip. Its linearised blocks near the end are
+    within 1 deg of the end's axis; they were taken for the end point, and the program failed its
+    own verification (exit 3)."""
+    from laserpose import api
+    path = tmp_path / "part.csv"
+    path.write_text("x,y,z,i,j,k,contour\n2000,1200,100,0.1,0,0.99498743710662,a\n"
+                    "2010,1200,100,0.1,0,0.99498743710662,a\n2010,1200,100,0,0.1,0.99498743710662,a\n"
+                    "2100,1300,100,0,0,1,b\n2110,1300,100,0,0,1,b\n")
+    cl = api.read_cl(path)
+    for sing in (0.1, 1.0):
+        m = load_machine("esamo-2545").with_changes(singular_tol_deg=sing)
+        for output in ("joint", "tcp"):
+            opt = api.optimize(cl, m, output=output)
+            text = bytes(opt.nc_unchecked()).decode()
+            rep = verify_program(parse_nc(text, "p.ngc"), cl, m, output=output, tip_tol=m.cut.tip_tol_mm,
+                                 axis_tol=m.cut.axis_tol_deg)
+            assert rep.ok, (sing, output, rep.problems[:3])
+            # every block matched to CL point 2 is the segment's end: one block, within rounding
+            assert int(np.sum(rep.match == 2)) == 1
+            k = int(np.flatnonzero(rep.match == 2)[0])
+            assert rep.axis_deg[k] < 1e-4

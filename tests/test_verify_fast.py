@@ -111,10 +111,6 @@ def _check_tolerances(tol_mm, tol_deg, machine: Machine):
             raise InputError(f"{name} must be a number, got {v!r}")
         if not math.isfinite(v) or v < 0:
             raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
-    if tol_deg < machine.singular_tol_deg:
-        raise InputError(f"--tol-deg {tol_deg:g} is below the machine's singular_tol_deg "
-                         f"{machine.singular_tol_deg:g} deg: the pose of a vertical tool axis may "
-                         f"differ from its CL axis by that much (SPEC 2)")
 
 
 class _Problems:
@@ -153,7 +149,7 @@ def _dev(tip, ax, b, xyz, caxis, p):
     return d, ang
 
 
-def _match_ref(tip, ax, pose, laser, xyz, caxis, contour, repeat, moves, tol_mm, tol_deg):
+def _match_ref(tip, ax, pose, laser, xyz, caxis, contour, repeat, moves, tol_mm, tol_deg, ptol):
     """CL point of every block (module notes of laserpose.nc.verify), plain Python: returns
     ``(match, stray, back, n_marker, next_point)`` (back: a reconfiguration's return to its point)."""
     m, n = len(tip), len(xyz)
@@ -163,7 +159,7 @@ def _match_ref(tip, ax, pose, laser, xyz, caxis, contour, repeat, moves, tol_mm,
 
     def within(b, p):
         d, a = dev(b, p)
-        return d <= tol_mm and a <= tol_deg
+        return d <= tol_mm and a <= ptol[p]
 
     def is_move(b, last, nxt):
         while 0 <= last < n - 1 and repeat[last + 1]:
@@ -197,7 +193,7 @@ def _match_ref(tip, ax, pose, laser, xyz, caxis, contour, repeat, moves, tol_mm,
             s = float(np.dot(tip[b] - xyz[a], caxis[a]))
             off = float(np.linalg.norm(tip[b] - xyz[a] - s * caxis[a]))
             lo = mv.lift_mm - tol_mm if mv.shape == "repose" else tol_mm
-            if lo <= s <= mv.lift_mm + tol_mm and off <= tol_mm and (mv.shape == "repose" or dev(b, a)[1] <= tol_deg):
+            if lo <= s <= mv.lift_mm + tol_mm and off <= tol_mm and (mv.shape == "repose" or dev(b, a)[1] <= ptol[a]):
                 return mv
         return None
 
@@ -309,8 +305,11 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
         repeat[1:] = np.all(pts[1:] == pts[:-1], axis=1)
     laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
     contour = np.asarray(cl.contour, np.int64)
+    # a singular CL axis (SPEC 2: polar angle <= singular_tol_deg) lets its pose's axis be off by that much
+    singular = np.degrees(np.arctan2(np.hypot(caxis[:, 0], caxis[:, 1]), caxis[:, 2])) <= machine.singular_tol_deg
+    ptol = np.where(singular, max(tol_deg, machine.singular_tol_deg), tol_deg) + SLACK
     match, stray, back, n_marker, p_end = _match_ref(tip, ax, pose, laser, xyz, caxis, contour, repeat,
-                                               _laser_off_moves(machine), tol_mm + SLACK, tol_deg + SLACK)
+                                               _laser_off_moves(machine), tol_mm + SLACK, tol_deg + SLACK, ptol)
     matched = np.flatnonzero(match >= 0)
     mp = match[matched]
     tip_dev = np.full(m, np.nan)
@@ -322,7 +321,7 @@ def verify_program_numpy(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: fl
     max_tip = float(finite_t.max()) if finite_t.size else 0.0
     max_axis = float(finite_a.max()) if finite_a.size else 0.0
     known = ~unknown.any(axis=1)
-    within = (tip_dev[matched] <= tol_mm + SLACK) & (axis_dev[matched] <= tol_deg + SLACK)
+    within = (tip_dev[matched] <= tol_mm + SLACK) & (axis_dev[matched] <= ptol[mp])
     off = matched[known[matched] & ~within]
     probs.add_many(line[off], lambda k: (
         f"line {line[off[k]]}: tip {tip_dev[off[k]]:.6f} mm and tool axis {axis_dev[off[k]]:.6f} deg "

@@ -402,7 +402,9 @@ def prepare(machine: "Machine", output: str | None = None, tip_tol_mm: float | N
             cl=None):
     """Check how a program is to be written before the poses are chosen (the tolerances against
     what the written words can meet, on the CL data ``cl`` where given); returns a function of a
-    :class:`~laserpose.core.program.Result` (and ``measure``) giving its :class:`Optimization`."""
+    :class:`~laserpose.core.program.Result` (and ``measure``) giving its :class:`Optimization`,
+    one per result: its program is verified and planned once, for the outputs, the summary and the
+    report alike (a measured one serves where none is asked: measuring changes no block)."""
     from laserpose.machine import DIALECTS
     out, tip, ax = settle_between(machine, output, tip_tol_mm, axis_tol_deg, names)
     check_floor(machine, out, tip, ax, (tip_tol_mm is not None, axis_tol_deg is not None), names[1:], cl)
@@ -411,7 +413,16 @@ def prepare(machine: "Machine", output: str | None = None, tip_tol_mm: float | N
         raise InputError(f"dialect must be one of {', '.join(DIALECTS)}, got {dia!r}")
     if rapid not in ("g1", "g0"):
         raise InputError(f"rapid must be g1 or g0, got {rapid!r}")
-    return lambda res, measure=False: Optimization(res, out, tip, ax, dia, rapid, bool(block_numbers), measure)
+    made: dict = {}
+
+    def written(res, measure=False):
+        hit = made.get(id(res))
+        if hit is not None and hit[0] is res and (hit[1].measure or not measure):
+            return hit[1]
+        opt = Optimization(res, out, tip, ax, dia, rapid, bool(block_numbers), measure)
+        made[id(res)] = (res, opt)
+        return opt
+    return written
 
 
 def _insert_lines(data, before: dict):
@@ -554,7 +565,8 @@ def verify(program: str, cl: "CLData", machine: "Machine", *, tol_mm: float = 0.
     tol_mm : float, optional
         Tip tolerance at the CL points, mm (default 0.001).
     tol_deg : float, optional
-        Tool-axis tolerance, degrees (default 0.001, at least the machine's ``singular_tol_deg``).
+        Tool-axis tolerance, degrees (default 0.001; a block at a singular CL axis may be off it by
+        the machine's ``singular_tol_deg``).
     dialect : {"auto", "linuxcnc", "iso", "sinumerik"}, optional
         Default: as the program's text shows, else the machine's.
     output, tip_tol_mm, axis_tol_deg : optional
@@ -579,7 +591,7 @@ def verify(program: str, cl: "CLData", machine: "Machine", *, tol_mm: float = 0.
 def _verify(program, cl, machine, tol_mm, tol_deg, dialect, output, tip_tol_mm, axis_tol_deg, names):
     from laserpose.nc.verify import verify_file
     if tol_deg is None:
-        tol_deg = max(0.001, machine.singular_tol_deg)
+        tol_deg = 0.001
     for name, v, key in ((names[1], tol_mm, "cut.tip_tol_mm"), (names[2], tol_deg, "cut.axis_tol_deg")):
         if math.isfinite(v):    # NaN, inf and negative values: verify_program words them
             check_bound(name, v, key)

@@ -32,8 +32,8 @@ def _program_environment() -> None:
 def _run(argv, choose_jit: bool = False):
     if choose_jit:   # before numba is imported: a small run skips its compile (cli/jit.py)
         from laserpose.cli.jit import choose, set_up_numba_lean
-        if choose(argv) is False:   # None: --help, --version or a usage error, which need no numba
-            set_up_numba_lean()
+        if choose(argv) is not None:   # None: --help, --version or a usage error, which need no numba
+            set_up_numba_lean()        # (a small run compiles the planner model's kernels too)
     from laserpose.cli.commands import run
     return run(argv)
 

@@ -119,7 +119,8 @@ def _parser() -> argparse.ArgumentParser:
     _common(v, kinetic=False)
     v.add_argument("--tol-mm", type=float, default=0.001, help="tip tolerance, mm (default 0.001)")
     v.add_argument("--tol-deg", type=float, default=None,
-                   help="tool-axis tolerance, degrees (default 0.001, at least the machine's singular_tol_deg)")
+                   help="tool-axis tolerance, degrees (default 0.001; at a vertical CL axis at least the "
+                        "machine's singular_tol_deg)")
     v.add_argument("--dialect", choices=READ_DIALECTS, default=None,
                    help="how to read dwell words (default: as the program shows: %% and O lines ISO, ; "
                         "comments Sinumerik, else the machine file's [nc] dialect)")

@@ -2,9 +2,10 @@
 
 The hot loops are numba kernels, cached after their first compile. That compile takes about 80 s
 of CPU on a 2-core machine (benchmarks/README.md), once per install, and even loading the cache
-costs about a second; the same kernels run as plain Python (numba's ``NUMBA_DISABLE_JIT``, the
-same source, the same results to the last bit) in 1-5 s on inputs of up to about a thousand
-CL points. So the ``laserpose`` program runs the kernels interpreted where its inputs are small
+costs about a second; the same kernels run as plain Python (as numba's ``NUMBA_DISABLE_JIT``
+would run them, the same source, the same results to the last bit) in 1-5 s on inputs of up to
+about a thousand CL points. Not the planner model's (:func:`laserpose.core.jit.njit_always`): their
+work is the program's time on the machine, which a small file can make an hour. So the ``laserpose`` program runs the kernels interpreted where its inputs are small
 (``laserpose demo``, and files of less than :data:`SMALL_BYTES` together) and compiled otherwise.
 
 ``LASERPOSE_JIT=on`` or ``off`` overrides the choice; a ``NUMBA_DISABLE_JIT`` the user has set is
@@ -56,7 +57,10 @@ def interpreted(args, environ=os.environ) -> bool:
 
 
 def choose(argv: list[str] | None) -> bool:
-    """Before numba is imported: set ``NUMBA_DISABLE_JIT=1`` for a small run (:func:`interpreted`).
+    """Before any kernel module is imported: for a small run (:func:`interpreted`) laserpose's
+    kernels become their plain Python functions (:data:`laserpose.core.jit.INTERPRETED`; numba's
+    ``NUMBA_DISABLE_JIT`` is not set: the planner model's kernels, whose work is the program's
+    machine time, are compiled all the same, and numba's own functions must be for them).
 
     Returns whether the kernels will run interpreted, or None where the arguments do not parse or
     name no command (``--help``, ``--version``, a usage error: the CLI reports them, and no kernel
@@ -77,7 +81,8 @@ def choose(argv: list[str] | None) -> bool:
         return None
     if not interpreted(args):
         return False
-    os.environ["NUMBA_DISABLE_JIT"] = "1"
+    from laserpose.core import jit
+    jit.INTERPRETED = True     # (laserpose's kernels only; numba's own functions stay compiled)
     return True
 
 

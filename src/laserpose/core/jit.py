@@ -18,12 +18,36 @@ from __future__ import annotations
 import os
 
 
+#: Set by the ``laserpose`` program before any kernel module is imported, for a small input
+#: (:mod:`laserpose.cli.jit`): the kernels of :func:`njit` are then the plain Python functions
+#: (what numba's ``NUMBA_DISABLE_JIT`` makes of them, without setting it for numba's own
+#: functions, other numba users or child processes); those of :func:`njit_always` are compiled.
+INTERPRETED = False
+
+
 def njit(**options):
     """numba's ``njit(**options)`` (a decorator factory; every kernel passes ``cache=True``),
-    with the fallback of this module's docstring where numba finds no cache folder."""
+    with the fallback of this module's docstring where numba finds no cache folder; the function
+    itself where :data:`INTERPRETED`."""
+    return _njit(options, INTERPRETED)
+
+
+def njit_always(**options):
+    """:func:`njit` for kernels whose work grows with what the input asks for rather than with
+    its size: the planner model's servo loop and the path search over its periods (a 20 kB CL file
+    can ask for an hour of machine time, 3.6 million periods, tens of us each as plain Python).
+    They are compiled also where the program runs a small input's kernels as plain Python
+    (:data:`INTERPRETED`); a ``NUMBA_DISABLE_JIT`` a user sets holds for them too. Such a kernel
+    may call only kernels of its kind."""
+    return _njit(options, False)
+
+
+def _njit(options, plain):
     import numba
 
     def decorate(func):
+        if plain:
+            return func
         if not options.get("cache"):
             return numba.njit(**options)(func)
         try:

@@ -40,7 +40,7 @@ def check_written_program(data, res, out_path: str, dialect: str, output: str = 
     m = res.machine
     prog = parse_nc(data, out_path, dialect=dialect, laser_on=m.nc.laser_on,
                     laser_off=m.nc.laser_off, tcp_lines=tcp_lines(m.nc))
-    rep = verify_program(prog, res.cl, m, tol_deg=max(0.001, m.singular_tol_deg), output=output,
+    rep = verify_program(prog, res.cl, m, tol_deg=0.001, output=output,
                          tip_tol=tip_tol, axis_tol=axis_tol)
     if not rep.ok:
         raise VerifyError(f"{out_path}: the written program fails verification: " + "; ".join(rep.problems[:3]))

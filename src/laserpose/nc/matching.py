@@ -84,24 +84,24 @@ def _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, p, tol_mm, tol_deg):
+def _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, p, tol_mm, ptol):
     # the angle only where the tip is near (most blocks tested against a point are far from it)
-    return _tip_dist(tx, ty, tz, xyz, p) <= tol_mm and _axis_dev(a0, a1, a2, caxis, p) <= tol_deg
+    return _tip_dist(tx, ty, tz, xyz, p) <= tol_mm and _axis_dev(a0, a1, a2, caxis, p) <= ptol[p]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, tol_deg, tip_tol):
+def _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, ptol, tip_tol):
     """The segment q (>= p, past repeats) of which a laser-on block not at CL point p is an inner
     block: on the chord into q within ``tip_tol``, q - 1 and q of one contour; else -1."""
     n = xyz.shape[0]
-    if p <= 0 or p >= n or _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, p, tol_mm, tol_deg):
+    if p <= 0 or p >= n or _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, p, tol_mm, ptol):
         return -1
     q = p
     while q < n and repeat[q]:
         q += 1
     if q >= n or contour[q] < 0 or contour[q] != contour[q - 1]:
         return -1
-    if q != p and _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, q, tol_mm, tol_deg):   # (p: seen above)
+    if q != p and _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, q, tol_mm, ptol):   # (p: seen above)
         return -1
     if chord_distance(tx, ty, tz, xyz[q - 1], xyz[q]) > tip_tol:
         return -1
@@ -109,7 +109,7 @@ def _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, to
 
 
 @njit(cache=True, error_model="numpy")
-def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol_deg, tip_tol, between_check,
+def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol_deg, ptol, tip_tol, between_check,
                   mv_anchor, mv_where, mv_lift, mv_pose, mv_type):
     """The CL point of every block, in block order (each block's depends on the ones before; see the
     module notes): ``match`` as :func:`_replay_kernel`, whether a block is a detour (``stray``) or
@@ -134,19 +134,19 @@ def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol
                 q = pp
                 while q < n and repeat[q]:
                     q += 1
-                ok_p, d_p = _within(tip, ax, b, xyz, caxis, pp, tol_mm, tol_deg)
+                ok_p, d_p = _within(tip, ax, b, xyz, caxis, pp, tol_mm, ptol)
                 if q < n:
-                    ok_q, d_q = _within(tip, ax, b, xyz, caxis, q, tol_mm, tol_deg)
+                    ok_q, d_q = _within(tip, ax, b, xyz, caxis, q, tol_mm, ptol)
                     if not ok_p or (ok_q and d_q <= d_p):
                         pp = q
-            fits, _ = _within(tip, ax, b, xyz, caxis, pp, tol_mm, tol_deg)
+            fits, _ = _within(tip, ax, b, xyz, caxis, pp, tol_mm, ptol)
         kind = -1
         if not fits and not laser[b]:
             kind = _laser_off_move(tip, ax, pose, b, xyz, caxis, contour, repeat, p - 1, pp, mv_anchor,
-                                   mv_where, mv_lift, mv_pose, mv_type, tol_mm, tol_deg)
+                                   mv_where, mv_lift, mv_pose, mv_type, tol_mm, tol_deg, ptol)
         inner = -1
         if kind < 0 and pp < n and between_check and laser[b] and not (fits and pp == p):   # (fits: at p)
-            inner = _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, tol_deg, tip_tol)
+            inner = _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, ptol, tip_tol)
         if kind >= 0:
             mb = MARKER
             n_marker += 1
@@ -161,10 +161,10 @@ def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol
             p = inner
             mb = -3 - p
         elif not fits and not laser[b] and b + 1 < m and (
-                _within(tip, ax, b + 1, xyz, caxis, pp, tol_mm, tol_deg)[0]
+                _within(tip, ax, b + 1, xyz, caxis, pp, tol_mm, ptol)[0]
                 or (not laser[b + 1] and _laser_off_move(tip, ax, pose, b + 1, xyz, caxis, contour, repeat, p - 1,
                                                          pp, mv_anchor, mv_where, mv_lift, mv_pose, mv_type,
-                                                         tol_mm, tol_deg) >= 0)):
+                                                         tol_mm, tol_deg, ptol) >= 0)):
             mb = MARKER   # a detour: the next block goes on as this one should have
             stray[b] = True
         else:
@@ -174,14 +174,14 @@ def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol
     return match, stray, back, p, n_marker, n_extra, first_extra
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _within(tip, ax, b, xyz, caxis, p, tol_mm, tol_deg):
+def _within(tip, ax, b, xyz, caxis, p, tol_mm, ptol):
     d = _tip_dist(tip[b, 0], tip[b, 1], tip[b, 2], xyz, p)
-    return d <= tol_mm and _axis_dev(ax[b, 0], ax[b, 1], ax[b, 2], caxis, p) <= tol_deg, d
+    return d <= tol_mm and _axis_dev(ax[b, 0], ax[b, 1], ax[b, 2], caxis, p) <= ptol[p], d
 
 
 @njit(cache=True, error_model="numpy")
 def _laser_off_move(tip, ax, pose, b, xyz, caxis, contour, repeat, last, nxt, mv_anchor, mv_where, mv_lift,
-                    mv_pose, mv_type, tol_mm, tol_deg):
+                    mv_pose, mv_type, tol_mm, tol_deg, ptol):
     """The first laser-off move kind (index into ``mv_*``) that block b is, or -1.
 
     A kind stands where its anchor CL point (the last reached, or the next) is what ``mv_where``
@@ -208,7 +208,7 @@ def _laser_off_move(tip, ax, pose, b, xyz, caxis, contour, repeat, last, nxt, mv
         if not ok:
             continue
         if mv_type[k] == BACK:
-            if _within(tip, ax, b, xyz, caxis, a, tol_mm, tol_deg)[0]:
+            if _within(tip, ax, b, xyz, caxis, a, tol_mm, ptol)[0]:
                 return k
             continue
         if mv_type[k] == FIXED:
@@ -229,7 +229,7 @@ def _laser_off_move(tip, ax, pose, b, xyz, caxis, contour, repeat, last, nxt, mv
             e = tip[b, q] - xyz[a, q] - s * caxis[a, q]
             off += e * e
         _, ang = _dev(tip[b, 0], tip[b, 1], tip[b, 2], ax[b, 0], ax[b, 1], ax[b, 2], xyz, caxis, a)
-        if math.sqrt(off) <= tol_mm and (ang <= tol_deg or mv_type[k] == REPOSE):
+        if math.sqrt(off) <= tol_mm and (ang <= ptol[a] or mv_type[k] == REPOSE):
             return k
     return -1
 

@@ -133,7 +133,7 @@ def _replay_arrays(m, n):
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, contour, l1, l2,
-                   lim, tol_mm, tol_deg, k_dl, rapid, tcp, bdir, cdir, tip_tol, axis_tol, singular_tol,
+                   lim, tol_mm, tol_deg, ptol, k_dl, rapid, tcp, bdir, cdir, tip_tol, axis_tol, singular_tol,
                    allow_swings, between_check, cut_feed, mv_anchor, mv_where, mv_lift, mv_pose, mv_type,
                    t_rel, f_round, pos_round, ang_round):
     """Kinematics, matching, deviations, limits, laser and times of every block.
@@ -157,7 +157,10 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
         Lowest and highest allowed value per axis, tolerance included: mm for
         X, Y, Z, rad for B, C.
     tol_mm, tol_deg : float
-        Tolerances, ``SLACK`` included.
+        Tolerances, ``SLACK`` included (tol_deg: of a fixed laser-off pose's B and C words).
+    ptol : ndarray, shape (n,)
+        Tool-axis tolerance of a block at each CL point, deg, ``SLACK`` included: ``tol_deg``, and
+        for a singular CL axis (SPEC 2) at least ``singular_tol_deg``.
     k_dl, rapid : float
         Eq-12 rotary length factor (m/rad) and rapid feed (m/s).
     tcp : bool
@@ -222,7 +225,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
         lo1, hi1 = chunk(q, 0, m)
         _forward_range(pose, l1, l2, tcp, bdir, cdir, tip, ax, lo1, hi1)
     match, stray_b, back_b, p_end, n_marker, n_extra, first_extra = _match_blocks(
-        tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol_deg, tip_tol, between_check, mv_anchor,
+        tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol_deg, ptol, tip_tol, between_check, mv_anchor,
         mv_where, mv_lift, mv_pose, mv_type)
     # The rest per block, in chunks on all cores: what a block takes from the ones before (the
     # previous block's end, the last block at a CL point, the time since then) is found again at a
@@ -310,7 +313,7 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
                     mx_tip = d
                 if math.isfinite(ang) and ang > mx_axis:
                     mx_axis = ang
-                if (f & _UNKNOWN) == 0 and not (d <= tol_mm and ang <= tol_deg):
+                if (f & _UNKNOWN) == 0 and not (d <= tol_mm and ang <= ptol[mb]):
                     f |= _OFF
                 kc = contour[mb]
                 cutting = mb > 0 and contour[mb - 1] == kc and kc >= 0

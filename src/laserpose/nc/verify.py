@@ -109,10 +109,17 @@ def _check_tolerances(tol_mm, tol_deg, machine: Machine):
             raise InputError(f"{name} must be a number, got {v!r}")
         if not math.isfinite(v) or v < 0:
             raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
-    if tol_deg < machine.singular_tol_deg:
-        raise InputError(f"--tol-deg {tol_deg:g} is below the machine's singular_tol_deg "
-                         f"{machine.singular_tol_deg:g} deg: the pose of a vertical tool axis may "
-                         f"differ from its CL axis by that much (SPEC 2)")
+
+
+def point_tolerances(cl: CLData, machine: Machine, tol_deg: float) -> np.ndarray:
+    """Tool-axis tolerance (deg) of a block at each CL point: ``tol_deg``, and at a singular CL
+    axis (polar angle at most ``singular_tol_deg``, SPEC 2) at least ``singular_tol_deg``, the
+    most its pose's axis (B = 0) may differ from it. Every other pose reproduces its CL axis to
+    rounding: a looser tolerance there would let an inner block of a segment that turns the axis
+    about a standing tip pass for the segment's end."""
+    a = np.asarray(cl.axis, float).reshape(-1, 3)
+    singular = np.arctan2(np.hypot(a[:, 0], a[:, 1]), a[:, 2]) <= math.radians(machine.singular_tol_deg)
+    return np.where(singular, max(tol_deg, machine.singular_tol_deg), tol_deg)
 
 
 def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 0.001,
@@ -133,8 +140,8 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     tol_mm : float, optional
         Largest tip deviation allowed, mm (default 0.001).
     tol_deg : float, optional
-        Largest tool-axis deviation allowed, degrees (default 0.001); at
-        least ``machine.singular_tol_deg``.
+        Largest tool-axis deviation allowed, degrees (default 0.001); at a
+        singular CL axis at least ``machine.singular_tol_deg`` (:func:`point_tolerances`).
     output : str, optional
         ``joint`` (X Y Z words are the pivot) or ``tcp`` (the tip); default the machine's.
     tip_tol, axis_tol : float, optional
@@ -155,8 +162,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     Raises
     ------
     InputError
-        For a tolerance that is not a finite number >= 0, or ``tol_deg``
-        below ``machine.singular_tol_deg``, or laser codes that are no M codes.
+        For a tolerance that is not a finite number >= 0, or laser codes that are no M codes.
     """
     _check_tolerances(tol_mm, tol_deg, machine)
     tol_mm, tol_deg = float(tol_mm), float(tol_deg)
@@ -181,13 +187,14 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     contour = np.asarray(cl.contour, np.int64)
     moves = laser_off_moves(machine)
     cut_feed = np.ascontiguousarray(np.broadcast_to(segment_feeds(cl, machine), (n,)), dtype=float)
+    ptol = point_tolerances(cl, machine, tol_deg) + SLACK
     (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
      n_extra, first_extra, between, n_swing, chord_end, model_times) = _replay_kernel(
         pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
         np.asarray(nc.feed, float), np.asarray(nc.inch, bool), laser,
         np.ascontiguousarray(np.asarray(cl.xyz, float).reshape(n, 3)),
         np.ascontiguousarray(np.asarray(cl.axis, float).reshape(n, 3)), contour,
-        float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK,
+        float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK, ptol,
         float(machine.k_dl_si), float(machine.rapid_si), output == "tcp", int(machine.b_direction),
         int(machine.c_direction), tip_tol * BETWEEN_SLACK + SLACK, math.radians(axis_tol * BETWEEN_SLACK) + SLACK,
         math.radians(machine.singular_tol_deg), bool(allow_swings), between_check, cut_feed,
@@ -326,7 +333,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         f"{machine.nc.laser_on} and before the first move, may have the laser on)"), "dwells inside a cut")
 
     if not machine.cut.allow_swings:
-        bad = _inadmissible(pose, match, laser, flags, contour, cl, machine, tol_deg)
+        bad = _inadmissible(pose, match, laser, flags, contour, cl, machine, max(tol_deg, machine.singular_tol_deg))
         probs.add_many(line[bad], lambda k: (
             f"line {line[bad[k]]}: laser on through a block that is not admissible (SPEC 9: from B "
             f"{pose[bad[k] - 1, 3]:.5f} C {pose[bad[k] - 1, 4]:.5f} the tracked tool axis does not reach its "

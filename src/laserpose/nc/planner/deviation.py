@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from laserpose.core.jit import njit
+from laserpose.core.jit import njit_always as njit   # (a search per servo period)
 
 
 def joints_of(samples: np.ndarray, machine, output: str) -> np.ndarray:

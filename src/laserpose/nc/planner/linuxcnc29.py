@@ -38,7 +38,7 @@ import math
 import numpy as np
 from numba import prange
 
-from laserpose.core.jit import njit
+from laserpose.core.jit import njit_always as njit   # (the servo loop: compiled for small inputs too)
 
 NAME = "linuxcnc-2.9"
 

@@ -223,6 +223,21 @@ _KINETIC = {"absolute": 0, "positive": 1, "signed": 2}
 MAX_PATH_PERIODS = 5_000_000
 
 
+def _cached(nc, machine, key, make, cl=None):
+    """``make()``, once per parsed program, machine, CL data (the same objects) and ``key``: a
+    program is planned by ``optimize`` (its exact stops), its summary, its report and ``verify``
+    alike, and a plan costs up to a few hundred ns a servo period compiled, tens of us
+    interpreted."""
+    cache = nc.__dict__.setdefault("_plans", {})
+    key = (id(machine), id(cl)) + key
+    hit = cache.get(key)
+    if hit is not None and hit[0] is machine and hit[1] is cl:
+        return hit[2]
+    out = make()
+    cache[key] = (machine, cl, out)
+    return out
+
+
 def plan(nc, machine, *, samples: bool = False, latency_s: float = TASK_LATENCY_S,
          kinetic: str = "absolute") -> Plan:
     """Run the machine's planner model (``[controller] planner``) over a parsed program.
@@ -237,6 +252,13 @@ def plan(nc, machine, *, samples: bool = False, latency_s: float = TASK_LATENCY_
     kinetic : str
         SPEC 3's κ: ``absolute``, ``positive`` or ``signed``.
     """
+    if not samples:     # (a plan with samples keeps 48 bytes a period: made when asked)
+        return _cached(nc, machine, ("plan", latency_s, kinetic),
+                       lambda: _plan(nc, machine, False, latency_s, kinetic))
+    return _plan(nc, machine, True, latency_s, kinetic)
+
+
+def _plan(nc, machine, samples, latency_s, kinetic) -> Plan:
     from laserpose.nc.planner.registry import PLANNERS
     mod = PLANNERS[machine.controller.planner]
     inp = plan_input(nc, machine, latency_s=latency_s)
@@ -334,6 +356,11 @@ def plan_on_path(nc, machine, cl, output: str, *, latency_s: float = TASK_LATENC
     block_tip_mm, block_axis_deg : (n,) float64
         The largest deviation while each block is the reported one (0: laser off).
     """
+    return _cached(nc, machine, ("path", output, latency_s, kinetic),
+                   lambda: _plan_on_path(nc, machine, cl, output, latency_s, kinetic), cl)
+
+
+def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
     from laserpose.nc.planner.deviation import joints_of, path_deviation
     p = plan(nc, machine, latency_s=latency_s, kinetic=kinetic)
     ex = p.extra
