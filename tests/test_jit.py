@@ -58,6 +58,28 @@ def test_the_environment_overrides(tmp_path, value, expected):
         assert got == (auto if expected is None else expected)
 
 
+def test_a_small_run_compiles_the_planner_only():
+    """A small run's kernels are plain Python, but not the planner model's (their work is the
+    program's machine time: a 20 kB NX file asked for 2.5 million servo periods a plan and ran
+    past the CI's 15 minutes); numba's JIT itself stays on, and no NUMBA_DISABLE_JIT is set for
+    the run's children."""
+    code = ("import os, sys\n"
+            "from laserpose.cli.jit import choose\n"
+            "assert choose(['demo']) is True\n"
+            "from laserpose.core import linearise, solver\n"
+            "from laserpose.nc import replay\n"
+            "from laserpose.nc.planner import deviation, linuxcnc29\n"
+            "import numba\n"
+            "assert not numba.config.DISABLE_JIT and 'NUMBA_DISABLE_JIT' not in os.environ\n"
+            "plain = [linearise.linearise, replay._replay_kernel]\n"
+            "assert all(type(f).__name__ == 'function' for f in plain), plain\n"
+            "kept = [linuxcnc29.run, linuxcnc29.run_groups, linuxcnc29.prepare, deviation._deviations]\n"
+            "assert all(hasattr(f, 'signatures') for f in kept), kept\n"
+            "print('ok')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
 def test_choose_leaves_an_imported_numba_alone(monkeypatch):
     import numba  # noqa: F401  (imported by the test process anyway)
     monkeypatch.delenv("NUMBA_DISABLE_JIT", raising=False)
@@ -198,16 +220,22 @@ def test_real_files_interpreted_equal_compiled(tmp_path, name, extra):
     assert code == 0 and len(files) == 3
 
 
-def test_a_small_run_compiles_nothing(tmp_path):
-    """The first ``laserpose demo`` after an install: with an empty numba cache nothing is compiled
-    (nothing is written to the cache) and nothing is said about compiling."""
+def test_a_small_run_compiles_the_planner_alone(tmp_path):
+    """The first ``laserpose demo`` after an install: with an empty numba cache only the planner
+    model's kernels are compiled (cached under nc/planner's sources), and the next run compiles
+    nothing (writes nothing to the cache); nothing is said about compiling off a terminal."""
     cache = tmp_path / "cache"
     cache.mkdir()
     code, out, err = _laserpose(["demo", "--out", "d"], tmp_path, NUMBA_CACHE_DIR=str(cache))
     assert code == 0, err
     assert "reconfigurations" in out
-    assert list(cache.rglob("*")) == []
+    files = sorted(p for p in cache.rglob("*") if p.is_file())
+    assert files and all(p.name.startswith(("linuxcnc29.", "deviation.")) for p in files), files
+    assert {p.parent.name.split("_")[0] for p in files} == {"planner"}
     assert "compiling" not in err
+    code, out, err = _laserpose(["demo", "--out", "d2"], tmp_path, NUMBA_CACHE_DIR=str(cache))
+    assert code == 0, err
+    assert sorted(p for p in cache.rglob("*") if p.is_file()) == files
 
 
 def test_numba_is_set_up_without_scipy_and_cffi_and_they_stay_importable():
