@@ -74,6 +74,7 @@ def test_apt_feeds_per_segment(capsys, tmp_path):
     cl = parse_apt(APT, "p.apt")
     np.testing.assert_array_equal(cl.feed, WANT_FEED)
     p, a, s, nc, err = _run(capsys, tmp_path, APT, "f.apt")
+    head = nc.read_text().splitlines()[2]
     assert "CL feed(s) 1000, 2540, 4000 mm/min used" in err
     _check_against_reference(read_cl(str(p)), a, s, WANT_FEED)
     # a cut at 1000 mm/min: eq 12 at its own F (the tip path alone gives a lower bound on the time)
@@ -88,6 +89,9 @@ def test_apt_feeds_per_segment(capsys, tmp_path):
     assert "the machine's feed is used (--feed machine)" in err2
     _check_against_reference(read_cl(str(p)), a2, s2, None)
     assert s2["cycle_time_s"] < s["cycle_time_s"]
+    # the header says which feed: the CL data's (before, the machine's 18000 mm/min either way)
+    assert "feeds of the CL data 1000-4000 mm/min [the machine's 18000 mm/min where it gives none], G93" in head
+    assert "feed 18000 mm/min, G93" in nc2.read_text().splitlines()[2]
 
 
 # case: `csv-feed-column`
@@ -100,6 +104,8 @@ def test_csv_feed_column(capsys, tmp_path):
     np.testing.assert_array_equal(cl.feed, feeds)
     _check_against_reference(cl, a, s, feeds)
     assert cli(capsys, "verify", nc, p)[0] == 0
+    assert "(total energy" in nc.read_text().splitlines()[2]
+    assert "feeds of the CL data 500-3000 mm/min, G93" in nc.read_text().splitlines()[2]
     # the same points without the column: the paper's numbers (the machine's feed)
     plain = tmp_path / "plain.csv"
     plain.write_text("\n".join(["x,y,z,i,j,k"] + [",".join(repr(float(v)) for v in q) for q in pts]) + "\n")

@@ -426,6 +426,22 @@ def _cutting_layout(lin, cut: np.ndarray):
     return offs, k_of
 
 
+def _feed_words(cl, m) -> str:
+    """The header's feed: the machine's, or the CL data's (SPEC 10a: each cut at its own feed)."""
+    if cl.feed is None:
+        return f"feed {m.feed_mm_min:g} mm/min"
+    k = np.asarray(cl.contour)
+    f = np.asarray(cl.feed, float)[1:][k[1:] == k[:-1]]    # the cuts' feeds
+    given = f[np.isfinite(f)]
+    if given.size == 0:
+        return f"feed {m.feed_mm_min:g} mm/min"
+    lo, hi = float(given.min()), float(given.max())
+    words = f"feed of the CL data {lo:g} mm/min" if lo == hi else f"feeds of the CL data {lo:g}-{hi:g} mm/min"
+    if given.size < f.size:
+        words += f" (the machine's {m.feed_mm_min:g} mm/min where it gives none)"
+    return words
+
+
 def write_program(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> bytes:
     """The NC program of a result, as bytes (see :func:`program_blocks`)."""
     out = program_blocks(res, dialect, opts, lin)
@@ -469,7 +485,7 @@ def program_blocks(res: Result, dialect: Dialect, opts: NCOptions, lin=None) -> 
     out.line(c(f"laserpose {__version__}: machine {m.name}, method {res.method}, kinetic {res.mode}"))
     out.line(c(f"CL data {cl.path}: {cl.n} points, {len(cl.labels)} contours"))
     out.line(c(f"total energy {res.energy.sum():.6f} J, cycle time {res.time.sum():.6f} s, "
-               f"feed {m.feed_mm_min:g} mm/min, G93 inverse time"))
+               f"{_feed_words(cl, m)}, G93 inverse time"))
     for h in opts.header:
         out.line(c(h))
     off = getattr(m, "work_offset_mm", (0.0, 0.0, 0.0))
