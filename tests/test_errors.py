@@ -705,6 +705,9 @@ MACHINE_REFUSED = [
      ["true or false"]),
     ("machine-cut-reconfigure-zero", PRESET_TOML + "\n[cut]\nreconfigure_mm = 0.0\n", "cut.reconfigure_mm",
      ["positive"]),
+    ("machine-cut-cone-negative", PRESET_TOML + "\n[cut]\ncone_deg = -0.5\n", "cut.cone_deg", ["negative"]),
+    ("machine-cut-cone-too-large", PRESET_TOML + "\n[cut]\ncone_deg = 6\n", "cut.cone_deg",
+     ["out of range", "at most 5 degrees"]),
 ]
 
 
@@ -826,6 +829,7 @@ def test_usage_refused(capsys, tmp_path, outs, case, argv, named):
 
 # case: `cli-tip-tol-zero` `cli-axis-tol-nan` `verify-tip-tol-negative`
 # case: `cli-tip-tol-too-large` `verify-axis-tol-too-large`
+# case: `cli-cone-negative` `verify-cone-too-large`
 POSITIVE = "a finite number > 0"
 BETWEEN_REFUSED = [
     ("cli-tip-tol-zero", ["optimize", "{cl}", "--tip-tol", "0"], "--tip-tol", POSITIVE),
@@ -835,6 +839,9 @@ BETWEEN_REFUSED = [
     ("cli-tip-tol-too-large", ["optimize", "{cl}", "--tip-tol", "5"], "--tip-tol", "at most 1 (a tip more than 1 mm"),
     ("verify-axis-tol-too-large", ["verify", "{nc}", "{cl}", "--axis-tol", "90"], "--axis-tol",
      "at most 1 (a beam more than 1 degree"),
+    # SPEC 12: 0 <= delta <= 5
+    ("cli-cone-negative", ["compare", "{cl}", "--cone", "-1"], "--cone", "a finite number >= 0"),
+    ("verify-cone-too-large", ["verify", "{nc}", "{cl}", "--cone", "6"], "--cone", "at most 5 (SPEC 12"),
 ]
 
 
@@ -1483,3 +1490,29 @@ def test_docs_rows_say_what_the_tests_check():
             wrong += [(case, f"input {t!r} not in the test's input") for t in _literals(given)
                       if t not in data and t.strip("'\"") not in data]
     assert wrong == []
+
+
+# case: `verify-beam-out-of-cone`
+def test_verify_beam_out_of_cone(capsys, tmp_path):
+    """SPEC 12: a program whose beam tilts further than ``verify --cone`` allows exits 3, naming the
+    block's line; ``--cone`` as wide as the program's passes it."""
+    import math
+    n = 31
+    t = np.linspace(0.0, 1.0, n)
+    b = math.radians(0.3)
+    psi = np.radians(180.0 * t)
+    rows = np.column_stack([1000 + 30 * t, np.full(n, 1000.0), np.full(n, 100.0), math.sin(b) * np.cos(psi),
+                            math.sin(b) * np.sin(psi), np.full(n, math.cos(b))])
+    cl = tmp_path / "pole.csv"
+    np.savetxt(cl, rows, delimiter=",", header="x,y,z,i,j,k", comments="", fmt="%.15g")
+    nc = tmp_path / "p.ngc"
+    code, _, err = cli(capsys, "optimize", cl, "--cone", "0.5", "--nc", nc)
+    assert code == 0, err
+    code, _, err = cli(capsys, "verify", nc, cl, "--cone", "0.5")
+    assert code == 0, err
+    for extra in (["--cone", "0.1"], []):
+        code, _, err = cli(capsys, "verify", nc, cl, *extra)
+        assert code == 3, err
+        assert "Traceback" not in err and re.search(r"line \d+: ", err), err
+        if extra:
+            assert "(with the cone of 0.1 deg)" in err

@@ -40,13 +40,27 @@ def _load_inputs(args):
     """The machine and the CL data of a command (:func:`laserpose.api.read_cl`); the reader's
     warnings go to stderr."""
     from laserpose.api import read_cl
-    machine = _machine(args.machine, args.allow_swings, args.work_offset)
+    machine = _with_cone(_machine(args.machine, args.allow_swings, args.work_offset), getattr(args, "cone", None))
     with stage("reading CL file"):
         cl = read_cl(args.cl_file, machine, format=args.format, units=args.units, cl_frame=args.cl_frame,
                      arc_tol_mm=args.arc_tol, feed=args.feed)
     for w in cl.warnings:
         print(f"laserpose: warning: {w}", file=sys.stderr)
     return machine, cl
+
+
+def _with_cone(machine, deg: float | None):
+    """``--cone DEG`` replaces the machine file's ``[cut] cone_deg`` (SPEC 12: 0 <= DEG <= 5)."""
+    import math
+    from dataclasses import replace
+
+    from laserpose.api import check_bound
+    if deg is None:
+        return machine
+    if not (math.isfinite(deg) and deg >= 0):
+        raise InputError(f"--cone must be a finite number >= 0 (degrees), got {deg!r}")
+    check_bound("--cone", deg, "cut.cone_deg")
+    return machine.with_changes(cut=replace(machine.cut, cone_deg=float(deg)))
 
 
 def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
@@ -71,6 +85,10 @@ def _common(p: argparse.ArgumentParser, kinetic: bool = True) -> None:
     p.add_argument("--feed", choices=("cl", "machine"), default="cl",
                    help="cutting feed: the CL data's (APT FEDRAT, a CSV column feed_mm_min; default) or the "
                         "machine's feed_mm_min for every cut (the paper's constant F)")
+    p.add_argument("--cone", type=float, default=None, metavar="DEG",
+                   help="the beam's tolerance cone near the pole, deg, 0-5 (SPEC 12): points within DEG + 1 "
+                        "deg of vertical may tilt their tool axis by up to DEG (default the machine file's "
+                        "[cut] cone_deg, else 0: the CL axes)")
     _swing_option(p)
 
 

@@ -319,10 +319,30 @@ def _group_end(cb, op, kp, a):
     return g
 
 
+@njit(cache=True, inline="always")
+def _group_end_axis(cb, aid, op, kp, a):
+    """:func:`_group_end` where the candidates of a node have several tool axes (``aid``, SPEC 12):
+    a group shares B and the axis."""
+    g = a + 1
+    B0 = cb[op + a]
+    if B0 != 0.0:
+        while g < kp and cb[op + g] == B0 and aid[op + g] == aid[op + a]:
+            g += 1
+    return g
+
+
 @njit(cache=True)
 def _fill(adm, base0, a, g, offsets, i, cb, cc, flags, b1, c1, creg, cmin, cmax, C0, clim):
     """The mask entries of the pairs (s, c) of segment i, s in the group a..g-1 of one track from
     candidate a (C0) of node i-1: within the C limits along the track (per winding) and hitting c."""
+    _fill_range(adm, base0, a, g, offsets, i, 0, offsets[i + 1] - offsets[i], cb, cc, flags, b1, c1, creg, cmin,
+                cmax, C0, clim)
+
+
+@njit(cache=True, inline="always")
+def _fill_range(adm, base0, a, g, offsets, i, c_lo, c_hi, cb, cc, flags, b1, c1, creg, cmin, cmax, C0, clim):
+    """:func:`_fill` for the end candidates c_lo..c_hi-1 of node i alone (those of one tool axis
+    where the candidates have several, SPEC 12)."""
     op = offsets[i - 1]
     oc = offsets[i]
     kc_n = offsets[i + 1] - oc
@@ -332,7 +352,7 @@ def _fill(adm, base0, a, g, offsets, i, cb, cc, flags, b1, c1, creg, cmin, cmax,
             continue
         base = base0 + s * kc_n
         shift = cc[op + s] - C0
-        for c in range(kc_n):
+        for c in range(c_lo, c_hi):
             adm[base + c] = _hit(flags, b1, c1, creg, shift, cb[oc + c], cc[oc + c], END_TOL)
 
 

@@ -9,13 +9,14 @@ between contours and via points.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 from laserpose.core.jit import njit
 
 from laserpose.core.admissible import admissible_kernel
+from laserpose.core.cone import ConeData, cone_admissible, cone_candidates
 from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, mode_code
 from laserpose.core.kinematics import Candidates, inverse
 from laserpose.core.model import METHODS, CLData, segment_feeds
@@ -44,6 +45,8 @@ class Plan:
     cands : Candidates
     xyz, axis : ndarray, shape (n_nodes, 3)
         CL point (mm) and unit tool axis of every node.
+    cone : ConeData or None
+        The beam's tolerance cone (SPEC 12): every candidate's own tool axis; None: the CL axes.
     """
 
     node_of_point: np.ndarray
@@ -55,6 +58,7 @@ class Plan:
     cands: Candidates
     xyz: np.ndarray
     axis: np.ndarray
+    cone: ConeData | None = None
 
     @property
     def n_nodes(self) -> int:
@@ -219,6 +223,7 @@ class Result:
     dc: np.ndarray
     evaluation: Evaluation
     reconf: Reconfigurations
+    nominal_axis: np.ndarray | None = None   # the CL axes where a cone tilted them (``cl.axis``: the used ones)
 
     def release_candidates(self) -> None:
         """Let go of the poses of every candidate (``plan.cands`` b, c, x, y, z: 160 MB for 1e6
@@ -324,8 +329,12 @@ def _limits(machine: Machine):
 
 
 def admissible_pairs(plan: Plan, machine: Machine):
-    """``(adm, aoff)``: the admissible cutting pairs of the plan (SPEC 9), as the solvers take them."""
+    """``(adm, aoff)``: the admissible cutting pairs of the plan (SPEC 9, and 12 with a cone), as the
+    solvers take them."""
     lim, blim, clim = _limits(machine)
+    if plan.cone is not None:
+        return cone_admissible(plan.cands, plan.cone, plan.kind, plan.xyz, plan.axis,
+                               np.radians(machine.singular_tol_deg), machine.l1_mm, machine.l2_mm, lim, blim, clim)
     adm, aoff, _ = admissible_kernel(plan.cands.offsets, plan.cands.b, plan.cands.c, plan.kind.astype(np.int8),
                                      plan.xyz, plan.axis, np.radians(machine.singular_tol_deg), machine.l1_mm,
                                      machine.l2_mm, lim, blim, clim)
@@ -342,7 +351,10 @@ def interior_nodes(plan: Plan) -> np.ndarray:
 
 def _repose_table(plan: Plan, machine: Machine, mode: str):
     lim, blim, _ = _limits(machine)
-    return repose_table(plan.cands.offsets, plan.cands.b, plan.cands.c, plan.xyz, plan.axis, interior_nodes(plan),
+    inner = interior_nodes(plan)
+    if plan.cone is not None:
+        inner &= ~plan.cone.node     # a cone point's candidates have several axes: no re-pose there (choices.md)
+    return repose_table(plan.cands.offsets, plan.cands.b, plan.cands.c, plan.xyz, plan.axis, inner,
                         machine.reconfigure_mm, machine.l1_mm, machine.l2_mm, lim, blim, machine.rapid_si,
                         Dynamics.of(machine).vector(), mode_code(mode))
 
@@ -435,9 +447,56 @@ def result_of(cl: CLData, plan: Plan, machine: Machine, choice: np.ndarray, meth
         db=per_point(np.degrees(ev.db)), dc=per_point(np.degrees(ev.dc)), evaluation=ev, reconf=rc)
 
 
+def cone_plan(plan: Plan, cl: CLData, machine: Machine) -> Plan:
+    """The plan with SPEC 12's candidates at the points whose cone opens (``[cut] cone_deg``)."""
+    rad = np.radians
+    x_lim, y_lim, z_lim = machine.part_limits
+    contour = np.asarray(cl.contour)[plan.first_point]
+    cands, cone = cone_candidates(plan.cands, plan.kind, plan.xyz, plan.axis, contour, rad(machine.cut.cone_deg),
+                                  machine.l1_mm, machine.l2_mm, x_lim, y_lim, z_lim, tuple(rad(machine.model_b_deg)),
+                                  tuple(rad(machine.model_c_deg)), rad(machine.singular_tol_deg))
+    return replace(plan, cands=cands, cone=cone)
+
+
+def _reconfigured(pre) -> int:
+    return 0 if pre is None else int((pre >= 0).sum())
+
+
+def _with_cone(cl: CLData, plan: Plan, cplan: Plan, machine: Machine, mode: str) -> Result:
+    """``global`` over SPEC 12's candidates (``cplan``, from ``plan``); the result's ``cl`` holds the
+    tool axes used (the reference of SPEC 9 between the points), ``nominal_axis`` the CL file's."""
+    try:
+        choice, pre = choose(cplan, machine, "global", mode)
+    except InfeasibleError:
+        choice = None
+    if choice is None or pre is not None:
+        # a cone point never re-poses: where the program reconfigures, the nominal plan may need
+        # fewer (then it is the lexicographic optimum over both; choices.md)
+        try:
+            nchoice, npre = choose(plan, machine, "global", mode)
+        except InfeasibleError as exc:
+            if choice is None:
+                raise node_error(cl, plan, exc, not machine.cut.allow_swings, machine) from None
+            nchoice = None
+        if nchoice is not None:
+            nom = result_of(cl, plan, machine, nchoice, "global", mode, npre)
+            if choice is None:
+                return nom
+            res = result_of(cl, cplan, machine, choice, "global", mode, pre)
+            if (_reconfigured(npre), float(nom.energy.sum())) <= (_reconfigured(pre), float(res.energy.sum())):
+                return nom
+    res = result_of(cl, cplan, machine, choice, "global", mode, pre)
+    idx = cplan.cands.offsets[:-1] + choice
+    used = cplan.cone.cax[idx][plan.node_of_point]
+    res.nominal_axis = cl.axis
+    res.cl = replace(cl, axis=used)
+    return res
+
+
 def optimize(cl: CLData, machine: Machine, method: str = "global", mode: str = "absolute",
              plan: Plan | None = None) -> Result:
-    """Poses for a whole program by ``method`` (SPEC 4 and 8).
+    """Poses for a whole program by ``method`` (SPEC 4 and 8; ``global`` over the cone of SPEC 12
+    where ``[cut] cone_deg`` > 0, ``local`` keeps the CL axes).
 
     Raises
     ------
@@ -446,6 +505,10 @@ def optimize(cl: CLData, machine: Machine, method: str = "global", mode: str = "
     """
     if plan is None:
         plan = build_plan(cl, machine)
+    if method == "global" and machine.cut.cone_deg > 0:
+        cplan = cone_plan(plan, cl, machine)
+        if cplan.cone is not None:        # else no point is near the pole: the CL axes alone
+            return _with_cone(cl, plan, cplan, machine, mode)
     try:
         choice, pre = choose(plan, machine, method, mode)
     except InfeasibleError as exc:

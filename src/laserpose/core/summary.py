@@ -120,6 +120,30 @@ def c_travel_warnings(res: Result, cut: np.ndarray | None = None) -> list[str]:
     return out
 
 
+def cone_summary(res: Result) -> dict:
+    """SPEC 12's keys: the cone (deg), the points that could tilt, and the largest angle between a
+    used tool axis and its CL axis (deg; without a cone, the singular points' tilt to vertical)."""
+    plan = res.plan
+    nop = plan.node_of_point
+    cone = plan.cone
+    points = int(cone.node[nop].sum()) if cone is not None else 0
+    if res.nominal_axis is not None:
+        tilt = float(beam_tilt_deg(res).max(initial=0.0))
+    else:
+        sing = plan.cands.singular[nop]
+        ax = res.cl.axis[sing]
+        tilt = float(np.degrees(np.arctan2(np.hypot(ax[:, 0], ax[:, 1]), ax[:, 2])).max(initial=0.0))
+    return {"cone_deg": float(res.machine.cut.cone_deg), "cone_points": points, "max_beam_tilt_deg": tilt}
+
+
+def beam_tilt_deg(res: Result) -> np.ndarray:
+    """Angle between the used tool axis and the CL axis of every point, deg (0 without a cone)."""
+    if res.nominal_axis is None:
+        return np.zeros(res.cl.n)
+    a, n = res.cl.axis, res.nominal_axis
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, n), axis=1), np.einsum("ij,ij->i", a, n)))
+
+
 def summarize(res: Result) -> dict:
     """The summary JSON of SPEC 6 and 8 as a dict.
 
@@ -155,6 +179,7 @@ def summarize(res: Result) -> dict:
         "rapid_time_s": float(res.time[res.rapid].sum()),
         "dwell_time_s": float(dwell),
         "warnings": c_travel_warnings(res, cut),
+        **cone_summary(res),
     }
     out.update(cl.info)
     return out

@@ -155,6 +155,9 @@ KEYS: tuple[Key, ...] = (
         default=False, attr="cut.allow_swings"),
     Key("cut.reconfigure_mm", "num", "mm", "retract of a reconfiguration", check=">0",
         default_doc="[nc] clearance_mm", upper=1e4, why="a retract of more than 10 m", attr="cut.reconfigure_mm"),
+    Key("cut.cone_deg", "num", "deg", "the beam's tolerance cone near the pole (SPEC 12); 0: the CL axes",
+        check=">=0", default=0.0, upper=5.0,
+        why="SPEC 12's cone is at most 5 degrees (a beam tilted further cuts another edge)", attr="cut.cone_deg"),
     Key("work.offset_mm", "vec3", "mm", "where the part frame sits in machine coordinates (SPEC 10)",
         default=(0.0, 0.0, 0.0), attr="work_offset_mm"),
     *(Key(f"axes.{a}_{q}", "num", unit, f"{a.upper()} {what} limit (LinuxCNC's [AXIS_{a.upper()}] {ini}, SPEC 11)",
@@ -207,6 +210,7 @@ class CutSettings:
     axis_tol_deg: float = _default("cut.axis_tol_deg")
     allow_swings: bool = _default("cut.allow_swings")
     reconfigure_mm: float | None = _default("cut.reconfigure_mm")   # None: [nc] clearance_mm
+    cone_deg: float = _default("cut.cone_deg")                      # SPEC 12
 
 
 #: Axis limits that SPEC 11 gives X/Y/Z when ``[axes]`` omits them: mm/s and mm/s^2.

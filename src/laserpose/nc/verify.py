@@ -124,7 +124,8 @@ def point_tolerances(cl: CLData, machine: Machine, tol_deg: float) -> np.ndarray
 
 def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 0.001,
                    tol_deg: float = 0.001, output: str | None = None, tip_tol: float | None = None,
-                   axis_tol: float | None = None, allow_swings: bool = True) -> VerifyReport:
+                   axis_tol: float | None = None, allow_swings: bool = True,
+                   cone_deg: float = 0.0) -> VerifyReport:
     """Replay an NC program against CL data and a machine.
 
     Parameters
@@ -154,6 +155,8 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         A block out of tolerance between its ends whose pair is not admissible (the tracked pose at
         its end is not its end pose: a swing) is checked at its ends only (counted in
         ``swings``). Default True until the methods use admissible pairs only (issue 11).
+    cone_deg : float, optional
+        SPEC 12: the beam may tilt within this cone of the CL axes (:func:`_verify_cone`).
 
     Returns
     -------
@@ -165,6 +168,9 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         For a tolerance that is not a finite number >= 0, or laser codes that are no M codes.
     """
     _check_tolerances(tol_mm, tol_deg, machine)
+    if cone_deg > 0:
+        return _verify_cone(nc, cl, machine, float(tol_mm), float(tol_deg), output, tip_tol, axis_tol, allow_swings,
+                            float(cone_deg))
     tol_mm, tol_deg = float(tol_mm), float(tol_deg)
     output = output or machine.nc.output
     between_check = tip_tol is not None or axis_tol is not None
@@ -418,7 +424,59 @@ def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float =
         if guessed != nc.dialect:
             nc = parse_nc(text, program_path, dialect=guessed, laser_on=machine.nc.laser_on,
                           laser_off=machine.nc.laser_off, tcp_lines=tcp_lines(machine.nc))
-    return verify_program(nc, cl, machine, tol_mm, tol_deg, output, tip_tol, axis_tol, allow_swings)
+    return verify_program(nc, cl, machine, tol_mm, tol_deg, output, tip_tol, axis_tol, allow_swings,
+                          cone_deg=machine.cut.cone_deg)
+
+
+def _verify_cone(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float, tol_deg: float, output, tip_tol,
+                 axis_tol, allow_swings: bool, cone_deg: float) -> VerifyReport:
+    """:func:`verify_program` of a program whose beam may tilt within ``cone_deg`` of the CL axes
+    (SPEC 12): the blocks are matched to the CL points with the axis tolerance widened by the cone;
+    the tool axes they reach there are the reference (SPEC 9's checks run against their slerp),
+    and between the points that slerp must stay within the cone of the nominal one (v = k/64, with
+    the 5 % slack of SPEC 9)."""
+    from dataclasses import replace
+
+    from laserpose.core.cone import segment_gaps
+    from laserpose.core.kinematics import forward
+    # (admissibility along the CL axes' slerp is no test of a tilted beam: it runs in the second pass)
+    loose = machine.with_changes(cut=replace(machine.cut, allow_swings=True))
+    first = verify_program(nc, cl, loose, tol_mm, tol_deg + cone_deg, output, allow_swings=allow_swings)
+    # (its problems are not the program's: a retract or approach runs along the tilted axis; a block
+    # beyond the cone matches no CL point here, and the second pass finds it off its nominal axis)
+    n = cl.n
+    pose = np.asarray(nc.pose, float).reshape(-1, 5)
+    used = np.array(cl.axis, dtype=float, copy=True)
+    hit = np.flatnonzero(first.match >= 0)
+    pts = first.match[hit]
+    _, ax = forward(pose[hit, 0], pose[hit, 1], pose[hit, 2], np.radians(machine.b_direction * pose[hit, 3]),
+                    np.radians(machine.c_direction * pose[hit, 4]), machine.l1_mm, machine.l2_mm)
+    # the last block to reach a point holds its pose (after a reconfiguration there: the new one)
+    used[pts] = ax
+    rep = verify_program(nc, replace(cl, axis=used), machine, tol_mm, tol_deg, output, tip_tol, axis_tol,
+                         allow_swings)
+    contour = np.asarray(cl.contour)
+    seg = np.flatnonzero((contour[1:] == contour[:-1]) & (contour[1:] >= 0)) + 1
+    gaps = segment_gaps(used, np.ascontiguousarray(cl.axis, dtype=float), seg.astype(np.int64), 64)
+    bad = seg[gaps > cone_deg * BETWEEN_SLACK + SLACK]
+    block_of = np.full(n, -1, np.int64)
+    block_of[pts[::-1]] = hit[::-1]         # the first block to reach each point
+    line = np.asarray(nc.line, np.int64)
+    extra = []
+    for p in bad[:MAX_LISTED]:
+        b = block_of[p]
+        g = float(gaps[np.searchsorted(seg, p)])
+        where = f"line {int(line[b])}" if b >= 0 else "a block"
+        extra.append(f"{where}: the tool axis between CL points {p - 1} and {p} ({cl.path}:{int(cl.lines[p])}) "
+                     f"leaves the cone: {g:.6f} deg from the slerp of the CL axes (cone {cone_deg:g} deg)")
+    if len(bad) > MAX_LISTED:
+        extra.append(f"... and {len(bad) - MAX_LISTED} more segments out of the cone")
+    tilt = np.degrees(np.arctan2(np.linalg.norm(np.cross(used, cl.axis), axis=1), np.einsum("ij,ij->i", used, cl.axis)))
+    rep.problems = [p + f" (with the cone of {cone_deg:g} deg)" for p in rep.problems + extra]
+    rep.ok = rep.ok and not extra
+    rep.max_beam_tilt_deg = float(tilt.max(initial=0.0))
+    rep.cone_deg = float(cone_deg)
+    return rep
 
 
 _ISO_START = re.compile(r"\s*%[^\n]*\n(?:\s*(?:\([^\n]*\))?\s*\n)*\s*O\d+")

@@ -132,6 +132,10 @@ class VerifyReport:
             lines.append(f"  planned motion ({c['planner']}): {c['time_s']:.3f} s on the controller, tip "
                          f"{c['max_tip_deviation_mm']:.6f} mm (bound {c['tip_bound_mm']:g} mm), axis "
                          f"{c['max_axis_deviation_deg']:.6f} deg (bound {c['axis_bound_deg']:g} deg), laser on")
+        cone = getattr(self, "cone_deg", 0.0)     # set by a verify with the cone (SPEC 12)
+        if cone > 0:
+            lines.insert(3, f"  beam tilt           {self.max_beam_tilt_deg:.6f} deg from the CL axes at most "
+                            f"(cone {cone:g} deg; the tool axes reached are the reference between)")
         if self.ok:
             lines.append("  OK")
         else:

@@ -1,0 +1,424 @@
+"""The beam's tolerance cone near the pole (SPEC 12).
+
+With ``[cut] cone_deg`` = delta > 0, a CL point of a contour whose nominal tool axis lies within
+delta + 1 deg of the pole may take any tool axis within delta of it (its tip stays on the CL
+point). Its candidate axes, in this order (the SPEC 4 tie rule prefers the earlier):
+
+1. the nominal axis (its candidates as SPEC 2 gives them);
+2. on each great circle through the pole (C constant) at the azimuths of the neighbouring points'
+   candidates and every 15 deg, the axis nearest the nominal, where it lies within delta;
+3. the pole itself where it lies within delta: B = 0 and, as SPEC 2's singular rule, the C values
+   of the neighbouring points' (nominal) candidates;
+4. rings of 8 axes at delta / 2 and delta about the nominal.
+
+Each axis gets its poses by SPEC 2 (both B signs, every C winding, every limit). The candidates of
+a node are then no longer one axis's: each carries its own (``ConeData.cax``), and the reference
+axis of a segment is the slerp of the two chosen axes (SPEC 9 and 12). A pair is admissible when
+SPEC 9 admits it along that slerp and the slerp stays within delta of the nominal one.
+
+Angles in rad, lengths in mm, axes unit 3-vectors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from laserpose.core.admissible import (_closed_ok, _fill_range, _group_end_axis, _segment_terms, _stepped_grown,
+                                       pair_layout)
+from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, Candidates, _c_branches, _regular_kernel
+from laserpose.core.parallel import CHUNKS, chunk
+from laserpose.core.tracking import CLOSED_FORM, arc_angle, closed_arc, closed_end, slerp
+
+#: Largest cone (SPEC 12), degrees.
+MAX_CONE_DEG = 5.0
+#: A point's nominal axis within delta + this of the pole opens its cone (SPEC 12), degrees.
+NEAR_POLE_DEG = 1.0
+#: Azimuth step of the meridian candidates, degrees (great circles at 0, 15, ..., 165 deg).
+MERIDIAN_STEP_DEG = 15.0
+#: Axes per ring, and the rings' radii as fractions of delta.
+RING_AXES = 8
+RING_RADII = (0.5, 1.0)
+#: Samples of u per segment where the chosen slerp is held within delta of the nominal one.
+SLERP_SAMPLES = 32
+#: Two candidate axes of one point closer than this (rad) are one.
+SAME_AXIS = 1e-12
+
+AID_NOMINAL = 0
+
+
+@dataclass
+class ConeData:
+    """The cone of a plan (SPEC 12).
+
+    Attributes
+    ----------
+    delta : float
+        Cone half-angle, rad.
+    node : ndarray of bool, shape (n_nodes,)
+        Nodes whose cone is open (they may tilt).
+    cax : ndarray, shape (n_cands, 3)
+        Tool axis of every candidate (the nominal axis, exactly, for the nominal candidates).
+    aid : ndarray of int64, shape (n_cands,)
+        Axis of every candidate within its node: 0 nominal, increasing in the order above;
+        candidates of one axis are consecutive.
+    """
+
+    delta: float
+    node: np.ndarray
+    cax: np.ndarray
+    aid: np.ndarray
+
+
+def _mod_pi(c):
+    """An azimuth modulo half a turn, in [0, pi): the great circle through the pole it lies on."""
+    return np.mod(c, np.pi)
+
+
+def _neighbour_c(cands: Candidates, kind, nodes, width: int = 4):
+    """C values (rad) of the candidates of the nodes before and after each of ``nodes`` in the same
+    contour (joined to it by a cutting segment), NaN-padded: shape (len(nodes), 2 * width)."""
+    n = len(kind)
+    out = np.full((len(nodes), 2 * width), np.nan)
+    off = cands.offsets
+    prev_ok = (nodes >= 1) & (kind[nodes] == 0)
+    next_ok = (nodes + 1 < n) & (kind[np.minimum(nodes + 1, n - 1)] == 0)
+    for side, nb, link in ((0, np.maximum(nodes - 1, 0), prev_ok), (1, np.minimum(nodes + 1, n - 1), next_ok)):
+        for k in range(width):
+            have = link & (off[nb] + k < off[nb + 1])
+            out[have, side * width + k] = cands.c[off[nb[have]] + k]
+    return out
+
+
+def cone_nodes(plan_axis, contour, delta: float) -> np.ndarray:
+    """Nodes whose cone opens: contour points (not via points) within delta + 1 deg of the pole."""
+    if delta <= 0.0:
+        return np.zeros(len(plan_axis), dtype=bool)
+    beta = np.arctan2(np.hypot(plan_axis[:, 0], plan_axis[:, 1]), plan_axis[:, 2])
+    return (beta <= delta + math.radians(NEAR_POLE_DEG)) & (contour >= 0)
+
+
+def _slot_axes(a, nbc, delta: float, singular_tol: float):
+    """The tilted candidate axes of cone nodes with nominal axes ``a`` (m, 3): meridian and ring
+    axes, shape (m, S, 3), with (m, S) ``beta``, ``c0p``, ``c0m`` (SPEC 2's polar angle and the two
+    branches' C0) and ``ok`` (inside the cone, regular, not a repeat of an earlier axis)."""
+    m = a.shape[0]
+    grid = np.radians(np.arange(0.0, 180.0, MERIDIAN_STEP_DEG))
+    phis = np.concatenate([np.broadcast_to(grid, (m, grid.size)), _mod_pi(nbc)], axis=1)   # (m, G)
+    # a neighbour's azimuth already on the grid (or another neighbour's) is no new circle
+    dup_phi = np.zeros(phis.shape, dtype=bool)
+    for q in range(grid.size, phis.shape[1]):
+        d = np.abs(phis[:, :q] - phis[:, q:q + 1])
+        d = np.minimum(d, np.pi - d)
+        dup_phi[:, q] = np.isnan(phis[:, q]) | np.any(d <= ANGLE_TOL, axis=1)
+    phis = np.where(dup_phi, 0.0, phis)
+    cp, sp = np.cos(phis), np.sin(phis)
+    # the nearest axis on the circle: its signed polar angle b along (cos phi, sin phi, 0)
+    b = np.arctan2(a[:, 0:1] * cp + a[:, 1:2] * sp, a[:, 2:3])
+    sb = np.sin(b)
+    mer = np.stack([sb * cp, sb * sp, np.cos(b)], axis=-1)
+    mer_beta = np.abs(b)
+    c_pos = np.where(b >= 0.0, phis, phis - np.pi)          # C0 of the B > 0 branch, in (-pi, pi]
+    c_pos = np.where(c_pos <= -np.pi, c_pos + 2 * np.pi, c_pos)
+    c_neg = np.where(c_pos > 0.0, c_pos - np.pi, c_pos + np.pi)
+    mer_ok = ~dup_phi
+
+    # rings about the nominal: a tangent frame (towards larger polar angle, and along the azimuth)
+    r = np.hypot(a[:, 0], a[:, 1])
+    far = r > 1e-12
+    psi = np.arctan2(a[:, 1], a[:, 0])
+    beta0 = np.arctan2(r, a[:, 2])
+    e1 = np.where(far[:, None], np.stack([np.cos(beta0) * np.cos(psi), np.cos(beta0) * np.sin(psi), -np.sin(beta0)], 1),
+                  np.array([1.0, 0.0, 0.0]))
+    e2 = np.where(far[:, None], np.stack([-np.sin(psi), np.cos(psi), np.zeros(m)], 1), np.array([0.0, 1.0, 0.0]))
+    ang = np.radians(np.arange(RING_AXES) * (360.0 / RING_AXES))
+    rings = []
+    for f in RING_RADII:
+        rho = f * delta
+        d = np.cos(ang)[None, :, None] * e1[:, None, :] + np.sin(ang)[None, :, None] * e2[:, None, :]
+        rings.append(math.cos(rho) * a[:, None, :] + math.sin(rho) * d)
+    ring = np.concatenate(rings, axis=1)
+    ring /= np.linalg.norm(ring, axis=2, keepdims=True)
+    ring_beta = np.arctan2(np.hypot(ring[..., 0], ring[..., 1]), ring[..., 2])
+
+    axes = np.concatenate([mer, ring], axis=1)
+    beta = np.concatenate([mer_beta, ring_beta], axis=1)
+    c0p = np.concatenate([c_pos, np.arctan2(ring[..., 1], ring[..., 0])], axis=1)
+    c0m = np.concatenate([c_neg, np.arctan2(-ring[..., 1], -ring[..., 0])], axis=1)
+    ok = np.concatenate([mer_ok, np.ones(ring_beta.shape, dtype=bool)], axis=1)
+    # inside the cone (rings by construction, meridians where the circle passes within delta)
+    dist = np.arccos(np.clip(np.einsum("msk,mk->ms", axes, a), -1.0, 1.0))
+    cross = np.linalg.norm(np.cross(axes, a[:, None, :]), axis=2)
+    dist = np.where(dist < 1e-4, np.arcsin(np.minimum(cross, 1.0)), dist)
+    ok &= dist <= delta * (1.0 + 1e-12) + 1e-15
+    # a circle whose nearest axis is the pole: the pole takes its C values (and so a pass over
+    # the pole keeps C)
+    n_mer = mer.shape[1]
+    at_pole = ok[:, :n_mer] & (beta[:, :n_mer] <= singular_tol)
+    pole_phi = np.where(at_pole, phis, np.nan)
+    ok &= beta > singular_tol                                 # the pole is a candidate of its own
+    # not the nominal axis, nor an earlier slot's
+    ok &= dist > SAME_AXIS
+    S = axes.shape[1]
+    for q in range(1, S):
+        d = np.linalg.norm(axes[:, :q, :] - axes[:, q:q + 1, :], axis=2)
+        ok[:, q] &= ~np.any(ok[:, :q] & (d <= SAME_AXIS), axis=1)
+    return axes, beta, c0p, c0m, ok, pole_phi
+
+
+def cone_candidates(cands: Candidates, kind, xyz, axis, contour, delta: float, l1: float, l2: float,
+                    x_lim, y_lim, z_lim, b_lim, c_lim, singular_tol: float):
+    """The candidates of SPEC 12: each cone node's nominal candidates, then those of its tilted
+    axes, in the order of the module docstring; other nodes keep theirs.
+
+    Returns
+    -------
+    cands : Candidates
+    cone : ConeData or None
+        None where no cone opens (``cands`` is then the one given).
+    """
+    kind = np.asarray(kind)
+    node = cone_nodes(axis, contour, delta)
+    cn = np.flatnonzero(node)
+    if cn.size == 0:
+        return cands, None
+    a = axis[cn]
+    nbc = _neighbour_c(cands, kind, cn)
+    axes, beta, c0p, c0m, ok, pole_phi = _slot_axes(a, nbc, delta, singular_tol)
+    m, S = ok.shape
+    lim = np.array([*x_lim, *y_lim, *z_lim], dtype=float)
+    pxyz = np.ascontiguousarray(np.repeat(xyz[cn], S, axis=0))
+    poff, pb, pc, px, py, pz, _ = _regular_kernel(pxyz, beta.ravel(), c0p.ravel(), c0m.ravel(), ~ok.ravel(),
+                                                  float(l1), float(l2), lim, float(b_lim[0]), float(b_lim[1]),
+                                                  float(c_lim[0]), float(c_lim[1]))
+    slot_counts = np.diff(poff).reshape(m, S)
+
+    # the pole: B = 0 with the neighbours' C values (SPEC 2's singular rule), where within delta
+    beta_n = np.arctan2(np.hypot(a[:, 0], a[:, 1]), a[:, 2])
+    pole = (beta_n <= delta) & ~cands.singular[cn] & (b_lim[0] - ANGLE_TOL <= 0.0 <= b_lim[1] + ANGLE_TOL)
+    phi = np.concatenate([pole_phi, pole_phi - np.pi], axis=1)
+    phi_c = _c_branches(np.where(np.isnan(phi), 0.0, phi), c_lim[0], c_lim[1])
+    phi_c[np.isnan(phi)] = np.nan
+    pool = np.where(pole[:, None], np.concatenate([nbc, phi_c.reshape(len(cn), -1)], axis=1), np.nan)
+    alone = pole & np.isnan(pool).all(axis=1)
+    pool[alone, 0] = min(max(0.0, c_lim[0]), c_lim[1])
+    pool.sort(axis=1)
+    dup = np.zeros_like(pool, dtype=bool)
+    dup[:, 1:] = np.abs(np.diff(pool, axis=1)) <= ANGLE_TOL
+    pool[dup] = np.nan
+    pool.sort(axis=1)
+    pc_ok = ~np.isnan(pool)
+    with np.errstate(invalid="ignore"):
+        pc_ok &= (pool >= c_lim[0] - ANGLE_TOL) & (pool <= c_lim[1] + ANGLE_TOL)
+    cpool = np.nan_to_num(pool)
+    qx = xyz[cn, 0:1] + l1 * np.sin(cpool)
+    qy = xyz[cn, 1:2] - l1 * np.cos(cpool)
+    qz = np.broadcast_to(xyz[cn, 2:3] + l2, cpool.shape)
+    pc_ok &= _inside(qx, x_lim) & _inside(qy, y_lim) & _inside(qz, z_lim)
+    pole_counts = pc_ok.sum(axis=1)
+
+    return _assemble(cands, axis, cn, slot_counts, poff, pb, pc, px, py, pz, axes.reshape(m * S, 3),
+                     pole_counts, pc_ok, cpool, qx, qy, qz, S, delta, node)
+
+
+def _inside(v, lim):
+    return (v >= lim[0] - TRAVEL_TOL) & (v <= lim[1] + TRAVEL_TOL)
+
+
+def _assemble(cands, axis, cn, slot_counts, poff, pb, pc, px, py, pz, slot_axes, pole_counts, pc_ok, cpool,
+              qx, qy, qz, S, delta, node):
+    """Every node's candidates in one array, in the order nominal, meridians, pole, rings."""
+    n = len(cands.offsets) - 1
+    counts0 = np.diff(cands.offsets)
+    n_mer = S - RING_AXES * len(RING_RADII)
+    mer_counts = slot_counts[:, :n_mer].sum(axis=1)
+    ring_counts = slot_counts[:, n_mer:].sum(axis=1)
+    counts = counts0.copy()
+    counts[cn] += mer_counts + pole_counts + ring_counts
+    offsets = np.zeros(n + 1, np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    tot = int(offsets[-1])
+    ob, oc, ox, oy, oz = (np.empty(tot) for _ in range(5))
+    cax = np.empty((tot, 3))
+    aid = np.empty(tot, np.int64)
+
+    # nominal candidates first
+    node_of = np.repeat(np.arange(n), counts0)
+    rank0 = np.arange(len(cands.b)) - cands.offsets[node_of]
+    pos = offsets[node_of] + rank0
+    for dst, src in ((ob, cands.b), (oc, cands.c), (ox, cands.x), (oy, cands.y), (oz, cands.z)):
+        dst[pos] = src
+    cax[pos] = axis[node_of]
+    aid[pos] = AID_NOMINAL
+
+    # the tilted axes' candidates: pseudo-point r = t * S + s is slot s of cone node cn[t]
+    m = len(cn)
+    pcount = np.diff(poff)
+    pnode = np.repeat(np.arange(m * S), pcount)                      # pseudo-point of each candidate
+    t_of, s_of = pnode // S, pnode % S
+    rank = np.arange(len(pb)) - poff[pnode]
+    # place within the node: after the nominal ones, meridian slots, the pole, then rings
+    before = np.zeros((m, S), np.int64)
+    cum = np.cumsum(slot_counts, axis=1) - slot_counts               # earlier slots of the node
+    before[:] = cum
+    before[:, n_mer:] += pole_counts[:, None]
+    pos = offsets[cn[t_of]] + counts0[cn[t_of]] + before[t_of, s_of] + rank
+    for dst, src in ((ob, pb), (oc, pc), (ox, px), (oy, py), (oz, pz)):
+        dst[pos] = src
+    sb, cb_, sc, cc = np.sin(pb), np.cos(pb), np.sin(pc), np.cos(pc)
+    cax[pos] = np.column_stack([sb * cc, sb * sc, cb_])             # the pose's own axis (eq 6)
+    aid[pos] = 1 + s_of + (s_of >= n_mer)
+
+    # the pole's
+    tt, uu = np.nonzero(pc_ok)
+    prank = np.cumsum(pc_ok, axis=1)[tt, uu] - 1
+    pos = offsets[cn[tt]] + counts0[cn[tt]] + mer_counts[tt] + prank
+    ob[pos] = 0.0
+    oc[pos] = cpool[tt, uu]
+    ox[pos] = qx[tt, uu]
+    oy[pos] = qy[tt, uu]
+    oz[pos] = qz[tt, uu]
+    cax[pos] = (0.0, 0.0, 1.0)
+    aid[pos] = 1 + n_mer
+    out = Candidates(offsets, ob, oc, ox, oy, oz, cands.singular)
+    return out, ConeData(delta, node, cax, aid)
+
+
+@njit(cache=True, inline="always")
+def slerp_gap(a0, a1, n0, n1, samples, bound):
+    """The largest angle (rad) between slerp(a0, a1, u) and slerp(n0, n1, u) at u = k / samples,
+    k = 0 .. samples; it stops at the first above ``bound`` (inf: none) and returns that one."""
+    ta = arc_angle(a0, a1)
+    tn = arc_angle(n0, n1)
+    worst = 0.0
+    for k in range(samples + 1):
+        u = k / samples
+        ax, ay, az = slerp(a0, a1, ta, u)
+        nx, ny, nz = slerp(n0, n1, tn, u)
+        cx = ay * nz - az * ny
+        cy = az * nx - ax * nz
+        cz = ax * ny - ay * nx
+        g = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * nx + ay * ny + az * nz)
+        if g > worst:
+            worst = g
+            if g > bound:
+                return g
+    return worst
+
+
+@njit(cache=True, inline="always")
+def _within_cone(a0, a1, n0, n1, delta):
+    """The slerp of the chosen axes a0 -> a1 stays within delta (rad) of the nominal slerp n0 -> n1
+    at u = k / SLERP_SAMPLES (SPEC 12)."""
+    return slerp_gap(a0, a1, n0, n1, SLERP_SAMPLES, delta + 1e-12) <= delta + 1e-12
+
+
+@njit(cache=True, parallel=True)
+def segment_gaps(used, nominal, seg, samples):
+    """:func:`slerp_gap` of the segments into the points ``seg`` (from point p - 1 to p), deg."""
+    m = seg.shape[0]
+    out = np.empty(m)
+    for r in prange(m):
+        p = seg[r]
+        out[r] = math.degrees(slerp_gap(used[p - 1], used[p], nominal[p - 1], nominal[p], samples, math.inf))
+    return out
+
+
+@njit(cache=True, parallel=True)
+def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, singular_tol, l1, l2, lim, blim,
+                           clim):
+    """:func:`laserpose.core.admissible.admissible_kernel` where every candidate has its own tool
+    axis ``cax`` (SPEC 12): the pair (b, c) is tracked along slerp(cax[b], cax[c]), and the pairs
+    whose slerp leaves the cone about the nominal one (``nax``, per node) are not admissible.
+
+    One track serves a group of start candidates of one axis and B sign and all end candidates of
+    one axis (``aid``). ``ctip`` is the CL point of each candidate's node (the stepped track reads
+    tips by candidate). Returns ``(adm, aoff)`` as the solver takes them.
+    """
+    n = offsets.shape[0] - 1
+    aoff, tot = pair_layout(offsets, kind)
+    adm = np.zeros(tot + 1, np.bool_)
+    # (start candidate, end axis class) left to the stepped track: marked, run after in order
+    pend = np.zeros(tot + 1, np.bool_)
+    for q in prange(CHUNKS):
+        box = np.empty((3, 4))
+        start, stop = chunk(q, 1, n)
+        for i in range(start, stop):
+            if kind[i] != 0:
+                continue
+            op = offsets[i - 1]
+            oc = offsets[i]
+            kp = oc - op
+            kc = offsets[i + 1] - oc
+            n0 = nax[i - 1]
+            n1 = nax[i]
+            lo = 0
+            while lo < kc:
+                hi = lo + 1
+                while hi < kc and aid[oc + hi] == aid[oc + lo]:
+                    hi += 1
+                a1 = cax[oc + lo]
+                a = 0
+                while a < kp:
+                    g = _group_end_axis(cb, aid, op, kp, a)
+                    a0 = cax[op + a]
+                    if (aid[op + a] != 0 or aid[oc + lo] != 0) and not _within_cone(a0, a1, n0, n1, delta):
+                        a = g
+                        continue
+                    B0 = cb[op + a]
+                    C0 = cc[op + a]
+                    theta = arc_angle(a0, a1)
+                    arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
+                    ok = False
+                    b1 = 0.0
+                    c1 = 0.0
+                    if arc_ok and abs(B0) > singular_tol:
+                        side = _segment_terms(a0, a1, ctip[op + a], ctip[oc + lo], theta, l1, l2, box)
+                        b1, c1 = closed_end(a1, B0, C0, d, beta1)
+                        sgn = 1.0 if B0 > 0.0 else -1.0
+                        ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, sgn, abs(B0), beta1, abs(c1 - C0),
+                                           l1, l2, lim, blim)
+                    if ok:
+                        _fill_range(adm, aoff[i], a, g, offsets, i, lo, hi, cb, cc, CLOSED_FORM, b1, c1, c1,
+                                    min(C0, c1) - C0, max(C0, c1) - C0, C0, clim)
+                    else:
+                        pend[aoff[i] + a * kc + lo] = True
+                    a = g
+                lo = hi
+    marked = np.flatnonzero(pend)
+    ku = np.empty(256, np.int64)
+    kb = np.empty(256)
+    kc_ = np.empty(256)
+    for k in range(marked.shape[0]):
+        r = marked[k]
+        # the last node whose pairs start at or before r: the cutting node that holds it (a rapid
+        # node holds none and shares its offset with the next node)
+        i = np.searchsorted(aoff, r, side="right") - 1
+        op = offsets[i - 1]
+        oc = offsets[i]
+        kc = offsets[i + 1] - oc
+        a = (r - aoff[i]) // kc
+        lo = (r - aoff[i]) % kc
+        hi = lo + 1
+        while hi < kc and aid[oc + hi] == aid[oc + lo]:
+            hi += 1
+        B0 = cb[op + a]
+        C0 = cc[op + a]
+        ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc_ = _stepped_grown(cax, ctip, op + a, cax, ctip, oc + lo, B0, C0,
+                                                                          singular_tol, l1, l2, lim, blim, ku, kb, kc_)
+        if ok:
+            _fill_range(adm, aoff[i], a, _group_end_axis(cb, aid, op, oc - op, a), offsets, i, lo, hi, cb, cc,
+                        flags, b1, c1, creg, cmin, cmax, C0, clim)
+    return adm, aoff
+
+
+def cone_admissible(cands: Candidates, cone: ConeData, kind, xyz, axis, singular_tol, l1, l2, lim, blim, clim):
+    """``(adm, aoff)`` of a plan with a cone (:func:`cone_admissible_kernel`)."""
+    node_of = np.repeat(np.arange(len(kind)), np.diff(cands.offsets))
+    ctip = np.ascontiguousarray(xyz[node_of])
+    return cone_admissible_kernel(cands.offsets, cands.b, cands.c, np.ascontiguousarray(cone.cax), cone.aid, ctip,
+                                  np.ascontiguousarray(kind, np.int8), np.ascontiguousarray(axis, float),
+                                  float(cone.delta), float(singular_tol), float(l1), float(l2), lim, blim, clim)
