@@ -25,10 +25,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from laserpose.core.admissible import (_closed_ok, _fill_range, _group_end_axis, _segment_terms, _stepped_grown,
                                        pair_layout)
+from laserpose.core.jit import njit
 from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, Candidates, _c_branches, _regular_kernel
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import CLOSED_FORM, arc_angle, closed_arc, closed_end, slerp
