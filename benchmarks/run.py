@@ -22,6 +22,7 @@ Path kinds:
   demo     the demo loop sampled finer (``laserpose.core.demo.demo_loop``), one closed contour
   trim     a long wavy trim line across the table, the tool axis tilting and turning 4 times
   program  many closed contours (holes, 200 points each) with a text ``contour`` column
+  pole     (with --cone only) a flat line near the pole everywhere: CAM noise of 0.01-0.3 deg
   apt      the trim line as an NX-like APT file (``TOOL PATH/``, ``MSYS``, 6-value GOTOs every 4th,
            3-value ones between, a RAPID every 2000 GOTOs); ``--apt-read`` also times reading the
            real 20,057-GOTO NX file, a 1e6-GOTO APT file and a file of arcs, helices and NURBS curves
@@ -70,6 +71,17 @@ def trim_points(n: int) -> np.ndarray:
     beta = np.radians(22.5 + 12.5 * np.sin(2 * np.pi * 5.0 * s))
     phi = 2 * np.pi * 4.0 * s + 0.3 * np.sin(2 * np.pi * 11.0 * s)
     return np.column_stack([x, y, z, np.sin(beta) * np.cos(phi), np.sin(beta) * np.sin(phi), np.cos(beta)])
+
+
+def pole_points(n: int) -> np.ndarray:
+    """SPEC 12's hard case, near the pole everywhere: a flat line from x = 900 to 3600 mm whose
+    vertical tool axis carries CAM noise, tilts of 0.01-0.3 deg at random azimuths (seeded)."""
+    rng = np.random.default_rng(25)
+    s = np.linspace(0.0, 1.0, n)
+    tilt = np.radians(rng.uniform(0.01, 0.3, n))
+    psi = rng.uniform(0.0, 2.0 * np.pi, n)
+    return np.column_stack([900.0 + 2700.0 * s, np.full(n, 1250.0), np.full(n, 100.0), np.sin(tilt) * np.cos(psi),
+                            np.sin(tilt) * np.sin(psi), np.cos(tilt)])
 
 
 PER_CONTOUR = 200
@@ -197,6 +209,8 @@ def write_cl_csv(path: str, kind: str, n: int) -> None:
         pts = demo_points(n)
     elif kind == "trim":
         pts = trim_points(n)
+    elif kind == "pole":
+        pts = pole_points(n)
     else:
         raise ValueError(kind)
     with open(path, "w", newline="\n") as fh:
@@ -297,16 +311,22 @@ print(json.dumps({"wall": wall, "code": os.waitstatus_to_exitcode(status), "cpu"
 """
 
 
-def run_cli(path: str, out_dir: str, repeat: int) -> dict:
-    """Wall clock from start-up, CPU and peak RSS of ``laserpose optimize`` (best of ``repeat``)."""
+def run_cli(path: str, out_dir: str, repeat: int, extra=(), timeout: float | None = None) -> dict:
+    """Wall clock from start-up, CPU and peak RSS of ``laserpose optimize`` (best of ``repeat``);
+    ``extra`` options (``--cone 0.5``); past ``timeout`` s the run is stopped and the wall is inf."""
     nc = os.path.join(out_dir, "out.ngc")
     axes = os.path.join(out_dir, "out-axes.csv")
-    cmd = [sys.executable, "-m", "laserpose", "optimize", path, "--nc", nc, "--axes-csv", axes, "--output", OUTPUT]
+    cmd = [sys.executable, "-m", "laserpose", "optimize", path, "--nc", nc, "--axes-csv", axes, "--output", OUTPUT,
+           *extra]
     so, se = os.path.join(out_dir, "stdout"), os.path.join(out_dir, "stderr")
     runs = []
     for _ in range(repeat):
-        r = subprocess.run([sys.executable, "-c", _RUNNER, json.dumps([cmd, so, se])], capture_output=True,
-                           text=True, check=True)
+        try:
+            r = subprocess.run([sys.executable, "-c", _RUNNER, json.dumps([cmd, so, se])], capture_output=True,
+                               text=True, check=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return {"cli_wall_s": math.inf, "cli_walls_s": [math.inf], "cli_cpu_s": math.inf, "cli_user_s": math.inf,
+                    "cli_sys_s": math.inf, "cli_peak_rss_bytes": 0, "timed_out": timeout}
         rec = json.loads(r.stdout)
         if rec["code"] != 0:
             with open(se) as fh:
@@ -487,6 +507,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="runs per measurement; the best is kept (default 3)")
     ap.add_argument("--dijkstra-n", type=float, default=2e4, help="N of the Dijkstra comparison (0: skip)")
     ap.add_argument("--json", metavar="OUT", help="also write the numbers as JSON")
+    ap.add_argument("--cone", type=float, default=0.5, metavar="DEG",
+                    help="SPEC 12 (issue 25): also run the CLI with --cone DEG on every kind at the largest size, "
+                         "and on a file near the pole everywhere (default 0.5; 0: skip)")
+    ap.add_argument("--pole-n", type=float, default=1e5, help="points of that near-pole file (default 1e5)")
+    ap.add_argument("--pole-timeout", type=float, default=300.0, metavar="S",
+                    help="stop the near-pole run after S seconds (default 300)")
     ap.add_argument("--keep", metavar="DIR", help="write the CL files into DIR and keep them")
     ap.add_argument("--apt-read", action="store_true", help="only time reading APT files (see apt above)")
     ap.add_argument("--output", choices=("joint", "tcp"), default="joint",
@@ -541,6 +567,21 @@ def main(argv=None) -> int:
             print(f"  {kind:8s} N={n:>9,}: CLI {r['cli_wall_s']:.2f} s, "
                   f"{r['cli_peak_rss_bytes'] / 2**20:.0f} MB", file=sys.stderr, flush=True)
 
+    cone_rows = []
+    if args.cone > 0:       # SPEC 12: the beam's cone, on the kinds at the largest size and near the pole
+        for kind in kinds:
+            n = max(sizes)
+            path = os.path.join(work, f"{kind}-{n}." + ("cls" if kind == "apt" else "csv"))
+            rc = run_cli(path, work, args.repeat, ("--cone", str(args.cone)))
+            cone_rows.append({"kind": kind, "points": n, **rc})
+        pole_n = int(args.pole_n)
+        if pole_n > 0:
+            path = os.path.join(work, f"pole-{pole_n}.csv")
+            write_cl_csv(path, "pole", pole_n)
+            rc = run_cli(path, work, 1, ("--cone", str(args.cone)), timeout=args.pole_timeout)
+            plain = run_cli(path, work, 1)
+            cone_rows.append({"kind": "pole", "points": pole_n, **rc, "without_cone_wall_s": plain["cli_wall_s"]})
+
     print("Seconds, best of", args.repeat, "(in-process stages after warm-up; CLI = whole `laserpose optimize"
           " CL --nc OUT --axes-csv OUT` subprocess from start-up: wall clock, and user + system CPU).\n")
     print_table(rows)
@@ -576,9 +617,23 @@ def main(argv=None) -> int:
         print(f"\nrelative differences of the optima: scipy {dj['rel_diff_scipy']:.1e}, "
               f"networkx {dj['rel_diff_networkx']:.1e}")
 
+    if cone_rows:
+        print(f"\nSPEC 12, `laserpose optimize CL --nc OUT --axes-csv OUT --cone {args.cone:g}` (wall s, peak MB):\n")
+        print("| path | N | CLI wall | peak MB |")
+        print("|---|---:|---:|---:|")
+        for r in cone_rows:
+            wall = (f"> {r['timed_out']:g} (stopped)" if "timed_out" in r else f"{r['cli_wall_s']:.3f}")
+            extra = (f" (without the cone {r['without_cone_wall_s']:.3f})" if "without_cone_wall_s" in r else "")
+            print(f"| {r['kind']} | {r['points']:,} | {wall}{extra} | {r['cli_peak_rss_bytes'] / 2**20:.0f} |")
+
     # Targets
     print("\n## Targets\n")
     checks = []
+    for r in cone_rows:
+        limit = 10.0 if r["kind"] == "pole" else 5.0
+        if r["kind"] == "pole" or r["points"] >= 1_000_000:
+            checks.append((f"whole CLI with --cone {args.cone:g} (SPEC 12), {r['kind']} N={r['points']:,} <= {limit:g} s "
+                           "wall", r["cli_wall_s"], r["cli_wall_s"] <= limit))
     big = [r for r in rows if r["points"] >= 1_000_000]
     for r in big:
         checks.append((f"global solve with tracking (SPEC 9), {r['kind']} N={r['points']:,} "
@@ -617,7 +672,7 @@ def main(argv=None) -> int:
 
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"machine": machine_info(), "rows": rows, "hundred": hundred, "dijkstra": dj,
+            json.dump({"machine": machine_info(), "rows": rows, "cone_rows": cone_rows, "hundred": hundred, "dijkstra": dj,
                        "targets": [{"target": n_, "measured": v, "met": bool(o)} for n_, v, o in checks]},
                       fh, indent=2)
     tmp.cleanup()

@@ -17,6 +17,7 @@ from ref_tracking import track_ref
 from laserpose.core.model import CLData
 from laserpose.core.program import admissible_pairs, build_plan, cone_plan, optimize
 from laserpose.core.summary import summarize
+from laserpose.machine import load_machine
 
 
 def with_cone(machine, deg):
@@ -123,7 +124,7 @@ def _slerp(a0, a1, u):
 def reference_pair(cp, m, i, a, b):
     """SPEC 9 and 12 for the pair (candidate a of node i-1, candidate b of node i), in plain Python:
     tracked along slerp of the two candidates' own axes, inside every limit, hitting b, and that
-    slerp within delta of the nominal one at u = k/32."""
+    slerp within delta of the nominal one at u = k/32; None for an exact tie of the track's branch."""
     s0, s1 = cp.cands.of(i - 1), cp.cands.of(i)
     B0, C0 = float(cp.cands.b[s0][a]), float(cp.cands.c[s0][a])
     B1, C1 = float(cp.cands.b[s1][b]), float(cp.cands.c[s1][b])
@@ -136,6 +137,14 @@ def reference_pair(cp, m, i, a, b):
             if g > delta + 1e-12:
                 return False
     tol = math.radians(m.singular_tol_deg)
+    if B0 == 0.0 and a0 == (0.0, 0.0, 1.0) and ref.polar(a1) > tol:
+        # from the pole both branches of a1's azimuth cost the same |dB|: where their |dC| tie too
+        # (C0 90 deg from both, as grid meridians are), SPEC 4's canonical order decides in exact
+        # arithmetic and rounding in either implementation: no test of that pair
+        d = [abs((C0 - c + math.pi) % (2 * math.pi) - math.pi)
+             for c in (math.atan2(a1[1], a1[0]), math.atan2(-a1[1], -a1[0]))]
+        if abs(d[0] - d[1]) < 1e-9:
+            return None
     knots, c_reg, jump = track_ref(a0, a1, B0, C0, tol)
     if jump:
         return False
@@ -172,8 +181,17 @@ def test_cone_mask_equals_reference(esamo_strict, seed):
         same_c = [(a, b) for a in range(K[i - 1]) for b in range(K[i])
                   if abs(cp.cands.c[cp.cands.offsets[i - 1] + a] - cp.cands.c[cp.cands.offsets[i] + b]) < 1e-9]
         pairs |= {same_c[q] for q in rng.choice(len(same_c), size=min(60, len(same_c)), replace=False)}
+        # from the pole (its tracks have a closed form of their own) and into it
+        o0, o1 = cp.cands.offsets[i - 1], cp.cands.offsets[i]
+        pole0 = [a for a in range(K[i - 1]) if cp.cands.b[o0 + a] == 0.0 and cp.cone.cax[o0 + a][2] == 1.0]
+        pole1 = [b for b in range(K[i]) if cp.cands.b[o1 + b] == 0.0 and cp.cone.cax[o1 + b][2] == 1.0]
+        pairs |= {(a, int(b)) for a in pole0 for b in rng.choice(K[i], size=min(25, K[i]), replace=False)}
+        pairs |= {(a, b) for a in pole0 for b in pole1}
+        pairs |= {(int(a), b) for b in pole1 for a in rng.choice(K[i - 1], size=min(10, K[i - 1]), replace=False)}
         for a, b in sorted(pairs):
             want = reference_pair(cp, m, i, a, b)
+            if want is None:
+                continue
             got = bool(adm[aoff[i] + a * K[i] + b])
             assert got == want, (i, a, b)
             seen += want
@@ -350,3 +368,33 @@ def test_cli_optimize_and_verify_with_cone(capsys, tmp_path):
     assert code == 0
     s = json.loads(js.read_text())
     assert s["cone_deg"] == 0.0 and s["cone_points"] == 0 and s["max_beam_tilt_deg"] == 0.0
+
+
+def test_compare_and_report_with_cone(capsys, tmp_path):
+    """``compare --cone`` prints global with and without the cone (energy, C travel, peak omega_C,
+    time; the numbers of the two runs' summaries) and the report plots the beam's tilt; without a
+    cone neither appears."""
+    import re
+    cl = pole_pass(41)
+    src = tmp_path / "pole.csv"
+    _write_csv(src, cl)
+    rep = tmp_path / "r.html"
+    code, out, err = run_main(capsys, "compare", src, "--cone", "0.5", "--report", rep)
+    assert code == 0, err
+    rows = {}
+    for line in out.splitlines()[out.splitlines().index(next(s for s in out.splitlines() if "without cone" in s)):]:
+        m = re.match(r"(total energy \[J\]|C travel \[deg\]|peak \|omega_C\| \[deg/s\]|cycle time \[s\])\s+(\S+)\s+(\S+)",
+                     line)
+        if m:
+            rows[m.group(1)] = (float(m.group(2)), float(m.group(3)))
+    assert len(rows) == 4, out
+    m = with_cone(load_machine("esamo-2545"), 0.5)
+    plain, cone = summarize(optimize(cl, with_cone(m, 0.0))), summarize(optimize(cl, m))
+    for label, key in (("total energy [J]", "total_energy_j"), ("C travel [deg]", "c_travel_deg"),
+                       ("peak |omega_C| [deg/s]", "max_omega_c_deg_s"), ("cycle time [s]", "cycle_time_s")):
+        assert rows[label] == (pytest.approx(plain[key], abs=1e-3), pytest.approx(cone[key], abs=1e-3)), label
+    assert rows["total energy [J]"][1] <= 0.2 * rows["total energy [J]"][0]
+    assert rows["C travel [deg]"][1] <= 0.2 * rows["C travel [deg]"][0]
+    assert 'id="fig-tilt"' in rep.read_text()
+    code, out, err = run_main(capsys, "compare", src, "--report", rep)
+    assert code == 0 and "without cone" not in out and 'id="fig-tilt"' not in rep.read_text()

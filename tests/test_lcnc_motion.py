@@ -38,7 +38,21 @@ def _paths() -> dict[str, np.ndarray]:
     demo = demo_loop()[:16]                                 # about 1.1 s of cutting
     return {"demo": demo,
             "tilt": np.column_stack(paths.tilt_in_one_segment()),
-            "pole": np.column_stack(paths.near_pole(0.3))}
+            "pole": np.column_stack(paths.near_pole(0.3)),
+            "pass": _pole_pass(), "pass-cone": _pole_pass()}
+
+
+#: SPEC 12: the programs cut with the beam's tolerance cone (``--cone``, deg).
+CONES = {"pass-cone": 0.5}
+
+
+def _pole_pass(n: int = 41) -> np.ndarray:
+    """A 40 mm cut whose tool axis stays 0.3 deg from the pole while its azimuth turns half a round:
+    C follows it by 180 deg, unless the beam may tilt through the pole (SPEC 12)."""
+    t = np.linspace(0.0, 1.0, n)
+    b, psi = np.radians(0.3), np.radians(180.0 * t)
+    return np.column_stack([2000.0 + 40.0 * t, np.full(n, 1200.0), np.full(n, 100.0), np.sin(b) * np.cos(psi),
+                            np.sin(b) * np.sin(psi), np.full(n, np.cos(b))])
 
 
 def _write_cl(path: Path, pts: np.ndarray) -> Path:
@@ -57,6 +71,8 @@ class Case:
         args = ["optimize", str(_write_cl(d / f"{name}.csv", cl)), "--nc", str(self.nc),
                 "--machine", str(machine_file), "--output", output, "--tip-tol", str(TIP_TOL),
                 "--work-offset=" + ",".join(repr(float(v)) for v in offset)]
+        if name in CONES:
+            args += ["--cone", str(CONES[name])]
         code = main(args)
         assert code == 0, f"laserpose {' '.join(args)} exited {code}"
         self.text = self.nc.read_text()
@@ -153,7 +169,7 @@ def _assert_tip_on_path(c: Case, tip_tol: float) -> None:
     assert np.all(np.diff(at) >= 0), f"{c.name}: CL points reached out of order: {at}"
 
 
-NAMES = ["demo", "tilt", "pole"]
+NAMES = ["demo", "tilt", "pole", "pass", "pass-cone"]
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -179,6 +195,29 @@ def test_tcp_program_runs_to_its_end_on_5axiskins(tcp_cases, name):
 @pytest.mark.parametrize("name", NAMES)
 def test_tcp_program_keeps_the_tip_within_tolerance_plus_blend(tcp_cases, name):
     _assert_tip_on_path(tcp_cases[name], TIP_TOL)
+
+
+def _motion_time(r) -> float:
+    """Time of the sampled run in motion (servo cycles on a program line), s."""
+    return float(np.sum(r.line > 0) * r.period_s)
+
+
+@pytest.mark.parametrize("mode", ["joint", "tcp"])
+def test_cone_on_the_controller(joint_cases, tcp_cases, mode):
+    """SPEC 12 on LinuxCNC 2.9 (issue 25, item 5): the near-pole pass with a cone of 0.5 deg runs
+    with C nearly still (the sampled C joint) and in less controller time than without it; both
+    keep the tip on the path (the tests above). docs/choices.md records the times."""
+    cases = joint_cases if mode == "joint" else tcp_cases
+    plain, cone = cases["pass"], cases["pass-cone"]
+    c_plain = np.abs(np.diff(plain.run.joints[plain.run.laser, 4])).sum()
+    c_cone = np.abs(np.diff(cone.run.joints[cone.run.laser, 4])).sum()
+    assert c_plain > 170.0 and c_cone < 0.2 * c_plain, (c_plain, c_cone)
+    t_plain, t_cone = _motion_time(plain.run), _motion_time(cone.run)
+    on_plain = float(plain.run.laser.sum() * plain.run.period_s)
+    on_cone = float(cone.run.laser.sum() * cone.run.period_s)
+    print(f"{mode}: motion {t_plain:.3f} -> {t_cone:.3f} s, laser on {on_plain:.3f} -> {on_cone:.3f} s, "
+          f"C joint travel {c_plain:.2f} -> {c_cone:.2f} deg")
+    assert t_cone < t_plain and on_cone < on_plain
 
 
 def test_5axiskins_replay_is_linuxcncs_own_kinematics(tcp_cases):

@@ -344,6 +344,14 @@ def cmd_compare(args) -> int:
     if len(cl.labels) > 1:
         print()
         print(_fmt_table(contour_rows(sums)))
+    if machine.cut.cone_deg > 0:
+        from laserpose.core.compare import cone_rows, without_cone
+        with stage("choosing poses (global without the cone)"):
+            plain = summarize(without_cone(cl, machine, args.kinetic))
+        print()
+        print(f"global with the beam's tolerance cone (SPEC 12: {sums['global']['cone_points']} of {cl.n} points "
+              f"within {machine.cut.cone_deg:g} + 1 deg of the pole may tilt) and without it")
+        print(_fmt_table(cone_rows(plain, sums["global"])))
     return 0
 
 

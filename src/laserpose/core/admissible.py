@@ -105,14 +105,16 @@ def _closed_ok(a0, a1, theta, box, side, beta_ext, sgn, b0, b1, dc, l1, l2, lim,
                 return False, beta_ext
             if side < 0 and not beta_ext <= bound + ANGLE_TOL:
                 return False, beta_ext
-    s = 0.125 * (l2 * theta * theta + abs(l1) * dc * dc)
+    s_z = 0.125 * l2 * theta * theta
+    s = s_z + 0.125 * abs(l1) * dc * dc
     for q in range(3):
+        w = s if q < 2 else s_z        # (the L1 term has no z: its arc widens x and y alone)
         if sgn > 0.0:
-            lo = box[q, 0] + box[q, 2] - s
-            hi = box[q, 1] + box[q, 3] + s
+            lo = box[q, 0] + box[q, 2] - w
+            hi = box[q, 1] + box[q, 3] + w
         else:
-            lo = box[q, 0] + -box[q, 3] - s
-            hi = box[q, 1] + -box[q, 2] + s
+            lo = box[q, 0] + -box[q, 3] - w
+            hi = box[q, 1] + -box[q, 2] + w
         if lo < lim[2 * q] - TRAVEL_TOL or hi > lim[2 * q + 1] + TRAVEL_TOL:
             return False, beta_ext
     return True, beta_ext

@@ -35,6 +35,25 @@ def compare_rows(summaries: dict) -> list[list[str]]:
     return rows
 
 
+def cone_rows(plain: dict, cone: dict) -> list[list[str]]:
+    """SPEC 12: ``global`` without and with the beam's cone: energy, C travel, peak omega_C, time."""
+    rows = [["", "without cone", f"cone {cone['cone_deg']:g} deg", "reduction"]]
+    spec = [("total energy [J]", "total_energy_j", "{:.3f}"), ("C travel [deg]", "c_travel_deg", "{:.3f}"),
+            ("peak |omega_C| [deg/s]", "max_omega_c_deg_s", "{:.3f}"), ("cycle time [s]", "cycle_time_s", "{:.3f}"),
+            ("reconfigurations", "reconfigurations", "{:d}"), ("largest beam tilt [deg]", "max_beam_tilt_deg", "{:.4f}")]
+    for label, key, fmt in spec:
+        a, b = plain[key], cone[key]
+        red = f"{100.0 * (a - b) / a:.1f} %" if isinstance(a, float) and a != 0 and key != "max_beam_tilt_deg" else ""
+        rows.append([label, fmt.format(a), fmt.format(b), red])
+    return rows
+
+
+def without_cone(cl, machine, mode):
+    """``global`` with the CL axes (``[cut] cone_deg`` 0), for the comparison with the cone."""
+    from dataclasses import replace
+    return optimize(cl, machine.with_changes(cut=replace(machine.cut, cone_deg=0.0)), "global", mode)
+
+
 def run_both(cl, machine, mode):
     """Results of both methods; ``local`` may be a message when it is infeasible."""
     plan = build_plan(cl, machine)

@@ -32,7 +32,7 @@ from laserpose.core.admissible import (_closed_ok, _fill_range, _group_end_axis,
 from laserpose.core.jit import njit
 from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, Candidates, _c_branches, _regular_kernel
 from laserpose.core.parallel import CHUNKS, chunk
-from laserpose.core.tracking import CLOSED_FORM, arc_angle, closed_arc, closed_end, slerp
+from laserpose.core.tracking import CLOSED_FORM, END_SINGULAR, TWO_PI, arc_angle, closed_arc, closed_end, slerp
 
 #: Largest cone (SPEC 12), degrees.
 MAX_CONE_DEG = 5.0
@@ -328,6 +328,116 @@ def segment_gaps(used, nominal, seg, samples):
     return out
 
 
+@njit(cache=True, inline="always")
+def _from_pole(a1, C0, p0, p1, l1, l2, lim, blim, singular_tol):
+    """SPEC 9's track from the pole pose (B = 0, C0) along slerp(pole, a1), in closed form.
+
+    The arc is a1's meridian: the track is singular (B = 0, C carried) up to where it leaves the
+    singular cone, takes there the pose of a1's azimuth nearest (0, C0) (least |dC|; both B signs
+    cost the same |dB|), and keeps that branch, C constant, to a1. Every pose has |B| <= beta1 and
+    C between C0 and the branch's; the pivots lie in the tip chord's box widened by L2 sin(beta1)
+    + |L1| in x, y and [L2 cos(beta1), L2] in z.
+
+    Returns ``(settled, ok, b1, c1, flags, cmin, cmax)`` as :func:`_stepped`'s (C range relative to
+    C0); ``settled`` False where the stepped track must decide: a tie between the branches (within
+    1e-9 rad), a box not clear inside the travel.
+    """
+    r1 = math.sqrt(a1[0] * a1[0] + a1[1] * a1[1])
+    beta1 = math.atan2(r1, a1[2])
+    if beta1 <= singular_tol:           # pole to (near) pole: singular all along, C held
+        for q in range(3):
+            for t in (p0[q], p1[q]):
+                if q == 0:
+                    v = t + l1 * math.sin(C0)
+                elif q == 1:
+                    v = t - l1 * math.cos(C0)
+                else:
+                    v = t + l2
+                if not (v >= lim[2 * q] - TRAVEL_TOL and v <= lim[2 * q + 1] + TRAVEL_TOL):
+                    return False, False, 0.0, 0.0, 0, 0.0, 0.0
+        return True, True, 0.0, C0, END_SINGULAR, 0.0, 0.0
+    cp = math.atan2(a1[1], a1[0])
+    cn = math.atan2(-a1[1], -a1[0])
+    cp += TWO_PI * math.floor((C0 - cp) / TWO_PI + 0.5)
+    cn += TWO_PI * math.floor((C0 - cn) / TWO_PI + 0.5)
+    dp = abs(cp - C0)
+    dn = abs(cn - C0)
+    if abs(dp - dn) < 1e-9 or abs(dp - math.pi) < 1e-9 or abs(dn - math.pi) < 1e-9:
+        return False, False, 0.0, 0.0, 0, 0.0, 0.0
+    if dp < dn:
+        b1, c1 = beta1, cp
+    else:
+        b1, c1 = -beta1, cn
+    if not (b1 >= blim[0] - ANGLE_TOL and b1 <= blim[1] + ANGLE_TOL):
+        return True, False, 0.0, 0.0, 0, 0.0, 0.0
+    w = l2 * math.sin(beta1) + abs(l1)
+    for q in range(3):
+        lo = min(p0[q], p1[q])
+        hi = max(p0[q], p1[q])
+        if q < 2:
+            lo -= w
+            hi += w
+        else:
+            lo += l2 * math.cos(beta1)
+            hi += l2
+        if not (lo >= lim[2 * q] - TRAVEL_TOL and hi <= lim[2 * q + 1] + TRAVEL_TOL):
+            return False, False, 0.0, 0.0, 0, 0.0, 0.0
+    return True, True, b1, c1, 0, min(0.0, c1 - C0), max(0.0, c1 - C0)
+
+
+@njit(cache=True, inline="always")
+def _on_meridian(a0, a1, B0, C0, p0, p1, l1, l2, lim, blim, singular_tol):
+    """SPEC 9's track from the regular pose (B0, C0) of a0 where a0 and a1 lie on one great circle
+    through the pole (within 1e-15: the meridian candidates) and the arc reaches the pole: into it
+    (a1 singular) or through it (a1 on the other side). C stays C0 all along: the poses of the arc
+    keep the branch (its other branch is half a turn away), the singular stretch carries C0, and
+    beyond it the pose nearest (0, C0) is the one of B's other sign at C0.
+
+    Returns ``(settled, ok, b1, flags)``: the end pose (b1, C0) (b1 = 0 and ``END_SINGULAR`` into
+    the pole); ``settled`` False where the arc is no such arc or the pivot box (the chord's,
+    widened by the poses at B0, 0 and b1 about C0) is not clear inside the travel.
+    """
+    nz = a0[0] * a1[1] - a0[1] * a1[0]
+    if abs(nz) > 1e-15:
+        return False, False, 0.0, 0
+    r1 = math.sqrt(a1[0] * a1[0] + a1[1] * a1[1])
+    beta1 = math.atan2(r1, a1[2])
+    if beta1 <= singular_tol:
+        b1 = 0.0
+        flags = END_SINGULAR
+    elif a0[0] * a1[0] + a0[1] * a1[1] < 0.0:
+        b1 = -beta1 if B0 > 0.0 else beta1
+        flags = 0
+    else:
+        return False, False, 0.0, 0
+    if a0[2] <= 0.0 or a1[2] <= 0.0:
+        return False, False, 0.0, 0
+    if not (0.0 >= blim[0] - ANGLE_TOL and 0.0 <= blim[1] + ANGLE_TOL
+            and b1 >= blim[0] - ANGLE_TOL and b1 <= blim[1] + ANGLE_TOL):
+        return True, False, 0.0, 0
+    sc = math.sin(C0)
+    ccos = math.cos(C0)
+    for q in range(3):
+        lo = min(p0[q], p1[q])
+        hi = max(p0[q], p1[q])
+        olo = math.inf
+        ohi = -math.inf
+        for bb in (B0, 0.0, b1):
+            if q == 0:
+                o = l2 * math.sin(bb) * ccos + l1 * sc
+            elif q == 1:
+                o = l2 * math.sin(bb) * sc - l1 * ccos
+            else:
+                o = l2 * math.cos(bb)
+            olo = min(olo, o)
+            ohi = max(ohi, o)
+        if q == 2:
+            ohi = l2          # (cos B peaks at B = 0, one of the three)
+        if not (lo + olo >= lim[2 * q] - TRAVEL_TOL and hi + ohi <= lim[2 * q + 1] + TRAVEL_TOL):
+            return False, False, 0.0, 0
+    return True, True, b1, flags
+
+
 @njit(cache=True, parallel=True)
 def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, singular_tol, l1, l2, lim, blim,
                            clim):
@@ -363,14 +473,30 @@ def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, si
                     hi += 1
                 a1 = cax[oc + lo]
                 a = 0
+                seen_aid = -1          # the start axis whose cone test is held in `inside`
+                inside = False
                 while a < kp:
                     g = _group_end_axis(cb, aid, op, kp, a)
                     a0 = cax[op + a]
-                    if (aid[op + a] != 0 or aid[oc + lo] != 0) and not _within_cone(a0, a1, n0, n1, delta):
+                    if aid[op + a] != seen_aid:
+                        seen_aid = aid[op + a]
+                        inside = (seen_aid == 0 and aid[oc + lo] == 0) or _within_cone(a0, a1, n0, n1, delta)
+                    if not inside:
                         a = g
                         continue
                     B0 = cb[op + a]
                     C0 = cc[op + a]
+                    if B0 == 0.0 and a0[0] == 0.0 and a0[1] == 0.0:
+                        # from the pole itself: along a1's meridian (:func:`_from_pole`)
+                        settled, ok, b1, c1, flags, cmin, cmax = _from_pole(a1, C0, ctip[op + a], ctip[oc + lo], l1,
+                                                                            l2, lim, blim, singular_tol)
+                        if ok:
+                            _fill_range(adm, aoff[i], a, g, offsets, i, lo, hi, cb, cc, flags, b1, c1, c1, cmin, cmax,
+                                        C0, clim)
+                        elif not settled:
+                            pend[aoff[i] + a * kc + lo] = True
+                        a = g
+                        continue
                     theta = arc_angle(a0, a1)
                     arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
                     ok = False
@@ -382,6 +508,21 @@ def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, si
                         sgn = 1.0 if B0 > 0.0 else -1.0
                         ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, sgn, abs(B0), beta1, abs(c1 - C0),
                                            l1, l2, lim, blim)
+                    elif abs(B0) > singular_tol:
+                        # on one meridian through (or into) the pole: C constant (:func:`_on_meridian`)
+                        settled, ok, b1, flags = _on_meridian(a0, a1, B0, C0, ctip[op + a], ctip[oc + lo], l1, l2,
+                                                              lim, blim, singular_tol)
+                        if settled and flags == END_SINGULAR:
+                            for c in range(lo, hi):     # the pi/2 window of a singular end: no tie
+                                if abs(abs(cc[oc + c] - C0) - 0.5 * math.pi) < 1e-9:
+                                    settled = False
+                        if settled:
+                            if ok:
+                                _fill_range(adm, aoff[i], a, g, offsets, i, lo, hi, cb, cc, flags, b1, C0, C0, 0.0,
+                                            0.0, C0, clim)
+                            a = g
+                            continue
+                        ok = False
                     if ok:
                         _fill_range(adm, aoff[i], a, g, offsets, i, lo, hi, cb, cc, CLOSED_FORM, b1, c1, c1,
                                     min(C0, c1) - C0, max(C0, c1) - C0, C0, clim)

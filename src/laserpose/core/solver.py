@@ -197,6 +197,7 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, mode):
     expanded = False        # (while ``pair``) DX, EX hold D, Ep expanded
     S = np.zeros(kmax)
     S2 = np.empty(kmax)
+    alive_a = np.empty(kmax, np.int64)
     pair = False
     inf = np.inf
     for i in range(1, n):
@@ -230,23 +231,38 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, mode):
                 expanded = True
             else:
                 for b in range(kp):
+                    # the states (a, b) reached, in order: an unreached one (D inf) never wins, so the
+                    # minimum over these alone is the same, tie rule included (many candidates near
+                    # the pole, SPEC 12, reach few states)
+                    na = 0
+                    if pair:
+                        for a in range(ka):
+                            if D[a * kp + b] < inf:
+                                alive_a[na] = a
+                                na += 1
                     for c in range(kc):
                         # (unsigned indices: no negative-index wraparound code in the hot loop)
                         uc = np.uint64(oc + c)
                         ub = np.uint64(op + b)
-                        _, _, _, e, wf, ok = segment(d2[i], cb[uc] - cb[ub], cc[uc] - cc[ub], feed[i],
-                                         kdl, jb, jc, mb, mc, keb, kec)
                         q = np.uint64(b * kc + c)
                         pq = np.uint64(base) + q   # uint64 + uint64: an index under numba and NumPy alike
+                        if (pair and na == 0) or not adm[np.uint64(aoff[i]) + q]:
+                            E2[q] = 0.0        # (read only beside an inf D)
+                            D2[q] = inf
+                            ptr[pq] = -1
+                            continue
+                        _, _, _, e, wf, ok = segment(d2[i], cb[uc] - cb[ub], cc[uc] - cc[ub], feed[i],
+                                         kdl, jb, jc, mb, mc, keb, kec)
                         E2[q] = e
-                        if not (ok and adm[np.uint64(aoff[i]) + q]):
+                        if not ok:
                             D2[q] = inf
                             ptr[pq] = -1
                             continue
                         if pair:
                             best = inf
                             arg = -1
-                            for a in range(ka):
+                            for t in range(na):
+                                a = alive_a[t]
                                 r = np.uint64(a * kp + b)
                                 v = D[r] + kappa(e - Ep[r], mode) + wf
                                 if _better(v, best):

@@ -120,9 +120,11 @@ def c_travel_warnings(res: Result, cut: np.ndarray | None = None) -> list[str]:
     return out
 
 
-def cone_summary(res: Result) -> dict:
+def cone_summary(res: Result, cut: np.ndarray | None = None) -> dict:
     """SPEC 12's keys: the cone (deg), the points that could tilt, and the largest angle between a
-    used tool axis and its CL axis (deg; without a cone, the singular points' tilt to vertical)."""
+    used tool axis and its CL axis (deg; without a cone, the singular points' tilt to vertical);
+    with the C travel (sum of |dC| over the cutting segments, deg) and the peak |omega_C| (deg/s)
+    that ``compare`` shows with and without the cone."""
     plan = res.plan
     nop = plan.node_of_point
     cone = plan.cone
@@ -133,7 +135,11 @@ def cone_summary(res: Result) -> dict:
         sing = plan.cands.singular[nop]
         ax = res.cl.axis[sing]
         tilt = float(np.degrees(np.arctan2(np.hypot(ax[:, 0], ax[:, 1]), ax[:, 2])).max(initial=0.0))
-    return {"cone_deg": float(res.machine.cut.cone_deg), "cone_points": points, "max_beam_tilt_deg": tilt}
+    if cut is None:
+        cut = cutting_mask(res)
+    return {"cone_deg": float(res.machine.cut.cone_deg), "cone_points": points, "max_beam_tilt_deg": tilt,
+            "c_travel_deg": float(np.abs(res.dc[cut]).sum()),
+            "max_omega_c_deg_s": float(np.degrees(np.abs(res.wc[cut]).max(initial=0.0)))}
 
 
 def beam_tilt_deg(res: Result) -> np.ndarray:
@@ -179,7 +185,7 @@ def summarize(res: Result) -> dict:
         "rapid_time_s": float(res.time[res.rapid].sum()),
         "dwell_time_s": float(dwell),
         "warnings": c_travel_warnings(res, cut),
-        **cone_summary(res),
+        **cone_summary(res, cut),
     }
     out.update(cl.info)
     return out

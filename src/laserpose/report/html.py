@@ -372,6 +372,21 @@ def _fig_speed(go, make_subplots, methods, labels, max_points):
     return fig
 
 
+def _fig_tilt(go, make_subplots, res, labels, max_points):
+    """SPEC 12: where the beam tilts within its cone, and by how much (global)."""
+    from laserpose.core.summary import beam_tilt_deg
+    fig = make_subplots(rows=1, cols=1, subplot_titles=("angle between the beam and the CL tool axis [deg]",))
+    tilt = beam_tilt_deg(res)
+    _add_line(fig, go, split_line(tilt, rapid_points(res), max_points, dtype=F32), "global", 1, ".4f", "°", True,
+              labels, markers=len(tilt) <= 150)
+    delta = res.machine.cut.cone_deg
+    fig.add_hline(y=delta, line_dash="dash", line_color="#888", annotation_text=f"cone {delta:g}°",
+                  annotation_position="top left")
+    _base_layout(fig, 360, "Beam tilt within the cone")
+    fig.update_xaxes(title_text="CL point index", row=1, col=1)
+    return fig
+
+
 def _fig_path(go, methods, max_points):
     res0 = methods[-1][1]
     cl = res0.cl
@@ -630,6 +645,14 @@ def build_report(results: dict, machine, *, title: str | None = None,
                      "motion (LinuxCNC's joint interpolation) from the CL path while each block runs, laser "
                      "on; the dashed lines are the bounds (tip tolerance + blend tolerance, twice the axis "
                      "tolerance). Below: the blocks that lose the most time.<br>" + _lost_table(controller)))
+    if glo.nominal_axis is not None:
+        s_g = sums["global"]
+        figs.insert(1, ("tilt", _fig_tilt(go, make_subplots, glo, labels, max_points),
+                        f"SPEC 12: the global method may tilt the beam within {s_g['cone_deg']:g}° of the CL tool "
+                        f"axis at the {s_g['cone_points']:,} points within {s_g['cone_deg']:g} + 1° of vertical "
+                        "(the local method keeps the CL axes). Where the line is above 0 the beam is tilted: "
+                        "near the pole a small tilt lets B pass through it with C still, where the CL axis "
+                        f"would turn C. Largest tilt {s_g['max_beam_tilt_deg']:.4f}°."))
     config = {"displaylogo": False, "responsive": True, "scrollZoom": False,
               "toImageButtonOptions": {"format": "png", "scale": 2}}
     fig_html = []
