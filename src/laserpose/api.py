@@ -600,7 +600,9 @@ def _verify(program, cl, machine, tol_mm, tol_deg, dialect, output, tip_tol_mm, 
     if rep.ok and _program_dialect(program, dialect, machine) == "linuxcnc":
         # the planner model is LinuxCNC's: it judges LinuxCNC programs (an ISO or Sinumerik program
         # runs on another controller, with its own blending words)
-        _verify_planned(rep, program, cl, machine, dialect, out, tip, ax)
+        # with the cone (SPEC 12) the tool axes the blocks reach are the reference between the points
+        ref = getattr(rep, "reference_axis", None)
+        _verify_planned(rep, program, cl if ref is None else replace(cl, axis=ref), machine, dialect, out, tip, ax)
     return rep
 
 

@@ -476,6 +476,7 @@ def _verify_cone(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float, tol
     rep.ok = rep.ok and not extra
     rep.max_beam_tilt_deg = float(tilt.max(initial=0.0))
     rep.cone_deg = float(cone_deg)
+    rep.reference_axis = used       # (the planner's check of laserpose.verify runs against these too)
     return rep
 
 
