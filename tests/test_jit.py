@@ -44,6 +44,11 @@ def test_demo_is_interpreted_and_the_size_decides_otherwise(tmp_path):
     half.write_bytes(b"x" * (jit.SMALL_BYTES // 2 + 1))
     assert jit.interpreted(_ns(command="verify", program=str(half), cl_file=str(small.parent / "none")), env)
     assert not jit.interpreted(_ns(command="verify", program=str(half), cl_file=str(half)), env)
+    # --cone (SPEC 12): about 130 candidates a near-pole point, compiled whatever the size
+    assert not jit.interpreted(_ns(command="compare", cl_file=str(small), cone=0.5), env)
+    assert not jit.interpreted(_ns(command="verify", program=str(half), cl_file=str(small.parent / "none"), cone=0.1), env)
+    assert jit.interpreted(_ns(command="optimize", cl_file=str(small), cone=0.0), env)
+    assert jit.interpreted(_ns(command="optimize", cl_file=str(small), cone=None), env)
     # a missing file counts 0: the reader reports it
     assert jit.input_bytes(_ns(command="optimize", cl_file=str(tmp_path / "missing.csv"))) == 0
 

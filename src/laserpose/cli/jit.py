@@ -43,7 +43,8 @@ def interpreted(args, environ=os.environ) -> bool:
     """Whether a run with parsed arguments ``args`` should run its kernels as plain Python.
 
     ``demo`` (101 CL points) always does; ``optimize``, ``compare`` and ``verify`` do where
-    :func:`input_bytes` is below :data:`SMALL_BYTES`. ``environ[ENV]`` = ``on`` / ``off`` decides
+    :func:`input_bytes` is below :data:`SMALL_BYTES`, and ``--cone`` (SPEC 12) is not above 0 (the
+    machine file's ``[cut] cone_deg`` is not read here). ``environ[ENV]`` = ``on`` / ``off`` decides
     instead; any other value than those and ``auto`` is ignored.
     """
     choice = environ.get(ENV, "auto").strip().lower()
@@ -53,6 +54,11 @@ def interpreted(args, environ=os.environ) -> bool:
         return True
     if args.command == "demo":
         return True
+    cone = getattr(args, "cone", None)
+    if cone is not None and cone > 0:
+        # SPEC 12: about 130 candidates a near-pole point where a plain run has 4 (a 121-point
+        # near-pole pass, compare --cone 0.5: 120 s interpreted, 3.1 s compiled from the cache)
+        return False
     return input_bytes(args) < SMALL_BYTES
 
 
