@@ -360,3 +360,25 @@ def test_browser_helper_sees_javascript_errors(chromium, tmp_path):
     assert got.errors and "noSuchFunction" in got.errors[0]
     assert any("noSuchFunction" in e["message"] for e in got.severe)
     assert image_stats(got.screenshot)["ink"] < 0.01  # a nearly blank page would fail the ink check
+
+
+def test_reduction_of_a_value_shown_as_zero_is_not_a_percentage():
+    """compare's reduction column: a local largest |dB| of 1e-15 deg (shown 0.000) against the
+    global's printed -1436576171448967.8 %; it reads n/a, as for a zero. Values that show are
+    reduced as before."""
+    from laserpose.core.compare import cone_rows
+    loc = {"total_energy_j": 10.0, "friction_energy_j": 8.0, "kinetic_energy_j": 2.0, "cycle_time_s": 2.0,
+           "max_step_b_deg": 1e-15, "max_step_c_deg": 0.0004, "swings": 0, "reconfigurations": 0}
+    glo = dict(loc, total_energy_j=6.5, max_step_b_deg=0.0143, max_step_c_deg=0.0002)
+    rows = {r[0]: r[1:] for r in compare_rows({"local": loc, "global": glo})}
+    assert rows["total energy [J]"] == ["10.000", "6.500", "35.0 %"]
+    assert rows["largest |dB| [deg]"] == ["0.000", "0.014", "n/a"]
+    assert rows["largest |dC| [deg]"] == ["0.000", "0.000", "n/a"]
+    assert rows["swings (|dC| > 90 deg)"][2] == ""
+    plain = {"total_energy_j": 47.091, "c_travel_deg": 180.0, "max_omega_c_deg_s": 1e-13, "cycle_time_s": 1.621,
+             "reconfigurations": 0, "max_beam_tilt_deg": 0.0}
+    cone = dict(plain, cone_deg=0.5, total_energy_j=0.084, c_travel_deg=0.0, max_omega_c_deg_s=0.0,
+                cycle_time_s=0.4, max_beam_tilt_deg=0.3)
+    rows = {r[0]: r[1:] for r in cone_rows(plain, cone)}
+    assert rows["total energy [J]"][2] == "99.8 %" and rows["C travel [deg]"][2] == "100.0 %"
+    assert rows["peak |omega_C| [deg/s]"] == ["0.000", "0.000", ""]

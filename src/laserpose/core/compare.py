@@ -27,12 +27,19 @@ def compare_rows(summaries: dict) -> list[list[str]]:
             rows.append([label, loc if key == "total_energy_j" else "-", fmt.format(g), "n/a"])
             continue
         lv = get(loc, key)
-        if isinstance(lv, float) and lv != 0:
-            red = f"{100.0 * (lv - g) / lv:.1f} %"
-        else:
+        red = _reduction(lv, g, fmt)
+        if red == "":
             red = "n/a" if key not in ("swings", "reconfigurations") else ""
         rows.append([label, fmt.format(lv), fmt.format(g), red])
     return rows
+
+
+def _reduction(before, after, fmt: str) -> str:
+    """``before`` to ``after`` as a reduction in %, or "" where ``before`` is no float or shows as
+    zero in the table (a largest |dB| of 1e-15 deg made a reduction of -1.4e15 %)."""
+    if not isinstance(before, float) or float(fmt.format(before)) == 0.0:
+        return ""
+    return f"{100.0 * (before - after) / before:.1f} %"
 
 
 def cone_rows(plain: dict, cone: dict) -> list[list[str]]:
@@ -43,7 +50,7 @@ def cone_rows(plain: dict, cone: dict) -> list[list[str]]:
             ("reconfigurations", "reconfigurations", "{:d}"), ("largest beam tilt [deg]", "max_beam_tilt_deg", "{:.4f}")]
     for label, key, fmt in spec:
         a, b = plain[key], cone[key]
-        red = f"{100.0 * (a - b) / a:.1f} %" if isinstance(a, float) and a != 0 and key != "max_beam_tilt_deg" else ""
+        red = _reduction(a, b, fmt) if key != "max_beam_tilt_deg" else ""
         rows.append([label, fmt.format(a), fmt.format(b), red])
     return rows
 
