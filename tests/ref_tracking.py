@@ -65,6 +65,13 @@ def track_ref(a0, a1, b0, c0, tol, c_end=math.nan):
 
     def step(ua, ub):
         a = slerp(a0, a1, ub)
+        if (polar(a) <= tol) != knots[-1][3] and ub - ua > MIN_STEP:
+            # into or out of a singular stretch: halved down to the smallest step, so that the
+            # regular poses around a stretch lie at its borders (C carried continuously)
+            mid = 0.5 * (ua + ub)
+            step(ua, mid)
+            step(mid, ub)
+            return
         if polar(a) <= tol:
             knots.append([ub, 0.0, math.nan, True])
             return

@@ -366,7 +366,7 @@ def _model(words, k, col, direction):
 
 
 @njit(cache=True, parallel=True)
-def block_admissible(axis, xyz, pts, blk, words, bdir, cdir, end_tol, singular_tol, l1, l2, lim, blim, clim):
+def block_admissible(axis, xyz, pts, blk, frm, words, bdir, cdir, end_tol, singular_tol, l1, l2, lim, blim, clim):
     """Admissibility (SPEC 9) of given pose pairs, one a row: what ``verify`` checks of the laser-on
     blocks of a written program, whose angles are rounded (hence ``end_tol``, rad).
 
@@ -374,9 +374,9 @@ def block_admissible(axis, xyz, pts, blk, words, bdir, cdir, end_tol, singular_t
     ----------
     axis, xyz : float64[n, 3]
         Unit tool axes and tips of the CL points.
-    pts, blk : int64[m]
-        Row r is the block ``blk[r]``, from the pose of block ``blk[r] - 1``, on the CL segment
-        from point ``pts[r] - 1`` to ``pts[r]``.
+    pts, blk, frm : int64[m]
+        Row r is the pair of the poses of blocks ``frm[r]`` (the pose at point ``pts[r] - 1``)
+        and ``blk[r]`` (at point ``pts[r]``), on the CL segment between those points.
     words : float64[k, 5]
         X Y Z B C words of every block of the program (B, C: NC values, degrees).
     bdir, cdir : int
@@ -404,8 +404,8 @@ def block_admissible(axis, xyz, pts, blk, words, bdir, cdir, end_tol, singular_t
             a1 = axis[p]
             theta = arc_angle(a0, a1)
             arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
-            B0 = _model(words, blk[r] - 1, 3, bdir)
-            C0 = _model(words, blk[r] - 1, 4, cdir)
+            B0 = _model(words, frm[r], 3, bdir)
+            C0 = _model(words, frm[r], 4, cdir)
             ok = False
             b1 = 0.0
             c1 = 0.0
@@ -427,8 +427,8 @@ def block_admissible(axis, xyz, pts, blk, words, bdir, cdir, end_tol, singular_t
     for k in range(n_pend):
         r = pend[k]
         p = pts[r]
-        B0 = _model(words, blk[r] - 1, 3, bdir)
-        C0 = _model(words, blk[r] - 1, 4, cdir)
+        B0 = _model(words, frm[r], 3, bdir)
+        C0 = _model(words, frm[r], 4, cdir)
         if abs(B0) <= singular_tol:
             B0 = 0.0                # (a rounded B of a singular pose)
         ok, b1, c1, creg, flags, cmin, cmax, ku, kb, kc = _stepped_grown(axis, xyz, p - 1, axis, xyz, p, B0, C0,
@@ -441,8 +441,10 @@ def block_admissible(axis, xyz, pts, blk, words, bdir, cdir, end_tol, singular_t
 @njit(cache=True, inline="always")
 def _block_ok(flags, b1, c1, creg, cmin, cmax, C0, B1, C1, end_tol, singular_tol, clim):
     """A block's track (from C0, C within [C0 + cmin, C0 + cmax]) inside the C limits, its end the
-    block's end pose (B1, C1; a rounded B of a singular pose is 0)."""
-    if abs(B1) <= singular_tol:
+    block's end pose (B1, C1; where the track ends singular, a rounded B is 0). A regular end keeps
+    its written B: a pose 0.0010004 deg from the pole is written B0.00100, at singular_tol_deg, and
+    is the tracked end to the words' rounding, not a singular pose."""
+    if abs(B1) <= singular_tol and flags & END_SINGULAR:
         B1 = 0.0
     return (_in(cmin + C0, clim[0], clim[1], ANGLE_TOL) and _in(cmax + C0, clim[0], clim[1], ANGLE_TOL)
             and _hit(flags, b1, c1, creg, 0.0, B1, C1, end_tol))

@@ -4,7 +4,11 @@ A cutting segment from CL point s-1 to s has the reference axis ``a(u) = slerp(a
 Tracking follows it from a start pose in steps of 1/64 of u, each step halved while C changes by
 more than 5 deg (down to 2^-26), taking at each step the pose of a(u) nearest the previous one
 (least |dB| + |dC|, ties in canonical order). Where a(u) is singular, B = 0 and C is carried on
-linearly from the last regular pose to the next regular one (or to ``c_end`` at u = 1).
+linearly from the last regular pose to the next regular one (or to ``c_end`` at u = 1). A step
+that enters or leaves a singular stretch is halved down to 2^-26 too, so the regular poses around
+a stretch lie at its borders (to 2^-26 of u): the tracked pose is then continuous in u (B aside,
+which steps by at most singular_tol there), and refining the tracking to include any u (SPEC 9's
+inner block ends) leaves the stretch's carried C as it is.
 
 Positions along a segment are integers in units of 2^-26 of u (``U_ONE = 2**26``), so every knot of
 the tracking and of the linearisation (at most 16 bisection levels) is exact.
@@ -147,12 +151,17 @@ def track(a0, a1, b0, c0, singular_tol, c_end, ku, kb, kc):
         while True:
             nxt = pos + h
             x, y, z = slerp(a0, a1, theta, nxt / U_ONE)
-            if math.atan2(math.hypot(x, y), z) <= singular_tol:
+            sing = math.atan2(math.hypot(x, y), z) <= singular_tol
+            if sing != sing_prev and h > 1:
+                # a step into or out of a singular stretch is halved down to the smallest: the
+                # stretch's end poses are the regular poses at its borders, so C carried between
+                # them is continuous in u and stays so however the tracking is refined
+                h >>= 1
+                continue
+            if sing:
                 nb = 0.0
                 nc = ra_c
-                sing = True
                 break
-            sing = False
             nb, nc = nearest_pose(x, y, z, bp, cp)
             if sing_prev or abs(nc - cp) <= MAX_DC:
                 break

@@ -290,22 +290,32 @@ def laser_off_moves(machine: Machine) -> list[LaserOffMove]:
 @njit(cache=True)
 def _pair_blocks(laser, match, flags, contour, unknown):
     """The laser-on cutting blocks b of :func:`_inadmissible` (matched to CL point p = match[b] from
-    p - 1, both of one contour, b and b - 1 of known poses) and their points: ``(blocks, points)``."""
+    p - 1, both of one contour, of known poses) with the blocks whose poses start their pairs, and
+    their points: ``(blocks, starts, points)``. A pair is of the segment's end poses (SPEC 9): its
+    start is the block before b, or, where the segment is split, the block before its inner blocks
+    (the pose at p - 1, from which SPEC 9 tracks; an inner block's pose is not one of a(0))."""
     m = match.shape[0]
-    sel = np.zeros(m, np.bool_)
+    first = np.full(m, -1, np.int64)
     cnt = 0
     for b in range(1, m):
         p = match[b]
-        if (laser[b] and p > 0 and (flags[b] & unknown) == 0 and contour[p] >= 0 and contour[p - 1] == contour[p]
-                and (flags[b - 1] & unknown) == 0):
-            sel[b] = True
+        if not (laser[b] and p > 0 and (flags[b] & unknown) == 0 and contour[p] >= 0
+                and contour[p - 1] == contour[p]):
+            continue
+        k = b - 1
+        while k > 0 and match[k] == -3 - p:    # the segment's inner blocks
+            k -= 1
+        if (flags[k] & unknown) == 0:
+            first[b] = k
             cnt += 1
     blk = np.empty(cnt, np.int64)
+    start = np.empty(cnt, np.int64)
     pts = np.empty(cnt, np.int64)
     k = 0
     for b in range(1, m):
-        if sel[b]:
+        if first[b] >= 0:
             blk[k] = b
+            start[k] = first[b]
             pts[k] = match[b]
             k += 1
-    return blk, pts
+    return blk, start, pts

@@ -339,10 +339,11 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         f"{machine.nc.laser_on} and before the first move, may have the laser on)"), "dwells inside a cut")
 
     if not machine.cut.allow_swings:
-        bad = _inadmissible(pose, match, laser, flags, contour, cl, machine, max(tol_deg, machine.singular_tol_deg))
+        bad, bad_from = _inadmissible(pose, match, laser, flags, contour, cl, machine,
+                                      max(tol_deg, machine.singular_tol_deg))
         probs.add_many(line[bad], lambda k: (
             f"line {line[bad[k]]}: laser on through a block that is not admissible (SPEC 9: from B "
-            f"{pose[bad[k] - 1, 3]:.5f} C {pose[bad[k] - 1, 4]:.5f} the tracked tool axis does not reach its "
+            f"{pose[bad_from[k], 3]:.5f} C {pose[bad_from[k], 4]:.5f} the tracked tool axis does not reach its "
             f"B {pose[bad[k], 3]:.5f} C {pose[bad[k], 4]:.5f}, or leaves a limit between the points: a swing "
             f"with the beam on; --allow-swings checks block ends only)"), "inadmissible laser-on blocks")
 
@@ -366,21 +367,22 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
         swings=int(n_swing), output=output, tip_tol=tip_tol, axis_tol=axis_tol)
 
 
-def _inadmissible(pose, match, laser, flags, contour, cl: CLData, machine: Machine, tol_deg: float) -> np.ndarray:
+def _inadmissible(pose, match, laser, flags, contour, cl: CLData, machine: Machine, tol_deg: float):
     """Laser-on cutting blocks (matched to CL point p from p-1, both of one contour, arriving from
-    the block before) whose pose pair is not admissible (SPEC 9), the tracked end within
-    ``tol_deg`` of the written one (its angles are rounded)."""
+    the pose at p-1: the block before, or the one before the segment's inner blocks) whose pose pair
+    is not admissible (SPEC 9), the tracked end within ``tol_deg`` of the written one (its angles
+    are rounded): ``(blocks, the blocks their pairs start from)``."""
     from laserpose.core.admissible import block_admissible
-    b, p = _pair_blocks(laser, match, flags, contour, _UNKNOWN)
+    b, s, p = _pair_blocks(laser, match, flags, contour, _UNKNOWN)
     if b.size == 0:
-        return b
+        return b, s
     lim = np.array([v for pair in machine.part_limits for v in pair], float)   # NC words: part frame
     rad = np.radians
-    ok = block_admissible(np.ascontiguousarray(cl.axis, float), np.ascontiguousarray(cl.xyz, float), p, b, pose,
+    ok = block_admissible(np.ascontiguousarray(cl.axis, float), np.ascontiguousarray(cl.xyz, float), p, b, s, pose,
                           int(machine.b_direction), int(machine.c_direction), math.radians(tol_deg),
                           math.radians(machine.singular_tol_deg), float(machine.l1_mm), float(machine.l2_mm), lim,
                           rad(np.array(machine.model_b_deg, float)), rad(np.array(machine.model_c_deg, float)))
-    return b[~ok]
+    return b[~ok], s[~ok]
 
 
 def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float = 0.001,
