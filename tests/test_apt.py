@@ -734,3 +734,23 @@ def test_travel_error_says_when_no_offset_fits(capsys, tmp_path):
     cl.write_text("GOTO/0,0,0,0,0,1\nGOTO/6000,0,0\n")     # 6 m apart: wider than the 4.5 m X travel
     code, _, err = cli(capsys, "optimize", cl)
     assert code == 2 and "no single work offset puts every pose inside the X/Y/Z travel" in err, err
+
+
+def test_plain_number_lists_are_those_the_regex_reads():
+    """The reader's fast test of a list of plain numbers (a character set, then float()) accepts what
+    the regex of plain numbers accepts, with the same values, and nothing else (300,000 random texts
+    over the characters of numbers, words and separators; issue 22 item 11)."""
+    import random
+
+    from laserpose.io.apt import _NUM_LIST, _plain_numbers
+    rnd = random.Random(22)
+    chars = "0123456789.,eE+- \t_xinfa"
+    for q in range(300_000):
+        s = "".join(rnd.choice(chars) for _ in range(rnd.randint(0, 10)))
+        want = None
+        if _NUM_LIST.match(s):
+            v = [float(x) for x in s.split(",")]
+            want = v if all(math.isfinite(x) for x in v) else None
+        assert _plain_numbers(s) == want, s
+    assert _plain_numbers("1e999,2") is None and _plain_numbers("1_0,2") is None
+    assert _plain_numbers(" 1.5 , -.25e1,+3.") == [1.5, -2.5, 3.0]

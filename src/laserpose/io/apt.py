@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 
@@ -153,13 +154,30 @@ def _args(rest: str) -> list[str]:
 
 _NUM = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
 _NUM_LIST = re.compile(rf"\s*{_NUM}\s*(?:,\s*{_NUM}\s*)*\Z")   # plain numbers only (as parse_number's)
+# A character no plain number list holds. A text without one whose comma-separated fields float()
+# reads is a list _NUM_LIST matches (float() refuses every other text of these characters), found
+# without the regex's backtracking (11 us for a CIRCLE with TIMES, 0.8 us this way).
+_NOT_PLAIN = re.compile(r"[^0-9.,eE+\-\s]")
+
+
+def _plain_numbers(rest: str) -> list[float] | None:
+    """The values of a list of plain, finite numbers (as _NUM_LIST and parse_number read them), or None."""
+    if _NOT_PLAIN.search(rest):
+        return None
+    try:
+        v = [float(x) for x in rest.split(",")]
+    except ValueError:
+        return None
+    for x in v:
+        if x - x != 0.0:                      # inf or nan (1e999)
+            return None
+    return v
 
 
 def _numbers(rest: str, path: str, line: int, names: str | None = None) -> list[float]:
-    if _NUM_LIST.match(rest):                 # the common case in one match; errors take the path below
-        v = [float(x) for x in rest.split(",")]
-        if all(math.isfinite(x) for x in v):
-            return v
+    v = _plain_numbers(rest)                  # the common case; errors take the path below
+    if v is not None:
+        return v
     vals = _args(rest)
     return [parse_number(v, path, line, q + 1, names[q] if names and q < len(names) else f"value {q + 1}")
             for q, v in enumerate(vals)]
@@ -239,6 +257,11 @@ def _vec(v) -> str:
 
 # ----------------------------------------------------------------------------------------------
 # Arcs
+
+def _f3(v) -> tuple[float, float, float]:
+    """A 3-vector (tuple, list or array) as a tuple of Python floats."""
+    return (float(v[0]), float(v[1]), float(v[2]))
+
 
 def _direction(a, b):
     """Unit direction from point a to b (floats), or None for a move shorter than 1e-9 mm."""
@@ -338,32 +361,47 @@ def _arc_box(c, u0, v0, n, r, h0, dh, sweep, start, end):
 
 def _arcs_points(recs):
     """CL points and tool axes of many arcs at once: ``recs`` rows (c, u0, v0, n, r, h0, dh, sweep, m,
-    end, a0, a1); per arc its m points, the last its end exactly."""
+    end, a0, a1); per arc its m points, the last its end exactly.
+
+    Per point c + r (cos(a) u0 + sin(a) v0) + (h0 + dh u) n, a = sweep u, u = k / m: the arcs' values
+    are repeated to the points (np.repeat, not gathers) and combined in place, the same operations in
+    the same order as written (the points are the same to the bit)."""
     A = len(recs)
-    c, u0, v0, n, end, a0, a1 = (np.array([r[q] for r in recs], dtype=float).reshape(A, 3)
+    cols = list(zip(*recs))
+    c, u0, v0, n, end, a0, a1 = (np.fromiter(chain.from_iterable(cols[q]), float, 3 * A).reshape(A, 3)
                                  for q in (0, 1, 2, 3, 9, 10, 11))
-    r, h0, dh, sweep = (np.array([x[q] for x in recs], dtype=float) for q in (4, 5, 6, 7))
-    m = np.array([x[8] for x in recs], dtype=np.int64)
-    rep = np.repeat(np.arange(A), m)
+    r, h0, dh, sweep = (np.fromiter(cols[q], float, A) for q in (4, 5, 6, 7))
+    m = np.fromiter(cols[8], np.int64, A)
     first = np.cumsum(m) - m
-    k = np.arange(int(m.sum())) - first[rep] + 1
-    u = k / m[rep]
-    ang = sweep[rep] * u
-    pts = (c[rep] + r[rep, None] * (np.cos(ang)[:, None] * u0[rep] + np.sin(ang)[:, None] * v0[rep])
-           + (h0[rep] + dh[rep] * u)[:, None] * n[rep])
-    last = first + m - 1
-    pts[last] = end
-    return pts, _slerp_rows(a0, a1, rep, u), m
+    u = (np.arange(int(m.sum())) - np.repeat(first - 1, m)) / np.repeat(m, m)
+    ang = np.repeat(sweep, m) * u
+    pts = np.repeat(u0, m, axis=0)
+    pts *= np.cos(ang)[:, None]
+    w = np.repeat(v0, m, axis=0)
+    w *= np.sin(ang)[:, None]
+    pts += w
+    pts *= np.repeat(r, m)[:, None]
+    pts += np.repeat(c, m, axis=0)
+    h = np.repeat(dh, m)
+    h *= u
+    h += np.repeat(h0, m)
+    w = np.repeat(n, m, axis=0)
+    w *= h[:, None]
+    pts += w
+    pts[first + m - 1] = end
+    return pts, _slerp_rows(a0, a1, m, u), m
 
 
-def _slerp_rows(a0, a1, rep, u):
-    """Slerp per row from a0[rep] to a1[rep] at share u (unit axes; a1 where they are equal)."""
+def _slerp_rows(a0, a1, counts, u):
+    """Slerp per row from a0 to a1, row q repeated ``counts[q]`` times, at shares u (unit axes; a1
+    where they are equal)."""
     a0 = a0 / np.linalg.norm(a0, axis=1)[:, None]
     a1 = a1 / np.linalg.norm(a1, axis=1)[:, None]
     om = np.arccos(np.clip(np.sum(a0 * a1, axis=1), -1.0, 1.0))
-    out = a1[rep]
+    out = np.repeat(a1, counts, axis=0)
     turn = om >= 1e-12
     if turn.any():
+        rep = np.repeat(np.arange(len(counts)), counts)
         rows = np.flatnonzero(turn[rep])
         rr = rep[rows]
         s = np.sin(om[rr])
@@ -466,13 +504,15 @@ def cubic_counts(P, t, tol: float):
     for i in range(m - 1):
         den = t[i + 4] - t[i + 1]
         f = 3.0 / den if den > 0 else 0.0
-        d1.append(tuple(f * (P[i + 1][q] - P[i][q]) for q in range(3)))
+        a, b = P[i], P[i + 1]
+        d1.append((f * (b[0] - a[0]), f * (b[1] - a[1]), f * (b[2] - a[2])))
     d2 = []
     for i in range(m - 2):
         den = t[i + 4] - t[i + 2]
         f = 2.0 / den if den > 0 else 0.0
-        w = [f * (d1[i + 1][q] - d1[i][q]) for q in range(3)]
-        d2.append(math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]))
+        a, b = d1[i], d1[i + 1]
+        w0, w1, w2 = f * (b[0] - a[0]), f * (b[1] - a[1]), f * (b[2] - a[2])
+        d2.append(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2))
     spans, ks = [], []
     for j in range(3, m):
         h = t[j + 1] - t[j]
@@ -483,45 +523,55 @@ def cubic_counts(P, t, tol: float):
 
 
 def _curves_points(recs):
-    """CL points and tool axes of many clamped cubic B-splines at once (de Boor on gathered arrays):
-    ``recs`` rows (P, t, spans, ks, a0, a1); per curve its points after the start, the last exactly
-    its last control point."""
-    Pall = np.array([p for r in recs for p in r[0]], dtype=float)
-    tall = np.array([v for r in recs for v in r[1]], dtype=float)
-    mP = np.array([len(r[0]) for r in recs], dtype=np.int64)
+    """CL points and tool axes of many clamped cubic B-splines at once (de Boor): ``recs`` rows
+    (P, t, spans, ks, a0, a1); per curve its points after the start, the last exactly its last
+    control point.
+
+    A span's knots and control points are the same for all its samples: they are taken per span and
+    repeated to the samples (four contiguous (N, 3) arrays, not an (N, 4, 3) gather), with the
+    operations of de Boor's recursion in the order written (the points are the same to the bit)."""
+    C = len(recs)
+    mP = np.fromiter((len(r[0]) for r in recs), np.int64, C)
+    Pall = np.fromiter(chain.from_iterable(chain.from_iterable(r[0] for r in recs)), float,
+                       3 * int(mP.sum())).reshape(-1, 3)
+    tall = np.fromiter(chain.from_iterable(r[1] for r in recs), float, int((mP + 4).sum()))
     p_off = np.cumsum(mP) - mP
     t_off = np.cumsum(mP + 4) - (mP + 4)
-    ns = np.array([len(r[2]) for r in recs], dtype=np.int64)
-    cid = np.repeat(np.arange(len(recs)), ns)
-    j = np.array([v for r in recs for v in r[2]], dtype=np.int64)
-    k = np.array([v for r in recs for v in r[3]], dtype=np.int64)
-    rep = np.repeat(np.arange(len(j)), k)
+    ns = np.fromiter((len(r[2]) for r in recs), np.int64, C)
+    S = int(ns.sum())
+    cid = np.repeat(np.arange(C), ns)                          # per span: its curve
+    j = np.fromiter(chain.from_iterable(r[2] for r in recs), np.int64, S)
+    k = np.fromiter(chain.from_iterable(r[3] for r in recs), np.int64, S)
     first = np.cumsum(k) - k
-    q = np.arange(int(k.sum())) - first[rep] + 1
-    c = cid[rep]
-    js = j[rep]
-    tb = t_off[c]
-    lo = tall[tb + js]
-    u = lo + (tall[tb + js + 1] - lo) * (q / k[rep])
-    base = p_off[c] + js - 3
-    d = Pall[base[:, None] + np.arange(4)[None, :]]        # (samples, 4, 3)
+    q = np.arange(int(k.sum())) - np.repeat(first - 1, k)
+    tb = t_off[cid] + j                                        # the span's start knot
+    lo = tall[tb]
+    u = np.repeat(lo, k) + np.repeat(tall[tb + 1] - lo, k) * (q / np.repeat(k, k))
+    base = p_off[cid] + j - 3
+    d = [np.repeat(Pall[base + s], k, axis=0) for s in range(4)]
     for r in range(1, 4):
         for jj in range(3, r - 1, -1):
-            i = tb + js - 3 + jj
-            den = tall[i + 4 - r] - tall[i]
-            alpha = np.where(den > 0, (u - tall[i]) / np.where(den > 0, den, 1.0), 0.0)
-            d[:, jj] = (1.0 - alpha)[:, None] * d[:, jj - 1] + alpha[:, None] * d[:, jj]
-    pts = d[:, 3]
-    per = np.bincount(c, minlength=len(recs))
+            ti = tall[tb - 3 + jj]
+            den = tall[tb - 3 + jj + 4 - r] - ti
+            good = den > 0
+            alpha = u - np.repeat(ti, k)
+            alpha /= np.repeat(np.where(good, den, 1.0), k)
+            if not good.all():
+                alpha[np.repeat(~good, k)] = 0.0
+            new = d[jj - 1] * (1.0 - alpha)[:, None]
+            new += d[jj] * alpha[:, None]
+            d[jj] = new
+    pts = d[3]
+    per = np.bincount(cid, weights=k, minlength=C).astype(np.int64)
     last = np.cumsum(per) - 1
     pts[last] = Pall[p_off + mP - 1]
-    t0 = tall[t_off + 3]
-    t1 = tall[t_off + mP]
-    share = (u - t0[c]) / (t1 - t0)[c]
+    t0 = np.repeat(tall[t_off + 3], per)
+    t1 = np.repeat(tall[t_off + mP], per)
+    share = (u - t0) / (t1 - t0)
     share[last] = 1.0
     a0 = np.array([r[4] for r in recs], dtype=float).reshape(-1, 3)
     a1 = np.array([r[5] for r in recs], dtype=float).reshape(-1, 3)
-    return pts, _slerp_rows(a0, a1, c, share), per
+    return pts, _slerp_rows(a0, a1, per, share), per
 
 
 # ----------------------------------------------------------------------------------------------
@@ -530,10 +580,12 @@ def _curves_points(recs):
 class _Reader:
     """State of one pass over the statements (SPEC 10); points are collected in chunks."""
 
-    def __init__(self, path: str, opts: AptOptions, stmts: list[tuple[int, str]], travel=None):
+    def __init__(self, path: str, opts: AptOptions, stmts: list[tuple[int, str]], travel=None, splits=None):
         self.path = path
         self.opts = opts
-        self.nx = any(_split(s)[0] in _NX_MARKERS for _, s in stmts)
+        if splits is None:                 # _split of each statement
+            splits = [_split(s) for _, s in stmts]
+        self.nx = any(sp[0] in _NX_MARKERS for sp in splits)
         self.sense = -1 if self.nx else 1
         self.warned: dict[str, str] = {}
         self.order: list[str] = []
@@ -555,7 +607,7 @@ class _Reader:
         self.chunk_feeds: list[float] = []        # the feed of each chunk's moves
         self.arcs = 0
         self.full_circles: list[dict] = []
-        self.chunks: list[tuple] = []      # (xyz, axis, kind, lines, frame_line)
+        self.chunks: list[tuple] = []      # (xyz, axis, kind, lines, frame_line); arcs, curves: (tag, ...)
         self.last_xyz: np.ndarray | None = None
         self.last_axis: np.ndarray | None = None
         self.last_dir: np.ndarray | None = None   # unit direction of the move that arrived at last_xyz
@@ -570,7 +622,7 @@ class _Reader:
         self.expanded = 0                         # points made of arcs, helices and curves so far
         self.home: tuple | None = None            # FROM point and axis (output frame), for GOHOME
         self.travel = travel                      # (lo, hi, reach): travel in the part frame, mm
-        self._units_setup(stmts)
+        self._units_setup(stmts, splits)
 
     # -- messages
     def warn(self, kind: str, text: str) -> None:
@@ -582,11 +634,10 @@ class _Reader:
         return InputError(msg, path=self.path, line=line, column=column)
 
     # -- units (SPEC 10: statements hold until changed; none + IPM/IPR feeds only: inches)
-    def _units_setup(self, stmts) -> None:
+    def _units_setup(self, stmts, splits) -> None:
         self.unit_stmts = []
         inch_feed = mm_feed = None
-        for line, s in stmts:
-            w, rest, slash = _split(s)
+        for (line, _), (w, rest, slash) in zip(stmts, splits):
             if w in ("UNITS", "UNIT") and slash:
                 self.unit_stmts.append((line, rest.strip().upper()))
             elif w == "FEDRAT" and slash:
@@ -677,10 +728,7 @@ class _Reader:
 
     def _append(self, xyz, axis, kind, lines, end_dir=None) -> None:
         n = len(xyz)
-        if isinstance(kind, int):
-            kind = np.full(n, kind, dtype=np.int8)
-        self.chunks.append((xyz, axis, kind, np.asarray(lines, dtype=np.int64),
-                            np.full(n, self.frame_line, dtype=np.int64)))
+        self.chunks.append((xyz, axis, kind, lines, self.frame_line))   # (kind, frame line: of every point)
         self.chunk_feeds.append(self.feed_now)
         if end_dir is None:                   # the last move of non-zero length (repeated points kept)
             end_dir = self.last_dir
@@ -792,10 +840,9 @@ class _Reader:
         self._emit(xyz, ax, _KIND_FEED, lines_a)
 
     def circle_stmt(self, line: int, rest: str) -> None:
-        if _NUM_LIST.match(rest):                 # values only: the common case
-            v = _numbers(rest, self.path, line)
-            turns = 1
-        else:
+        v = _plain_numbers(rest)                  # values only: the common case
+        turns = 1
+        if v is None:
             v, turns = self._circle_words(line, rest)
         if len(v) < 6:
             raise self.err(f"CIRCLE needs at least 6 values (centre, axis[, radius]), got {len(v)}", line)
@@ -828,6 +875,9 @@ class _Reader:
                                line, q + 2)
             turns = int(tv)
             args = args[:q] + args[q + 2:]
+            v = _plain_numbers(",".join(args))    # NX's helix: values, then TIMES,n
+            if v is not None:
+                return v, turns
         v = []
         for q, a in enumerate(args):
             try:
@@ -841,8 +891,8 @@ class _Reader:
 
     def _check_axes_ends(self, a0, a1, what: str, line: int):
         """Unit end axes (tuples) of an arc or curve; opposite ones are refused (no rotation between them)."""
-        a0 = tuple(float(v) for v in a0)
-        a1 = tuple(float(v) for v in a1)
+        a0 = _f3(a0)
+        a1 = _f3(a1)
         n0 = math.sqrt(a0[0] ** 2 + a0[1] ** 2 + a0[2] ** 2)
         n1 = math.sqrt(a1[0] ** 2 + a1[1] ** 2 + a1[2] ** 2)
         if (a0[0] * a1[0] + a0[1] * a1[1] + a0[2] * a1[2]) / (n0 * n1) <= ANTIPODAL_DOT:
@@ -859,10 +909,10 @@ class _Reader:
             raise self.err("CIRCLE before any point: the arc has no start", cline)
         if self.pending_arc is not None:          # the arc before ends where this one starts
             self._flush_arc(None)
-        start = tuple(float(v) for v in self.last_xyz)
-        e = tuple(float(v) for v in end)
-        c = tuple(float(v) for v in c)
-        n = tuple(float(v) for v in n)
+        start = _f3(self.last_xyz)
+        e = _f3(end)
+        c = _f3(c)
+        n = _f3(n)
 
         def radial(p):
             d = (p[0] - c[0], p[1] - c[1], p[2] - c[2])
@@ -894,8 +944,8 @@ class _Reader:
         u0, v0, h0 = _arc_frame(start, c, n)
         phi, full = _arc_end_angle(start, end, c, n, u0, v0)
         dh = sum((end[q] - c[q]) * n[q] for q in range(3)) - h0
-        b = None if before is None else tuple(float(v) for v in before)
-        f = None if after is None else tuple(float(v) for v in after)
+        b = None if before is None else _f3(before)
+        f = None if after is None else _f3(after)
 
         def option(sense):
             sweep = _sweep_of(phi, full, sense, turns)
@@ -917,8 +967,12 @@ class _Reader:
             self.reversals.append(cline)
         self.warn("CIRCLE", "")                   # the text is written at the end (result)
         if self.travel is not None:
-            lo, hi = _arc_box(c, u0, v0, n, r, h0, dh, sweep, start, end)
-            self._check_bounds(f"CIRCLE at line {cline}", cline, lo, hi)
+            # every point of the arc lies within r + |h| of the centre in each coordinate (its ends within
+            # ARC_END_TOL_MM more): the box of the points is needed only where that cube is beyond
+            w = r + max(abs(h0), abs(h0 + dh)) + 2 * ARC_END_TOL_MM
+            if self._beyond((c[0] - w, c[1] - w, c[2] - w), (c[0] + w, c[1] + w, c[2] + w)):
+                lo, hi = _arc_box(c, u0, v0, n, r, h0, dh, sweep, start, end)
+                self._check_bounds(f"CIRCLE at line {cline}", cline, lo, hi)
         m = arc_count(r, sweep, self.opts.arc_tol_mm, full)
         self._count(m, "CIRCLE", cline)
         self.arcs += 1
@@ -1001,7 +1055,7 @@ class _Reader:
         if len(ctrl) < 3:
             raise self.err(f"NURBS: {len(ctrl)} CNTRL point(s); a clamped cubic B-spline from the current point "
                            "needs at least 3", line)
-        P = [tuple(float(v) for v in self.last_xyz)] + ctrl
+        P = [_f3(self.last_xyz)] + ctrl
         m = len(P)
         k = N["knots"]
         kl = N["knot_lines"][0] if N["knot_lines"] else line
@@ -1022,8 +1076,9 @@ class _Reader:
             raise self.err("KNOT: an interior knot repeated more than 3 times breaks the curve", kl)
         a0, a1 = self._check_axes_ends(self.last_axis, N["end_axis"], f"NURBS at line {line}", line)
         if self.travel is not None:
-            lo = [min(p[q] for p in P) for q in range(3)]
-            hi = [max(p[q] for p in P) for q in range(3)]
+            cols = tuple(zip(*P))
+            lo = [min(v) for v in cols]
+            hi = [max(v) for v in cols]
             if self._beyond(lo, hi):              # the control points' box holds the curve; points of it:
                 at = bspline_eval(np.array(P), np.array(t), 3, np.unique(t[3:m + 1]))
                 self._check_bounds(f"NURBS at line {line}", line, at.min(axis=0), at.max(axis=0))
@@ -1042,9 +1097,10 @@ class _Reader:
             self.last_dir = _direction(far, P[-1])
         self.last_xyz = np.array(P[-1])
         self.last_axis = np.array(a1)
-        self.warn("NURBS", f"{self.path}:{line}: NURBS: curves read as clamped cubic B-splines from the current "
-                           f"point (KNOT/: interior knots and the end knot), made into CL points within "
-                           f"{self.opts.arc_tol_mm:g} mm of the curve")
+        if "NURBS" not in self.warned:
+            self.warn("NURBS", f"{self.path}:{line}: NURBS: curves read as clamped cubic B-splines from the current "
+                               f"point (KNOT/: interior knots and the end knot), made into CL points within "
+                               f"{self.opts.arc_tol_mm:g} mm of the curve")
 
     def cycle(self, line: int, rest: str) -> None:
         a = _args(rest)
@@ -1096,8 +1152,8 @@ class _Reader:
         check_axes(np.array([v]), [line], self.path)
         self.axis = np.array(v)
 
-    def statement(self, line: int, stmt: str) -> None:
-        w, rest, slash = _split(stmt)
+    def statement(self, line: int, stmt: str, split: tuple[str, str, bool] | None = None) -> None:
+        w, rest, slash = _split(stmt) if split is None else split
         if self.nurbs is not None and w not in ("KNOT", "CNTRL") and w not in SILENT:
             self._close_nurbs()
         if w == "GOTO" and slash:
@@ -1152,10 +1208,11 @@ class _Reader:
         """The points of every chunk in order, arcs and curves made all at once (vectorised) and
         put in their places with the read points."""
         chunks = self.chunks
-        deferred = np.array([isinstance(ch[0], str) for ch in chunks])
-        sizes = np.array([ch[3] if d else len(ch[0]) for ch, d in zip(chunks, deferred)], dtype=np.int64)
+        deferred = [isinstance(ch[0], str) for ch in chunks]
+        sizes = np.fromiter((ch[3] if d else len(ch[0]) for ch, d in zip(chunks, deferred)), np.int64, len(chunks))
         start = np.cumsum(sizes) - sizes
         total = int(sizes.sum())
+        deferred = np.array(deferred, dtype=bool)
 
         def places(sel):
             sz = sizes[sel]
@@ -1165,23 +1222,28 @@ class _Reader:
         reg = ~deferred
         if reg.any():
             at = places(reg)
-            for q in range(5):
-                out[q][at] = np.concatenate([ch[q] for ch, d in zip(chunks, deferred) if not d])
-        tags = np.array([ch[0] if d else "" for ch, d in zip(chunks, deferred)])
+            regular = [ch for ch in chunks if not isinstance(ch[0], str)]
+            for q in (0, 1):
+                out[q][at] = np.concatenate([ch[q] for ch in regular])
+            out[3][at] = np.concatenate([np.asarray(ch[3], dtype=np.int64) for ch in regular])
+            rs = sizes[reg]
+            out[2][at] = np.repeat(np.fromiter((ch[2] for ch in regular), np.int8, len(regular)), rs)
+            out[4][at] = np.repeat(np.fromiter((ch[4] for ch in regular), np.int64, len(regular)), rs)
         for tag, recs, fn in (("arc", self.arc_recs, _arcs_points), ("curve", self.curve_recs, _curves_points)):
             if not recs:
                 continue
-            sel = tags == tag
+            sel = [isinstance(ch[0], str) and ch[0] == tag for ch in chunks]
+            chs = [ch for ch, t in zip(chunks, sel) if t]
+            sel = np.array(sel, dtype=bool)
             pts, ax, m = fn(recs)
-            chs = [ch for ch, t in zip(chunks, tags) if t == tag]
-            ln = np.repeat(np.array([ch[1] for ch in chs], dtype=np.int64), m)
+            ln = np.repeat(np.fromiter((ch[1] for ch in chs), np.int64, len(chs)), m)
             ln[np.cumsum(m) - 1] = [ch[2] for ch in chs]
             at = places(sel)
             out[0][at] = pts
             out[1][at] = ax
             out[2][at] = _KIND_FEED
             out[3][at] = ln
-            out[4][at] = np.repeat(np.array([ch[4] for ch in chs], dtype=np.int64), m)
+            out[4][at] = np.repeat(np.fromiter((ch[4] for ch in chs), np.int64, len(chs)), m)
         feed = np.repeat(np.array(self.chunk_feeds, dtype=float), sizes) if self.feeds else None
         return (*out, feed)
 
@@ -1301,26 +1363,27 @@ def parse_apt(text: str, path: str, options: AptOptions | None = None, travel=No
     other = np.ones(len(lines), dtype=bool)
     other[plain_idx] = False
     stmts = list(_statements(((int(q) + 1, lines[q]) for q in np.flatnonzero(other)), path))
-    rd = _Reader(path, opts, stmts, travel)
+    splits = [_split(s) for _, s in stmts]
+    rd = _Reader(path, opts, stmts, travel, splits)
     plain_lines = plain_idx + 1
-    change = np.flatnonzero(is_cntrl[1:] != is_cntrl[:-1]) + 1    # where GOTO runs and CNTRL runs meet
-
-    def bulk(pos: int, stop: int) -> None:
-        while pos < stop:
-            q = int(np.searchsorted(change, pos, side="right"))
-            end = min(int(change[q]) if q < len(change) else stop, stop)
-            (rd.cntrl_run if is_cntrl[pos] else rd.goto_run)(plain_lines[pos:end], vals[pos:end])
-            pos = end
+    # Runs of plain lines of one kind: split where GOTO runs and CNTRL runs meet and at every statement.
+    stmt_lines = np.fromiter((ln for ln, _ in stmts), np.int64, len(stmts))
+    stops = np.searchsorted(plain_lines, stmt_lines)
+    cuts = np.union1d(np.flatnonzero(is_cntrl[1:] != is_cntrl[:-1]) + 1, stops)
+    cuts = cuts[(cuts > 0) & (cuts < len(plain_lines))]
+    bounds = np.concatenate([[0], cuts, [len(plain_lines)]]).tolist() if len(plain_lines) else [0]
+    cntrl_at = is_cntrl.tolist()
+    runs = iter(zip(bounds[:-1], bounds[1:]))
+    goto_run, cntrl_run, statement = rd.goto_run, rd.cntrl_run, rd.statement
     # Walk the statements in order; the plain GOTOs and CNTRLs between two of them go in bulk.
     pos = 0
-    for line, stmt in stmts:
-        stop = int(np.searchsorted(plain_lines, line))
-        if stop > pos:
-            bulk(pos, stop)
-            pos = stop
-        rd.statement(line, stmt)
-    if pos < len(plain_lines):
-        bulk(pos, len(plain_lines))
+    for (line, stmt), split, stop in zip(stmts, splits, stops.tolist()):
+        while pos < stop:
+            a, pos = next(runs)
+            (cntrl_run if cntrl_at[a] else goto_run)(plain_lines[a:pos], vals[a:pos])
+        statement(line, stmt, split)
+    for a, b in runs:
+        (cntrl_run if cntrl_at[a] else goto_run)(plain_lines[a:b], vals[a:b])
     cl = rd.result()
     cl.warnings[:0] = warnings
     return cl
