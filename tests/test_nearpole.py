@@ -54,33 +54,63 @@ def _chord(p, p0, p1):
     return float(np.linalg.norm(p - p0 - t * d)), t
 
 
-def check_program(text, cl_path, output, m):
-    """Every laser-on block of the program within the tolerances of its CL segment at v = k/64,
-    every CL point reached in order; returns the number of laser-on blocks."""
-    cl = lp.read_cl(str(cl_path))
-    xyz, axes = np.asarray(cl.xyz, float), np.asarray(cl.axis, float)
-    tip_tol, ax_tol = m.cut.tip_tol_mm, math.radians(m.cut.axis_tol_deg)
-    slack_mm = 0.05 * tip_tol + 2e-4          # words: 1e-4 mm, 1e-5 deg (x L2 = 1.4e-4 mm)
-    slack_rad = 0.05 * ax_tol + math.radians(2e-5)
-    laser, prev, s, blocks = False, None, 1, 0
+def _parse(text, m, output):
+    """The G1 blocks of a program: (pose in model rad, laser on) each."""
+    laser, blocks = False, []
     for line in text.splitlines():
         if line.startswith(m.nc.laser_on):
             laser = True
         elif line.startswith(m.nc.laser_off):
             laser = False
         g = G1.match(line)
-        if not g:
-            continue
-        x, y, z, b, c = (float(v) for v in g.groups())
-        q = (x, y, z, math.radians(m.b_direction * b), math.radians(m.c_direction * c))
+        if g:
+            x, y, z, b, c = (float(v) for v in g.groups())
+            blocks.append(((x, y, z, math.radians(m.b_direction * b), math.radians(m.c_direction * c)), laser, line))
+    return blocks
+
+
+def _at_points(blocks, xyz, axes, m, output):
+    """The laser-on blocks that reach the CL points: of each run of consecutive laser-on blocks
+    within 1e-3 mm and 1e-3 deg of the next point, the nearest (near the pole a block that turns C
+    by a degree stays within both of the point it ends beside)."""
+    def dist(i, s):
+        tip, ax = _fk(*blocks[i][0], m, output)
+        return max(np.linalg.norm(tip - xyz[s]) / 1e-3, _angle(ax, axes[s]) / math.radians(1e-3))
+
+    at, s, i = set(), 1, 0
+    while i < len(blocks) and s < len(xyz):
+        if blocks[i][1] and dist(i, s) <= 1.0:
+            j = i
+            while j + 1 < len(blocks) and blocks[j + 1][1] and dist(j + 1, s) <= 1.0:
+                j += 1
+            i = min(range(i, j + 1), key=lambda k: dist(k, s))
+            at.add(i)
+            s += 1
+        i += 1
+    return at
+
+
+def check_program(text, cl_path, output, m):
+    """Every laser-on block of the program within the tolerances of its CL segment at v = k/64,
+    every CL point reached in order, each block after the one before it along the chord (up to the
+    words' rounding, twice); returns the number of laser-on blocks."""
+    cl = lp.read_cl(str(cl_path))
+    xyz, axes = np.asarray(cl.xyz, float), np.asarray(cl.axis, float)
+    tip_tol, ax_tol = m.cut.tip_tol_mm, math.radians(m.cut.axis_tol_deg)
+    slack_mm = 0.05 * tip_tol + 2e-4          # words: 1e-4 mm, 1e-5 deg (x L2 = 1.4e-4 mm)
+    slack_rad = 0.05 * ax_tol + math.radians(2e-5)
+    rounding_mm = 2e-4 if output == "tcp" else 2e-4 + (abs(m.l1_mm) + 2 * abs(m.l2_mm)) * math.radians(1e-5)
+    blocks = _parse(text, m, output)
+    at = _at_points(blocks, xyz, axes, m, output)
+    prev, s, n = None, 1, 0
+    for i, (q, laser, line) in enumerate(blocks):
         if laser and prev is not None:
-            blocks += 1
+            n += 1
             assert s < len(xyz), line
             p0, p1, a0, a1 = xyz[s - 1], xyz[s], axes[s - 1], axes[s]
             ua = _chord(_fk(*prev, m, output)[0], p0, p1)[1]
-            end_tip = _fk(*q, m, output)[0]
-            ub = _chord(end_tip, p0, p1)[1]
-            assert ub >= ua - 1e-6, (line, ua, ub)
+            ub = _chord(_fk(*q, m, output)[0], p0, p1)[1]
+            assert ub >= ua - max(1e-6, rounding_mm / np.linalg.norm(p1 - p0)), (line, ua, ub)
             for k in range(65):
                 v = k / 64
                 tip, ax = _fk(*(pa + v * (pb - pa) for pa, pb in zip(prev, q)), m, output)
@@ -88,11 +118,11 @@ def check_program(text, cl_path, output, m):
                 da = _angle(ax, _slerp(a0, a1, ua + v * (ub - ua)))
                 assert dt <= tip_tol + slack_mm, (line, k, dt)
                 assert da <= ax_tol + slack_rad, (line, k, math.degrees(da))
-            if np.linalg.norm(end_tip - p1) <= 1e-3:
+            if i in at:
                 s += 1
         prev = q
     assert s == len(xyz), "not every CL point reached"
-    return blocks
+    return n
 
 
 def _tilted(tmp_path, tilt_deg, azimuths_deg):
@@ -184,3 +214,24 @@ def test_the_tracked_pose_is_continuous_at_the_borders_of_a_singular_stretch(tmp
                 assert abs(b_out - b_in) <= 1.01 * tol, (s, u)
                 borders += 1
     assert borders >= 50
+
+
+@pytest.mark.parametrize("seed,output", [(0, "joint"), (4, "joint"), (4, "tcp")])
+def test_a_noisy_vertical_axis_whose_blocks_turn_c_beside_a_point_verifies(capsys, tmp_path, seed, output):
+    """A flat line with CAM noise of 0.01-0.3 deg in its vertical axis (40 points, 1 mm apart, no
+    cone): a segment whose slerp passes by the pole turns C by 0.5-0.8 deg a block while the tip
+    moves by less than the words' rounding, and ends with blocks within 0.001 mm and 0.001 deg of
+    its point. Joint programs exited 3: verify took such an inner block for the point (and the
+    point's own block for the next segment's), and the rounding for a block out of order."""
+    from test_cli import write_path_csv
+    from test_cone import noisy_flat
+    cl = noisy_flat(40, np.random.default_rng(seed), length_mm=40.0)
+    path = tmp_path / "flat.csv"
+    write_path_csv(path, cl.xyz, cl.axis)
+    nc = tmp_path / "o.ngc"
+    code, _, err = cli(capsys, "optimize", path, "--nc", nc, "--output", output)
+    assert code == 0, err
+    code, _, err = cli(capsys, "verify", nc, path, "--output", output)
+    assert code == 0, err
+    n = check_program(nc.read_text(), path, output, lp.load_machine())
+    assert n >= (2 * 39 if output == "joint" else 39)     # joint: C turns take more blocks than segments

@@ -21,6 +21,10 @@ from laserpose.machine import Machine
 
 #: Slack of the between-block check (SPEC 9: checks use v = k/64 and allow 5 %).
 BETWEEN_SLACK = 1.05
+#: Of two consecutive laser-on blocks within tolerance of a CL point, the later is the point if its
+#: tool axis's azimuth (its C) is nearer the point's by more than this (deg): far above the C words'
+#: rounding (5 decimals; 3 in other posts), far below a linearisation's C step near the pole.
+AZIMUTH_MARGIN_DEG = 1e-3
 #: Slack on both tolerances (mm, deg) for floating-point rounding: a singular
 #: pose off its CL axis by exactly singular_tol_deg must pass tol_deg = singular_tol_deg.
 SLACK = 1e-9
@@ -78,6 +82,16 @@ def _axis_dev(a0, a1, a2, caxis, p):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _azimuth_dev(a0, a1, a2, caxis, p, ptol_p):
+    """Angle (deg) between the horizontal parts of a block's tool axis and CL point p's: the C turn
+    between them. 0 where p's axis lies within ``ptol_p`` deg of the pole (its azimuth is free)."""
+    c0, c1 = caxis[p, 0], caxis[p, 1]
+    if math.hypot(c0, c1) <= math.sin(math.radians(ptol_p)):
+        return 0.0
+    return math.degrees(math.atan2(abs(a0 * c1 - a1 * c0), a0 * c0 + a1 * c1))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, p):
     """Tip distance (mm) and axis angle (deg) of a block against CL point p."""
     return _tip_dist(tx, ty, tz, xyz, p), _axis_dev(a0, a1, a2, caxis, p)
@@ -99,9 +113,22 @@ def _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, pt
     q = p
     while q < n and repeat[q]:
         q += 1
-    if q >= n or contour[q] < 0 or contour[q] != contour[q - 1]:
+    if q != p and q < n and _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, q, tol_mm, ptol):   # (p: seen above)
         return -1
-    if q != p and _matches(tx, ty, tz, a0, a1, a2, xyz, caxis, q, tol_mm, ptol):   # (p: seen above)
+    return _on_chord_into(tx, ty, tz, xyz, contour, repeat, p, tip_tol)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _on_chord_into(tx, ty, tz, xyz, contour, repeat, p, tip_tol):
+    """The segment q (>= p, past repeats) on whose chord a block's tip lies within ``tip_tol``,
+    q - 1 and q of one contour; else -1."""
+    n = xyz.shape[0]
+    if p <= 0 or p >= n:
+        return -1
+    q = p
+    while q < n and repeat[q]:
+        q += 1
+    if q >= n or contour[q] < 0 or contour[q] != contour[q - 1]:
         return -1
     if chord_distance(tx, ty, tz, xyz[q - 1], xyz[q]) > tip_tol:
         return -1
@@ -140,12 +167,20 @@ def _match_blocks(tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol
                     if not ok_p or (ok_q and d_q <= d_p):
                         pp = q
             fits, _ = _within(tip, ax, b, xyz, caxis, pp, tol_mm, ptol)
+        inner = -1
+        if (fits and pp == p and between_check and laser[b] and b + 1 < m and laser[b + 1]
+                and _within(tip, ax, b + 1, xyz, caxis, pp, tol_mm, ptol)[0]
+                and _azimuth_dev(ax[b + 1, 0], ax[b + 1, 1], ax[b + 1, 2], caxis, pp, ptol[pp]) + AZIMUTH_MARGIN_DEG
+                < _azimuth_dev(a0, a1, a2, caxis, pp, ptol[pp])):
+            # near the pole a block may turn C by a degree and move tip and axis by less than the
+            # tolerance: of two consecutive fits, the one whose C is nearer the point's is the point
+            inner = _on_chord_into(tx, ty, tz, xyz, contour, repeat, p, tip_tol)
+            fits = inner < 0
         kind = -1
         if not fits and not laser[b]:
             kind = _laser_off_move(tip, ax, pose, b, xyz, caxis, contour, repeat, p - 1, pp, mv_anchor,
                                    mv_where, mv_lift, mv_pose, mv_type, tol_mm, tol_deg, ptol)
-        inner = -1
-        if kind < 0 and pp < n and between_check and laser[b] and not (fits and pp == p):   # (fits: at p)
+        if kind < 0 and inner < 0 and pp < n and between_check and laser[b] and not (fits and pp == p):   # (fits: at p)
             inner = _inner_of(tx, ty, tz, a0, a1, a2, xyz, caxis, contour, repeat, p, tol_mm, ptol, tip_tol)
         if kind >= 0:
             mb = MARKER

@@ -24,7 +24,7 @@ from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import arc_angle, slerp, track
 from laserpose.nc.matching import (
     _BETWEEN, _CHORD, _CUT_OFF, _dev, EXTRA, _LIMIT_SHIFT, MARKER, _match_blocks, _MOVE_ON, _OFF, _ORDER, _RAPID_ON,
-    _STRAY, _SWING, _TIME, _UNKNOWN,
+    _STRAY, _SWING, _TIME, _UNKNOWN, ANG_ROUND_RAD, POS_ROUND_MM,
 )
 
 
@@ -77,6 +77,24 @@ def _block_end(b, mb, tip, ax, xyz, caxis):
         d, ang = _dev(tx, ty, tz, a0, a1, a2, xyz, caxis, mb)
         return 1.0, math.radians(ang) if math.isfinite(ang) else 0.0, d, ang
     return 1.0, 0.0, np.nan, np.nan
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _order_slack(seg, xyz, caxis, l1, l2, tcp):
+    """How far (in u) an inner block of segment ``seg`` may lie before the one before it and still
+    be after it: the words' rounding (X/Y/Z 4 decimals, B/C 5; in ``joint`` mode turned through the
+    head offsets), twice (both blocks), along the chord, or along a(u) where the tip stands. Near
+    the pole a block that turns C by a degree moves the tip by less than that rounding."""
+    p0 = xyz[seg - 1]
+    p1 = xyz[seg]
+    dd = (p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2
+    if dd > 1e-6:        # as _block_end measures u
+        r = math.sqrt(3.0) * POS_ROUND_MM
+        if not tcp:
+            r += (abs(l1) + 2.0 * abs(l2)) * ANG_ROUND_RAD
+        return 2.0 * r / math.sqrt(dd)
+    th = arc_angle(caxis[seg - 1], caxis[seg])
+    return 2.0 * 2.0 * ANG_ROUND_RAD / th if th > 1e-9 else 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -306,7 +324,8 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
                 cutting = True
                 if end_err > axis_tol:
                     f |= _CHORD
-                if seg == seg_p and u_end <= seg_u or u_end <= 0.0 or u_end >= 1.0:
+                if seg == seg_p and u_end <= seg_u - _order_slack(seg, xyz, caxis, l1, l2, tcp) or u_end <= 0.0 \
+                        or u_end >= 1.0:
                     f |= _ORDER
             elif mb >= 0:
                 if math.isfinite(d) and d > mx_tip:
