@@ -283,7 +283,12 @@ def stages(path: str, machine, repeat: int) -> dict:
     t["write_nc"], (data, n_blocks) = best_of(text, repeat)
     t["verify"], prog = best_of(lambda: given_lin().check_nc(data, path + ".ngc"), repeat)
     from laserpose.nc.planner import plan as plan_motion
-    t["planner"], _ = best_of(lambda: plan_motion(prog, machine), repeat)   # SPEC 11's controller block
+
+    def planned():      # SPEC 11's controller block: planned afresh each time (plan() keeps a program's plan)
+        prog.__dict__.pop("_plans", None)
+        return plan_motion(prog, machine)
+
+    t["planner"], _ = best_of(planned, repeat)
     t["blocks"] = n_blocks
     t["inserted_blocks"] = lin.inserted_blocks
     t["axes_csv"], _ = best_of(lambda: axes_csv_bytes(res), repeat)
@@ -642,6 +647,9 @@ def main(argv=None) -> int:
         checks.append((f"tracking of all candidate pairs (SPEC 9), {r['kind']} N={r['points']:,} <= 1 s",
                        r["track"], r["track"] <= 1.0))
         checks.append((f"local solve faster than global, {r['kind']}", r["local"], r["local"] < r["global"]))
+        # issue 20, item 6: the planner model over the program's blocks (2.58e6 for the program kind) <= 1 s
+        checks.append((f"planner model ({OUTPUT}), {r['kind']} N={r['points']:,} ({r['blocks']:,} blocks) <= 1 s",
+                       r["planner"], r["planner"] <= 1.0))
         # issue 10: a linearised, verified program and the axes CSV in <= 6 s (joint), <= 5 s (tcp)
         limit = CLI_LIMIT_S[OUTPUT]
         checks.append((f"whole CLI ({OUTPUT}), {r['kind']} N={r['points']:,} <= {limit:g} s wall", r["cli_wall_s"],

@@ -174,3 +174,140 @@ def test_verify_refuses_a_blend_that_leaves_the_path(tilt_tcp, capsys):
     import re
     line = int(re.search(r"line (\d+): the blended motion", err).group(1))
     assert blended.read_text().splitlines()[line - 1].startswith("G1")
+
+
+# ---------------------------------------------------------------------------------------------
+# The servo loop's shortcuts and the packed queue (issue 20, item 6): the same numbers as the
+# plain work, on random programs that take every kind of join.
+# ---------------------------------------------------------------------------------------------
+def _random_program(rng, blocks: int) -> str:
+    """A random LinuxCNC program: X/Y/Z-only runs (tangent joins, corners, blend arcs), rotary-only
+    and five-axis blocks of every length down to a micron, G93 and G94 feeds, rapids, the three
+    path controls, dwells and laser starts and stops."""
+    out = ["G21 G90 G64 P0.01", "G0 X100 Y100 Z100 B0 C0"]
+    pos = np.array([100.0, 100.0, 100.0, 0.0, 0.0])
+    direction = rng.normal(size=3)
+    for _ in range(blocks):
+        r = rng.random()
+        if r < 0.04:
+            out.append(rng.choice(["G61", "G61.1", "G64", "G64 P0.05", "G64 P0.001"]))
+        elif r < 0.07:
+            out.append(rng.choice(["M3", "M5", "G4 P0.01", "G4 P0.002"]))
+        step = np.zeros(5)
+        scale = 10.0 ** rng.uniform(-3, 1)
+        kind = rng.random()
+        if kind < 0.45:                       # X/Y/Z only, mostly along a slowly turning direction
+            direction = direction + rng.normal(scale=rng.choice([0.02, 0.3, 2.0]), size=3)
+            step[:3] = direction / np.linalg.norm(direction) * scale
+        elif kind < 0.6:                      # B/C only
+            step[3:] = rng.normal(scale=scale, size=2)
+        else:                                 # five axes
+            step[:3] = rng.normal(scale=scale, size=3)
+            step[3:] = rng.normal(scale=scale * rng.uniform(0.01, 2.0), size=2)
+        pos = pos + np.round(step, 4)
+        words = " ".join(f"{a}{v:.4f}" for a, v in zip("XYZBC", pos))
+        g = rng.random()
+        if g < 0.08:
+            out.append(f"G0 {words}")
+        elif g < 0.55:
+            out.append(f"G93 G1 {words} F{rng.uniform(200.0, 60000.0):.4f}")
+        else:
+            out.append(f"G94 G1 {words} F{rng.uniform(60.0, 30000.0):.4f}")
+    out.append("M2")
+    return "\n".join(out) + "\n"
+
+
+def _fresh_queue(nc, machine):
+    from laserpose.nc.planner import linuxcnc29
+    from laserpose.nc.planner.motion import plan_input, queue
+    inp = plan_input(nc, machine)
+    return inp, linuxcnc29, queue(inp, machine, linuxcnc29)
+
+
+def _run_all(mod, q, inp, machine, shortcuts):
+    geo, fs, fl, blk = q[0], q[1].copy(), q[2].copy(), q[3]
+    n = len(inp.rapid)
+    cap = 200_000
+    buf, seg = np.zeros((cap, 5)), np.zeros(cap, np.int64)
+    cycles, blk_e, span = np.zeros(n, np.int64), np.zeros((n, 2)), np.full((n, 2), -1, np.int64)
+    econst = np.array([machine.inertia_b_kgm2, machine.inertia_c_kgm2, machine.torque_b_max_nm,
+                       machine.torque_c_max_nm, machine.k_e_b_nms, machine.k_e_c_nms])
+    v_limit = float(max(machine.axis_limits()[0][:3]))
+    c = mod.run(geo, fs, fl, blk, 0, len(blk), inp.wait_s, v_limit, machine.controller.period_s, buf, seg, cycles,
+                econst, 0, blk_e, span, 0, shortcuts)
+    assert c <= cap
+    return c, cycles, blk_e, span, buf[:c], seg[:c], fs, fl
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_servo_loops_shortcuts_change_no_bit(seed):
+    """The servo loop with its shortcuts (the trapezoid's root left out where the target speed
+    bounds it, the end-of-segment check where the end is out of a period's reach) against the same
+    loop doing all the work: every period's pose and reported block, each block's periods, energy
+    and span, and the queue's final state, bit for bit; and the parallel run of plan() the same
+    (its stretches between waits start from the head at rest: the energy to float rounding)."""
+    rng = np.random.default_rng(seed)
+    m = ESAMO if seed % 3 else ESAMO.with_changes(axes=type(ESAMO.axes)(x_acc_mm_s2=5000.0, c_acc_deg_s2=500.0))
+    nc = parse_nc(_random_program(rng, 60), f"r{seed}.ngc")
+    inp, mod, q = _fresh_queue(nc, m)
+    fast = _run_all(mod, q, inp, m, True)
+    slow = _run_all(mod, q, inp, m, False)
+    assert fast[0] == slow[0] and fast[0] > 100
+    for a, b in zip(fast[1:], slow[1:]):
+        assert np.array_equal(a, b)
+    p = plan(nc, m)
+    assert p.n_cycles == fast[0] and np.array_equal(p.cycles, fast[1])
+    assert p.friction_j == pytest.approx(fast[2][:, 0], rel=1e-12, abs=1e-15)
+    assert p.kinetic_j == pytest.approx(fast[2][:, 1], rel=1e-12, abs=1e-15)
+    assert np.array_equal(p.first, fast[3][:, 0]) and np.array_equal(p.last, fast[3][:, 1])
+
+
+def _blend_velocities_numpy(fs, fl, geo, v_limit):
+    """tpComputeBlendVelocity of every segment and the next, written with numpy's array operations
+    (what linuxcnc29._pack_kernel computes segment by segment)."""
+    from laserpose.nc.planner import linuxcnc29 as L
+    m = len(fs)
+    this, nxt = np.zeros(m), np.zeros(m)
+    if m < 2:
+        return this, nxt
+    acc = fs[:, L.F_MAXACC] * np.where((fl[:, L.B_TERM] == L.PARABOLIC) | (fl[:, L.B_BPREV] != 0), 0.5, 1.0) \
+        * np.where(fl[:, L.B_KIND] == L.ARC, L.BLEND_ACC_RATIO_TANGENTIAL, 1.0)
+    tv = np.minimum(fs[:, L.F_REQVEL], fs[:, L.F_MAXVEL])
+    tv = np.where(fl[:, L.B_PROT] != 0, tv, np.minimum(tv, v_limit))
+    length = fs[:, L.F_TARGET] * np.where(fl[:, L.B_FINAL] != 0, 1.0, 0.5)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vr = np.minimum(np.sqrt(acc * length), tv)
+        a1, a2, vr1, vr2 = acc[:-1], acc[1:], vr[:-1], vr[1:]
+        t_reach = np.minimum(fs[:-1, L.F_TARGET] / vr1, fs[1:, L.F_TARGET] / vr2)
+        t_blend = np.minimum(t_reach, np.maximum(vr1 / a1, vr2 / a2))
+        vb1, vb2 = np.minimum(vr1, t_blend * a1), np.minimum(vr2, t_blend * a2)
+        dot = np.clip((geo[:-1, L.G_UV:L.G_UV + 3] * geo[1:, L.G_UV:L.G_UV + 3]).sum(axis=1), -1.0, 1.0)
+        cos_t = np.cos(np.arccos(-dot) / 2.0)
+        tol = fs[:-1, L.F_TOL]
+        vt = np.where((tol > 0.0) & (cos_t > L._MIN_COS_THETA), 2.0 * np.sqrt(a1 * tol / cos_t), np.inf)
+    this[:-1], nxt[:-1] = np.minimum(vb1, vt), np.minimum(vb2, vt)
+    return this, nxt
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_packed_queue_and_its_reset(seed):
+    """pack's kernel: the blend speeds as numpy's array operations give them (NaN where a speed is
+    0, as there), the flags from prepare's arrays; and reset() after a run gives the queue back
+    as pack made it, bit for bit (plan_on_path runs each stretch again from it)."""
+    from laserpose.nc.planner import linuxcnc29 as L
+    rng = np.random.default_rng(100 + seed)
+    nc = parse_nc(_random_program(rng, 80), f"q{seed}.ngc")
+    inp, mod, q = _fresh_queue(nc, ESAMO)
+    geo, fs, fl, blk, term, kind = q
+    this, nxt = _blend_velocities_numpy(fs, fl, geo, float(max(ESAMO.axis_limits()[0][:3])))
+    np.testing.assert_array_equal(fs[:, L.F_BV_THIS], this)
+    np.testing.assert_array_equal(fs[:, L.F_BV_NEXT], nxt)
+    assert np.array_equal(fl[:, L.B_TERM], term) and np.array_equal(fl[:, L.B_KIND], kind)
+    assert np.array_equal(fl[:, L.B_RAPID], inp.rapid[blk]) and np.all(fs[:, L.F_CYCLE] == 0.001)
+    f0, l0 = fs.copy(), fl.copy()
+    _run_all(mod, q, inp, ESAMO, True)
+    ran = _run_all(mod, (geo, fs, fl, blk), inp, ESAMO, True)
+    f1, l1 = ran[6], ran[7]
+    assert not np.array_equal(f1, f0)
+    L.reset(f1, l1, 0, len(blk), 0.001)
+    assert np.array_equal(f1, f0) and np.array_equal(l1, l0)

@@ -476,7 +476,7 @@ def _sat(x, m):
 # Packed per-segment arrays of the servo loop (few arguments a call: numba passes each array).
 # geo (m, 25): start pose, end pose, arc (center, start and across unit vectors, radius, angle,
 # consumed line length), unit X/Y/Z direction.
-G_SP, G_EP, G_ARC, G_UV = 0, 5, 10, 22
+G_SP, G_EP, G_ARC, G_UV, G_N = 0, 5, 10, 22, 25
 # fs (m, F_N): float state
 (F_TARGET, F_REQVEL, F_MAXVEL, F_MAXACC, F_TOL, F_FINALVEL, F_PROGRESS, F_CURVEL, F_VBS, F_BLENDVEL,
  F_CYCLE, F_TERMVEL, F_BV_THIS, F_BV_NEXT, F_N) = range(15)
@@ -485,58 +485,115 @@ G_SP, G_EP, G_ARC, G_UV = 0, 5, 10, 22
  B_RAPID, B_N) = range(14)
 
 
-def pack(m, spos, epos, block, kind, arc, target, reqvel, maxvel, maxacc, term, segtol, uvec, rotary,
-         blend_prev, finalized, finalvel, rapid, seg_wait, period, v_limit):
-    """The queue of :func:`prepare` as the servo loop's packed arrays ``(geo, fs, fl, block)``."""
-    geo = np.ascontiguousarray(np.column_stack([spos[:m], epos[:m], arc[:m], uvec[:m]]))
-    fs = np.zeros((m, F_N))
-    fs[:, F_TARGET] = target[:m]
-    fs[:, F_REQVEL] = reqvel[:m]
-    fs[:, F_MAXVEL] = maxvel[:m]
-    fs[:, F_MAXACC] = maxacc[:m]
-    fs[:, F_TOL] = segtol[:m]
-    fs[:, F_FINALVEL] = finalvel[:m]
-    fs[:, F_CYCLE] = period
+def queue_arrays(cap):
+    """Room for ``cap`` segments: ``(G, F)``, the servo loop's geometry and float state, whose
+    columns :func:`prepare` writes in place (:func:`prepare_views` names them)."""
+    return np.zeros((cap, G_N)), np.zeros((cap, F_N))
+
+
+def prepare_views(G, F):
+    """The columns of :func:`queue_arrays` that :func:`prepare` fills: ``spos, epos, arc, uvec``
+    and ``target, reqvel, maxvel, maxacc, segtol, finalvel``."""
+    return ((G[:, G_SP:G_SP + 5], G[:, G_EP:G_EP + 5], G[:, G_ARC:G_ARC + 12], G[:, G_UV:G_UV + 3]),
+            (F[:, F_TARGET], F[:, F_REQVEL], F[:, F_MAXVEL], F[:, F_MAXACC], F[:, F_TOL], F[:, F_FINALVEL]))
+
+
+def pack(m, G, F, block, kind, term, rotary, blend_prev, finalized, rapid, seg_wait, period, v_limit):
+    """The queue of :func:`prepare` (written into :func:`queue_arrays`) as the servo loop's
+    packed arrays ``(geo, fs, fl, block)``: the first ``m`` rows, no copies of the geometry."""
+    geo, fs = G[:m], F[:m]
     fl = np.zeros((m, B_N), np.int8)
-    fl[:, B_TERM] = term[:m]
-    fl[:, B_KIND] = kind[:m]
-    fl[:, B_BPREV] = blend_prev[:m]
-    fl[:, B_FINAL] = finalized[:m]
-    fl[:, B_PROT] = rotary[:m] & np.all(uvec[:m] == 0.0, axis=1)
-    fl[:, B_WAIT] = seg_wait[:m]
-    fl[:, B_RAPID] = np.asarray(rapid)[block[:m]]
-    fs[:, F_BV_THIS], fs[:, F_BV_NEXT] = _blend_velocities(fs, fl, geo, v_limit)
+    # tpComputeBlendVelocity's angle: cos of half the angle between the directions (numpy's
+    # arccos and cos, as they were measured against LinuxCNC)
+    cos_t = np.zeros(max(m - 1, 0))
+    if m > 1:
+        uv = geo[:, G_UV:G_UV + 3]
+        cos_t = np.cos(np.arccos(-np.clip((uv[:-1] * uv[1:]).sum(axis=1), -1.0, 1.0)) / 2.0)
+    _pack_kernel(m, fs, fl, block, kind, term, rotary, blend_prev, finalized, np.asarray(rapid, np.bool_),
+                 seg_wait, period, v_limit, geo, cos_t)
     return geo, fs, fl, np.ascontiguousarray(block[:m])
 
 
-def _blend_velocities(fs, fl, geo, v_limit):
-    """tpComputeBlendVelocity for every segment and the one after it (the planner computes it every
-    period, from values that do not change: here once). Returns the blend speed of each segment
-    into the next, and of the next out of it (0 for the last)."""
-    m = len(fs)
-    this = np.zeros(m)
-    nxt = np.zeros(m)
+@njit(cache=True, inline="always")
+def _nmin(a, b):
+    """numpy's ``minimum`` of two floats (a NaN wins)."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a <= b else b
+
+
+@njit(cache=True, inline="always")
+def _nmax(a, b):
+    """numpy's ``maximum`` of two floats (a NaN wins)."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+@njit(cache=True, error_model="numpy")
+def _pack_kernel(m, fs, fl, block, kind, term, rotary, blend_prev, finalized, rapid, seg_wait, period, v_limit,
+                 geo, cos_t):
+    """The flags of each segment, its period, and tpComputeBlendVelocity for every segment and the
+    one after it (the planner computes it every period, from values that do not change: here
+    once): ``F_BV_THIS``, the blend speed of each segment into the next, ``F_BV_NEXT``, of the
+    next out of it (0 for the last). IEEE division (a speed of 0 gives inf or NaN, no blend)."""
+    for k in range(m):
+        fs[k, F_CYCLE] = period
+        fl[k, B_TERM] = term[k]
+        fl[k, B_KIND] = kind[k]
+        fl[k, B_BPREV] = blend_prev[k]
+        fl[k, B_FINAL] = finalized[k]
+        fl[k, B_PROT] = rotary[k] and geo[k, G_UV] == 0.0 and geo[k, G_UV + 1] == 0.0 and geo[k, G_UV + 2] == 0.0
+        fl[k, B_WAIT] = seg_wait[k]
+        fl[k, B_RAPID] = rapid[block[k]]
     if m < 2:
-        return this, nxt
-    acc = fs[:, F_MAXACC] * np.where((fl[:, B_TERM] == PARABOLIC) | (fl[:, B_BPREV] != 0), 0.5, 1.0) \
-        * np.where(fl[:, B_KIND] == ARC, BLEND_ACC_RATIO_TANGENTIAL, 1.0)
-    tv = np.minimum(fs[:, F_REQVEL], fs[:, F_MAXVEL])
-    tv = np.where(fl[:, B_PROT] != 0, tv, np.minimum(tv, v_limit))
-    length = fs[:, F_TARGET] * np.where(fl[:, B_FINAL] != 0, 1.0, 0.5)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vr = np.minimum(np.sqrt(acc * length), tv)
-        a1, a2, vr1, vr2 = acc[:-1], acc[1:], vr[:-1], vr[1:]
-        t_reach = np.minimum(fs[:-1, F_TARGET] / vr1, fs[1:, F_TARGET] / vr2)
-        t_blend = np.minimum(t_reach, np.maximum(vr1 / a1, vr2 / a2))
-        vb1 = np.minimum(vr1, t_blend * a1)
-        vb2 = np.minimum(vr2, t_blend * a2)
-        dot = np.clip((geo[:-1, G_UV:G_UV + 3] * geo[1:, G_UV:G_UV + 3]).sum(axis=1), -1.0, 1.0)
-        cos_t = np.cos(np.arccos(-dot) / 2.0)
-        tol = fs[:-1, F_TOL]
-        vt = np.where((tol > 0.0) & (cos_t > _MIN_COS_THETA), 2.0 * np.sqrt(a1 * tol / cos_t), np.inf)
-    this[:-1] = np.minimum(vb1, vt)
-    nxt[:-1] = np.minimum(vb2, vt)
-    return this, nxt
+        return
+    acc0, vr0 = _blend_reach(fs, fl, 0, v_limit)
+    for k in range(m - 1):
+        acc1, vr1 = _blend_reach(fs, fl, k + 1, v_limit)
+        t_reach = _nmin(fs[k, F_TARGET] / vr0, fs[k + 1, F_TARGET] / vr1)
+        t_blend = _nmin(t_reach, _nmax(vr0 / acc0, vr1 / acc1))
+        vb1 = _nmin(vr0, t_blend * acc0)
+        vb2 = _nmin(vr1, t_blend * acc1)
+        tol = fs[k, F_TOL]
+        vt = math.inf
+        if tol > 0.0 and cos_t[k] > _MIN_COS_THETA:
+            vt = 2.0 * math.sqrt(acc0 * tol / cos_t[k])
+        fs[k, F_BV_THIS] = _nmin(vb1, vt)
+        fs[k, F_BV_NEXT] = _nmin(vb2, vt)
+        acc0, vr0 = acc1, vr1
+    fs[m - 1, F_BV_THIS] = 0.0
+    fs[m - 1, F_BV_NEXT] = 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _blend_reach(fs, fl, k, v_limit):
+    """Segment k's acceleration (tpGetScaledAccel) and the speed it can reach for a blend."""
+    acc = fs[k, F_MAXACC] * (0.5 if (fl[k, B_TERM] == PARABOLIC or fl[k, B_BPREV] != 0) else 1.0) \
+        * (BLEND_ACC_RATIO_TANGENTIAL if fl[k, B_KIND] == ARC else 1.0)
+    tv = _nmin(fs[k, F_REQVEL], fs[k, F_MAXVEL])
+    if fl[k, B_PROT] == 0:
+        tv = _nmin(tv, v_limit)
+    length = fs[k, F_TARGET] * (1.0 if fl[k, B_FINAL] != 0 else 0.5)
+    return acc, _nmin(math.sqrt(acc * length), tv)
+
+
+@njit(cache=True)
+def reset(fs, fl, i0, i1, period):
+    """Segments ``i0 .. i1 - 1`` of the packed queue back to their state before :func:`run`."""
+    for k in range(i0, i1):
+        fs[k, F_PROGRESS] = 0.0
+        fs[k, F_CURVEL] = 0.0
+        fs[k, F_VBS] = 0.0
+        fs[k, F_BLENDVEL] = 0.0
+        fs[k, F_CYCLE] = period
+        fs[k, F_TERMVEL] = 0.0
+        for j in (B_FDEC, B_BLEND, B_SPLIT, B_ACTIVE, B_REMOVE, B_RAMP):
+            fl[k, j] = 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -552,21 +609,9 @@ def _kappa(de, kinetic):
     return abs(de)
 
 
-@njit(cache=True, inline="always")
-def _trap_vel(a_max, dx, vf, v0, dt):
-    """findTrapezoidalDesiredVel: the largest speed that can still end at ``vf`` within ``dx``."""
-    dt = max(dt, _TIME_EPS)
-    t3 = a_max * dt * 0.5
-    disc = vf * vf + a_max * (2.0 * dx - v0 * dt) + t3 * t3
-    v = -t3
-    if disc > t3 * t3:
-        v += math.sqrt(disc)
-    return v
-
-
 @njit(cache=True)
 def run(geo, fs, fl, block, i0, i1, wait_s, v_limit, period, samples, seg_of, out_cycles, econst, kinetic,
-        blk_e, blk_span, skip_idle):
+        blk_e, blk_span, skip_idle, shortcuts=True):
     """Run the trajectory planner over segments ``i0 .. i1 - 1``, one servo period a step, from
     rest at segment i0's start (tp.c ``tpRunCycle`` and what it calls).
 
@@ -601,6 +646,11 @@ def run(geo, fs, fl, block, i0, i1, wait_s, v_limit, period, samples, seg_of, ou
         which a joint moves while the block is the reported one.
     skip_idle : int
         Periods of the first wait not to stand (the run before this one settled in them).
+    shortcuts : bool
+        Leave out the work of a period whose result is known without it (the root of the
+        trapezoid's speed where the target speed bounds it, the end-of-segment check where the
+        segment's end is farther than a period can reach): the same results, bit for bit, as
+        without them (tests/test_planner.py runs both).
 
     Returns
     -------
@@ -702,8 +752,20 @@ def run(geo, fs, fl, block, i0, i1, wait_s, v_limit, period, samples, seg_of, ou
                     acc = _sat((vf - v0) / dtr, a_max)
                     vdes = vf
                 else:
-                    vdes = _trap_vel(a_max, dx, vf, v0, dt_k)
-                    acc = _sat((_sat(vdes, tv) - v0) / max(dt_k, _TIME_EPS), a_max)
+                    # findTrapezoidalDesiredVel: the largest speed that can still end at vf within dx
+                    # (its root only where that may be below tv; above, tv bounds it: the same acc)
+                    dtt = max(dt_k, _TIME_EPS)
+                    t3 = a_max * dtt * 0.5
+                    disc = vf * vf + a_max * (2.0 * dx - v0 * dtt) + t3 * t3
+                    lim = tv + t3
+                    if shortcuts and tv >= 0.0 and disc > lim * lim * 1.000001:
+                        acc = _sat((tv - v0) / dtt, a_max)
+                        vdes = -t3 + math.sqrt(disc) if acc < 0.0 else math.inf
+                    else:
+                        vdes = -t3
+                        if disc > t3 * t3:
+                            vdes += math.sqrt(disc)
+                        acc = _sat((_sat(vdes, tv) - v0) / dtt, a_max)
                 # tcUpdateDistFromAccel
                 v_next = v0 + acc * dt_k
                 if v_next < 0.0:
@@ -724,7 +786,10 @@ def run(geo, fs, fl, block, i0, i1, wait_s, v_limit, period, samples, seg_of, ou
                     split_t, split_v = 0.0, v_next
                     if term == STOP or term == EXACT:
                         fl[k, B_REMOVE] = 1
-                elif term != STOP and term != EXACT:
+                elif term != STOP and term != EXACT and (
+                        not shortcuts or dx <= (max(v_next, vf) + a_max * period) * period * 1.000001 + 1e-9):
+                    # (farther than the segment can reach in a period at any speed the check allows: no
+                    # split, as the check below would find at the cost of up to five divisions and a root)
                     v_f = vf
                     v_avg = 0.5 * (v_next + v_f)
                     dt = _TIME_EPS / 2.0

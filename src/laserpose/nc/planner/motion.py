@@ -258,38 +258,46 @@ def plan(nc, machine, *, samples: bool = False, latency_s: float = TASK_LATENCY_
     return _plan(nc, machine, True, latency_s, kinetic)
 
 
-def _plan(nc, machine, samples, latency_s, kinetic) -> Plan:
-    from laserpose.nc.planner.registry import PLANNERS
-    mod = PLANNERS[machine.controller.planner]
-    inp = plan_input(nc, machine, latency_s=latency_s)
+def queue(inp: PlanInput, machine, mod):
+    """The planner's queue of a program's blocks (the module's ``prepare`` and ``pack``), before
+    any run: ``(geo, fs, fl, block, term, kind)``, the servo loop's arrays and each segment's block,
+    term condition and kind."""
     period = float(machine.controller.period_s)
     vmax, amax = _limits(machine)
     v_limit = float(max(vmax[:3]))
-    n = len(inp.rapid)
-    cap = 2 * n + 1
-    q = {k: np.zeros(cap) for k in ("target", "nominal", "reqvel", "maxvel", "maxacc", "tol", "kink", "finalvel")}
-    spos = np.zeros((cap, 5))
-    epos = np.zeros((cap, 5))
+    cap = 2 * len(inp.rapid) + 1
+    G, F = mod.queue_arrays(cap)
+    (spos, epos, arc, uvec), (target, reqvel, maxvel, maxacc, tol, finalvel) = mod.prepare_views(G, F)
+    nominal = np.zeros(cap)
+    kink = np.zeros(cap)
     block = np.zeros(cap, np.int64)
     kind = np.zeros(cap, np.int8)
-    arc = np.zeros((cap, 12))
     term = np.zeros(cap, np.int8)
-    uvec = np.zeros((cap, 3))
     rotary = np.zeros(cap, np.bool_)
     blend_prev = np.zeros(cap, np.bool_)
     finalized = np.zeros(cap, np.bool_)
     seg_wait = np.zeros(cap, np.bool_)
     m = mod.prepare(inp.pos, inp.rapid, inp.g93, inp.feed, inp.term0, inp.tol, inp.wait, inp.atspeed, vmax, amax,
-                    v_limit, period, spos, epos, block, kind, arc, q["target"], q["nominal"], q["reqvel"],
-                    q["maxvel"], q["maxacc"], term, q["tol"], uvec, rotary, blend_prev, finalized, q["kink"],
-                    q["finalvel"], seg_wait)
-    geo, fs, fl, blk = mod.pack(m, spos, epos, block, kind, arc, q["target"], q["reqvel"], q["maxvel"], q["maxacc"],
-                                term, q["tol"], uvec, rotary, blend_prev, finalized, q["finalvel"], inp.rapid,
-                                seg_wait, period, v_limit)
+                    v_limit, period, spos, epos, block, kind, arc, target, nominal, reqvel, maxvel, maxacc, term, tol,
+                    uvec, rotary, blend_prev, finalized, kink, finalvel, seg_wait)
+    geo, fs, fl, blk = mod.pack(m, G, F, block, kind, term, rotary, blend_prev, finalized, inp.rapid, seg_wait,
+                                period, v_limit)
+    return geo, fs, fl, blk, term[:m].copy(), kind[:m].copy()
+
+
+def _plan(nc, machine, samples, latency_s, kinetic) -> Plan:
+    from laserpose.nc.planner.registry import PLANNERS
+    mod = PLANNERS[machine.controller.planner]
+    inp = plan_input(nc, machine, latency_s=latency_s)
+    period = float(machine.controller.period_s)
+    v_limit = float(max(_limits(machine)[0][:3]))
+    n = len(inp.rapid)
+    geo, fs, fl, blk, term, kind = queue(inp, machine, mod)
+    m = len(blk)
     econst = np.array([machine.inertia_b_kgm2, machine.inertia_c_kgm2, machine.torque_b_max_nm,
                        machine.torque_c_max_nm, machine.k_e_b_nms, machine.k_e_c_nms], float)
-    extra = {"planner": mod.NAME, "term": term[:m].copy(), "kind": kind[:m].copy(), "block": blk,
-             "geo": geo, "fs0": fs.copy(), "fl0": fl.copy(), "mod": mod, "econst": econst, "v_limit": v_limit}
+    extra = {"planner": mod.NAME, "term": term, "kind": kind, "block": blk,
+             "geo": geo, "fs": fs, "fl": fl, "mod": mod, "econst": econst, "v_limit": v_limit}
     cycles = np.zeros(n, np.int64)
     blk_e = np.zeros((n, 2))
     span = np.full((n, 2), -1, np.int64)
@@ -299,11 +307,11 @@ def _plan(nc, machine, samples, latency_s, kinetic) -> Plan:
         while True:
             buf = np.empty((est, 5))
             seg = np.empty(est, np.int64)
-            f2, l2 = fs.copy(), fl.copy()
+            mod.reset(fs, fl, 0, m, period)
             cycles[:] = 0
             blk_e[:] = 0.0
             span[:] = -1
-            c = mod.run(geo, f2, l2, blk, 0, m, inp.wait_s, v_limit, period, buf, seg, cycles, econst, kin, blk_e,
+            c = mod.run(geo, fs, fl, blk, 0, m, inp.wait_s, v_limit, period, buf, seg, cycles, econst, kin, blk_e,
                         span, 0)
             if c <= est:
                 break
@@ -365,7 +373,7 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
     p = plan(nc, machine, latency_s=latency_s, kinetic=kinetic)
     ex = p.extra
     mod, geo, blk = ex["mod"], ex["geo"], ex["block"]
-    fs, fl = ex["fs0"].copy(), ex["fl0"].copy()
+    fs, fl = ex["fs"], ex["fl"]         # (the run's state: each stretch is reset before it runs)
     inp = p.inp
     n = len(inp.rapid)
     m = len(blk)
@@ -375,6 +383,8 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
     btip = np.zeros(n)
     baxis = np.zeros(n)
     econst, period, v_limit = ex["econst"], p.period_s, ex["v_limit"]
+    # (what the runs count and sum again here: the plan has it; made once, not once a stretch)
+    cycles, blk_e, span = np.zeros(n, np.int64), np.zeros((n, 2)), np.full((n, 2), -1, np.int64)
     for q in range(len(starts) - 1):
         a, b = int(starts[q]), int(starts[q + 1])
         blocks = np.unique(blk[a:b])
@@ -382,9 +392,9 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
         while True:
             buf = np.empty((est, 5))
             seg = np.empty(est, np.int64)
-            f2, l2 = fs.copy(), fl.copy()
-            c = mod.run(geo, f2, l2, blk, a, b, inp.wait_s, v_limit, period, buf, seg, np.zeros(n, np.int64),
-                        econst, 0, np.zeros((n, 2)), np.full((n, 2), -1, np.int64), mod.SETTLE if q > 0 else 0)
+            mod.reset(fs, fl, a, b, period)
+            c = mod.run(geo, fs, fl, blk, a, b, inp.wait_s, v_limit, period, buf, seg, cycles, econst, 0, blk_e,
+                        span, mod.SETTLE if q > 0 else 0)
             if c <= est:
                 break
             est = c
