@@ -473,6 +473,19 @@ def _sat(x, m):
     return max(-m, min(m, x))
 
 
+@njit(cache=True, inline="always")
+def _acc_toward(dv, dt, a_max, shortcuts):
+    """``_sat(dv / dt, a_max)``; with ``shortcuts`` no division where dv is beyond ``a_max dt``
+    either way by more than rounding (the bound is the result then)."""
+    if shortcuts and a_max > 0.0:
+        lim = a_max * dt * 1.000001
+        if dv > lim:
+            return a_max
+        if dv < -lim:
+            return -a_max
+    return _sat(dv / dt, a_max)
+
+
 # Packed per-segment arrays of the servo loop (few arguments a call: numba passes each array).
 # geo (m, 25): start pose, end pose, arc (center, start and across unit vectors, radius, angle,
 # consumed line length), unit X/Y/Z direction.
@@ -745,7 +758,8 @@ def run(geo, fs, fl, block, i0, i1, wait_s, v_limit, period, samples, seg_of, ou
                         vn = min(fs[kn, F_REQVEL], max_target_vel(fs[kn, F_REQVEL], fs[kn, F_MAXVEL],
                                                                  fl[kn, B_PROT], v_limit))
                     vf = min(fs[k, F_FINALVEL], min(tv, vn))
-                dx = tgt - fs[k, F_PROGRESS]
+                pr = fs[k, F_PROGRESS]
+                dx = tgt - pr
                 if fl[k, B_RAMP] and term == TANGENT and vf >= _VEL_EPS:
                     vavg = 0.5 * (v0 + vf)
                     dtr = max(dx / vavg, 1e-16) if vavg > _VEL_EPS else 1e-16
@@ -759,26 +773,27 @@ def run(geo, fs, fl, block, i0, i1, wait_s, v_limit, period, samples, seg_of, ou
                     disc = vf * vf + a_max * (2.0 * dx - v0 * dtt) + t3 * t3
                     lim = tv + t3
                     if shortcuts and tv >= 0.0 and disc > lim * lim * 1.000001:
-                        acc = _sat((tv - v0) / dtt, a_max)
+                        acc = _acc_toward(tv - v0, dtt, a_max, shortcuts)
                         vdes = -t3 + math.sqrt(disc) if acc < 0.0 else math.inf
                     else:
                         vdes = -t3
                         if disc > t3 * t3:
                             vdes += math.sqrt(disc)
-                        acc = _sat((_sat(vdes, tv) - v0) / dtt, a_max)
+                        acc = _acc_toward(_sat(vdes, tv) - v0, dtt, a_max, shortcuts)
                 # tcUpdateDistFromAccel
                 v_next = v0 + acc * dt_k
                 if v_next < 0.0:
                     v_next = 0.0
                     if dx < v0 * dt_k:
-                        fs[k, F_PROGRESS] = tgt
+                        pr = tgt
                 else:
-                    fs[k, F_PROGRESS] = min(fs[k, F_PROGRESS] + (v_next + v0) * 0.5 * dt_k, tgt)
+                    pr = min(pr + (v_next + v0) * 0.5 * dt_k, tgt)
+                fs[k, F_PROGRESS] = pr
                 fs[k, F_CURVEL] = v_next
                 fl[k, B_FDEC] = abs(vdes - v_next) < _VEL_EPS and acc < 0.0
                 # tpCheckEndCondition
                 fs[k, F_CYCLE] = period
-                dx = tgt - fs[k, F_PROGRESS]
+                dx = tgt - pr
                 split_t = -1.0
                 split_v = 0.0
                 if dx <= _POS_EPS:
