@@ -235,7 +235,7 @@ def test_a_small_run_compiles_the_planner_alone(tmp_path):
     assert code == 0, err
     assert "reconfigurations" in out
     files = sorted(p for p in cache.rglob("*") if p.is_file())
-    assert files and all(p.name.startswith(("linuxcnc29.", "deviation.")) for p in files), files
+    assert files and all(p.name.startswith(("linuxcnc29.", "deviation.", "motion.")) for p in files), files
     assert {p.parent.name.split("_")[0] for p in files} == {"planner"}
     assert "compiling" not in err
     code, out, err = _laserpose(["demo", "--out", "d2"], tmp_path, NUMBA_CACHE_DIR=str(cache))

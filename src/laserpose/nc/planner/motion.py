@@ -3,10 +3,12 @@ poses, and the time, energy and deviation SPEC 11 defines on them."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from laserpose.core.jit import njit_always as njit   # (with the planner's kernels: compiled for small inputs too)
 from laserpose.errors import InputError
 
 #: Task latency of a command that waits for the motion queue to empty (an M code, a dwell), in
@@ -53,14 +55,11 @@ def plan_input(nc, machine, *, latency_s: float = TASK_LATENCY_S) -> PlanInput:
     :class:`InputError` where no block sets all five axes.
     """
     from laserpose.nc.planner.linuxcnc29 import EXACT, PARABOLIC, STOP
-    pose = np.asarray(nc.pose, float)
-    full = np.flatnonzero(np.all(np.isfinite(pose), axis=1))
-    if len(full) == 0:
+    pose = np.ascontiguousarray(nc.pose, float)
+    s = _first_full(pose)
+    if s < 0:
         raise InputError("no motion block sets all of X, Y, Z, B and C: nothing to plan", path=nc.path)
-    s = int(full[0])
-    pos = pose[s:]
-    keep = np.r_[True, np.any(np.diff(pos, axis=0) != 0.0, axis=1)]
-    idx = s + np.flatnonzero(keep)
+    idx = s + np.flatnonzero(_moved(pose, s))
     pos = pose[idx]
     blk = idx[1:]
     line = np.asarray(nc.line, np.int64)
@@ -102,9 +101,7 @@ def plan_input(nc, machine, *, latency_s: float = TASK_LATENCY_S) -> PlanInput:
     g93 = np.asarray(nc.feed_mode, np.int16)[blk] == 93
     feed = np.asarray(nc.feed, float)[blk].copy()
     inch = np.asarray(nc.inch, bool)[blk]
-    d = np.diff(pos, axis=0)
-    lx = np.sqrt((d[:, :3] ** 2).sum(axis=1))
-    la = np.sqrt((d[:, 3:] ** 2).sum(axis=1))
+    lx, la = _lengths(pos)
     feed = np.where(~g93 & inch & (lx > 0), feed * 25.4, feed)
     with np.errstate(divide="ignore", invalid="ignore"):
         programmed = np.where(rapid, 0.0, np.where(g93, 60.0 / feed, 60.0 * np.where(lx > 0, lx, la) / feed))
@@ -112,6 +109,54 @@ def plan_input(nc, machine, *, latency_s: float = TASK_LATENCY_S) -> PlanInput:
                      feed=np.nan_to_num(feed), term0=term0, tol=tol, wait=wait, wait_s=wait_s, atspeed=atspeed,
                      laser=np.asarray(nc.laser, bool)[blk], programmed_s=np.nan_to_num(programmed),
                      start_line=int(line[idx[0]]))
+
+
+@njit(cache=True)
+def _first_full(pose):
+    """The first row of ``pose`` with all five axes set (finite), else -1."""
+    for k in range(pose.shape[0]):
+        ok = True
+        for a in range(pose.shape[1]):
+            if not np.isfinite(pose[k, a]):
+                ok = False
+        if ok:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def _moved(pose, s):
+    """Rows ``s ..``: True for the first and where any axis changed from the row before."""
+    out = np.zeros(pose.shape[0] - s, np.bool_)
+    if len(out):
+        out[0] = True
+    for k in range(s + 1, pose.shape[0]):
+        for a in range(pose.shape[1]):
+            if pose[k, a] - pose[k - 1, a] != 0.0:
+                out[k - s] = True
+                break
+    return out
+
+
+@njit(cache=True)
+def _lengths(pos):
+    """Each block's X/Y/Z length and B/C length (the norms of the rows' differences, summed in
+    order as numpy's row sums do)."""
+    n = pos.shape[0] - 1
+    lx = np.empty(max(n, 0))
+    la = np.empty(max(n, 0))
+    for k in range(n):
+        x = 0.0
+        for a in range(3):
+            d = pos[k + 1, a] - pos[k, a]
+            x += d * d
+        b = 0.0
+        for a in range(3, 5):
+            d = pos[k + 1, a] - pos[k, a]
+            b += d * d
+        lx[k] = math.sqrt(x)
+        la[k] = math.sqrt(b)
+    return lx, la
 
 
 @dataclass
