@@ -216,7 +216,8 @@ CSV_REFUSED = [
     ("unreachable-y", f"{P0}\n2000,9000,100,0.1,0,0.995\n".encode(), 2, None, ["no pose", "Y travel"], None),
     ("unreachable-z", f"{P0}\n2000,1200,900,0.1,0,0.995\n".encode(), 2, None, ["no pose", "Z travel"], None),
     ("infeasible-path", f"{P0}\n{P1}\n{ROT}\n".encode(), 3, None,
-     ["no feasible candidate sequence", "contour '0'", "last CL line reached: 2", "where the last candidate was lost",
+     ["no feasible candidate sequence", "contour '0'", "stopped by the B and C motor torques", "last CL line reached: 2",
+      "where the last candidate was lost", "from the 5 poses that reach line 2",
       "20 need a C motor torque M_max - k_E*|w| below zero (|w_C| up to 114.6 deg/s, the motor allows 3.183)"],
      MACHINE_WEAK),
     ("csv-latin1", b"x,y,z,i,j,k\n# G\xe9om\xe9trie\n" + P0.encode() + b"\n", 2, 4, ["not UTF-8", "0xe9"], None),
@@ -306,14 +307,94 @@ def test_no_sequence_even_with_reconfigurations(capsys, tmp_path, outs):
     code, _, err = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
     line = int(re.search(r"helix\.csv:(\d+):", err).group(1))
     assert_refused(code, err, where(cl, line), "global: no admissible, feasible candidate sequence in contour '0'",
-                   "even with reconfigurations", "last CL line reached", "where the last candidate was lost",
-                   "4 are not admissible", "the candidates that could go on were lost earlier")
+                   "even with reconfigurations: stopped by the C limits [-360, 360] deg", "last CL line reached",
+                   "where the last candidate was lost", f"the one pose that reaches line {line - 1}",
+                   "leaves the C limits [-360, 360] deg on the way", "C would reach 365 deg")
+    # SPEC 10a: the limit alone, no swing, no torque. C winds 5 deg a point; the pose that starts at
+    # C = -360 deg (line 1) is the one that lasts: 720 deg later (line 1 + 720 / 5) it stands at +360
+    assert "swing with the laser on (" not in err and "torque" not in err.split("(--allow-swings")[0]
+    assert line == 1 + 720 // 5 + 1, line
     code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local", *outs.args())
     line = int(re.search(r"helix\.csv:(\d+):", err).group(1))
-    assert_refused(code, err, where(cl, line), "local: no admissible, feasible step in contour '0'")
+    assert_refused(code, err, where(cl, line), "local: no admissible, feasible step in contour '0'",
+                   "stopped by the C limits [-360, 360] deg", f"from the pose the baseline chose at line {line - 1}")
     outs.assert_untouched()
     code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--allow-swings")
     assert code == 0, err
+
+
+def _axes_csv(rows) -> str:
+    return "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows)
+
+
+# case: `no-sequence-travel`
+def test_no_sequence_stopped_by_the_travel(capsys, tmp_path, outs):
+    """SPEC 10a: both ends inside the Z travel, the path between them not. The tool axis turns from
+    60 deg tilt at azimuth 0 to 60 deg at azimuth 120 at a tip 500 mm up: the pivot's Z is
+    tip + L2 a_z, 900 mm at the ends, and the slerp's middle axis (a0 + a1) / |a0 + a1| stands
+    higher. Every pose that reaches line 2 leaves the Z travel on the way; the message names the Z
+    travel and how far it is left (computed here from the axes alone), no swing and no torque."""
+    s = math.sin(math.radians(60.0))
+    a0 = np.array([s, 0.0, 0.5])
+    a1 = np.array([s * math.cos(math.radians(120.0)), s * math.sin(math.radians(120.0)), 0.5])
+    cl = tmp_path / "bulge.csv"
+    cl.write_text(_axes_csv([[2000, 1200, 500, *a0], [2010, 1200, 500, *a0], [2020, 1200, 500, *a1]]))
+    mid = (a0 + a1) / np.linalg.norm(a0 + a1)
+    z_top = 500.0 + ESAMO.l2_mm * mid[2]          # 1104.7 > 1000; the ends: 500 + 800 * 0.5 = 900
+    assert 500.0 + ESAMO.l2_mm * 0.5 <= ESAMO.z_mm[1] < z_top
+    code, _, err = cli(capsys, "optimize", cl, *outs.args())
+    assert_refused(code, err, where(cl, 3), "global: no admissible, feasible candidate sequence in contour '0'",
+                   "stopped by the Z travel [0, 1000] mm", "from the 5 poses that reach line 2",
+                   "5 leave the Z travel [0, 1000] mm on the way", f"the pivot would reach Z = {z_top:.6g} mm")
+    assert "swing with the laser on" not in err and "torque" not in err
+    outs.assert_untouched()
+
+
+# case: `no-sequence-swing`
+def test_no_sequence_stopped_by_a_swing(capsys, tmp_path, outs):
+    """SPEC 10a, 9: the tool axis crosses the pole 1e-9 rad beside it (5.7 deg tilt to +X, then to
+    -X). With ``singular_tol_deg = 0`` no stretch of the path is singular, and following it turns C
+    by half a turn in an instant: every step into line 3 is a swing with the laser on, which the
+    message names (no limit, no torque); with the default 0.001 deg the crossing is a singular
+    stretch and the file runs, as it does with --allow-swings."""
+    k = math.sqrt(1.0 - 0.01)
+    cl = tmp_path / "pole.csv"
+    cl.write_text(_axes_csv([[1990, 1200, 100, 0.1, 0.0, k], [2000, 1200, 100, 0.1, 1e-9, k],
+                             [2010, 1200, 100, -0.1, 1e-9, k]]))
+    m = tmp_path / "machine.toml"
+    m.write_text(toml_with(singular_tol_deg="0.0"))
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
+    assert_refused(code, err, where(cl, 3), "global: no admissible, feasible candidate sequence in contour '0'",
+                   "stopped by a swing with the laser on", "from the 4 poses that reach line 2",
+                   "4 need a swing with the laser on", "the tool axis turns C by more than 5 deg")
+    assert "limits" not in err.split("(--allow-swings")[0] and "travel" not in err and "torque" not in err
+    outs.assert_untouched()
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--allow-swings")
+    assert code == 0, err
+    code, _, err = cli(capsys, "optimize", cl)
+    assert code == 0, err
+
+
+# case: `no-sequence-mixed`
+def test_no_sequence_stopped_by_a_limit_and_a_torque(capsys, tmp_path, outs):
+    """SPEC 10a: the 90 deg turn of the axis on the spot of ``infeasible-path`` with weak motors,
+    swings not admitted (SPEC 9). Of the 5 poses that reach line 2, the one at C = 360 deg would
+    wind C to 450 deg, beyond the C limits; the 4 others' tracks reach poses of line 3 at a C motor
+    torque below zero. The message names both, each with its numbers, and --method local the
+    torque of the pose it chose."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n{P1}\n{ROT}\n")
+    m = tmp_path / "machine.toml"
+    m.write_text(toml_with(torque_b_max_nm="0.1", torque_c_max_nm="0.1"))
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
+    assert_refused(code, err, where(cl, 3), "stopped by the C motor torque and the C limits [-360, 360] deg",
+                   "from the 5 poses that reach line 2", "1 leaves the C limits [-360, 360] deg on the way",
+                   "C would reach 450 deg", "of the 4 steps into line 3 along the tracks, 4 need a C motor torque",
+                   "the motor allows 3.183")
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local", *outs.args())
+    assert_refused(code, err, where(cl, 3), "local: no admissible, feasible step", "stopped by the C motor torque",
+                   "from the pose the baseline chose at line 2")
+    outs.assert_untouched()
 
 
 def test_local_stuck_where_global_is_not(capsys, tmp_path, outs):

@@ -8,7 +8,6 @@ between contours and via points.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -23,6 +22,7 @@ from laserpose.core.model import METHODS, CLData, segment_feeds
 from laserpose.core.reconfigure import (Reconfigurations, evaluate_with, reconfigurations, repose_node, repose_table,
                                         solve_lex)
 from laserpose.core.solver import solve_global, solve_local
+from laserpose.core.why import why_text
 from laserpose.errors import InfeasibleError, InputError, PointError
 
 if TYPE_CHECKING:  # the core takes any object with a Machine's attributes; it imports no edge
@@ -235,56 +235,6 @@ class Result:
         self.plan.cands = Candidates(c.offsets, gone, gone, gone, gone, gone, c.singular)
 
 
-def _stuck_steps(plan: Plan, machine: Machine, node: int, admissible: bool) -> str:
-    """What stops every step into ``node`` from the poses of the node before (SPEC 10a): of all
-    candidate pairs, how many need a torque below zero (B or C motor, the largest |w|) and how
-    many are not admissible (SPEC 9)."""
-    from laserpose.core.energy import segment
-    o, cb, cc = plan.cands.offsets, plan.cands.b, plan.cands.c
-    if node < 1 or plan.cands.b.size == 0:
-        return ""
-    dyn = Dynamics.of(machine)
-    kdl, jb, jc, mb, mc, keb, kec = (float(v) for v in dyn.vector())
-    cut = plan.kind[node] == CUT
-    adm = aoff = None
-    if admissible and cut:
-        adm, aoff = admissible_pairs(plan, machine)
-    K = int(o[node + 1] - o[node])
-    pairs = torque_b = torque_c = swings = free = 0
-    wmax = [0.0, 0.0]
-    for a in range(int(o[node - 1]), int(o[node])):
-        for b in range(int(o[node]), int(o[node + 1])):
-            pairs += 1
-            _, wb, wc, _, _, ok = segment(float(plan.d2[node]), float(cb[b] - cb[a]), float(cc[b] - cc[a]),
-                                          float(plan.feed[node]), kdl, jb, jc, mb, mc, keb, kec)
-            bad_b = mb - keb * abs(wb) < 0.0
-            bad_c = mc - kec * abs(wc) < 0.0
-            torque_b += bad_b
-            torque_c += bad_c
-            if bad_b:
-                wmax[0] = max(wmax[0], abs(wb))
-            if bad_c:
-                wmax[1] = max(wmax[1], abs(wc))
-            not_adm = adm is not None and not adm[aoff[node] + (a - o[node - 1]) * K + (b - o[node])]
-            swings += not_adm
-            free += ok and not not_adm
-    parts = []
-    if torque_b:
-        parts.append(f"{torque_b} need a B motor torque M_max - k_E*|w| below zero (|w_B| up to "
-                     f"{math.degrees(wmax[0]):.4g} deg/s, the motor allows {math.degrees(mb / keb):.4g})")
-    if torque_c:
-        parts.append(f"{torque_c} need a C motor torque M_max - k_E*|w| below zero (|w_C| up to "
-                     f"{math.degrees(wmax[1]):.4g} deg/s, the motor allows {math.degrees(mc / kec):.4g})")
-    if swings:
-        parts.append(f"{swings} are not admissible (a swing with the laser on, or the head leaves the B, C or "
-                     "X/Y/Z limits between the points)")
-    text = f"; of the {pairs} steps into it from every pose at the line before, " + ", ".join(parts or ["none fails"])
-    if free:
-        text += (f"; {free} would go on, from poses that no sequence reaches: the candidates that could go on "
-                 "were lost earlier")
-    return text
-
-
 def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = False,
                machine: Machine | None = None) -> InputError:
     """An InputError naming the contour and the last CL line reached (``admissible``: the
@@ -297,16 +247,20 @@ def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = 
     where = f"contour {cl.labels[k]!r}" if k >= 0 else "a rapid move"
     if plan.kind[node] == RAPID and k >= 0:
         where = f"the rapid move into contour {cl.labels[k]!r}"
+    cause = detail = ""
+    if machine is not None and node >= 1:
+        cause, detail = why_text(plan, machine, exc, admissible, int(cl.lines[reached]), int(cl.lines[p]))
     if admissible and plan.kind[node] == CUT:
         why = ("is a swing with the laser on (not admissible by SPEC 9: the tracked pose misses it, or it "
                "leaves the B, C or X/Y/Z limits between the points) or needs a torque M_max - k_E*|w| "
                "below zero")
         if exc.method == "local":
             what = (f"local: no admissible, feasible step in {where}, even with a reconfiguration at the "
-                    f"point before: every step into this point {why}")
+                    f"point before: " + (f"stopped by {cause}" if cause else f"every step into this point {why}"))
         else:
             what = (f"global: no admissible, feasible candidate sequence in {where}, even with "
-                    f"reconfigurations: every pose sequence has a segment that {why}")
+                    f"reconfigurations: " + (f"stopped by {cause}" if cause else
+                                             f"every pose sequence has a segment that {why}"))
         what += " (--allow-swings is the paper's model)"
     elif exc.method == "local":
         what = (f"local: no feasible step in {where}: from the pose the baseline chose at the last line "
@@ -315,9 +269,10 @@ def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = 
     else:
         what = (f"global: no feasible candidate sequence in {where}: every pose sequence needs a "
                 f"segment whose torque M_max - k_E*|w| is below zero")
-    why = _stuck_steps(plan, machine, node, admissible) if machine is not None else ""
+    if cause and not (admissible and plan.kind[node] == CUT):
+        what += f": stopped by {cause}"
     return InputError(f"{what} (last CL line reached: {cl.lines[reached]}, stuck at line {cl.lines[p]}, where the "
-                      f"last candidate was lost{why})", path=cl.path, line=int(cl.lines[p]))
+                      f"last candidate was lost{detail})", path=cl.path, line=int(cl.lines[p]))
 
 
 def _limits(machine: Machine):
@@ -387,7 +342,11 @@ def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "ab
         except InfeasibleError:
             pass
         roff, rw = _repose_table(plan, machine, mode)
-        choice, pre, _, _ = solve_lex(plan.cands, plan.kind, plan.d2, plan.feed, dyn, mode, adm, aoff, roff, rw)
+        try:
+            choice, pre, _, _ = solve_lex(plan.cands, plan.kind, plan.d2, plan.feed, dyn, mode, adm, aoff, roff, rw)
+        except InfeasibleError as exc:
+            exc.tables = (adm, aoff, roff, rw)      # for what stopped it (core.why)
+            raise
     else:
         # local's re-poses are chosen by |C| alone; the table, made only where the rule needs it,
         # says which are possible
@@ -400,8 +359,17 @@ def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "ab
                                machine.reconfigure_mm, machine.l1_mm, machine.l2_mm, lim, blim, machine.rapid_si,
                                dyn.vector(), 0)
 
-        choice, pre = solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn, adm, aoff, roff, np.empty(0),
-                                  fill)
+        try:
+            choice, pre = solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn, adm, aoff, roff, np.empty(0),
+                                      fill)
+        except InfeasibleError as exc:
+            j = exc.index - 1                        # the poses a re-pose there reaches (core.why)
+            if j >= 1 and interior_nodes(plan)[j]:
+                kp = int(plan.cands.offsets[j + 1] - plan.cands.offsets[j])
+                rw = fill(j).reshape(kp, kp)
+                from_ = [int(exc.choice[j])] + ([int(exc.pre[j])] if exc.pre[j] >= 0 else [])
+                exc.reposed = sorted({int(b2) for b in from_ for b2 in np.flatnonzero(rw[b] < np.inf)})
+            raise
     return choice, (pre if (pre >= 0).any() else None)
 
 

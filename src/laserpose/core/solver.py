@@ -631,5 +631,7 @@ def solve_local(cands: Candidates, kind, d2, feed, dyn: Dynamics, adm=None, aoff
         rw = np.concatenate([rw, fill(j)])
         start = j + 1
     if fail >= 0:
-        raise InfeasibleError(fail, "local")
+        exc = InfeasibleError(fail, "local")
+        exc.choice, exc.pre = choice, pre      # the poses chosen up to the node before (SPEC 10a: why)
+        raise exc
     return choice, pre
