@@ -15,9 +15,10 @@ import math
 
 import numpy as np
 
-from laserpose.core.admissible import ANGLE_TOL, END_TOL, TRAVEL_TOL
+from laserpose.core.admissible import ANGLE_TOL, END_TOL, TRAVEL_TOL, _hit
 from laserpose.core.energy import CUT, Dynamics, segment
 from laserpose.core.jit import njit
+from laserpose.core.kinematics import pivot
 from laserpose.core.tracking import END_SINGULAR, JUMP, U_ONE, track
 
 
@@ -85,13 +86,6 @@ def _deg(rad: float) -> str:
     return f"{round(math.degrees(float(rad)), 4) + 0.0:g}"
 
 
-def _hits(flags, b1, c1, creg, B1, C1) -> bool:
-    """The track's end is the end pose (B1, C1) (SPEC 9; as admissible._hit with no shift)."""
-    if flags & END_SINGULAR:
-        return B1 == 0.0 and abs(C1 - creg) <= 0.5 * math.pi
-    return abs(B1 - b1) <= END_TOL and abs(C1 - c1) <= END_TOL
-
-
 class _Limits:
     """The limits as the kernels take them, and how a message names them (NC values, part frame)."""
 
@@ -134,10 +128,8 @@ def _leaves(lims: _Limits, u, kb, kc, p0, p1, l1, l2):
         worst = _worst(v, lim[0], lim[1], ANGLE_TOL)
         if worst is not None:
             out.append((name, text, f"{name} would reach {_deg(worst * sign)} deg"))
-    sb, cbs, sc, ccs = np.sin(kb), np.cos(kb), np.sin(kc), np.cos(kc)
     tip = p0[None, :] + u[:, None] * (p1 - p0)[None, :]
-    piv = np.column_stack([tip[:, 0] + l2 * sb * ccs + l1 * sc, tip[:, 1] + l2 * sb * sc - l1 * ccs,
-                           tip[:, 2] + l2 * cbs])
+    piv = np.column_stack(pivot(tip, kb, kc, l1, l2))
     for q in range(3):
         worst = _worst(piv[:, q], lims.lim[q][0], lims.lim[q][1], TRAVEL_TOL)
         if worst is not None:
@@ -215,7 +207,7 @@ def why_text(plan, machine, exc, admissible: bool, line_before: int, line: int) 
                 for _, text, how in out:
                     causes.setdefault(text, []).append((pose, how))
                 continue
-            hit = [c for c in ends if _hits(flags, b1, c1, creg, plan.cands.b[c], plan.cands.c[c])]
+            hit = [c for c in ends if _hit(flags, b1, c1, creg, 0.0, plan.cands.b[c], plan.cands.c[c], END_TOL)]
             if not hit:
                 causes.setdefault(SWING, []).append(
                     (pose, f"the track ends at B {_deg(b1 * lims.bdir)}, C "
