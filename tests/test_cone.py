@@ -398,3 +398,51 @@ def test_compare_and_report_with_cone(capsys, tmp_path):
     assert 'id="fig-tilt"' in rep.read_text()
     code, out, err = run_main(capsys, "compare", src, "--report", rep)
     assert code == 0 and "without cone" not in out and 'id="fig-tilt"' not in rep.read_text()
+
+
+def test_cli_estimate_with_cone_measures_from_the_reached_axes(capsys, tmp_path):
+    """``estimate PROGRAM CL --cone`` measures the planned (blended) path against the tool axes the
+    blocks reach, as ``verify --cone`` does: the beam's tilt within the cone is no deviation. The
+    oracle: the planned path's deviation from the axes of the axes CSV's B and C (eq 6, no block
+    matching); without the cone the tilt itself is counted."""
+    import re
+
+    from laserpose.api import estimate
+    from laserpose.nc.parser import read_nc
+    from laserpose.nc.planner import plan_on_path
+    cl = pole_pass(61)
+    src = tmp_path / "pole.csv"
+    _write_csv(src, cl)
+    nc, js, ax = tmp_path / "p.ngc", tmp_path / "s.json", tmp_path / "a.csv"
+    code, out, err = run_main(capsys, "optimize", src, "--cone", "0.5", "--nc", nc, "--summary-json", js,
+                              "--axes-csv", ax)
+    assert code == 0, err
+    tilt = json.loads(js.read_text())["max_beam_tilt_deg"]
+    assert 0.25 < tilt <= 0.5
+    m = load_machine("esamo-2545")
+    t = np.genfromtxt(ax, delimiter=",", names=True)
+    b, c = np.radians(m.b_direction * t["b_deg"]), np.radians(m.c_direction * t["c_deg"])
+    used = np.column_stack([np.sin(b) * np.cos(c), np.sin(b) * np.sin(c), np.cos(b)])
+    assert angle(used, cl.axis).max() == pytest.approx(math.radians(tilt), abs=1e-9)
+    prog = read_nc(str(nc), laser_on=m.nc.laser_on, laser_off=m.nc.laser_off)
+    _, dev, _, _ = plan_on_path(prog, m, replace(cl, axis=used), m.nc.output)
+    oracle = dev["max_axis_deviation_deg"]
+    assert oracle < 0.01            # the blended path keeps to the blocks' own axes
+
+    def printed(*extra):
+        code, out, err = run_main(capsys, "estimate", nc, src, *extra)
+        assert code == 0, err
+        g = re.search(r"planned deviation, laser on: tip (\S+) mm \(line \d+\), axis (\S+) deg", out)
+        return float(g.group(1)), float(g.group(2)), out
+
+    tip, axis_dev, out = printed("--cone", "0.5")
+    assert axis_dev == pytest.approx(oracle, abs=1e-4) and "(cone 0.5 deg, SPEC 12" in out
+    assert tip == pytest.approx(dev["max_tip_deviation_mm"], abs=1e-4)
+    got = estimate(str(nc), with_cone(m, 0.5), cl)
+    # (the program's B, C words have 5 decimals: its axes are the CSV's within 1e-5 deg)
+    assert got["max_axis_deviation_deg"] == pytest.approx(oracle, abs=2e-5)
+    assert got["max_tip_deviation_mm"] == pytest.approx(dev["max_tip_deviation_mm"], abs=1e-4)
+    # without the cone the CL axes are the reference: the tilt is counted
+    _, axis_plain, out = printed()
+    assert axis_plain == pytest.approx(tilt, abs=2e-3) and "SPEC 12" not in out
+    assert estimate(str(nc), m, cl)["max_axis_deviation_deg"] == pytest.approx(tilt, abs=1e-3)

@@ -516,7 +516,10 @@ def estimate(program: str, machine: "Machine", cl: "CLData | None" = None, *, ou
     machine : Machine
         Its ``[axes]`` limits and ``[controller]`` planner.
     cl : CLData, optional
-        The CL data the program cuts: then also the planned motion's deviations from it.
+        The CL data the program cuts: then also the planned motion's deviations from it. With the
+        machine's ``[cut] cone_deg`` above 0 (``--cone``, SPEC 12) the deviations are from the tool
+        axes the blocks reach at the CL points (:func:`laserpose.nc.verify.reached_axes`, as
+        ``verify --cone`` measures), so the beam's tilt within the cone is no deviation.
     output : {"joint", "tcp"}, optional
         What the program's X Y Z are (default the machine's ``[nc] output``).
     dialect : {"auto", "linuxcnc", "iso", "sinumerik"}, optional
@@ -543,7 +546,13 @@ def estimate(program: str, machine: "Machine", cl: "CLData | None" = None, *, ou
     if cl is None:
         c = plan(prog, machine, kinetic=kinetic).summary()
     else:
-        p, dev, _, _ = plan_on_path(prog, machine, cl, output or machine.nc.output, kinetic=kinetic)
+        output = output or machine.nc.output
+        if machine.cut.cone_deg > 0:
+            # SPEC 12: the beam may tilt within the cone; the tool axes the blocks reach are the
+            # reference between the points, as verify --cone measures the planner against them
+            from laserpose.nc.verify import reached_axes
+            cl = replace(cl, axis=reached_axes(prog, cl, machine, machine.cut.cone_deg, output=output)[0])
+        p, dev, _, _ = plan_on_path(prog, machine, cl, output, kinetic=kinetic)
         c = p.summary(dev)
     c["blocks"] = int(len(prog.line))
     return c

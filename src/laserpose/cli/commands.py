@@ -433,8 +433,10 @@ def cmd_verify(args) -> int:
 def cmd_estimate(args) -> int:
     """``laserpose estimate PROGRAM [CL]``: any program the parser reads, on the machine's planner."""
     from laserpose.api import estimate
-    machine = _machine(args.machine, args.allow_swings, args.work_offset)
-    cl = _load_inputs(args)[1] if args.cl_file else None
+    if args.cl_file:
+        machine, cl = _load_inputs(args)        # (with --cone: the machine's cone, SPEC 12)
+    else:
+        machine, cl = _machine(args.machine, args.allow_swings, args.work_offset), None
     with stage(f"planning the motion on the controller ({machine.controller.planner})"):
         c = estimate(args.program, machine, cl, output=args.output, dialect=args.dialect or "auto",
                      kinetic=args.kinetic)
@@ -449,6 +451,9 @@ def cmd_estimate(args) -> int:
              for r in c["lost"]]
     print(_fmt_table(rows))
     if cl is not None:
+        if machine.cut.cone_deg > 0:
+            print(f"(cone {machine.cut.cone_deg:g} deg, SPEC 12: the deviations are from the tool axes the blocks "
+                  f"reach at the CL points, as verify --cone measures)")
         print(f"planned deviation, laser on: tip {c['max_tip_deviation_mm']:.4f} mm (line "
               f"{c['max_tip_deviation_line']}), axis {c['max_axis_deviation_deg']:.4f} deg (line "
               f"{c['max_axis_deviation_line']})")

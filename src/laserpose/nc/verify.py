@@ -430,6 +430,47 @@ def verify_file(program_path: str, cl: CLData, machine: Machine, tol_mm: float =
                           cone_deg=machine.cut.cone_deg)
 
 
+def reached_axes(nc: NCProgram, cl: CLData, machine: Machine, cone_deg: float, tol_mm: float = 0.001,
+                 tol_deg: float = 0.001, output: str | None = None,
+                 allow_swings: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tool axes a program's blocks reach at the CL points, where its beam may tilt within
+    ``cone_deg`` of the CL axes (SPEC 12): the reference of ``verify --cone`` (SPEC 9's checks and
+    the planner's, SPEC 11) and of ``estimate --cone`` (the planned path's deviations).
+
+    The blocks are matched to the CL points as :func:`verify_program` does, with the axis tolerance
+    widened by the cone; a matched block's axis is its pose's, by forward kinematics (eq 5, 6). A
+    point that no block matches keeps its CL axis.
+
+    Returns
+    -------
+    axis : (n, 3) float64
+        The reference tool axes (unit), the CL points' order.
+    hit : (k,) int64
+        The blocks that matched a CL point, in program order.
+    pts : (k,) int64
+        The CL point each of them matched.
+    """
+    from dataclasses import replace
+
+    from laserpose.core.kinematics import forward
+    # (admissibility along the CL axes' slerp is no test of a tilted beam: the caller checks the
+    # blocks against the axes returned here)
+    loose = machine.with_changes(cut=replace(machine.cut, allow_swings=True))
+    first = verify_program(nc, cl, loose, float(tol_mm), float(tol_deg) + float(cone_deg), output,
+                           allow_swings=allow_swings)
+    # (its problems are not the program's: a retract or approach runs along the tilted axis; a block
+    # beyond the cone matches no CL point here, and verify's second pass finds it off its nominal axis)
+    pose = np.asarray(nc.pose, float).reshape(-1, 5)
+    used = np.array(cl.axis, dtype=float, copy=True)
+    hit = np.flatnonzero(first.match >= 0)
+    pts = first.match[hit]
+    _, ax = forward(pose[hit, 0], pose[hit, 1], pose[hit, 2], np.radians(machine.b_direction * pose[hit, 3]),
+                    np.radians(machine.c_direction * pose[hit, 4]), machine.l1_mm, machine.l2_mm)
+    # the last block to reach a point holds its pose (after a reconfiguration there: the new one)
+    used[pts] = ax
+    return used, hit, pts
+
+
 def _verify_cone(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float, tol_deg: float, output, tip_tol,
                  axis_tol, allow_swings: bool, cone_deg: float) -> VerifyReport:
     """:func:`verify_program` of a program whose beam may tilt within ``cone_deg`` of the CL axes
@@ -440,21 +481,8 @@ def _verify_cone(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float, tol
     from dataclasses import replace
 
     from laserpose.core.cone import segment_gaps
-    from laserpose.core.kinematics import forward
-    # (admissibility along the CL axes' slerp is no test of a tilted beam: it runs in the second pass)
-    loose = machine.with_changes(cut=replace(machine.cut, allow_swings=True))
-    first = verify_program(nc, cl, loose, tol_mm, tol_deg + cone_deg, output, allow_swings=allow_swings)
-    # (its problems are not the program's: a retract or approach runs along the tilted axis; a block
-    # beyond the cone matches no CL point here, and the second pass finds it off its nominal axis)
     n = cl.n
-    pose = np.asarray(nc.pose, float).reshape(-1, 5)
-    used = np.array(cl.axis, dtype=float, copy=True)
-    hit = np.flatnonzero(first.match >= 0)
-    pts = first.match[hit]
-    _, ax = forward(pose[hit, 0], pose[hit, 1], pose[hit, 2], np.radians(machine.b_direction * pose[hit, 3]),
-                    np.radians(machine.c_direction * pose[hit, 4]), machine.l1_mm, machine.l2_mm)
-    # the last block to reach a point holds its pose (after a reconfiguration there: the new one)
-    used[pts] = ax
+    used, hit, pts = reached_axes(nc, cl, machine, cone_deg, tol_mm, tol_deg, output, allow_swings)
     rep = verify_program(nc, replace(cl, axis=used), machine, tol_mm, tol_deg, output, tip_tol, axis_tol,
                          allow_swings)
     contour = np.asarray(cl.contour)
