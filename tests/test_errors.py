@@ -397,10 +397,39 @@ def test_no_sequence_stopped_by_a_limit_and_a_torque(capsys, tmp_path, outs):
     outs.assert_untouched()
 
 
+# case: `no-sequence-local-start`
+def test_local_stuck_at_a_contours_start_names_every_start_pose_it_may_take(capsys, tmp_path, outs):
+    """SPEC 10a, 9: the 90 deg turn of the axis in the first segment of a contour, with weak motors.
+    Stuck there, local's rule takes the contour's start pose again, any of them (line 1: no move
+    before it), so the message follows the step from each of the start poses -- as many as the
+    inverse kinematics gives within the limits -- and names what ``global`` names: the C limits
+    for the pose at C = 360 deg (C would reach 450 deg), the C motor torque for the others."""
+    cl = tmp_path / "part.csv"
+    cl.write_text(f"{P0}\n{ROT}\n")
+    m = tmp_path / "machine.toml"
+    m.write_text(toml_with(torque_b_max_nm="0.1", torque_c_max_nm="0.1"))
+    # P0's axis: 5.74 deg tilt towards +X, the poses (B, C) = (5.74, 0 + 360 k) and (-5.74, 180 + 360 k)
+    (clo, chi), (blo, bhi) = ESAMO.c_deg, ESAMO.b_deg
+    tilt = math.degrees(math.acos(float(P0.split(",")[5])))
+    n = sum(clo <= c0 + 360 * k <= chi for k in range(-3, 4) for c0, b in ((0, tilt), (180, -tilt)) if blo <= b <= bhi)
+    assert n == 5, n
+    code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local", *outs.args())
+    assert_refused(code, err, where(cl, 2), "local: no admissible, feasible step in contour '0', even with another "
+                   "start pose for the contour", "stopped by the C motor torque and the C limits [-360, 360] deg",
+                   f"from the {n} start poses the baseline may take at line 1",
+                   "1 leaves the C limits [-360, 360] deg on the way", "C would reach 450 deg",
+                   f"of the {n - 1} steps into line 2 along the tracks, {n - 1} need a C motor torque")
+    outs.assert_untouched()
+    code, _, gerr = cli(capsys, "optimize", cl, "--machine", m, *outs.args())
+    assert "stopped by the C motor torque and the C limits [-360, 360] deg" in gerr, gerr
+
+
 def test_local_stuck_where_global_is_not(capsys, tmp_path, outs):
     """SPEC 4: on the demo loop the local baseline runs into the C limit and needs a swing that is
     infeasible here; ``compare`` shows local as infeasible and goes on (exit 0), ``--method local``
-    is refused naming the line, ``global`` succeeds."""
+    is refused naming the line, ``global`` succeeds. SPEC 10a: under its table ``compare`` says
+    what stopped local, word for word the error of ``--method local``: the C motor torque, whose
+    limit M_max / k_E (2.5 N m over the preset's k_E,C) the message states."""
     cl = tmp_path / "demo.csv"
     cl.write_text(demo_csv_text())
     m = tmp_path / "machine.toml"
@@ -410,8 +439,11 @@ def test_local_stuck_where_global_is_not(capsys, tmp_path, outs):
     assert re.search(r"infeasible at line \d+", out), out
     line = int(re.search(r"infeasible at line (\d+)", out).group(1))
     code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "local", *outs.args())
-    assert_refused(code, err, where(cl, line), "local")
+    assert_refused(code, err, where(cl, line), "local", "stopped by the C motor torque",
+                   f"the motor allows {math.degrees(2.5 / ESAMO.k_e_c_nms):.4g}")
     outs.assert_untouched()
+    said = err.strip().split("error: ", 1)[1]
+    assert said.startswith(f"{cl}:{line}: local: ") and said in out.splitlines(), (said, out)
     code, _, err = cli(capsys, "optimize", cl, "--machine", m, "--method", "global")
     assert code == 0, err
 

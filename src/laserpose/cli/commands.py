@@ -322,6 +322,14 @@ def _report_controller(results, written) -> dict:
     return out
 
 
+def _print_infeasible(results: dict) -> None:
+    """Under a comparison table: why a method shown as infeasible has no sequence (SPEC 10a), as a
+    run of that method alone says it."""
+    for method, res in results.items():
+        if isinstance(res, str):
+            print(getattr(res, "message", f"{method}: {res}"))
+
+
 def cmd_compare(args) -> int:
     from laserpose.core.compare import compare_rows, contour_rows, run_both
     from laserpose.core.summary import summarize
@@ -341,6 +349,7 @@ def cmd_compare(args) -> int:
     print(f"{cl.path}: {cl.n} points, {len(cl.labels)} contour(s), machine {machine.name}, "
           f"kinetic {args.kinetic}")
     print(_fmt_table(compare_rows(sums)))
+    _print_infeasible(results)
     if len(cl.labels) > 1:
         print()
         print(_fmt_table(contour_rows(sums)))
@@ -407,6 +416,7 @@ def cmd_demo(args) -> int:
     if not machine.cut.allow_swings:
         print("no swing with the laser on (SPEC 9): admissible pairs, reconfigurations where needed")
     print(_fmt_table(compare_rows(sums)))
+    _print_infeasible(results)
     if not machine.cut.allow_swings:
         # the paper's comparison, its model exactly: local swings where the default one reconfigures
         paper = _machine(args.machine, True)
@@ -415,6 +425,7 @@ def cmd_demo(args) -> int:
         print("the paper's model (--allow-swings): swings with the laser on allowed, no reconfiguration")
         print(_fmt_table(compare_rows({k: (summarize(v) if not isinstance(v, str) else v)
                                        for k, v in both.items()})))
+        _print_infeasible(both)
     print(f"wrote {out}/: demo-loop.csv, report.html, and for each method: METHOD.ngc, METHOD-axes.csv, "
           "METHOD-summary.json" + (f"; figures in {args.plots}/" if args.plots else ""))
     return 0

@@ -61,16 +61,29 @@ def without_cone(cl, machine, mode):
     return optimize(cl, machine.with_changes(cut=replace(machine.cut, cone_deg=0.0)), "global", mode)
 
 
+class Infeasible(str):
+    """A method's place in the table where it has no sequence: ``"infeasible at line N"``, with
+    ``message``, the error a run of that method alone gives (what stopped it, SPEC 10a)."""
+
+    message: str
+
+    def __new__(cls, short: str, message: str):
+        self = super().__new__(cls, short)
+        self.message = message
+        return self
+
+
 def run_both(cl, machine, mode):
-    """Results of both methods; ``local`` may be a message when it is infeasible."""
+    """Results of both methods; ``local`` may be an :class:`Infeasible` (a str) when it has no
+    sequence."""
     plan = build_plan(cl, machine)
     results = {"global": optimize(cl, machine, "global", mode, plan=plan)}
     try:
         choice, pre = choose(plan, machine, "local", mode)
         results["local"] = result_of(cl, plan, machine, choice, "local", mode, pre)
     except InfeasibleError as exc:
-        err = node_error(cl, plan, exc, not machine.cut.allow_swings)
-        results["local"] = f"infeasible at line {err.line}"
+        err = node_error(cl, plan, exc, not machine.cut.allow_swings, machine)
+        results["local"] = Infeasible(f"infeasible at line {err.line}", str(err))
     return results
 
 

@@ -16,7 +16,7 @@ from laserpose.core.jit import njit
 
 from laserpose.core.admissible import admissible_kernel
 from laserpose.core.cone import ConeData, cone_admissible, cone_candidates
-from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, mode_code
+from laserpose.core.energy import CUT, RAPID, Dynamics, Evaluation, mode_code, segment
 from laserpose.core.kinematics import Candidates, inverse
 from laserpose.core.model import METHODS, CLData, segment_feeds
 from laserpose.core.reconfigure import (Reconfigurations, evaluate_with, reconfigurations, repose_node, repose_table,
@@ -255,8 +255,9 @@ def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = 
                "leaves the B, C or X/Y/Z limits between the points) or needs a torque M_max - k_E*|w| "
                "below zero")
         if exc.method == "local":
-            what = (f"local: no admissible, feasible step in {where}, even with a reconfiguration at the "
-                    f"point before: " + (f"stopped by {cause}" if cause else f"every step into this point {why}"))
+            again = ("another start pose for the contour" if getattr(exc, "restart", False) else
+                     "a reconfiguration at the point before")
+            what = (f"local: no admissible, feasible step in {where}, even with {again}: " + (f"stopped by {cause}" if cause else f"every step into this point {why}"))
         else:
             what = (f"global: no admissible, feasible candidate sequence in {where}, even with "
                     f"reconfigurations: " + (f"stopped by {cause}" if cause else
@@ -363,14 +364,28 @@ def choose(plan: Plan, machine: Machine, method: str = "global", mode: str = "ab
             choice, pre = solve_local(plan.cands, plan.kind, plan.d2, plan.feed, dyn, adm, aoff, roff, np.empty(0),
                                       fill)
         except InfeasibleError as exc:
-            j = exc.index - 1                        # the poses a re-pose there reaches (core.why)
+            j = exc.index - 1                        # the poses local's rule tried there (core.why)
+            kp = int(plan.cands.offsets[j + 1] - plan.cands.offsets[j]) if j >= 0 else 0
             if j >= 1 and interior_nodes(plan)[j]:
-                kp = int(plan.cands.offsets[j + 1] - plan.cands.offsets[j])
                 rw = fill(j).reshape(kp, kp)
                 from_ = [int(exc.choice[j])] + ([int(exc.pre[j])] if exc.pre[j] >= 0 else [])
                 exc.reposed = sorted({int(b2) for b in from_ for b2 in np.flatnonzero(rw[b] < np.inf)})
+            elif j >= 0 and plan.kind[j] != CUT and plan.kind[j + 1] == CUT:
+                # node j starts its contour: the rule chose its start pose again, among those a feasible
+                # rapid move from the pose before reaches (every one at node 0)
+                exc.restart = True
+                exc.reposed = [p for p in range(kp) if j == 0 or _rapid_ok(plan, dyn, j, int(exc.choice[j - 1]), p)]
             raise
     return choice, (pre if (pre >= 0).any() else None)
+
+
+def _rapid_ok(plan: Plan, dyn: Dynamics, j: int, a: int, p: int) -> bool:
+    """Whether the segment into node ``j`` from candidate ``a`` of node j - 1 to candidate ``p`` of
+    node j is feasible (SPEC 3's torque), as local's start rule takes it."""
+    o = plan.cands.offsets
+    qa, qp = int(o[j - 1]) + a, int(o[j]) + p
+    return bool(segment(float(plan.d2[j]), float(plan.cands.b[qp] - plan.cands.b[qa]),
+                        float(plan.cands.c[qp] - plan.cands.c[qa]), float(plan.feed[j]), *dyn.vector())[5])
 
 
 def result_of(cl: CLData, plan: Plan, machine: Machine, choice: np.ndarray, method: str,

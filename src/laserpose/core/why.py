@@ -241,7 +241,12 @@ def why_text(plan, machine, exc, admissible: bool, line_before: int, line: int) 
     shown = [(f"the {' and '.join(sorted(motors))} motor torque" + ("s" if len(motors) > 1 else "")) if k == TORQUE
              else k for k in names]
     cause = " and ".join(shown)
-    if exc.method == "local" and reached:
+    if exc.method == "local" and reached and getattr(exc, "restart", False):
+        # SPEC 9's rule at a contour's start: local takes its start pose again, any it can reach
+        who = (f"the {len(starts)} start poses the baseline may take at line {line_before}" if len(starts) > 1 else
+               f"the one start pose the baseline may take at line {line_before}")
+        n_reposed = 0
+    elif exc.method == "local" and reached:
         who = f"the pose the baseline chose at line {line_before}"
     elif reached:
         who = (f"the {len(starts)} poses that reach line {line_before}" if len(starts) > 1 else
@@ -270,11 +275,11 @@ def why_text(plan, machine, exc, admissible: bool, line_before: int, line: int) 
     if steps and (torque_b or torque_c):
         tq = []
         if torque_b:
-            tq.append(f"{torque_b} need a B motor torque M_max - k_E*|w| below zero (|w_B| up to "
-                      f"{math.degrees(wmax[0]):.4g} deg/s, the motor allows {math.degrees(mb / keb):.4g})")
+            tq.append(f"{torque_b} need{'s' if torque_b == 1 else ''} a B motor torque M_max - k_E*|w| below zero "
+                      f"(|w_B| up to {math.degrees(wmax[0]):.4g} deg/s, the motor allows {math.degrees(mb / keb):.4g})")
         if torque_c:
-            tq.append(f"{torque_c} need a C motor torque M_max - k_E*|w| below zero (|w_C| up to "
-                      f"{math.degrees(wmax[1]):.4g} deg/s, the motor allows {math.degrees(mc / kec):.4g})")
+            tq.append(f"{torque_c} need{'s' if torque_c == 1 else ''} a C motor torque M_max - k_E*|w| below zero "
+                      f"(|w_C| up to {math.degrees(wmax[1]):.4g} deg/s, the motor allows {math.degrees(mc / kec):.4g})")
         along = " along the tracks" if admissible and cut else ""
         parts.append(f"of the {steps} step{'s' if steps > 1 else ''} into line {line}{along}, " + ", ".join(tq))
     if "" in causes:

@@ -680,7 +680,7 @@ def build_report(results: dict, machine, *, title: str | None = None,
         _cards(sums, local_msg),
     ]
     if local_msg is not None:
-        parts.append(f'<div class="warn"><b>Local method infeasible:</b> {_esc(local_msg)}. '
+        parts.append(f'<div class="warn"><b>Local method infeasible:</b> {_esc(getattr(local_msg, "message", local_msg))}. '
                      "Only the global result is drawn.</div>")
     if note:
         parts.append(f'<div class="info"><b>Plots thinned.</b> {_esc(note)}</div>')
