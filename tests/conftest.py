@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+
+# A cold numba cache (a fresh clone, CI) makes every compiled run say so on stderr (cli/progress.py):
+# the tests that compare stderr would see that line only on a cold cache. The tests of the line
+# itself turn it back on.
+os.environ["LASERPOSE_COMPILE_NOTE"] = "off"
 
 from laserpose.machine import CutSettings, load_machine
 

@@ -1539,6 +1539,7 @@ def _ids_in_tests() -> set[str]:
 # case: `apt-accepted` `apt-inches-feed-warning` `apt-unknown-statement` `apt-rapid-via`
 # case: `apt-lowercase` `interrupt-sigint` `interrupt-sigterm` `verify-ok` `verify-out-of-tolerance`
 # case: `verify-planned-motion-leaves-path` `estimate-bad-program` `machine-axes-bad` (tests/test_planner.py, test_machine.py)
+# case: `cold-cache-compile-note` (tests/test_jit.py)
 # case: `local-stuck-compare` `local-stuck-message` `verify-cl-missing` `verify-program-directory` `interrupt-at-temp-creation` `main-after-interrupt` `out-write-fails` `written-program-fails-verify` `singular-next-to-unreachable` `accept-repeated-start-retract`
 
 def test_docs_table_matches_tests():
@@ -1629,3 +1630,16 @@ def test_verify_beam_out_of_cone(capsys, tmp_path):
         assert "Traceback" not in err and re.search(r"line \d+: ", err), err
         if extra:
             assert "(with the cone of 0.1 deg)" in err
+
+
+# case: `compile-part-fails`
+def test_compile_reports_a_failed_part():
+    """``laserpose compile``: a part's process that fails is named, with its stderr's tail, exit 1."""
+    import io
+
+    from laserpose.cli.warm import run_compile
+    buf = io.StringIO()
+    assert run_compile(parts=("nope",), stream=buf) == 1
+    text = buf.getvalue()
+    assert text.startswith("laserpose: compile: part nope failed (exit 1):\n"), text
+    assert "no part 'nope'" in text and "compiled the kernels" not in text

@@ -134,9 +134,9 @@ def _env(**extra):
     return env
 
 
-def _laserpose(args, cwd, **extra):
+def _laserpose(args, cwd, timeout=900, **extra):
     p = subprocess.run([sys.executable, "-m", "laserpose", *map(str, args)], cwd=cwd, env=_env(**extra),
-                       capture_output=True, text=True, timeout=900)
+                       capture_output=True, text=True, timeout=timeout)
     return p.returncode, p.stdout, p.stderr
 
 
@@ -231,7 +231,7 @@ def test_a_small_run_compiles_the_planner_alone(tmp_path):
     nothing (writes nothing to the cache); nothing is said about compiling off a terminal."""
     cache = tmp_path / "cache"
     cache.mkdir()
-    code, out, err = _laserpose(["demo", "--out", "d"], tmp_path, NUMBA_CACHE_DIR=str(cache))
+    code, out, err = _laserpose(["demo", "--out", "d"], tmp_path, NUMBA_CACHE_DIR=str(cache), LASERPOSE_COMPILE_NOTE="on")
     assert code == 0, err
     assert "reconfigurations" in out
     files = sorted(p for p in cache.rglob("*") if p.is_file())
@@ -292,3 +292,90 @@ def test_the_program_keeps_freed_memory_for_the_next_arrays():
         faults[mode] = int(out.stdout)
     pages = 25_000_000 * 8 // 4096
     assert faults["plain"] > 0.9 * pages and faults["keep"] < 0.05 * pages, faults
+
+
+def _cache_files(cache):
+    return {p: p.stat().st_mtime_ns for p in cache.rglob("*") if p.is_file()}
+
+
+@pytest.mark.compile
+def test_laserpose_compile_warms_the_cache_for_a_compiled_run(tmp_path):
+    """``laserpose compile`` on a cold cache (an empty NUMBA_CACHE_DIR) exits 0; afterwards compiled
+    runs of optimize (both output modes, two dialects, both methods), verify and estimate compile
+    nothing: numba's cache files are the same files, unchanged, and no run says it compiles (a
+    cold compiled run does, terminal or not); they write what the plain-Python runs write.
+    (The one cold compile of the suite: 3-5 minutes on two cores.)"""
+    from laserpose.core.demo import demo_csv_text
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    code, out, err = _laserpose(["compile"], tmp_path, timeout=3600, NUMBA_CACHE_DIR=str(cache))   # (a loaded host)
+    assert code == 0, err
+    assert "compiled the kernels" in err
+    files = _cache_files(cache)
+    folders = {p.parent.name.split("_")[0] for p in files}
+    assert {"core", "io", "nc", "post", "planner"} <= folders, folders
+    (tmp_path / "loop.csv").write_text(demo_csv_text())
+    for extra in ([], ["--output", "tcp", "--dialect", "sinumerik", "--method", "local"]):
+        res = {}
+        for mode in ("on", "off"):
+            d = tmp_path / f"{mode}{len(extra)}"
+            d.mkdir()
+            code, out, err = _laserpose(["optimize", tmp_path / "loop.csv", "--nc", "p.nc", "--axes-csv", "a.csv",
+                                         "--summary-json", "s.json", *extra], d, NUMBA_CACHE_DIR=str(cache),
+                                        LASERPOSE_JIT=mode, LASERPOSE_COMPILE_NOTE="on")
+            assert code == 0, err
+            assert "compiling" not in err, err
+            res[mode] = ((d / "p.nc").read_bytes(), (d / "a.csv").read_bytes(), (d / "s.json").read_bytes(), out)
+            code, vout, err = _laserpose(["verify", d / "p.nc", tmp_path / "loop.csv", *extra[:2]], d,
+                                         NUMBA_CACHE_DIR=str(cache), LASERPOSE_JIT=mode, LASERPOSE_COMPILE_NOTE="on")
+            assert code == 0 and "compiling" not in err, err
+            code, eout, err = _laserpose(["estimate", d / "p.nc", *extra[:2]], d, NUMBA_CACHE_DIR=str(cache),
+                                         LASERPOSE_JIT=mode, LASERPOSE_COMPILE_NOTE="on")
+            assert code == 0 and "compiling" not in err, err
+        assert res["on"] == res["off"]
+    assert _cache_files(cache) == files   # nothing compiled, nothing written
+
+
+def test_a_cold_compiled_run_says_so_in_a_pipe(tmp_path):
+    """A compiled run on a cold cache (an empty NUMBA_CACHE_DIR), stderr a pipe: once its first
+    kernel is compiled it says so, with an estimate; the run is stopped there (the rest of the
+    compile is the test above's)."""
+    import re
+    import signal
+    from laserpose.core.demo import demo_csv_text
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    (tmp_path / "loop.csv").write_text(demo_csv_text())
+    env = _env(NUMBA_CACHE_DIR=str(cache), LASERPOSE_JIT="on", LASERPOSE_COMPILE_NOTE="on")
+    p = subprocess.Popen([sys.executable, "-m", "laserpose", "optimize", "loop.csv", "--nc", "p.nc"], cwd=tmp_path,
+                         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        line = p.stderr.readline()
+    finally:
+        p.send_signal(signal.SIGTERM)
+        p.communicate(timeout=600)
+    assert re.fullmatch(r"laserpose: compiling laserpose's kernels for this run \(numba's cache is cold: once after an "
+                        r"install or an upgrade; `laserpose compile` does it ahead of time\): about \d+ s in all, by "
+                        r"the first one \(\d+\.\d s\)\n", line), line
+    assert not (tmp_path / "p.nc").exists()
+    assert p.returncode == 128 + signal.SIGTERM
+
+
+def test_a_compiled_run_of_a_warm_cache_and_a_plain_python_run_say_nothing_of_compiling(tmp_path):
+    """The same command twice on one empty cache, plain Python (a small file: only the planner
+    model's kernels compile, and nothing is said) and then compiled with the cache the suite's
+    other runs filled (numba's default: beside the sources; nothing to compile, nothing said)."""
+    from laserpose.core.demo import demo_csv_text
+    (tmp_path / "loop.csv").write_text(demo_csv_text())
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    code, out, err = _laserpose(["optimize", "loop.csv", "--nc", "p.nc"], tmp_path, NUMBA_CACHE_DIR=str(cache),
+                                LASERPOSE_COMPILE_NOTE="on")
+    assert code == 0 and "compiling" not in err, err
+    assert _cache_files(cache)   # (the planner's kernels did compile)
+    env = {"LASERPOSE_JIT": "on", "LASERPOSE_COMPILE_NOTE": "on"}
+    code, out, err = _laserpose(["optimize", "loop.csv", "--nc", "q.nc"], tmp_path, **env)   # warms the default cache
+    assert code == 0, err
+    code, out, err = _laserpose(["optimize", "loop.csv", "--nc", "r.nc"], tmp_path, **env)
+    assert code == 0 and "compiling" not in err, err
+    assert (tmp_path / "r.nc").read_bytes() == (tmp_path / "p.nc").read_bytes()

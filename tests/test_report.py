@@ -323,27 +323,43 @@ def test_progress_nested_and_failing_stages():
     assert not st.shown
 
 
-def test_first_compile_is_said_once_on_a_terminal(monkeypatch):
-    """A cache miss (numba compiles) says one line, once a process; compiling says nothing where
-    stderr is no terminal, and a cache hit fires no compile event at all."""
+def test_first_compile_is_said_once_terminal_or_not_with_a_measured_estimate(monkeypatch):
+    """A cache miss (numba compiles) says one line, once a process, on a terminal or in a pipe,
+    when the first kernel is done: its time scaled by its share of the reference compile; a cache
+    hit fires no compile event at all, and ``enabled=False`` says nothing."""
     from numba import njit
     from numba.core import event
 
     from laserpose.cli import progress
-    monkeypatch.setattr(progress, "_compile_note", {"installed": False, "said": False})
-    buf = FakeTTY()
-    listener = progress.note_first_compile(stream=buf)
-    assert listener is not None and progress.note_first_compile(stream=buf) is None
-    try:
-        njit(lambda x: x + 1)(1)
-        njit(lambda x: x * 2)(2)
-    finally:
-        event.unregister("numba:compile", listener)
-    assert buf.getvalue() == (f"laserpose: compiling laserpose's kernels once, about "
-                              f"{progress.COMPILE_SECONDS} s\n")
-    monkeypatch.setattr(progress, "_compile_note", {"installed": False, "said": False})
+    for stream in (FakeTTY(), io.StringIO()):
+        monkeypatch.setattr(progress, "_compile_note", {"installed": False, "said": False, "split": False})
+        f = njit(lambda x: x + 1)
+        name = f"{f.py_func.__module__}.{f.py_func.__qualname__}"
+        monkeypatch.setattr(progress, "REFERENCE_SHARES", {name.removeprefix("laserpose."): 0.25})
+        listener = progress.note_first_compile(stream=stream)
+        assert listener is not None and progress.note_first_compile(stream=stream) is None
+        try:
+            f(1)
+            njit(lambda x: x * 2)(2)
+        finally:
+            event.unregister("numba:compile", listener)
+        line = stream.getvalue()
+        m = re.fullmatch(r"laserpose: compiling laserpose's kernels for this run \(numba's cache is cold: once after "
+                         r"an install or an upgrade; `laserpose compile` does it ahead of time\): about (\d+) s in "
+                         r"all, by the first one \((\d+\.\d) s\)\n", line)
+        assert m, line
+        first = float(m.group(2))
+        assert abs(int(m.group(1)) - max(first / 0.25, first)) <= 0.5 + 4 * 0.05 / 0.25
+    assert progress.compile_estimate(2.0, "laserpose.no.such_kernel") == 2.0 * progress.REFERENCE_KERNELS
+    monkeypatch.undo()   # the module's own table
+    monkeypatch.setattr(progress, "_compile_note", {"installed": False, "said": False, "split": False})
+    share = progress.REFERENCE_SHARES["nc.replay._replay_kernel"]
+    assert progress.compile_estimate(3.0, "laserpose.nc.replay._replay_kernel") == 3.0 / share
+    progress.compile_split()   # a helper compiles the other part beside the run: the larger part's wall time
+    assert progress.compile_estimate(3.0, "laserpose.nc.replay._replay_kernel") == 3.0 / share * progress.SPLIT_SHARE
+    monkeypatch.setattr(progress, "_compile_note", {"installed": False, "said": False, "split": False})
     quiet = io.StringIO()
-    listener = progress.note_first_compile(stream=quiet)
+    listener = progress.note_first_compile(stream=quiet, enabled=False)
     try:
         njit(lambda x: x - 1)(1)
     finally:

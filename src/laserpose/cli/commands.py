@@ -1,4 +1,4 @@
-"""The command line: ``laserpose optimize | compare | demo | verify``.
+"""The command line: ``laserpose optimize | compare | demo | verify | compile``.
 
 Bad input exits 2 with one line naming file and line (SPEC 7); outputs are
 written to temporary files and moved into place only when complete and
@@ -36,11 +36,13 @@ def _machine(spec: str, allow_swings: bool = False, work_offset: str | None = No
     return load_machine(spec, allow_swings=allow_swings, work_offset_mm=vals)
 
 
-def _load_inputs(args):
+def _load_inputs(args, machine_loaded=None):
     """The machine and the CL data of a command (:func:`laserpose.api.read_cl`); the reader's
-    warnings go to stderr."""
+    warnings go to stderr. ``machine_loaded(machine)`` is called between the two."""
     from laserpose.api import read_cl
     machine = _with_cone(_machine(args.machine, args.allow_swings, args.work_offset), getattr(args, "cone", None))
+    if machine_loaded is not None:
+        machine_loaded(machine)
     with stage("reading CL file"):
         cl = read_cl(args.cl_file, machine, format=args.format, units=args.units, cl_frame=args.cl_frame,
                      arc_tol_mm=args.arc_tol, feed=args.feed)
@@ -151,6 +153,9 @@ def _parser() -> argparse.ArgumentParser:
     _between_options(d)
     _swing_option(d)
     _report_options(d, default_note=" (default: DIR/report.html)")
+
+    sub.add_parser("compile", help="compile every kernel into numba's cache now, ahead of the first large run "
+                                   "(container images, CI); later runs load them")
     return ap
 
 
@@ -212,14 +217,20 @@ def _short_summary(s: dict) -> str:
 
 
 def cmd_optimize(args) -> int:
+    _check_outputs(args, [("--nc", args.nc), ("--axes-csv", args.axes_csv), ("--summary-json", args.summary_json),
+                          ("--report", args.report)], [args.cl_file, args.machine])
+    from laserpose.cli.warm import NCHelper
+    with NCHelper() as helper:   # a cold cache: the verifier's and the planner's kernels compiled beside us
+        return _optimize(args, helper)
+
+
+def _optimize(args, helper) -> int:
     from laserpose.core.compare import run_both
     from laserpose.core.program import optimize
     from laserpose.io.files import atomic_outputs
     from laserpose.io.writers import axes_csv_writer
 
-    _check_outputs(args, [("--nc", args.nc), ("--axes-csv", args.axes_csv), ("--summary-json", args.summary_json),
-                          ("--report", args.report)], [args.cl_file, args.machine])
-    machine, cl = _load_inputs(args)
+    machine, cl = _load_inputs(args, lambda m: helper.start(m, args))
     written = _written(args, machine, cl)     # bad tolerances: refused before the solve
     results = None
     with stage(f"choosing poses ({args.method})"):
@@ -242,6 +253,8 @@ def cmd_optimize(args) -> int:
         if args.axes_csv:   # (a failed write is reported in the order of the options: --nc first)
             ao.write(args.axes_csv, axes_csv_writer(res), rank=1)
         with stage("writing and verifying the NC program"):
+            run.nc_unchecked()
+            helper.join()   # the verifier's and the planner's kernels: from the cache it filled
             data = run.nc_final(args.nc or "<program>")   # verified, planned, stopped where blends leave the cut
         if args.nc:
             ao.write(args.nc, data, rank=0)
@@ -471,8 +484,22 @@ def cmd_estimate(args) -> int:
     return 0
 
 
+def cmd_compile(args) -> int:
+    from laserpose.cli.warm import run_compile
+    return run_compile()
+
+
 COMMANDS = {"optimize": cmd_optimize, "compare": cmd_compare, "demo": cmd_demo, "verify": cmd_verify,
-            "estimate": cmd_estimate}
+            "estimate": cmd_estimate, "compile": cmd_compile}
+
+
+def _say_compiles(args) -> bool:
+    """Whether this run says so on stderr when it compiles kernels (a cold cache): a compiled run
+    (not the plain-Python path of small inputs, :mod:`laserpose.cli.jit`, whose only compile is the
+    planner model's), not ``compile`` itself, and not where ``LASERPOSE_COMPILE_NOTE`` is off."""
+    from laserpose.core import jit as kernels
+    return (args.command != "compile" and not kernels.INTERPRETED
+            and os.environ.get("LASERPOSE_COMPILE_NOTE", "on").strip().lower() not in ("off", "0", "no"))
 
 
 def run(argv: list[str] | None = None) -> int:
@@ -483,7 +510,8 @@ def run(argv: list[str] | None = None) -> int:
     try:
         checkpoint()   # a signal during the imports
         args = _parser().parse_args(argv)
-        listener = note_first_compile()   # after the parse: --help and usage errors import no numba
+        if _say_compiles(args):
+            listener = note_first_compile()   # after the parse: --help and usage errors import no numba
         return COMMANDS[args.command](args)
     except InputError as exc:
         print(f"laserpose: error: {exc}", file=sys.stderr)

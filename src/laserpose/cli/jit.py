@@ -1,7 +1,7 @@
 """Compiled or interpreted: a small run skips numba's compile.
 
-The hot loops are numba kernels, cached after their first compile. That compile takes about 80 s
-of CPU on a 2-core machine (benchmarks/README.md), once per install, and even loading the cache
+The hot loops are numba kernels, cached after their first compile. That compile takes minutes of
+CPU on a 2-core machine (benchmarks/README.md), once per install, and even loading the cache
 costs about a second; the same kernels run as plain Python (as numba's ``NUMBA_DISABLE_JIT``
 would run them, the same source, the same results to the last bit) in 1-5 s on inputs of up to
 about a thousand CL points. Not the planner model's (:func:`laserpose.core.jit.njit_always`): their
@@ -52,7 +52,7 @@ def interpreted(args, environ=os.environ) -> bool:
         return False
     if choice in ("off", "0", "no"):
         return True
-    if args.command == "demo":
+    if args.command in ("demo", "compile"):   # (compile's own children compile)
         return True
     cone = getattr(args, "cone", None)
     if cone is not None and cone > 0:

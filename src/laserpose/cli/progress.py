@@ -37,8 +37,36 @@ from laserpose.io.files import checkpoint
 
 #: Seconds a stage runs before it is shown.
 DEFAULT_DELAY = 1.0
-#: What compiling the kernels of a run (as the demo's, compiled) costs once on a 2-core machine (benchmarks/README.md).
-COMPILE_SECONDS = 80
+#: Each kernel's share of the compile of a reference run (``benchmarks/first_run.py --case nx``:
+#: ``laserpose optimize`` of the 20,057-point NX file, compiled from a cold cache in one process),
+#: for the kernels a run may compile first; and that run's number of kernels compiled from Python.
+#: Measured here (2 cores shared with other work, load average 2.4-3.3: 210 s of CPU compiling,
+#: 26 kernels; benchmarks/README.md).
+REFERENCE_SHARES: dict[str, float] = {
+    "nc.replay._replay_kernel": 0.2214,
+    "core.linearise.linearise": 0.2068,
+    "nc.lexer._lex_kernel": 0.0881,
+    "core.admissible.admissible_kernel": 0.0718,
+    "core.solver._global_absolute": 0.0699,
+    "nc.planner.linuxcnc29.prepare": 0.0658,
+    "nc.planner.linuxcnc29.run_groups": 0.0595,
+    "nc.post.core._blocks_kernel": 0.0514,
+    "nc.parser._fill_pose": 0.0390,
+    "core.admissible.block_admissible": 0.0298,
+    "core.kinematics._regular_kernel": 0.0265,
+    "core.energy._evaluate_kernel": 0.0115,
+    "io.clcsv._axes_kernel": 0.0110,
+    "nc.planner.linuxcnc29._pack_kernel": 0.0097,
+    "nc.matching._pair_blocks": 0.0081,
+    "core.kinematics._merge_singular": 0.0074,
+    "nc.parser._block_state": 0.0055,
+    "nc.parser._g_classes": 0.0038,
+}
+REFERENCE_KERNELS = 26
+#: The larger of the reference compile's two parts (the verifier's and the planner's kernels, 53 %;
+#: the rest 47 %): the share of it in a run's wall time where a helper process compiles one part
+#: beside it (:class:`laserpose.cli.warm.NCHelper`) on two cores.
+SPLIT_SHARE = 0.53
 
 _display_lock = threading.Lock()
 _displaying: "Stage | None" = None
@@ -215,40 +243,70 @@ def stage(description: str, total: int | None = None, *, delay: float = DEFAULT_
     checkpoint()
 
 
-_compile_note = {"installed": False, "said": False}
+_compile_note = {"installed": False, "said": False, "split": False}
+
+
+def compile_split(on: bool = True) -> None:
+    """Note that a helper process compiles part of this run's kernels beside it (the estimate of
+    :func:`note_first_compile` is then that of the larger part)."""
+    _compile_note["split"] = on
+
+
+def compile_estimate(first_s: float, first_name: str) -> float:
+    """Seconds the whole compile of a run will take, from the first kernel's (``first_name``, its
+    ``module.qualname``) measured ``first_s``: scaled by that kernel's share of a reference compile
+    (:data:`REFERENCE_SHARES`, measured by ``benchmarks/first_run.py --case nx``), else by the
+    reference's count of kernels; times :data:`SPLIT_SHARE` where a helper compiles the other part
+    (:func:`compile_split`)."""
+    share = REFERENCE_SHARES.get(first_name.removeprefix("laserpose."))
+    total = first_s / share if share else first_s * REFERENCE_KERNELS
+    return total * SPLIT_SHARE if _compile_note["split"] else total
 
 
 def note_first_compile(stream: TextIO | None = None, enabled: bool | None = None):
-    """Say once, when numba compiles a kernel (its cache is cold: the first run after an install or
-    a change), that this happens once and takes a while.
+    """Say, when numba compiles a kernel of this run (its cache is cold: the first run after an
+    install or a change), that this happens once, how long it will take, and how to do it ahead.
 
     Registers a listener for numba's ``numba:compile`` event, which fires only on a cache miss: a
-    warm run prints nothing. One line on ``stream`` (default ``sys.stderr`` at the time),
-    ``laserpose: compiling laserpose's kernels once, about N s``, only where it is a terminal
-    (``enabled`` forces it on or off); at most once a process, however often this is called.
-    Returns the listener registered (None if one was already).
+    warm run prints nothing. When the first kernel compiled from Python is done, one line on
+    ``stream`` (default ``sys.stderr`` at the time), terminal or not (``enabled=False`` silences
+    it): ``laserpose: compiling laserpose's kernels for this run (...): about N s in all``, N
+    measured (:func:`compile_estimate`). At most once a process; returns the listener registered
+    (None if one was already).
     """
     from numba.core import event
 
     if _compile_note["installed"]:
         return None
     _compile_note["installed"] = True
+    state = {"depth": 0, "t0": 0.0}
 
     class _FirstCompile(event.Listener):
         def on_start(self, ev):
-            out = sys.stderr if stream is None else stream
-            on = _is_terminal(out) if enabled is None else enabled
-            if _compile_note["said"] or not on:
+            if state["depth"] == 0:
+                state["t0"] = time.perf_counter()
+            state["depth"] += 1
+
+        def on_end(self, ev):
+            state["depth"] -= 1
+            if state["depth"] or _compile_note["said"] or enabled is False:
                 return
             _compile_note["said"] = True
+            first = time.perf_counter() - state["t0"]
             try:
-                out.write(f"laserpose: compiling laserpose's kernels once, about {COMPILE_SECONDS} s\n")
+                f = ev.data["dispatcher"].py_func
+                name = f"{f.__module__}.{f.__qualname__}"
+            except (KeyError, AttributeError):
+                name = ""
+            total = compile_estimate(first, name)
+            out = sys.stderr if stream is None else stream
+            try:
+                out.write(f"laserpose: compiling laserpose's kernels for this run (numba's cache is cold: once after "
+                          f"an install or an upgrade; `laserpose compile` does it ahead of time): about "
+                          f"{max(total, first):.0f} s in all, by the first one ({first:.1f} s)\n")
                 out.flush()
             except (OSError, ValueError):
                 pass
-
-        def on_end(self, ev):
-            pass
 
     listener = _FirstCompile()
     event.register("numba:compile", listener)

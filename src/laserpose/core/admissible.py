@@ -213,6 +213,52 @@ def pair_layout(offsets, kind):
     return aoff, tot
 
 
+@njit(cache=True)
+def _closed_range(start, stop, offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, lim, blim, clim, aoff, adm,
+                  pend):
+    """The closed form of :func:`admissible_kernel` over the segments into nodes ``start:stop``
+    (its arguments; ``aoff`` its pair layout): the pairs it settles into ``adm``, the first
+    candidate of each group it leaves marked in ``pend``. Returns the groups looked at. (One
+    chunk's work: a function of its own, so the parallel kernel around it stays small, which is
+    what numba's parallel compile grows with.)"""
+    box = np.empty((3, 4))
+    cnt = 0
+    for i in range(start, stop):
+        if kind[i] != 0:
+            continue
+        a0 = axis[i - 1]
+        a1 = axis[i]
+        op = offsets[i - 1]
+        kp = offsets[i] - op
+        theta = arc_angle(a0, a1)
+        arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
+        side = 0
+        beta_ext = math.nan
+        if arc_ok:
+            side = _segment_terms(a0, a1, xyz[i - 1], xyz[i], theta, l1, l2, box)
+        a = 0
+        while a < kp:
+            B0 = cb[op + a]
+            C0 = cc[op + a]
+            g = _group_end(cb, op, kp, a)
+            cnt += 1
+            ok = False
+            b1 = 0.0
+            c1 = 0.0
+            if arc_ok and abs(B0) > singular_tol:
+                b1, c1 = closed_end(a1, B0, C0, d, beta1)
+                sgn = 1.0 if B0 > 0.0 else -1.0
+                ok, beta_ext = _closed_ok(a0, a1, theta, box, side, beta_ext, sgn, abs(B0), beta1, abs(c1 - C0),
+                                          l1, l2, lim, blim)
+            if ok:
+                _fill(adm, aoff[i], a, g, offsets, i, cb, cc, CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0,
+                      max(C0, c1) - C0, C0, clim)
+            else:
+                pend[op + a] = True
+            a = g
+    return cnt
+
+
 @njit(cache=True, parallel=True)
 def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, lim, blim, clim):
     """Admissibility of every candidate pair of every cutting segment (SPEC 9).
@@ -250,43 +296,9 @@ def admissible_kernel(offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, li
     pend = np.zeros(offsets[n] + 1, np.bool_)
     counts = np.zeros(CHUNKS, np.int64)
     for q in prange(CHUNKS):
-        box = np.empty((3, 4))
-        cnt = 0
         start, stop = chunk(q, 1, n)
-        for i in range(start, stop):
-            if kind[i] != 0:
-                continue
-            a0 = axis[i - 1]
-            a1 = axis[i]
-            op = offsets[i - 1]
-            kp = offsets[i] - op
-            theta = arc_angle(a0, a1)
-            arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
-            side = 0
-            beta_ext = math.nan
-            if arc_ok:
-                side = _segment_terms(a0, a1, xyz[i - 1], xyz[i], theta, l1, l2, box)
-            a = 0
-            while a < kp:
-                B0 = cb[op + a]
-                C0 = cc[op + a]
-                g = _group_end(cb, op, kp, a)
-                cnt += 1
-                ok = False
-                b1 = 0.0
-                c1 = 0.0
-                if arc_ok and abs(B0) > singular_tol:
-                    b1, c1 = closed_end(a1, B0, C0, d, beta1)
-                    sgn = 1.0 if B0 > 0.0 else -1.0
-                    ok, beta_ext = _closed_ok(a0, a1, theta, box, side, beta_ext, sgn, abs(B0), beta1, abs(c1 - C0),
-                                              l1, l2, lim, blim)
-                if ok:
-                    _fill(adm, aoff[i], a, g, offsets, i, cb, cc, CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0,
-                          max(C0, c1) - C0, C0, clim)
-                else:
-                    pend[op + a] = True
-                a = g
-        counts[q] = cnt
+        counts[q] = _closed_range(start, stop, offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, lim, blim,
+                                  clim, aoff, adm, pend)
     tracks = 0
     for q in range(CHUNKS):
         tracks += counts[q]
@@ -365,6 +377,36 @@ def _model(words, k, col, direction):
     return math.radians(direction * words[k, col])
 
 
+@njit(cache=True)
+def _block_closed_range(start, stop, axis, xyz, pts, blk, frm, words, bdir, cdir, end_tol, singular_tol, l1, l2, lim,
+                        blim, clim, out, left):
+    """The closed form of :func:`block_admissible` over rows ``start:stop`` (its arguments): the rows
+    it settles into ``out``, the others marked in ``left``. (One chunk's work: a function of its
+    own, so the parallel kernel around it stays small.)"""
+    box = np.empty((3, 4))
+    for r in range(start, stop):
+        p = pts[r]
+        a0 = axis[p - 1]
+        a1 = axis[p]
+        theta = arc_angle(a0, a1)
+        arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
+        B0 = _model(words, frm[r], 3, bdir)
+        C0 = _model(words, frm[r], 4, cdir)
+        ok = False
+        b1 = 0.0
+        c1 = 0.0
+        if arc_ok and abs(B0) > singular_tol:
+            side = _segment_terms(a0, a1, xyz[p - 1], xyz[p], theta, l1, l2, box)
+            b1, c1 = closed_end(a1, B0, C0, d, beta1)
+            ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, 1.0 if B0 > 0.0 else -1.0, abs(B0), beta1,
+                               abs(c1 - C0), l1, l2, lim, blim)
+        if ok:
+            out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, _model(words, blk[r], 3, bdir),
+                               _model(words, blk[r], 4, cdir), end_tol, singular_tol, clim)
+        else:
+            left[r] = True
+
+
 @njit(cache=True, parallel=True)
 def block_admissible(axis, xyz, pts, blk, frm, words, bdir, cdir, end_tol, singular_tol, l1, l2, lim, blim, clim):
     """Admissibility (SPEC 9) of given pose pairs, one a row: what ``verify`` checks of the laser-on
@@ -396,29 +438,9 @@ def block_admissible(axis, xyz, pts, blk, frm, words, bdir, cdir, end_tol, singu
     # are marked and run after, in order
     left = np.zeros(m, np.bool_)
     for q in prange(CHUNKS):
-        box = np.empty((3, 4))
         start, stop = chunk(q, 0, m)
-        for r in range(start, stop):
-            p = pts[r]
-            a0 = axis[p - 1]
-            a1 = axis[p]
-            theta = arc_angle(a0, a1)
-            arc_ok, d, beta1 = closed_arc(a0, a1, theta, singular_tol)
-            B0 = _model(words, frm[r], 3, bdir)
-            C0 = _model(words, frm[r], 4, cdir)
-            ok = False
-            b1 = 0.0
-            c1 = 0.0
-            if arc_ok and abs(B0) > singular_tol:
-                side = _segment_terms(a0, a1, xyz[p - 1], xyz[p], theta, l1, l2, box)
-                b1, c1 = closed_end(a1, B0, C0, d, beta1)
-                ok, _ = _closed_ok(a0, a1, theta, box, side, math.nan, 1.0 if B0 > 0.0 else -1.0, abs(B0), beta1,
-                                   abs(c1 - C0), l1, l2, lim, blim)
-            if ok:
-                out[r] = _block_ok(CLOSED_FORM, b1, c1, c1, min(C0, c1) - C0, max(C0, c1) - C0, C0, _model(words, blk[r], 3, bdir),
-                                   _model(words, blk[r], 4, cdir), end_tol, singular_tol, clim)
-            else:
-                left[r] = True
+        _block_closed_range(start, stop, axis, xyz, pts, blk, frm, words, bdir, cdir, end_tol, singular_tol, l1, l2,
+                            lim, blim, clim, out, left)
     pend = np.flatnonzero(left)
     n_pend = pend.shape[0]
     ku = np.empty(256, np.int64)

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from laserpose.core.jit import njit
+from laserpose.core.jit import column, njit
 
 from laserpose.core.model import KINETIC_MODES
 
@@ -170,9 +170,7 @@ def evaluate(kind, d2, feed, extra_time, B, C, dyn: Dynamics, mode: str = "absol
     C = np.ascontiguousarray(C, dtype=float)
     n = len(B)
     kind = np.ascontiguousarray(kind)
-    d2 = np.ascontiguousarray(np.broadcast_to(np.asarray(d2, dtype=float), (n,)))
-    feed = np.ascontiguousarray(np.broadcast_to(np.asarray(feed, dtype=float), (n,)))
-    extra_time = np.ascontiguousarray(np.broadcast_to(np.asarray(extra_time, dtype=float), (n,)))
+    d2, feed, extra_time = column(d2, n), column(feed, n), column(extra_time, n)
     out = _evaluate_kernel(kind == CUT, d2, feed, extra_time, B, C, dyn.vector(), code)
     energy, friction, kinetic, time, wb, wc, db, dc, rapid, rapid_energy, feasible = out
     return Evaluation(energy=energy, friction=friction, kinetic=kinetic, time=time, wb=wb, wc=wc, db=db,

@@ -42,8 +42,35 @@ def njit_always(**options):
     return _njit(options, False)
 
 
+#: What ``parallel=True`` means for a laserpose kernel: its ``prange`` loops run on all cores, and
+#: nothing else is made parallel (numba's other rewrites turn each array statement, ``np.zeros``,
+#: ``np.full``, ``.copy()``, ``.any()``, into a parallel loop of its own: compile time, about a
+#: third of a parallel kernel's, for arrays that the kernels fill in a few milliseconds at most;
+#: the kernels' results do not depend on it: no float reduction is made parallel by them).
+PRANGE_ONLY = {"comprehension": False, "reduction": False, "inplace_binop": False, "setitem": False,
+               "numpy": False, "stencil": False, "fusion": False, "prange": True}
+
+
+def column(v, n: int):
+    """``v``, a number or an array of ``n`` (or one that broadcasts to it), as a writable C-contiguous
+    float array of ``n``: what a kernel takes, whatever the caller had. numba compiles a kernel
+    apart for a read-only array (``np.broadcast_to`` makes one), so one signature for every input
+    (a CL file with feeds or without, CSV or APT) is one compile, and one entry of the cache that
+    ``laserpose compile`` fills."""
+    import numpy as np
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,):
+        a = np.broadcast_to(a, (n,))
+    a = np.ascontiguousarray(a)
+    return a if a.flags.writeable else a.copy()
+
+
 def _njit(options, plain):
     import numba
+
+    if options.get("parallel") is True:   # (an instance: numba empties a dict as it reads it, at each compile)
+        from numba.core.cpu import ParallelOptions
+        options = dict(options, parallel=ParallelOptions(dict(PRANGE_ONLY)))
 
     def decorate(func):
         if plain:

@@ -280,6 +280,40 @@ def _move(b, c, x, y, z, a, tb, tc, tx, ty, tz, o, k):
         tz[o + u] = z[a + u]
 
 
+@njit(cache=True)
+def _room_range(lo, hi, beta, c0p, c0m, singular, b_lo, b_hi, c_lo, c_hi, room):
+    """The first pass of :func:`_regular_kernel` over points ``lo:hi``: each regular point's
+    candidates before the travel filter into ``room[p + 1]``. (One chunk's work: a function of its
+    own, so the parallel kernel around it stays small, which is what numba's parallel compile
+    grows with.)"""
+    for p in range(lo, hi):
+        if singular[p]:
+            continue
+        k = 0
+        for s in range(2):
+            in_b, bb, c0, m_lo, m_hi = _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi)
+            if in_b and m_hi >= m_lo:
+                k += int(m_hi - m_lo) + 1
+        room[p + 1] = k
+
+
+@njit(cache=True)
+def _regular_range(lo, hi, xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo, c_hi, ob, oc, ox, oy, oz, room,
+                   counts):
+    """The second pass of :func:`_regular_kernel` over points ``lo:hi``: their candidates at their
+    places, their counts into ``counts[p + 1]``; returns whether a regular point has none."""
+    bad = False
+    for p in range(lo, hi):
+        if singular[p]:
+            continue
+        q = _regular_point(xyz, beta, c0p, c0m, p, l1, l2, lim, b_lo, b_hi, c_lo, c_hi,
+                           ob, oc, ox, oy, oz, room[p])
+        counts[p + 1] = q - room[p]
+        if q == room[p]:
+            bad = True
+    return bad
+
+
 @njit(cache=True, parallel=True)
 def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo, c_hi):
     """Candidates of the regular points, compact and in canonical order (singular ones get none).
@@ -294,15 +328,7 @@ def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo
     room = np.zeros(n + 1, np.int64)          # before the travel filter: an upper bound
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
-        for p in range(lo, hi):
-            if singular[p]:
-                continue
-            k = 0
-            for s in range(2):
-                in_b, bb, c0, m_lo, m_hi = _branch(beta, c0p, c0m, p, s, b_lo, b_hi, c_lo, c_hi)
-                if in_b and m_hi >= m_lo:
-                    k += int(m_hi - m_lo) + 1
-            room[p + 1] = k
+        _room_range(lo, hi, beta, c0p, c0m, singular, b_lo, b_hi, c_lo, c_hi, room)
     for p in range(n):
         room[p + 1] += room[p]
     cap = room[n]
@@ -315,14 +341,8 @@ def _regular_kernel(xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo
     bad = np.zeros(CHUNKS, np.bool_)
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
-        for p in range(lo, hi):
-            if singular[p]:
-                continue
-            q = _regular_point(xyz, beta, c0p, c0m, p, l1, l2, lim, b_lo, b_hi, c_lo, c_hi,
-                               ob, oc, ox, oy, oz, room[p])
-            counts[p + 1] = q - room[p]
-            if q == room[p]:
-                bad[ch] = True
+        bad[ch] = _regular_range(lo, hi, xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo, c_hi, ob, oc, ox,
+                                 oy, oz, room, counts)
     offsets = counts
     for p in range(n):
         offsets[p + 1] += offsets[p]

@@ -308,6 +308,13 @@ def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples,
     return tip, ang
 
 
+#: :func:`block_deviation` compiled as a function of its own, for :func:`_segments`, which calls
+#: it at four places: numba's inlining types and optimises a callee again at every call site, the
+#: largest part of the linearisation's compile. (The verifier's kernel, whose error model is
+#: numpy's, inlines it.)
+_block_deviation = njit(cache=True)(getattr(block_deviation, "py_func", block_deviation))
+
+
 @njit(cache=True, inline="always")
 def _pose_words(p0, p1, u, sb, cb, sc, cc, l1, l2, tcp):
     """X Y Z words of the pose whose tip is the chord point p(u) (sb ... cc: the sines and cosines of
@@ -564,9 +571,9 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
         if not (measure or (btip <= tip_tol and bax <= axis_tol)):
             # v = 1/2 first: out of tolerance there is split, its one-block deviation left at that
             # sample (only the report shows it, and the report measures)
-            dt, da = block_deviation(q0, q1, 0.0, 1.0, p0, p1, a0, a1, theta, l1, l2, tcp, 2, btip, bax, 0.0, eax)
+            dt, da = _block_deviation(q0, q1, 0.0, 1.0, p0, p1, a0, a1, theta, l1, l2, tcp, 2, btip, bax, 0.0, eax)
         if dt <= tip_tol and da <= axis_tol:
-            dt, da = block_deviation(q0, q1, 0.0, 1.0, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, btip, bax, 0.0,
+            dt, da = _block_deviation(q0, q1, 0.0, 1.0, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, btip, bax, 0.0,
                                      eax)
         dev[s, 0] = dt
         dev[s, 1] = da
@@ -627,9 +634,9 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
                 if measure or not (dt <= tip_tol and da <= axis_tol):
                     # v = 1/2 first: out of tolerance there is out (split), else sample all of it
                     bt, ba = dt, da
-                    dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, 2, bt, ba, 0.0, eax)
+                    dt, da = _block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, 2, bt, ba, 0.0, eax)
                     if measure or (dt <= tip_tol and da <= axis_tol):
-                        dt, da = block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, bt, ba,
+                        dt, da = _block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, bt, ba,
                                                  0.0, eax)
             if (dt <= tip_tol and da <= axis_tol) or lev == MAX_LEVELS:
                 if not (dt <= tip_tol and da <= axis_tol):

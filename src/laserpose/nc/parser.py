@@ -353,6 +353,32 @@ def _axis_fill(bl, lines, vals, inch, conv, pose, c, k, cur, lo, hi):
 _POSE_RUN = 2048    # blocks per run of one axis (the run's rows stay in cache for the next axis)
 
 
+@njit(cache=True)
+def _fill_pose_range(lo, hi, bl, xl, yl, zl, bl_, cl, xv, yv, zv, bv, cv, inch, pose):
+    """Blocks ``lo:hi`` of :func:`_fill_pose` (its arguments, the axes apart); returns its
+    ``repeat`` row of that chunk. (One chunk's work: a function of its own, so the parallel kernel
+    around it stays small, which is what numba's parallel compile grows with.)"""
+    kx, x = _axis_start(bl, xl, xv, inch, True, lo)
+    ky, y = _axis_start(bl, yl, yv, inch, True, lo)
+    kz, z = _axis_start(bl, zl, zv, inch, True, lo)
+    kb, b_ = _axis_start(bl, bl_, bv, inch, False, lo)
+    kc, c_ = _axis_start(bl, cl, cv, inch, False, lo)
+    for s in range(lo, hi, _POSE_RUN):
+        e = min(hi, s + _POSE_RUN)
+        kx, x = _axis_fill(bl, xl, xv, inch, True, pose, 0, kx, x, s, e)
+        ky, y = _axis_fill(bl, yl, yv, inch, True, pose, 1, ky, y, s, e)
+        kz, z = _axis_fill(bl, zl, zv, inch, True, pose, 2, kz, z, s, e)
+        kb, b_ = _axis_fill(bl, bl_, bv, inch, False, pose, 3, kb, b_, s, e)
+        kc, c_ = _axis_fill(bl, cl, cv, inch, False, pose, 4, kc, c_, s, e)
+    last = bl[hi - 1]   # every word up to the chunk's last line read: one a block
+    r0 = kx != np.searchsorted(xl, last, side="right")
+    r1 = ky != np.searchsorted(yl, last, side="right")
+    r2 = kz != np.searchsorted(zl, last, side="right")
+    r3 = kb != np.searchsorted(bl_, last, side="right")
+    r4 = kc != np.searchsorted(cl, last, side="right")
+    return r0, r1, r2, r3, r4
+
+
 @njit(cache=True, parallel=True)
 def _fill_pose(bl, ax_lines, ax_vals, inch, pose, repeat):
     """The end pose of every block: each axis' last word at or before it (NaN before the first).
@@ -371,24 +397,8 @@ def _fill_pose(bl, ax_lines, ax_vals, inch, pose, repeat):
         lo, hi = chunk(q, 0, m)
         if lo >= hi:
             continue
-        kx, x = _axis_start(bl, xl, xv, inch, True, lo)
-        ky, y = _axis_start(bl, yl, yv, inch, True, lo)
-        kz, z = _axis_start(bl, zl, zv, inch, True, lo)
-        kb, b_ = _axis_start(bl, bl_, bv, inch, False, lo)
-        kc, c_ = _axis_start(bl, cl, cv, inch, False, lo)
-        for s in range(lo, hi, _POSE_RUN):
-            e = min(hi, s + _POSE_RUN)
-            kx, x = _axis_fill(bl, xl, xv, inch, True, pose, 0, kx, x, s, e)
-            ky, y = _axis_fill(bl, yl, yv, inch, True, pose, 1, ky, y, s, e)
-            kz, z = _axis_fill(bl, zl, zv, inch, True, pose, 2, kz, z, s, e)
-            kb, b_ = _axis_fill(bl, bl_, bv, inch, False, pose, 3, kb, b_, s, e)
-            kc, c_ = _axis_fill(bl, cl, cv, inch, False, pose, 4, kc, c_, s, e)
-        last = bl[hi - 1]   # every word up to the chunk's last line read: one a block
-        repeat[q, 0] = kx != np.searchsorted(xl, last, side="right")
-        repeat[q, 1] = ky != np.searchsorted(yl, last, side="right")
-        repeat[q, 2] = kz != np.searchsorted(zl, last, side="right")
-        repeat[q, 3] = kb != np.searchsorted(bl_, last, side="right")
-        repeat[q, 4] = kc != np.searchsorted(cl, last, side="right")
+        repeat[q, 0], repeat[q, 1], repeat[q, 2], repeat[q, 3], repeat[q, 4] = _fill_pose_range(
+            lo, hi, bl, xl, yl, zl, bl_, cl, xv, yv, zv, bv, cv, inch, pose)
 
 
 # G-code table: code*10 -> category (laserpose.nc.messages), modal group.

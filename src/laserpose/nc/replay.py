@@ -149,6 +149,200 @@ def _replay_arrays(m, n):
             np.zeros(CHUNKS, np.int64), np.zeros(CHUNKS), np.zeros(CHUNKS), np.zeros(CHUNKS, np.int64))
 
 
+@njit(cache=True, error_model="numpy")
+def _replay_range(lo, hi, pose, motion, feed_mode, feed, inch, laser, xyz, caxis, contour, l1, l2,
+                  lim, tol_mm, ptol, k_dl, rapid, tcp, bdir, cdir, tip_tol, axis_tol, singular_tol,
+                  allow_swings, between_check, cut_feed, t_rel, f_round, pos_round, ang_round, tip,
+                  ax, match, stray_b, back_b, tip_dev, axis_dev, between, chord_end, times,
+                  model_times, flags):
+    """Blocks ``lo:hi`` of :func:`_replay_kernel` after the matching (its arguments; the
+    matching's ``match``, ``stray_b``, ``back_b``): their deviations, flags and times into its
+    arrays. Returns the OR of their flags, the largest tip and axis deviations of the matched ones
+    and the swings. (One chunk's work: a function of its own, so the parallel kernel around it
+    stays small, which is what numba's parallel compile grows with.)"""
+    qa = np.zeros(5)       # the block's start and end (words, model rad) for the between check
+    qb = np.zeros(5)
+    no_knots = np.empty(0, np.int64)
+    no_f = np.empty(0)
+    seg_p = -1             # the CL segment the last cutting block lay on, and its u there
+    seg_u = 0.0
+    prev_err = 0.0         # axis error at the previous block's end
+    if lo > 0:
+        u0, prev_err, d0, ang0 = _block_end(lo - 1, match[lo - 1], tip, ax, xyz, caxis)
+        if match[lo - 1] <= -3:
+            seg_p = -3 - match[lo - 1]
+            seg_u = u0
+        br = math.radians(pose[lo - 1, 3])
+        cr = math.radians(pose[lo - 1, 4])
+        qa[0], qa[1], qa[2] = pose[lo - 1, 0], pose[lo - 1, 1], pose[lo - 1, 2]
+        qa[3] = br if bdir == 1 else -br
+        qa[4] = cr if cdir == 1 else -cr
+    last_b = lo - 1       # the block that reached the last CL point (its pose: the cut from it)
+    while last_b >= 0 and match[last_b] < 0 and not back_b[last_b]:
+        last_b -= 1
+    k = lo - 1
+    while k >= 0 and match[k] < 0:
+        k -= 1
+    last_pt = match[k] if k >= 0 else -1
+    rs = lo - 1
+    while rs >= 0 and match[rs] < 0 and match[rs] != MARKER:
+        rs -= 1
+    acc_t = 0.0           # time of the blocks since then (a segment's inner blocks), and its rounding
+    acc_r = 0.0
+    for k in range(rs + 1, lo):
+        t = _block_time(k, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid)[0]
+        acc_t += t
+        acc_r += _round_share(t, k, motion, feed, f_round)
+    c_or = 0
+    mx_tip = 0.0
+    mx_axis = 0.0
+    nsw = 0
+    for b in range(lo, hi):
+        x, y, z, bd, cd = pose[b, 0], pose[b, 1], pose[b, 2], pose[b, 3], pose[b, 4]
+        br = math.radians(bd)          # NC values (limits)
+        cr = math.radians(cd)
+        mbr = br if bdir == 1 else -br  # model angles (kinematics)
+        mcr = cr if cdir == 1 else -cr
+        tx, ty, tz = tip[b, 0], tip[b, 1], tip[b, 2]
+        f = 0
+        for a in range(5):
+            if math.isnan(pose[b, a]):
+                f |= 1 << a
+        if tcp:   # the words are the tip; the travel limits hold for the pivot (eq 7)
+            sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
+            v = (tx + l2 * sb * cc + l1 * sc, ty + l2 * sb * sc - l1 * cc, tz + l2 * cb, br, cr)
+        else:
+            v = (x, y, z, br, cr)
+        for a in range(5):
+            if v[a] < lim[a, 0] or v[a] > lim[a, 1]:
+                f |= 1 << (_LIMIT_SHIFT + a)
+        if motion[b] == 0 and laser[b]:
+            f |= _RAPID_ON
+        mb = match[b]
+        stray = stray_b[b]
+        if stray:
+            f |= _STRAY
+        cutting = False
+        inner = mb <= -3
+        seg = -3 - mb if inner else mb
+        u_end, end_err, d, ang = _block_end(b, mb, tip, ax, xyz, caxis)
+        tip_dev[b] = d
+        axis_dev[b] = ang
+        if inner:
+            cutting = True
+            if end_err > axis_tol:
+                f |= _CHORD
+            if seg == seg_p and u_end <= seg_u - _order_slack(seg, xyz, caxis, l1, l2, tcp) or u_end <= 0.0 \
+                    or u_end >= 1.0:
+                f |= _ORDER
+        elif mb >= 0:
+            if math.isfinite(d) and d > mx_tip:
+                mx_tip = d
+            if math.isfinite(ang) and ang > mx_axis:
+                mx_axis = ang
+            if (f & _UNKNOWN) == 0 and not (d <= tol_mm and ang <= ptol[mb]):
+                f |= _OFF
+            kc = contour[mb]
+            cutting = mb > 0 and contour[mb - 1] == kc and kc >= 0
+            if between_check and cutting:
+                chord_end[b] = chord_distance(tx, ty, tz, xyz[mb - 1], xyz[mb])
+        if mb != EXTRA and not stray:
+            if cutting and not laser[b]:
+                f |= _CUT_OFF
+            elif not cutting and laser[b]:
+                f |= _MOVE_ON
+        # between the block's ends (SPEC 9), for a cutting block after a block on the same segment
+        # or at its start point
+        qb[0], qb[1], qb[2], qb[3], qb[4] = x, y, z, mbr, mcr
+        if between_check and cutting and b > 0 and laser[b] and (f & _UNKNOWN) == 0:
+            ptx, pty, ptz = tip[b - 1, 0], tip[b - 1, 1], tip[b - 1, 2]
+            ua = seg_u if seg_p == seg else 0.0
+            p0 = xyz[seg - 1]
+            p1 = xyz[seg]
+            th = arc_angle(caxis[seg - 1], caxis[seg])
+            ub = min(1.0, max(0.0, u_end))
+            terr = max(chord_distance(ptx, pty, ptz, p0, p1), chord_distance(tx, ty, tz, p0, p1))
+            bt, ba = deviation_bound(qa[3], qa[4], qb[3], qb[4], ua, ub, th, l1, l2, tcp,
+                                     max(prev_err, end_err), terr)
+            if not (tcp or bt <= tip_tol) and ba <= axis_tol:
+                bt = min(bt, chord_tip_bound(ptx, pty, ptz, tx, ty, tz, qa[3], qa[4], qb[3], qb[4], p0, p1,
+                                             l1, l2)[0])
+            between[b, 0] = bt
+            between[b, 1] = math.degrees(ba)
+            if not (bt <= EXACT_SHARE * tip_tol and ba <= EXACT_SHARE * axis_tol):
+                # within by the bound: the bound stands for it; else sampled
+                dt, da = bt, ba
+                if not (bt <= tip_tol and ba <= axis_tol):
+                    dt, da = block_deviation(qa, qb, ua, ub, p0, p1, caxis[seg - 1], caxis[seg], th, l1, l2,
+                                             tcp, CHECK_SAMPLES, bt, ba, terr, max(prev_err, end_err))
+                if not (dt <= tip_tol and da <= axis_tol):
+                    swing = False
+                    if ua == 0.0 and ub == 1.0 and not inner:
+                        _, b1, c1, c_reg, fl = track(caxis[seg - 1], caxis[seg], qa[3], qa[4], singular_tol,
+                                                     qb[4], no_knots, no_f, no_f)
+                        tolc = math.radians(1e-6)
+                        if fl & 1:
+                            swing = not (qb[3] == 0.0 and abs(qb[4] - c_reg) <= 0.5 * math.pi)
+                        else:
+                            swing = not (abs(b1 - qb[3]) <= tolc and abs(c1 - qb[4]) <= tolc)
+                    if swing:
+                        nsw += 1
+                        if not allow_swings:
+                            f |= _SWING
+                    else:
+                        f |= _BETWEEN
+                between[b, 0] = dt
+                between[b, 1] = math.degrees(da)
+        if inner:
+            seg_p = seg
+            seg_u = u_end
+        else:
+            seg_p = -1
+        prev_err = end_err
+        qa[0], qa[1], qa[2], qa[3], qa[4] = qb[0], qb[1], qb[2], qb[3], qb[4]
+
+        t, dtip, drot = _block_time(b, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid)
+        times[b] = t
+        g1 = motion[b] == 1
+
+        # time against the model (eq 12): a cutting segment at the feed, its blocks (inner ones
+        # included) together, from the block that reached the CL point before; every other move
+        # alone at the rapid feed
+        acc_t += t
+        acc_r += _round_share(t, b, motion, feed, f_round)
+        timed = b > 0 and not stray and (mb >= 0 or mb == MARKER) and (f & _UNKNOWN) == 0
+        if timed and cutting and last_b >= 0:
+            sq = 0.0
+            for a in range(3):
+                e = (xyz[mb, a] - xyz[last_pt, a]) / 1000.0
+                sq += e * e
+            rb = math.radians(bd - pose[last_b, 3])
+            rc = math.radians(cd - pose[last_b, 4])
+            tm = path_length(sq, rb, rc, k_dl) / cut_feed[mb]
+            model_times[b] = tm
+            if not abs(acc_t - tm) <= t_rel * tm + acc_r + 2.0 * math.sqrt(2.0) * k_dl * ang_round / cut_feed[mb]:
+                f |= _TIME
+        elif timed and not cutting:
+            r = math.radians(drot)
+            tm = path_length(dtip, r, 0.0, k_dl) / rapid
+            model_times[b] = tm
+            allow = (t_rel * tm + acc_r + 2.0 * (math.sqrt(3.0) * pos_round + (abs(l1) + abs(l2)) * ang_round)
+                     / 1000.0 / rapid + 2.0 * math.sqrt(2.0) * k_dl * ang_round / rapid)
+            if not abs(acc_t - tm) <= allow:
+                f |= _TIME
+        if mb >= 0 or mb == MARKER:
+            acc_t = 0.0
+            acc_r = 0.0
+        if mb >= 0:
+            last_b = b
+            last_pt = mb
+        elif back_b[b]:   # back at the point after a re-pose: the next cut starts from this pose
+            last_b = b
+        flags[b] = f
+        c_or |= f
+    return c_or, mx_tip, mx_axis, nsw
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, contour, l1, l2,
                    lim, tol_mm, tol_deg, ptol, k_dl, rapid, tcp, bdir, cdir, tip_tol, axis_tol, singular_tol,
@@ -252,190 +446,11 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
         lo, hi = chunk(q, 0, m)
         if lo >= hi:
             continue
-        qa = np.zeros(5)       # the block's start and end (words, model rad) for the between check
-        qb = np.zeros(5)
-        no_knots = np.empty(0, np.int64)
-        no_f = np.empty(0)
-        seg_p = -1             # the CL segment the last cutting block lay on, and its u there
-        seg_u = 0.0
-        prev_err = 0.0         # axis error at the previous block's end
-        if lo > 0:
-            u0, prev_err, d0, ang0 = _block_end(lo - 1, match[lo - 1], tip, ax, xyz, caxis)
-            if match[lo - 1] <= -3:
-                seg_p = -3 - match[lo - 1]
-                seg_u = u0
-            br = math.radians(pose[lo - 1, 3])
-            cr = math.radians(pose[lo - 1, 4])
-            qa[0], qa[1], qa[2] = pose[lo - 1, 0], pose[lo - 1, 1], pose[lo - 1, 2]
-            qa[3] = br if bdir == 1 else -br
-            qa[4] = cr if cdir == 1 else -cr
-        last_b = lo - 1       # the block that reached the last CL point (its pose: the cut from it)
-        while last_b >= 0 and match[last_b] < 0 and not back_b[last_b]:
-            last_b -= 1
-        k = lo - 1
-        while k >= 0 and match[k] < 0:
-            k -= 1
-        last_pt = match[k] if k >= 0 else -1
-        rs = lo - 1
-        while rs >= 0 and match[rs] < 0 and match[rs] != MARKER:
-            rs -= 1
-        acc_t = 0.0           # time of the blocks since then (a segment's inner blocks), and its rounding
-        acc_r = 0.0
-        for k in range(rs + 1, lo):
-            t = _block_time(k, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid)[0]
-            acc_t += t
-            acc_r += _round_share(t, k, motion, feed, f_round)
-        c_or = 0
-        mx_tip = 0.0
-        mx_axis = 0.0
-        nsw = 0
-        for b in range(lo, hi):
-            x, y, z, bd, cd = pose[b, 0], pose[b, 1], pose[b, 2], pose[b, 3], pose[b, 4]
-            br = math.radians(bd)          # NC values (limits)
-            cr = math.radians(cd)
-            mbr = br if bdir == 1 else -br  # model angles (kinematics)
-            mcr = cr if cdir == 1 else -cr
-            tx, ty, tz = tip[b, 0], tip[b, 1], tip[b, 2]
-            f = 0
-            for a in range(5):
-                if math.isnan(pose[b, a]):
-                    f |= 1 << a
-            if tcp:   # the words are the tip; the travel limits hold for the pivot (eq 7)
-                sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
-                v = (tx + l2 * sb * cc + l1 * sc, ty + l2 * sb * sc - l1 * cc, tz + l2 * cb, br, cr)
-            else:
-                v = (x, y, z, br, cr)
-            for a in range(5):
-                if v[a] < lim[a, 0] or v[a] > lim[a, 1]:
-                    f |= 1 << (_LIMIT_SHIFT + a)
-            if motion[b] == 0 and laser[b]:
-                f |= _RAPID_ON
-            mb = match[b]
-            stray = stray_b[b]
-            if stray:
-                f |= _STRAY
-            cutting = False
-            inner = mb <= -3
-            seg = -3 - mb if inner else mb
-            u_end, end_err, d, ang = _block_end(b, mb, tip, ax, xyz, caxis)
-            tip_dev[b] = d
-            axis_dev[b] = ang
-            if inner:
-                cutting = True
-                if end_err > axis_tol:
-                    f |= _CHORD
-                if seg == seg_p and u_end <= seg_u - _order_slack(seg, xyz, caxis, l1, l2, tcp) or u_end <= 0.0 \
-                        or u_end >= 1.0:
-                    f |= _ORDER
-            elif mb >= 0:
-                if math.isfinite(d) and d > mx_tip:
-                    mx_tip = d
-                if math.isfinite(ang) and ang > mx_axis:
-                    mx_axis = ang
-                if (f & _UNKNOWN) == 0 and not (d <= tol_mm and ang <= ptol[mb]):
-                    f |= _OFF
-                kc = contour[mb]
-                cutting = mb > 0 and contour[mb - 1] == kc and kc >= 0
-                if between_check and cutting:
-                    chord_end[b] = chord_distance(tx, ty, tz, xyz[mb - 1], xyz[mb])
-            if mb != EXTRA and not stray:
-                if cutting and not laser[b]:
-                    f |= _CUT_OFF
-                elif not cutting and laser[b]:
-                    f |= _MOVE_ON
-            # between the block's ends (SPEC 9), for a cutting block after a block on the same segment
-            # or at its start point
-            qb[0], qb[1], qb[2], qb[3], qb[4] = x, y, z, mbr, mcr
-            if between_check and cutting and b > 0 and laser[b] and (f & _UNKNOWN) == 0:
-                ptx, pty, ptz = tip[b - 1, 0], tip[b - 1, 1], tip[b - 1, 2]
-                ua = seg_u if seg_p == seg else 0.0
-                p0 = xyz[seg - 1]
-                p1 = xyz[seg]
-                th = arc_angle(caxis[seg - 1], caxis[seg])
-                ub = min(1.0, max(0.0, u_end))
-                terr = max(chord_distance(ptx, pty, ptz, p0, p1), chord_distance(tx, ty, tz, p0, p1))
-                bt, ba = deviation_bound(qa[3], qa[4], qb[3], qb[4], ua, ub, th, l1, l2, tcp,
-                                         max(prev_err, end_err), terr)
-                if not (tcp or bt <= tip_tol) and ba <= axis_tol:
-                    bt = min(bt, chord_tip_bound(ptx, pty, ptz, tx, ty, tz, qa[3], qa[4], qb[3], qb[4], p0, p1,
-                                                 l1, l2)[0])
-                between[b, 0] = bt
-                between[b, 1] = math.degrees(ba)
-                if not (bt <= EXACT_SHARE * tip_tol and ba <= EXACT_SHARE * axis_tol):
-                    # within by the bound: the bound stands for it; else sampled
-                    dt, da = bt, ba
-                    if not (bt <= tip_tol and ba <= axis_tol):
-                        dt, da = block_deviation(qa, qb, ua, ub, p0, p1, caxis[seg - 1], caxis[seg], th, l1, l2,
-                                                 tcp, CHECK_SAMPLES, bt, ba, terr, max(prev_err, end_err))
-                    if not (dt <= tip_tol and da <= axis_tol):
-                        swing = False
-                        if ua == 0.0 and ub == 1.0 and not inner:
-                            _, b1, c1, c_reg, fl = track(caxis[seg - 1], caxis[seg], qa[3], qa[4], singular_tol,
-                                                         qb[4], no_knots, no_f, no_f)
-                            tolc = math.radians(1e-6)
-                            if fl & 1:
-                                swing = not (qb[3] == 0.0 and abs(qb[4] - c_reg) <= 0.5 * math.pi)
-                            else:
-                                swing = not (abs(b1 - qb[3]) <= tolc and abs(c1 - qb[4]) <= tolc)
-                        if swing:
-                            nsw += 1
-                            if not allow_swings:
-                                f |= _SWING
-                        else:
-                            f |= _BETWEEN
-                    between[b, 0] = dt
-                    between[b, 1] = math.degrees(da)
-            if inner:
-                seg_p = seg
-                seg_u = u_end
-            else:
-                seg_p = -1
-            prev_err = end_err
-            qa[0], qa[1], qa[2], qa[3], qa[4] = qb[0], qb[1], qb[2], qb[3], qb[4]
-
-            t, dtip, drot = _block_time(b, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid)
-            times[b] = t
-            g1 = motion[b] == 1
-
-            # time against the model (eq 12): a cutting segment at the feed, its blocks (inner ones
-            # included) together, from the block that reached the CL point before; every other move
-            # alone at the rapid feed
-            acc_t += t
-            acc_r += _round_share(t, b, motion, feed, f_round)
-            timed = b > 0 and not stray and (mb >= 0 or mb == MARKER) and (f & _UNKNOWN) == 0
-            if timed and cutting and last_b >= 0:
-                sq = 0.0
-                for a in range(3):
-                    e = (xyz[mb, a] - xyz[last_pt, a]) / 1000.0
-                    sq += e * e
-                rb = math.radians(bd - pose[last_b, 3])
-                rc = math.radians(cd - pose[last_b, 4])
-                tm = path_length(sq, rb, rc, k_dl) / cut_feed[mb]
-                model_times[b] = tm
-                if not abs(acc_t - tm) <= t_rel * tm + acc_r + 2.0 * math.sqrt(2.0) * k_dl * ang_round / cut_feed[mb]:
-                    f |= _TIME
-            elif timed and not cutting:
-                r = math.radians(drot)
-                tm = path_length(dtip, r, 0.0, k_dl) / rapid
-                model_times[b] = tm
-                allow = (t_rel * tm + acc_r + 2.0 * (math.sqrt(3.0) * pos_round + (abs(l1) + abs(l2)) * ang_round)
-                         / 1000.0 / rapid + 2.0 * math.sqrt(2.0) * k_dl * ang_round / rapid)
-                if not abs(acc_t - tm) <= allow:
-                    f |= _TIME
-            if mb >= 0 or mb == MARKER:
-                acc_t = 0.0
-                acc_r = 0.0
-            if mb >= 0:
-                last_b = b
-                last_pt = mb
-            elif back_b[b]:   # back at the point after a re-pose: the next cut starts from this pose
-                last_b = b
-            flags[b] = f
-            c_or |= f
-        c_any[q] = c_or
-        c_tip[q] = mx_tip
-        c_axis[q] = mx_axis
-        c_swing[q] = nsw
+        c_any[q], c_tip[q], c_axis[q], c_swing[q] = _replay_range(lo, hi, pose, motion,
+            feed_mode, feed, inch, laser, xyz, caxis, contour, l1, l2, lim, tol_mm, ptol, k_dl,
+            rapid, tcp, bdir, cdir, tip_tol, axis_tol, singular_tol, allow_swings,
+            between_check, cut_feed, t_rel, f_round, pos_round, ang_round, tip, ax, match,
+            stray_b, back_b, tip_dev, axis_dev, between, chord_end, times, model_times, flags)
     any_flags = 0
     max_tip = 0.0
     max_axis = 0.0

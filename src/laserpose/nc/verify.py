@@ -67,6 +67,7 @@ import re
 
 import numpy as np
 
+from laserpose.core.jit import column
 from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, pivot
 from laserpose.core.model import CLData, segment_feeds
 from laserpose.errors import InputError
@@ -192,7 +193,7 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
     contour = np.asarray(cl.contour, np.int64)
     moves = laser_off_moves(machine)
-    cut_feed = np.ascontiguousarray(np.broadcast_to(segment_feeds(cl, machine), (n,)), dtype=float)
+    cut_feed = column(segment_feeds(cl, machine), n)
     ptol = point_tolerances(cl, machine, tol_deg) + SLACK
     (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
      n_extra, first_extra, between, n_swing, chord_end, model_times) = _replay_kernel(

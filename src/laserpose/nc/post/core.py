@@ -291,6 +291,41 @@ def _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, p
     return q, p, (g[q], ex[j, 0], ex[j, 1], ex[j, 2], ex[j, 3], ex[j, 4], exf[j])
 
 
+@njit(cache=True)
+def _lengths_range(lo, hi, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, offs, k_of,
+                   nblk, first, lrows, bd, cd, begin, scale, dec, poff):
+    """The first pass of :func:`_blocks_kernel` over rows ``lo:hi`` (its arguments): each row's
+    length into ``begin[r + 1]``; returns the row and field that do not fit (-1, -1: none). (One
+    chunk's work: a function of its own, so the parallel kernel around it stays small, which is
+    what numba's parallel compile grows with.)"""
+    q = np.searchsorted(row0, lo, side="right") - 1
+    p = -1
+    for r in range(lo, hi):
+        q, p, v = _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
+                              time, offs, k_of, nblk, first, lrows, bd, cd)
+        ln, c = _row_len(v, (True, True, True, True, True, True, not math.isnan(v[6])), 1, scale, dec, poff)
+        if c >= 0:
+            return r, c
+        begin[r + 1] = ln
+    return -1, -1
+
+
+@njit(cache=True)
+def _rows_range(lo, hi, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, offs, k_of,
+                nblk, first, lrows, bd, cd, begin, buf, pbuf, poff, scale, dec, dig2):
+    """The second pass of :func:`_blocks_kernel` over rows ``lo:hi``: each row at its place in ``buf``."""
+    q = np.searchsorted(row0, lo, side="right") - 1
+    p = -1
+    for r in range(lo, hi):
+        q, p, v = _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
+                              time, offs, k_of, nblk, first, lrows, bd, cd)
+        pos = begin[r]
+        for c in range(7):
+            if not (c == 6 and math.isnan(v[6])):
+                pos = _put_field(buf, pos, v[c], c, pbuf, poff, scale, dec, dig2)
+        buf[pos] = 10
+
+
 @njit(cache=True, parallel=True)
 def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, offs, k_of,
                    nblk, first, lrows, bd, cd, gaps, blob, starts, at, off, pbuf, poff, scale, dec, dig2):
@@ -302,17 +337,9 @@ def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
     bad = np.full((CHUNKS, 2), -1, np.int64)
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
-        q = np.searchsorted(row0, lo, side="right") - 1
-        p = -1
-        for r in range(lo, hi):
-            q, p, v = _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
-                                  time, offs, k_of, nblk, first, lrows, bd, cd)
-            ln, c = _row_len(v, (True, True, True, True, True, True, not math.isnan(v[6])), 1, scale, dec, poff)
-            if c >= 0:
-                bad[ch, 0] = r
-                bad[ch, 1] = c
-                break
-            begin[r + 1] = ln
+        bad[ch, 0], bad[ch, 1] = _lengths_range(lo, hi, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
+                                                pz, pb, pc, time, offs, k_of, nblk, first, lrows, bd, cd, begin, scale,
+                                                dec, poff)
     for ch in range(CHUNKS):
         if bad[ch, 0] >= 0:
             return np.empty(0, np.uint8), bad[ch, 0], bad[ch, 1]
@@ -325,16 +352,8 @@ def _blocks_kernel(row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py,
     buf = np.empty(acc, np.uint8)
     for ch in prange(CHUNKS):
         lo, hi = chunk(ch, 0, n)
-        q = np.searchsorted(row0, lo, side="right") - 1
-        p = -1
-        for r in range(lo, hi):
-            q, p, v = _row_values(r, q, p, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc,
-                                  time, offs, k_of, nblk, first, lrows, bd, cd)
-            pos = begin[r]
-            for c in range(7):
-                if not (c == 6 and math.isnan(v[6])):
-                    pos = _put_field(buf, pos, v[c], c, pbuf, poff, scale, dec, dig2)
-            buf[pos] = 10
+        _rows_range(lo, hi, row0, source, src0, g, by_time, fixed, pidx, ex, exf, px, py, pz, pb, pc, time, offs, k_of,
+                    nblk, first, lrows, bd, cd, begin, buf, pbuf, poff, scale, dec, dig2)
     # the other lines, in their gaps: at boundary r the gap ends where row r begins
     for k in range(at.shape[0]):
         r = at[k]
