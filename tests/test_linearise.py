@@ -254,3 +254,20 @@ def test_the_same_blocks_on_any_thread_count_and_room(monkeypatch, esamo):
         for other in runs[1:]:
             for x, y in zip(runs[0], other):
                 assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+
+
+def test_axis_angle_is_the_angle_between_unit_vectors_up_to_a_half_turn():
+    """``axis_angle`` (the deviation of a block's axis from a(u), SPEC 9) against numpy's arccos of
+    the dot product, over the whole range [0, pi]: a block turned beyond 90 deg must not read as
+    its supplement (a flipped axis as aligned)."""
+    from laserpose.core.linearise import axis_angle
+    rng = np.random.default_rng(7)
+    u = rng.normal(size=(400, 3))
+    v = rng.normal(size=(400, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    v /= np.linalg.norm(v, axis=1)[:, None]
+    want = np.arccos(np.clip(np.einsum("ij,ij->i", u, v), -1.0, 1.0))
+    got = np.array([axis_angle(*a, *b) for a, b in zip(u, v)])
+    assert (want > 0.5 * math.pi).sum() > 100       # both halves of the range are met
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-7)
+    assert axis_angle(0.0, 0.0, 1.0, 0.0, 0.0, -1.0) == pytest.approx(math.pi)
