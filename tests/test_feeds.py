@@ -142,3 +142,15 @@ def test_per_revolution_feed_names_feed_machine(capsys, tmp_path):
     code, _, err = cli(capsys, "optimize", p, "--axes-csv", tmp_path / "a.csv", "--feed", "machine")
     assert code == 0, err
     assert parse_apt(text, "r.apt", AptOptions(feed="machine")).feed is None
+
+
+def test_inch_file_feeds_are_inches_per_minute_unless_mmpm():
+    """SPEC 10, 10a: in a file in inches (``UNITS/INCHES``) a FEDRAT without a unit is in the file's
+    units, inches per minute (x 25.4 to mm/min), as is one with IPM; MMPM stays mm/min."""
+    pts = [(80.0 + q, 47.0, 4.0, 0.0, 0.0, 1.0) for q in range(4)]
+    text = "\n".join(["UNITS/INCHES", _goto(pts[0]), "FEDRAT/10", _goto(pts[1]), "FEDRAT/20,MMPM", _goto(pts[2]),
+                      "FEDRAT/IPM,5", _goto(pts[3])]) + "\n"
+    cl = parse_apt(text, "inch.cls")
+    np.testing.assert_allclose(cl.xyz[:, 0], [25.4 * p[0] for p in pts])
+    np.testing.assert_allclose(cl.feed[1:], [254.0, 20.0, 127.0])
+    assert math.isnan(cl.feed[0])
