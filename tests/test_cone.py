@@ -160,6 +160,51 @@ def reference_pair(cp, m, i, a, b):
     return abs(B1 - knots[-1][1]) <= math.radians(1e-6) and abs(C1 - knots[-1][2]) <= math.radians(1e-6)
 
 
+def test_cone_test_is_the_sampled_gap():
+    """The kernels' cone test (its bound and its shortcuts past atan2) answers as the sampled gap of
+    :func:`slerp_gap` at u = k/32 against delta + 1e-12, on near-pole pairs built to lie at the
+    cone's edge: ends at delta exactly (the outer ring), midpoints pushed out by the arcs' bend,
+    nominal arcs from 0 to 6 deg, and ends off the cone."""
+    from laserpose.core.cone import SLERP_SAMPLES, _nominal_samples, _within_cone, slerp_gap
+    rng = np.random.default_rng(25)
+
+    def unit(v):
+        return v / np.linalg.norm(v)
+
+    def tilt(n, ang, w=None):
+        """An axis at angle ``ang`` from n, towards w (projected on n's tangent plane), else at a
+        random azimuth about n."""
+        if w is not None:
+            e = unit(w - (w @ n) * n)
+            return math.cos(ang) * n + math.sin(ang) * e
+        e = unit(np.cross(n, rng.normal(size=3)))
+        f = np.cross(n, e)
+        p = rng.uniform(0, 2 * np.pi)
+        return math.cos(ang) * n + math.sin(ang) * (math.cos(p) * e + math.sin(p) * f)
+
+    counts = {True: 0, False: 0}
+    ns = np.empty((SLERP_SAMPLES + 1, 3))
+    for k in range(8000):
+        delta = math.radians(rng.choice([0.1, 0.5, 2.0]))
+        n0 = tilt(np.array([0.0, 0.0, 1.0]), math.radians(rng.uniform(0, 1.5)))
+        n1 = tilt(n0, math.radians(rng.choice([0.0, 1e-9, 0.01, 0.5, 3.0, 6.0]) * rng.uniform(0.5, 1.0)))
+        if k % 2:
+            # the ends at delta exactly, inside, or just past it, at random azimuths
+            r0, r1 = (delta * rng.choice([1.0, 1.0 - 1e-13, 1.0 + 1e-13, rng.uniform(0, 1), 1.02]) for _ in range(2))
+            a0, a1 = tilt(n0, r0), tilt(n1, r1)
+        else:
+            # both ends just inside, tilted the same way: the arcs' bend decides the middle
+            r = delta * (1.0 - rng.choice([1e-3, 1e-4, 1e-5, 1e-6]) * rng.uniform(0.0, 2.0))
+            w = rng.normal(size=3)
+            a0, a1 = tilt(n0, r, w), tilt(n1, r, w)
+        tn = _nominal_samples(n0, n1, ns)
+        got = _within_cone(a0, a1, n0, n1, tn, ns, delta, 2.0 * math.sin(0.5 * delta * (1.0 - 1e-9)))
+        want = slerp_gap(a0, a1, n0, n1, SLERP_SAMPLES, delta + 1e-12) <= delta + 1e-12
+        assert got == want, (k, a0, a1, n0, n1, delta)
+        counts[bool(want)] += 1
+    assert min(counts.values()) > 1500, counts
+
+
 @pytest.mark.parametrize("seed", [1, 2])
 def test_cone_mask_equals_reference(esamo_strict, seed):
     """The compiled mask of a cone plan against the plain-Python reference, on pairs drawn at random

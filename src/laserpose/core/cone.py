@@ -48,6 +48,17 @@ SLERP_SAMPLES = 32
 #: Two candidate axes of one point closer than this (rad) are one.
 SAME_AXIS = 1e-12
 
+
+def _bisection_order(samples: int) -> np.ndarray:
+    """k = 0 .. samples, the middle first, then the quarters, eighths, ...; the ends (within the
+    cone by construction) last."""
+    return np.array(sorted(range(samples + 1), key=lambda k: (k in (0, samples), -(k & -k), k)), np.int64)
+
+
+#: The order the cone test takes its samples in (:func:`_within_cone`): a pair that leaves the
+#: cone leaves it mostly near the middle, and the test's answer does not depend on the order.
+SAMPLE_ORDER = _bisection_order(SLERP_SAMPLES)
+
 AID_NOMINAL = 0
 
 
@@ -311,10 +322,90 @@ def slerp_gap(a0, a1, n0, n1, samples, bound):
 
 
 @njit(cache=True, inline="always")
-def _within_cone(a0, a1, n0, n1, delta):
+def _nominal_samples(n0, n1, out):
+    """The nominal slerp n0 -> n1 at u = k / SLERP_SAMPLES, k in :data:`SAMPLE_ORDER`'s order, into
+    ``out`` (SLERP_SAMPLES + 1, 3): what :func:`slerp_gap` computes of it, once a segment. Returns
+    the arc's angle."""
+    tn = arc_angle(n0, n1)
+    for j in range(SAMPLE_ORDER.shape[0]):
+        out[j, 0], out[j, 1], out[j, 2] = slerp(n0, n1, tn, SAMPLE_ORDER[j] / SLERP_SAMPLES)
+    return tn
+
+
+#: Arcs up to this angle (rad) take the bound of :func:`_within_cone` (its constants hold there).
+BOUND_ARC = 0.1
+
+
+@njit(cache=True, inline="always")
+def _within_cone(a0, a1, n0, n1, tn, ns, delta, chord_lim):
     """The slerp of the chosen axes a0 -> a1 stays within delta (rad) of the nominal slerp n0 -> n1
-    at u = k / SLERP_SAMPLES (SPEC 12)."""
-    return slerp_gap(a0, a1, n0, n1, SLERP_SAMPLES, delta + 1e-12) <= delta + 1e-12
+    (angle ``tn``, samples ``ns`` of :func:`_nominal_samples`) at u = k / SLERP_SAMPLES (SPEC 12).
+
+    The answer of ``slerp_gap(a0, a1, n0, n1, SLERP_SAMPLES, bound) <= bound``, bound = delta +
+    1e-12, for every input: a sample is computed as there (the same vectors, their angle atan2(s, d)
+    against the bound) unless a bound proves it within delta (1 - 1e-9), far inside the bound:
+
+    - the chord |A(u) - N(u)| <= w0a |a0 - n0| + w1a |a1 - n1| + |w0a - w0n| + |w1a - w1n| (the
+      slerp weights w0 = sin((1 - u) theta) / sin theta, w1 = sin(u theta) / sin theta of the two
+      arcs); w0a <= (1 - u) theta / sin theta <= (1 - u)(1 + theta^2 / 5), w1a likewise with u; and
+      d w1 / d theta = u (1 - u^2) theta / 3 (1 + O(theta^2)) <= 1.1 u (1 - u^2) theta / 3 (w0 with
+      1 - u), so the last two terms are <= 1.1 max(theta) |theta_a - theta_n| u (1 - u), for arcs
+      up to :data:`BOUND_ARC` rad; the angle is 2 asin(chord / 2), ``chord_lim`` the chord of
+      delta (1 - 1e-9). A quadratic in u: its largest value on [0, 1] clears every sample at once,
+      else each sample's value clears it or the sample is computed;
+    - where d > 0, q = s / d decides without the atan2 when clear of the bound by 1e-9 relative
+      (atan q <= q, and atan q >= q - q^3 / 3).
+    The margins (1e-9, 1e-12 relative) are far beyond the rounding of these sums and of the samples.
+    """
+    ta = arc_angle(a0, a1)
+    lin0 = 0.0
+    lin1 = 0.0
+    curv = 0.0
+    bounded = ta <= BOUND_ARC and tn <= BOUND_ARC
+    if bounded:
+        d0x = a0[0] - n0[0]
+        d0y = a0[1] - n0[1]
+        d0z = a0[2] - n0[2]
+        d1x = a1[0] - n1[0]
+        d1y = a1[1] - n1[1]
+        d1z = a1[2] - n1[2]
+        kap = 1.0 + ta * ta / 5.0
+        lin0 = kap * math.sqrt(d0x * d0x + d0y * d0y + d0z * d0z)
+        lin1 = kap * math.sqrt(d1x * d1x + d1y * d1y + d1z * d1z)
+        curv = 1.1 * max(ta, tn) * abs(ta - tn)
+        # the largest of lin0 + u (lin1 - lin0) + curv u (1 - u) on [0, 1]
+        slope = lin1 - lin0 + curv
+        if curv > 0.0:
+            us = min(max(slope / (2.0 * curv), 0.0), 1.0)
+        else:
+            us = 1.0 if lin1 > lin0 else 0.0
+        if (lin0 + us * slope - curv * us * us) * (1.0 + 1e-12) <= chord_lim:
+            return True
+    bound = delta + 1e-12
+    below = bound * (1.0 - 1e-9)
+    above = bound * (1.0 + 1e-9)
+    for j in range(SAMPLE_ORDER.shape[0]):
+        u = SAMPLE_ORDER[j] / SLERP_SAMPLES
+        if bounded and (lin0 + u * (lin1 - lin0) + curv * u * (1.0 - u)) * (1.0 + 1e-12) <= chord_lim:
+            continue
+        ax, ay, az = slerp(a0, a1, ta, u)
+        nx = ns[j, 0]
+        ny = ns[j, 1]
+        nz = ns[j, 2]
+        cx = ay * nz - az * ny
+        cy = az * nx - ax * nz
+        cz = ax * ny - ay * nx
+        sn = math.sqrt(cx * cx + cy * cy + cz * cz)
+        d = ax * nx + ay * ny + az * nz
+        if d > 0.0:
+            q = sn / d
+            if q <= below:
+                continue
+            if q <= 1.0 and q - q * q * q / 3.0 >= above:
+                return False
+        if math.atan2(sn, d) > bound:
+            return False
+    return True
 
 
 @njit(cache=True, parallel=True)
@@ -452,10 +543,12 @@ def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, si
     n = offsets.shape[0] - 1
     aoff, tot = pair_layout(offsets, kind)
     adm = np.zeros(tot + 1, np.bool_)
-    # (start candidate, end axis class) left to the stepped track: marked, run after in order
+    # (start candidate, end axis class) left to the stepped track: marked, run after (on all cores)
     pend = np.zeros(tot + 1, np.bool_)
+    chord_lim = 2.0 * math.sin(0.5 * delta * (1.0 - 1e-9))
     for q in prange(CHUNKS):
         box = np.empty((3, 4))
+        ns = np.empty((SLERP_SAMPLES + 1, 3))
         start, stop = chunk(q, 1, n)
         for i in range(start, stop):
             if kind[i] != 0:
@@ -466,6 +559,7 @@ def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, si
             kc = offsets[i + 1] - oc
             n0 = nax[i - 1]
             n1 = nax[i]
+            tn = _nominal_samples(n0, n1, ns)
             lo = 0
             while lo < kc:
                 hi = lo + 1
@@ -480,7 +574,8 @@ def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, si
                     a0 = cax[op + a]
                     if aid[op + a] != seen_aid:
                         seen_aid = aid[op + a]
-                        inside = (seen_aid == 0 and aid[oc + lo] == 0) or _within_cone(a0, a1, n0, n1, delta)
+                        inside = (seen_aid == 0 and aid[oc + lo] == 0) or _within_cone(a0, a1, n0, n1, tn, ns, delta,
+                                                                                       chord_lim)
                     if not inside:
                         a = g
                         continue
@@ -531,10 +626,24 @@ def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, si
                     a = g
                 lo = hi
     marked = np.flatnonzero(pend)
+    # (each marked track fills its own start group and end axis of one segment: the chunks write
+    # apart, the same bits on any number of threads)
+    for q in prange(CHUNKS):
+        start, stop = chunk(q, 0, marked.shape[0])
+        _stepped_marked(marked, start, stop, adm, aoff, offsets, cb, cc, cax, aid, ctip, singular_tol, l1, l2, lim,
+                        blim, clim)
+    return adm, aoff
+
+
+@njit(cache=True)
+def _stepped_marked(marked, start, stop, adm, aoff, offsets, cb, cc, cax, aid, ctip, singular_tol, l1, l2, lim, blim,
+                    clim):
+    """The stepped tracks of :func:`cone_admissible_kernel`'s marked (start candidate, end axis)
+    pairs ``marked[start:stop]``, filled into ``adm``."""
     ku = np.empty(256, np.int64)
     kb = np.empty(256)
     kc_ = np.empty(256)
-    for k in range(marked.shape[0]):
+    for k in range(start, stop):
         r = marked[k]
         # the last node whose pairs start at or before r: the cutting node that holds it (a rapid
         # node holds none and shares its offset with the next node)
@@ -554,7 +663,6 @@ def cone_admissible_kernel(offsets, cb, cc, cax, aid, ctip, kind, nax, delta, si
         if ok:
             _fill_range(adm, aoff[i], a, _group_end_axis(cb, aid, op, oc - op, a), offsets, i, lo, hi, cb, cc,
                         flags, b1, c1, creg, cmin, cmax, C0, clim)
-    return adm, aoff
 
 
 def cone_admissible(cands: Candidates, cone: ConeData, kind, xyz, axis, singular_tol, l1, l2, lim, blim, clim):
