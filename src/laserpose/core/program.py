@@ -257,7 +257,8 @@ def node_error(cl: CLData, plan: Plan, exc: InfeasibleError, admissible: bool = 
         if exc.method == "local":
             again = ("another start pose for the contour" if getattr(exc, "restart", False) else
                      "a reconfiguration at the point before")
-            what = (f"local: no admissible, feasible step in {where}, even with {again}: " + (f"stopped by {cause}" if cause else f"every step into this point {why}"))
+            what = (f"local: no admissible, feasible step in {where}, even with {again}: "
+                    + (f"stopped by {cause}" if cause else f"every step into this point {why}"))
         else:
             what = (f"global: no admissible, feasible candidate sequence in {where}, even with "
                     f"reconfigurations: " + (f"stopped by {cause}" if cause else
