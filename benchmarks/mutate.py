@@ -82,7 +82,7 @@ MUTANTS = [
     ("axis angle folded", "core/linearise.py",
      "return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), x0 * x1 + y0 * y1 + z0 * z1)",
      "return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), abs(x0 * x1 + y0 * y1 + z0 * z1))",
-     "tests/test_linearise.py tests/test_between.py"),
+     "tests/test_linearise.py::test_axis_angle_is_the_angle_between_unit_vectors_up_to_a_half_turn tests/test_between.py"),
     ("block tip Z with +L2", "core/linearise.py",
      "return x - l2 * sb * cc - l1 * sc, y - l2 * sb * sc + l1 * cc, z - l2 * cb",
      "return x - l2 * sb * cc - l1 * sc, y - l2 * sb * sc + l1 * cc, z + l2 * cb",
@@ -90,7 +90,7 @@ MUTANTS = [
     # readers (SPEC 10, 10a)
     ("inch is 25 mm", "io/apt.py", "INCH = 25.4", "INCH = 25.0", "tests/test_apt.py tests/test_feeds.py"),
     ("inch feeds need IPM", "io/apt.py", 'if "IPM" in mods or (self.scale == INCH and "MMPM" not in mods):',
-     'if "IPM" in mods:', "tests/test_feeds.py tests/test_apt.py"),
+     'if "IPM" in mods:', "tests/test_feeds.py::test_inch_file_feeds_are_inches_per_minute_unless_mmpm tests/test_apt.py"),
     ("CSV axis not normalised in z", "io/clcsv.py", "                out[r, 2] = a2 / norm",
      "                out[r, 2] = a2", "tests/test_errors.py::test_accept_axis_off_unit_length_within_tolerance"),
     ("parser: G20 read as mm", "nc/parser.py", "                elif c == _G_IN:\n                    inc = True",
@@ -111,7 +111,7 @@ MUTANTS = [
      "        return 0.0 * r / math.sqrt(dd)", "tests/test_nearpole.py"),
     # summaries and reports
     ("C travel counts rapid moves", "core/summary.py", '"c_travel_deg": float(np.abs(res.dc[cut]).sum()),',
-     '"c_travel_deg": float(np.abs(res.dc).sum()),', "tests/test_cone.py tests/test_programs.py"),
+     '"c_travel_deg": float(np.abs(res.dc).sum()),', "tests/test_programs.py::test_c_travel_of_the_summary_counts_cutting_segments_only tests/test_cone.py"),
     ("report reduction over global", "report/html.py", 'return f"{100.0 * (lv - gv) / lv:.1f} %" if lv else "n/a"',
      'return f"{100.0 * (lv - gv) / gv:.1f} %" if lv else "n/a"', "tests/test_report.py tests/test_demo.py"),
     ("compare reduction over global", "core/compare.py", 'return f"{100.0 * (before - after) / before:.1f} %"',

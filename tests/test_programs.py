@@ -309,3 +309,33 @@ def test_released_candidates_change_nothing_after_the_solve(method, output):
     assert released == kept
     assert json.loads(kept[1])["reconfigurations"] == (2 if method == "local" else 0)
     assert (b"reconfigure at point" in kept[0]) == (method == "local")
+
+
+def test_c_travel_of_the_summary_counts_cutting_segments_only():
+    """The summary's ``c_travel_deg`` (SPEC 12's comparison row, docs/choices.md) is the sum of
+    |dC| over the cutting segments: two straight contours whose tool axes lean 20 deg towards +X
+    and towards +Y (C differs by 90 deg between them, so the rapid move turns C) and turn by 30 deg
+    of azimuth along each; the oracle sums |C_i - C_(i-1)| of the result's poses over the pairs of
+    points of one contour, from the poses alone."""
+    n = 21
+    t = np.linspace(0.0, 1.0, n)
+    tilt = math.radians(20.0)
+    parts = []
+    for k, (y, psi0) in enumerate(((1000.0, 0.0), (1200.0, 90.0))):
+        psi = np.radians(psi0 + 30.0 * t)
+        xyz = np.column_stack([1000.0 + 100.0 * t, np.full(n, y), np.full(n, 100.0)])
+        axis = np.column_stack([math.sin(tilt) * np.cos(psi), math.sin(tilt) * np.sin(psi), np.full(n, math.cos(tilt))])
+        parts.append((xyz, axis, np.full(n, k)))
+    cl = CLData.from_arrays(np.vstack([p[0] for p in parts]), np.vstack([p[1] for p in parts]),
+                            contour=np.concatenate([p[2] for p in parts]), labels=["a", "b"], path="two")
+    from laserpose.core.summary import summarize
+    res = optimize(cl, load_machine("esamo-2545"))
+    s = summarize(res)
+    c = np.asarray(res.C, dtype=float)
+    contour = np.asarray(res.cl.contour)
+    same = (contour[1:] == contour[:-1]) & (contour[1:] >= 0)
+    cut = float(np.abs(np.diff(c)[same]).sum())
+    rapid = float(np.abs(np.diff(c)[~same]).sum())
+    assert rapid > 45.0, (rapid, c)   # the rapid move turns C: counting it would change the sum
+    assert cut == pytest.approx(60.0, abs=0.5)   # each contour's azimuth turns by 30 deg
+    assert s["c_travel_deg"] == pytest.approx(cut, abs=1e-9)

@@ -46,9 +46,14 @@ def _programs(folder: str, configs=None) -> list[tuple[str, dict, dict]]:
     cl_path = os.path.join(folder, "loop.csv")
     with open(cl_path, "w") as f:
         f.write(demo_csv_text())
+    pole_path = os.path.join(folder, "pole.csv")
+    with open(pole_path, "w") as f:
+        f.write(_POLE_CSV)
     out = []
     for k, (mkw, okw) in enumerate(_configurations() if configs is None else configs):
         machine = laserpose.load_machine(**mkw)
+        if k == 0:   # the singular points' kernels (a vertical tool axis), which the loop has none of
+            laserpose.optimize(laserpose.read_cl(pole_path, machine), machine).nc_unchecked()
         cl = laserpose.read_cl(cl_path, machine)
         run = laserpose.optimize(cl, machine, **okw)
         path = os.path.join(folder, f"p{k}.nc")
@@ -58,6 +63,11 @@ def _programs(folder: str, configs=None) -> list[tuple[str, dict, dict]]:
         run.totals   # (not the summary: its controller block verifies and plans, the nc part's work)
         out.append((path, mkw, okw))
     return out
+
+
+#: A short CL path whose middle point has the vertical tool axis (SPEC eq 4's singular point), the
+#: others the same tilted one.
+_POLE_CSV = "x,y,z,i,j,k\n0,0,0,0.2,0,0.9797958971132712\n5,0,0,0,0,1\n10,0,0,0.2,0,0.9797958971132712\n"
 
 
 _CHILD = "import json, sys; from laserpose.cli.warm import {0}; {0}(sys.argv[1], sys.argv[2], json.loads(sys.argv[3]))"
@@ -213,3 +223,30 @@ class NCHelper:
         if self.proc is not None:
             self._clean()
         return False
+
+
+#: Beside the package's ``__init__.py`` in a wheel built with its kernels (``setup.py``): the
+#: versions they were compiled with (:func:`laserpose.core.jit.shipped_kernels_apply`).
+SHIPPED = "_kernels.json"
+
+
+def compile_into_build() -> int:
+    """``python -m laserpose.cli.warm --into-build``, the wheel build's step (``setup.py``): compile
+    every kernel into numba's in-tree cache of this copy of the package (``__pycache__`` beside
+    each module) and record what they were compiled with in :data:`SHIPPED`; returns the exit code."""
+    from laserpose.core import jit
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))   # (this file is in laserpose/cli)
+    code = run_compile()
+    if code == 0:
+        with open(os.path.join(package, SHIPPED), "w") as f:
+            json.dump(jit.kernel_versions(), f, sort_keys=True)
+            f.write("\n")
+    return code
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--into-build"]:
+        sys.exit("usage: python -m laserpose.cli.warm --into-build   (the wheel build's step; else: laserpose compile)")
+    for k in [k for k in os.environ if k.startswith("NUMBA_")]:
+        sys.exit(f"laserpose.cli.warm --into-build: {k} is set; the kernels must go to numba's in-tree cache")
+    sys.exit(compile_into_build())

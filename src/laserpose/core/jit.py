@@ -8,6 +8,12 @@ step in, for this kernel alone: its cache goes to a folder of this user in the t
 (``laserpose-numba-UID``, mode 0700, used only if it is this user's own and nobody else may write
 it), and where even that cannot be written the kernel runs uncached (compiled at every run).
 
+A wheel built by ``pip install .`` carries the kernels compiled (``setup.py``): numba's cache
+beside the installed modules, which numba keys on each module's content, the Python, numba's
+version and the CPU. Where the numpy or llvmlite that compiled them (``_kernels.json`` beside the
+package) is not this process's, each kernel gets a cache in numba's other folders (``NUMBA_CACHE_DIR``,
+else the user's), never the package's (:func:`shipped_kernels_apply`).
+
 Nothing of numba's is changed for anyone else: no environment variable, no setting of
 ``numba.config``, no class; the kernel's dispatcher gets its own cache object
 (``tests/test_api.py`` checks that library use leaves the process as it found it).
@@ -65,6 +71,34 @@ def column(v, n: int):
     return a if a.flags.writeable else a.copy()
 
 
+def kernel_versions() -> dict:
+    """What a compiled kernel depends on besides its source, the Python, numba's version and the
+    CPU (numba's cache keys on those): numpy's and llvmlite's versions."""
+    import llvmlite
+    import numpy
+    return {"numpy": numpy.__version__, "llvmlite": llvmlite.__version__}
+
+
+_SHIPPED: list = []   # [whether the kernels of a wheel built with them apply here], found once
+
+
+def shipped_kernels_apply() -> bool:
+    """False where this install's wheel was built with its kernels in numba's in-tree cache
+    (``setup.py``, ``_kernels.json`` beside the package) by a numpy or llvmlite other than this
+    process's: those kernels are then not loaded (numba's cache would not see the difference); True
+    otherwise."""
+    if not _SHIPPED:
+        import json
+        path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "_kernels.json")
+        try:
+            with open(path) as f:
+                built = json.load(f)
+        except (OSError, ValueError):
+            built = None
+        _SHIPPED.append(built is None or built == kernel_versions())
+    return _SHIPPED[0]
+
+
 def _njit(options, plain):
     import numba
 
@@ -77,14 +111,17 @@ def _njit(options, plain):
             return func
         if not options.get("cache"):
             return numba.njit(**options)(func)
-        try:
-            return numba.njit(**options)(func)
-        except RuntimeError as exc:   # no locator: no cache folder numba can write
-            if "cannot cache" not in str(exc):
-                raise
+        in_tree = shipped_kernels_apply()   # else numba's own cache folders but the package's
+        if in_tree:
+            try:
+                return numba.njit(**options)(func)
+            except RuntimeError as exc:   # no locator: no cache folder numba can write
+                if "cannot cache" not in str(exc):
+                    raise
+            in_tree = None
         rest = {k: v for k, v in options.items() if k != "cache"}
         disp = numba.njit(**rest)(func)
-        cache = _temp_cache(func)
+        cache = _own_cache(func, in_tree)
         if cache is not None and hasattr(disp, "_cache"):
             disp._cache = cache
         return disp
@@ -114,14 +151,14 @@ def _temp_folder() -> str | None:
     return folder
 
 
-def _temp_cache(func):
-    """A numba function cache of ``func`` in :func:`_temp_folder`, or None."""
-    folder = _temp_folder()
-    if folder is None:
-        return None
+def _own_cache(func, in_tree):
+    """A numba function cache of ``func``: in numba's folders other than the package's own
+    (``NUMBA_CACHE_DIR``, the user's cache folder) where ``in_tree`` is False, else (or where none
+    of those can be written) in :func:`_temp_folder`; None where none can be written."""
     from numba.core import caching
 
     base = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator
+    folder = None
 
     class _TempLocator(base):
         def __init__(self, py_func, py_file):
@@ -130,10 +167,16 @@ def _temp_cache(func):
 
         @classmethod
         def from_function(cls, py_func, py_file):
+            nonlocal folder
+            folder = _temp_folder()
+            if folder is None:
+                return None
             return super(base, cls).from_function(py_func, py_file)   # (base's own asks for NUMBA_CACHE_DIR)
 
+    wide = getattr(caching, "UserWideCacheLocator", None) or caching._UserWideCacheLocator
+
     class _Impl(caching.CompileResultCacheImpl):
-        _locator_classes = [_TempLocator]
+        _locator_classes = ([base, wide] if in_tree is False else []) + [_TempLocator]
 
     class _Cache(caching.FunctionCache):
         _impl_class = _Impl
