@@ -17,6 +17,7 @@ import numpy as np
 from numba import prange
 
 from laserpose.core.jit import njit
+from laserpose.core.kinematics import pivot_of, trig
 
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import CLOSED_FORM, END_SINGULAR, JUMP, U_ONE, arc_angle, closed_arc, closed_end, track
@@ -129,17 +130,12 @@ def _knots_ok(p0, p1, n, ku, kb, kc, l1, l2, lim, blim):
         if not _in(B, blim[0], blim[1], ANGLE_TOL):
             return False
         u = ku[k] / U_ONE
-        sb, cb, sc, cc = math.sin(B), math.cos(B), math.sin(C), math.cos(C)
-        for q in range(3):
-            t = p0[q] + u * (p1[q] - p0[q])
-            if q == 0:
-                v = t + l2 * sb * cc + l1 * sc
-            elif q == 1:
-                v = t + l2 * sb * sc - l1 * cc
-            else:
-                v = t + l2 * cb
-            if not _in(v, lim[2 * q], lim[2 * q + 1], TRAVEL_TOL):
-                return False
+        sb, cb, sc, cc = trig(B, C)
+        X, Y, Z = pivot_of(p0[0] + u * (p1[0] - p0[0]), p0[1] + u * (p1[1] - p0[1]), p0[2] + u * (p1[2] - p0[2]),
+                           sb, cb, sc, cc, l1, l2)
+        if not (_in(X, lim[0], lim[1], TRAVEL_TOL) and _in(Y, lim[2], lim[3], TRAVEL_TOL)
+                and _in(Z, lim[4], lim[5], TRAVEL_TOL)):
+            return False
     return True
 
 

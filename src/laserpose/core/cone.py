@@ -30,7 +30,9 @@ from numba import prange
 from laserpose.core.admissible import (_closed_ok, _fill_range, _group_end_axis, _segment_terms, _stepped_grown,
                                        pair_layout)
 from laserpose.core.jit import njit
-from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, Candidates, _c_branches, _regular_kernel
+from laserpose.core.kinematics import (
+    ANGLE_TOL, TRAVEL_TOL, Candidates, _c_branches, _regular_kernel, axis_of, pivot, pivot_of, plain, trig,
+)
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import CLOSED_FORM, END_SINGULAR, TWO_PI, arc_angle, closed_arc, closed_end, slerp
 
@@ -130,8 +132,7 @@ def _slot_axes(a, nbc, delta: float, singular_tol: float):
     cp, sp = np.cos(phis), np.sin(phis)
     # the nearest axis on the circle: its signed polar angle b along (cos phi, sin phi, 0)
     b = np.arctan2(a[:, 0:1] * cp + a[:, 1:2] * sp, a[:, 2:3])
-    sb = np.sin(b)
-    mer = np.stack([sb * cp, sb * sp, np.cos(b)], axis=-1)
+    mer = np.stack(plain(axis_of)(np.sin(b), np.cos(b), sp, cp), axis=-1)    # (eq 6 at C = phi)
     mer_beta = np.abs(b)
     c_pos = np.where(b >= 0.0, phis, phis - np.pi)          # C0 of the B > 0 branch, in (-pi, pi]
     c_pos = np.where(c_pos <= -np.pi, c_pos + 2 * np.pi, c_pos)
@@ -226,9 +227,8 @@ def cone_candidates(cands: Candidates, kind, xyz, axis, contour, delta: float, l
     with np.errstate(invalid="ignore"):
         pc_ok &= (pool >= c_lim[0] - ANGLE_TOL) & (pool <= c_lim[1] + ANGLE_TOL)
     cpool = np.nan_to_num(pool)
-    qx = xyz[cn, 0:1] + l1 * np.sin(cpool)
-    qy = xyz[cn, 1:2] - l1 * np.cos(cpool)
-    qz = np.broadcast_to(xyz[cn, 2:3] + l2, cpool.shape)
+    qx, qy, qz = pivot(xyz[cn][:, None, :], 0.0, cpool, l1, l2)      # B = 0 (eq 7)
+    qz = np.broadcast_to(qz, cpool.shape)
     pc_ok &= _inside(qx, x_lim) & _inside(qy, y_lim) & _inside(qz, z_lim)
     pole_counts = pc_ok.sum(axis=1)
 
@@ -280,8 +280,7 @@ def _assemble(cands, axis, cn, slot_counts, poff, pb, pc, px, py, pz, slot_axes,
     pos = offsets[cn[t_of]] + counts0[cn[t_of]] + before[t_of, s_of] + rank
     for dst, src in ((ob, pb), (oc, pc), (ox, px), (oy, py), (oz, pz)):
         dst[pos] = src
-    sb, cb_, sc, cc = np.sin(pb), np.cos(pb), np.sin(pc), np.cos(pc)
-    cax[pos] = np.column_stack([sb * cc, sb * sc, cb_])             # the pose's own axis (eq 6)
+    cax[pos] = np.column_stack(plain(axis_of)(np.sin(pb), np.cos(pb), np.sin(pc), np.cos(pc)))   # the pose's own axis
     aid[pos] = 1 + s_of + (s_of >= n_mer)
 
     # the pole's
@@ -436,15 +435,12 @@ def _from_pole(a1, C0, p0, p1, l1, l2, lim, blim, singular_tol):
     r1 = math.sqrt(a1[0] * a1[0] + a1[1] * a1[1])
     beta1 = math.atan2(r1, a1[2])
     if beta1 <= singular_tol:           # pole to (near) pole: singular all along, C held
-        for q in range(3):
-            for t in (p0[q], p1[q]):
-                if q == 0:
-                    v = t + l1 * math.sin(C0)
-                elif q == 1:
-                    v = t - l1 * math.cos(C0)
-                else:
-                    v = t + l2
-                if not (v >= lim[2 * q] - TRAVEL_TOL and v <= lim[2 * q + 1] + TRAVEL_TOL):
+        sb, cb, sc, cc = trig(0.0, C0)
+        for e in range(2):
+            t = p0 if e == 0 else p1
+            v = pivot_of(t[0], t[1], t[2], sb, cb, sc, cc, l1, l2)
+            for q in range(3):
+                if not (v[q] >= lim[2 * q] - TRAVEL_TOL and v[q] <= lim[2 * q + 1] + TRAVEL_TOL):
                     return False, False, 0.0, 0.0, 0, 0.0, 0.0
         return True, True, 0.0, C0, END_SINGULAR, 0.0, 0.0
     cp = math.atan2(a1[1], a1[0])
@@ -507,23 +503,24 @@ def _on_meridian(a0, a1, B0, C0, p0, p1, l1, l2, lim, blim, singular_tol):
             and b1 >= blim[0] - ANGLE_TOL and b1 <= blim[1] + ANGLE_TOL):
         return True, False, 0.0, 0
     sc = math.sin(C0)
-    ccos = math.cos(C0)
+    cc = math.cos(C0)
+    xlo = ylo = zlo = math.inf          # the pivot's offsets from the tip (eq 7 at the tip 0)
+    xhi = yhi = -math.inf
+    for bb in (B0, 0.0, b1):
+        ox, oy, oz = pivot_of(0.0, 0.0, 0.0, math.sin(bb), math.cos(bb), sc, cc, l1, l2)
+        xlo, xhi = min(xlo, ox), max(xhi, ox)
+        ylo, yhi = min(ylo, oy), max(yhi, oy)
+        zlo = min(zlo, oz)
+    zhi = l2                  # (cos B peaks at B = 0, one of the three)
     for q in range(3):
         lo = min(p0[q], p1[q])
         hi = max(p0[q], p1[q])
-        olo = math.inf
-        ohi = -math.inf
-        for bb in (B0, 0.0, b1):
-            if q == 0:
-                o = l2 * math.sin(bb) * ccos + l1 * sc
-            elif q == 1:
-                o = l2 * math.sin(bb) * sc - l1 * ccos
-            else:
-                o = l2 * math.cos(bb)
-            olo = min(olo, o)
-            ohi = max(ohi, o)
-        if q == 2:
-            ohi = l2          # (cos B peaks at B = 0, one of the three)
+        if q == 0:
+            olo, ohi = xlo, xhi
+        elif q == 1:
+            olo, ohi = ylo, yhi
+        else:
+            olo, ohi = zlo, zhi
         if not (lo + olo >= lim[2 * q] - TRAVEL_TOL and hi + ohi <= lim[2 * q + 1] + TRAVEL_TOL):
             return False, False, 0.0, 0
     return True, True, b1, flags

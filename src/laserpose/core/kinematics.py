@@ -21,6 +21,46 @@ TRAVEL_TOL = 1e-6  # mm, inclusive limit tolerance for X, Y, Z
 TWO_PI = 2.0 * np.pi
 
 
+# The pose equations (SPEC 2, eq 5-7), written here once for every kernel and every numpy function.
+# They take the sines and cosines of B and C (``sb, cb, sc, cc``: a kernel often has them already,
+# one sin and cos of B for all its C values, or one set for the tip and the axis) and only multiply
+# and add, so that the one function also serves whole numpy arrays through :func:`plain`, with the
+# same operations in the same order element by element (the same bits as a kernel's). Inlined
+# into the kernels that call them, as the expressions they replace were.
+
+@njit(cache=True, inline="always")
+def tip_of(X, Y, Z, sb, cb, sc, cc, l1, l2):
+    """Nozzle tip (mm) of the pose with pivot (X, Y, Z) and angles B, C (eq 5); ``sb ... cc`` are
+    sin B, cos B, sin C, cos C."""
+    return X - l2 * sb * cc - l1 * sc, Y - l2 * sb * sc + l1 * cc, Z - l2 * cb
+
+
+@njit(cache=True, inline="always")
+def axis_of(sb, cb, sc, cc):
+    """Unit tool axis (from the tip towards the head) at angles B, C (eq 6), from their sines and
+    cosines."""
+    return sb * cc, sb * sc, cb
+
+
+@njit(cache=True, inline="always")
+def pivot_of(x, y, z, sb, cb, sc, cc, l1, l2):
+    """Pivot X, Y, Z (mm) that puts the tip at (x, y, z) at angles B, C (eq 7), from their sines
+    and cosines."""
+    return x + l2 * sb * cc + l1 * sc, y + l2 * sb * sc - l1 * cc, z + l2 * cb
+
+
+@njit(cache=True, inline="always")
+def trig(b, c):
+    """``sin B, cos B, sin C, cos C`` of angles in rad: the arguments of the pose equations."""
+    return math.sin(b), math.cos(b), math.sin(c), math.cos(c)
+
+
+def plain(f):
+    """The Python function of a kernel (numba's ``py_func``; the function itself where the kernels
+    run as plain Python): the pose equations on numpy arrays."""
+    return getattr(f, "py_func", f)
+
+
 def forward(X, Y, Z, B, C, l1: float, l2: float):
     """Tip point and tool axis of poses (eq 5, 6).
 
@@ -42,8 +82,8 @@ def forward(X, Y, Z, B, C, l1: float, l2: float):
     """
     X, Y, Z, B, C = (np.asarray(a, dtype=float) for a in (X, Y, Z, B, C))
     sb, cb, sc, cc = np.sin(B), np.cos(B), np.sin(C), np.cos(C)
-    tip = np.stack([X - l2 * sb * cc - l1 * sc, Y - l2 * sb * sc + l1 * cc, Z - l2 * cb], axis=-1)
-    axis = np.stack([sb * cc, sb * sc, cb], axis=-1)
+    tip = np.stack(plain(tip_of)(X, Y, Z, sb, cb, sc, cc, l1, l2), axis=-1)
+    axis = np.stack(plain(axis_of)(sb, cb, sc, cc), axis=-1)
     return tip, axis
 
 
@@ -54,9 +94,7 @@ def pivot(xyz, B, C, l1: float, l2: float):
     """
     xyz = np.asarray(xyz, dtype=float)
     sb, cb, sc, cc = np.sin(B), np.cos(B), np.sin(C), np.cos(C)
-    return (xyz[..., 0] + l2 * sb * cc + l1 * sc,
-            xyz[..., 1] + l2 * sb * sc - l1 * cc,
-            xyz[..., 2] + l2 * cb)
+    return plain(pivot_of)(xyz[..., 0], xyz[..., 1], xyz[..., 2], sb, cb, sc, cc, l1, l2)
 
 
 @dataclass
@@ -254,9 +292,7 @@ def _regular_point(xyz, beta, c0p, c0m, p, l1, l2, lim, b_lo, b_hi, c_lo, c_hi, 
                 continue
             sc = math.sin(c)
             cc = math.cos(c)
-            X = x + l2 * sb * cc + l1 * sc
-            Y = y + l2 * sb * sc - l1 * cc
-            Z = z + l2 * cb
+            X, Y, Z = pivot_of(x, y, z, sb, cb, sc, cc, l1, l2)
             if not (X >= lim[0] - TRAVEL_TOL and X <= lim[1] + TRAVEL_TOL and Y >= lim[2] - TRAVEL_TOL
                     and Y <= lim[3] + TRAVEL_TOL and Z >= lim[4] - TRAVEL_TOL and Z <= lim[5] + TRAVEL_TOL):
                 continue

@@ -22,6 +22,7 @@ from numba import prange
 from laserpose.core.jit import njit
 
 from laserpose.core.energy import path_length
+from laserpose.core.kinematics import axis_of, pivot_of, tip_of
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import (
     CLOSED_FORM,
@@ -53,7 +54,7 @@ def _tip(x, y, z, sb, cb, sc, cc, l1, l2, tcp):
     mode, eq 5 in joint mode."""
     if tcp:
         return x, y, z
-    return x - l2 * sb * cc - l1 * sc, y - l2 * sb * sc + l1 * cc, z - l2 * cb
+    return tip_of(x, y, z, sb, cb, sc, cc, l1, l2)
 
 
 @njit(cache=True, inline="always")
@@ -304,7 +305,8 @@ def block_deviation(q0, q1, ua, ub, p0, p1, a0, a1, theta, l1, l2, tcp, samples,
                 tip = max(tip, chord_distance(tx, ty, tz, p0, p1))
             if need_a:
                 rx, ry, rz = slerp(a0, a1, theta, ua + v * (ub - ua))
-                ang = max(ang, axis_angle(sb * cc, sb * sc, cb, rx, ry, rz))
+                ax0, ax1, ax2 = axis_of(sb, cb, sc, cc)
+                ang = max(ang, axis_angle(ax0, ax1, ax2, rx, ry, rz))
     return tip, ang
 
 
@@ -324,7 +326,7 @@ def _pose_words(p0, p1, u, sb, cb, sc, cc, l1, l2, tcp):
     z = p0[2] + u * (p1[2] - p0[2])
     if tcp:
         return x, y, z
-    return x + l2 * sb * cc + l1 * sc, y + l2 * sb * sc - l1 * cc, z + l2 * cb
+    return pivot_of(x, y, z, sb, cb, sc, cc, l1, l2)
 
 
 @njit(cache=True)

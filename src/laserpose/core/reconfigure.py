@@ -22,7 +22,7 @@ from numba import prange
 from laserpose.core.jit import njit
 
 from laserpose.core.energy import Dynamics, Evaluation, evaluate, kappa, mode_code, path_length, segment
-from laserpose.core.kinematics import Candidates
+from laserpose.core.kinematics import Candidates, pivot_of, plain, trig
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.solver import _thr
 from laserpose.errors import InfeasibleError
@@ -75,10 +75,8 @@ def _sin_range(c0, c1):
 
 @njit(cache=True)
 def _pivot_ok(tx, ty, tz, B, C, l1, l2, lim):
-    sb, cb, sc, cc = math.sin(B), math.cos(B), math.sin(C), math.cos(C)
-    X = tx + l2 * sb * cc + l1 * sc
-    Y = ty + l2 * sb * sc - l1 * cc
-    Z = tz + l2 * cb
+    sb, cb, sc, cc = trig(B, C)
+    X, Y, Z = pivot_of(tx, ty, tz, sb, cb, sc, cc, l1, l2)
     return (_inside(X, lim[0], lim[1], 1e-6) and _inside(Y, lim[2], lim[3], 1e-6)
             and _inside(Z, lim[4], lim[5], 1e-6))
 
@@ -674,7 +672,7 @@ def repose_blocks(x, y, z, i, j, k, B0, C0, B1, C1, r_mm, l1, l2, feed, kdl, tip
 
     def pivot(B, C):
         sb, cb, sc, cc = math.sin(B), math.cos(B), math.sin(C), math.cos(C)
-        return tip + np.array([l2 * sb * cc + l1 * sc, l2 * sb * sc - l1 * cc, l2 * cb])
+        return np.array(plain(pivot_of)(tip[0], tip[1], tip[2], sb, cb, sc, cc, l1, l2))
 
     poses, times, what = [], [], []
 

@@ -16,6 +16,7 @@ import numpy as np
 from numba import prange
 
 from laserpose.core.energy import path_length
+from laserpose.core.kinematics import axis_of, pivot_of, tip_of, trig
 from laserpose.core.jit import njit
 from laserpose.core.linearise import (
     CHECK_SAMPLES, EXACT_SHARE, axis_angle, block_deviation, chord_distance, chord_tip_bound, deviation_bound,
@@ -38,14 +39,12 @@ def _forward_range(pose, l1, l2, tcp, bdir, cdir, tip, ax, lo, hi):
         cr = math.radians(pose[b, 4])
         mbr = br if bdir == 1 else -br
         mcr = cr if cdir == 1 else -cr
-        sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
+        sb, cb, sc, cc = trig(mbr, mcr)
         if tcp:
             tip[b, 0], tip[b, 1], tip[b, 2] = pose[b, 0], pose[b, 1], pose[b, 2]
         else:
-            tip[b, 0] = pose[b, 0] - l2 * sb * cc - l1 * sc
-            tip[b, 1] = pose[b, 1] - l2 * sb * sc + l1 * cc
-            tip[b, 2] = pose[b, 2] - l2 * cb
-        ax[b, 0], ax[b, 1], ax[b, 2] = sb * cc, sb * sc, cb
+            tip[b, 0], tip[b, 1], tip[b, 2] = tip_of(pose[b, 0], pose[b, 1], pose[b, 2], sb, cb, sc, cc, l1, l2)
+        ax[b, 0], ax[b, 1], ax[b, 2] = axis_of(sb, cb, sc, cc)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -209,8 +208,9 @@ def _replay_range(lo, hi, pose, motion, feed_mode, feed, inch, laser, xyz, caxis
             if math.isnan(pose[b, a]):
                 f |= 1 << a
         if tcp:   # the words are the tip; the travel limits hold for the pivot (eq 7)
-            sb, cb, sc, cc = math.sin(mbr), math.cos(mbr), math.sin(mcr), math.cos(mcr)
-            v = (tx + l2 * sb * cc + l1 * sc, ty + l2 * sb * sc - l1 * cc, tz + l2 * cb, br, cr)
+            sb, cb, sc, cc = trig(mbr, mcr)
+            X, Y, Z = pivot_of(tx, ty, tz, sb, cb, sc, cc, l1, l2)
+            v = (X, Y, Z, br, cr)
         else:
             v = (x, y, z, br, cr)
         for a in range(5):

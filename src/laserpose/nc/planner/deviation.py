@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from laserpose.core.jit import njit_always as njit   # (a search per servo period)
+from laserpose.core.kinematics import forward, pivot
 
 
 def joints_of(samples: np.ndarray, machine, output: str) -> np.ndarray:
@@ -17,10 +18,7 @@ def joints_of(samples: np.ndarray, machine, output: str) -> np.ndarray:
     if output == "tcp":
         b = np.radians(j[:, 3] * machine.b_direction)
         c = np.radians(j[:, 4] * machine.c_direction)
-        l1, l2 = machine.l1_mm, machine.l2_mm
-        j[:, 0] += l2 * np.sin(b) * np.cos(c) + l1 * np.sin(c)
-        j[:, 1] += l2 * np.sin(b) * np.sin(c) - l1 * np.cos(c)
-        j[:, 2] += l2 * np.cos(b)
+        j[:, 0], j[:, 1], j[:, 2] = pivot(j[:, :3], b, c, machine.l1_mm, machine.l2_mm)
     return j
 
 
@@ -28,11 +26,7 @@ def tip_and_axis(joints: np.ndarray, machine) -> tuple[np.ndarray, np.ndarray]:
     """Forward kinematics (SPEC eq 5, 6) of joint poses (pivot, NC B C): tip (m, 3) mm, axis (m, 3)."""
     b = np.radians(joints[:, 3] * machine.b_direction)
     c = np.radians(joints[:, 4] * machine.c_direction)
-    axis = np.column_stack([np.sin(b) * np.cos(c), np.sin(b) * np.sin(c), np.cos(b)])
-    l1, l2 = machine.l1_mm, machine.l2_mm
-    tip = joints[:, :3] - np.column_stack([l2 * axis[:, 0] + l1 * np.sin(c), l2 * axis[:, 1] - l1 * np.cos(c),
-                                           l2 * axis[:, 2]])
-    return tip, axis
+    return forward(joints[:, 0], joints[:, 1], joints[:, 2], b, c, machine.l1_mm, machine.l2_mm)
 
 
 def cut_segments(cl) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
