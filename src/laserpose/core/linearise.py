@@ -5,8 +5,9 @@ A cutting block runs from pose q0 to q1 (B, C, and X Y Z: the pivot in ``joint``
 its CL segment, its axis deviation the largest angle between its tool axis and the reference axis
 a(u(v)), u(v) running linearly over the block's part [ua, ub] of the segment; both over
 v = k/32 (SPEC 9). A block out of tolerance is split at its middle u, recursively (at most 16
-levels); inner block ends are tracked poses (:mod:`laserpose.core.tracking`) with their tips on
-the chord, and each block takes the share of the segment's time t_s that its eq-12 length has.
+levels; 26 where an end lies in a singular stretch, ``SINGULAR_LEVELS``); inner block ends are
+tracked poses (:mod:`laserpose.core.tracking`) with their tips on the chord, and each block takes
+the share of the segment's time t_s that its eq-12 length has.
 
 Lengths in mm, angles in rad, times in s.
 """
@@ -38,6 +39,13 @@ from laserpose.core.tracking import (
 )
 
 MAX_LEVELS = 16
+#: A block with an end in a singular stretch (B = 0 there, C carried linearly in u: SPEC 9's
+#: tracking) is split on beyond ``MAX_LEVELS``, down to the knots' resolution (2^-26 of u): there
+#: the head turns C about a standing tip, X and Y following L1's circle, and a stretch is about
+#: 1e-5 - 1e-4 of u wide (docs/choices.md, issue 23 item 5).
+SINGULAR_LEVELS = 26
+#: leaves a segment may have (its scratch rows)
+MAX_LEAVES = 1 << MAX_LEVELS
 SAMPLES = 32                 # v = k/32 (SPEC 9)
 CHECK_SAMPLES = 64           # verify and tests: v = k/64 with 5 % slack
 #: a block whose analytic bound is below this share of both tolerances is not sampled: its bound
@@ -419,7 +427,8 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
         Blocks of each segment (1: as before).
     status : ndarray of int8, shape (m,)
         ``OK``; ``SWING`` (the tracked pose at u = 1 is not the end pose: one block, not
-        admissible); ``UNSPLIT`` (still out of tolerance after 16 levels: not admissible).
+        admissible); ``UNSPLIT`` (still out of tolerance after 16 levels, 26 at a singular stretch: not
+        admissible).
     dev : ndarray, shape (m, 4)
         Tip (mm) and axis (rad) deviation of the segment as one block, then the largest over its
         blocks as written. Unless ``measure``, a segment out of tolerance at v = 1/2 keeps that
@@ -478,9 +487,9 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
                 ku = np.empty(4096, np.int64)
                 kb = np.empty(4096)
                 kc = np.empty(4096)
-                leaf_u = np.empty(1 << MAX_LEVELS, np.int64)
-                leaf_q = np.empty((1 << MAX_LEVELS, 5))
-                leaf_d = np.empty((1 << MAX_LEVELS, 2))
+                leaf_u = np.empty(MAX_LEAVES, np.int64)
+                leaf_q = np.empty((MAX_LEAVES, 5))
+                leaf_d = np.empty((MAX_LEAVES, 2))
                 s = nxt[q]
                 r = base[q]
                 while True:
@@ -537,9 +546,9 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
     """
     # DFS stack of blocks: ua, ub (knot units), level; the two end poses; their sines and cosines
     # (_trig). Poses, points and axes are tuples here: an array passed on costs atomic reference counts.
-    st_u = np.empty((MAX_LEVELS + 2, 3), np.int64)
-    st_q = np.empty((MAX_LEVELS + 2, 10))
-    st_t = np.empty((MAX_LEVELS + 2, 8))
+    st_u = np.empty((SINGULAR_LEVELS + 2, 3), np.int64)
+    st_q = np.empty((SINGULAR_LEVELS + 2, 10))
+    st_t = np.empty((SINGULAR_LEVELS + 2, 8))
     r = r0
     for s in range(s0, s1):
         p = seg[s]
@@ -599,6 +608,7 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
         if not same:
             status[s] = SWING
             continue
+        chord = math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2)
         # recursive bisection, depth first so that the leaves come out in order
         sp = 0
         st_u[0, 0] = 0
@@ -630,6 +640,13 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
                 da = dev[s, 1]
             else:
                 dt, da = _bound(qa[3], qa[4], qb[3], qb[4], ta[0], tb[0], fa, fb, theta, l1, l2, tcp, eax, 0.0)
+                # at a singular stretch (B = 0 at an end) where the tip stands (the block's part of
+                # the chord is below the tolerance), the head turns C about it: the tip must stay
+                # within the tolerance of the point in every direction, not only of the chord (the
+                # L1 swing may run along it), so the bound decides, not the samples
+                held = -1.0
+                if not tcp and (qa[3] == 0.0 or qb[3] == 0.0) and chord * (fb - fa) <= tip_tol:
+                    held = dt
                 if not (measure or tcp or dt <= tip_tol) and da <= axis_tol:
                     dt = min(dt, _chord_bound_sc(qa, qb, ta[0], ta[1], ta[2], ta[3], tb[0], tb[1], tb[2], tb[3], p0, p1,
                                                  l1, l2)[0])
@@ -640,7 +657,11 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
                     if measure or (dt <= tip_tol and da <= axis_tol):
                         dt, da = _block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, bt, ba,
                                                  0.0, eax)
-            if (dt <= tip_tol and da <= axis_tol) or lev == MAX_LEVELS:
+                dt = max(dt, held)
+            # the deepest level: MAX_LEVELS, or SINGULAR_LEVELS where an end is singular (B = 0);
+            # and a split must leave room for the leaves of the blocks still on the stack
+            deepest = SINGULAR_LEVELS if qa[3] == 0.0 or qb[3] == 0.0 else MAX_LEVELS
+            if (dt <= tip_tol and da <= axis_tol) or lev >= deepest or nl + sp + 3 > leaf_u.shape[0]:
                 if not (dt <= tip_tol and da <= axis_tol):
                     failed = True
                 leaf_u[nl] = ub
@@ -695,7 +716,6 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
         if nl > r1 - r:
             return s, r, nl, 0
         # block times: shares of t_s by eq-12 length (chord part and B, C change)
-        chord = math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2)
         total = 0.0
         pb = q0[3]
         pc = q0[4]

@@ -25,7 +25,7 @@ from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import arc_angle, slerp, track
 from laserpose.nc.matching import (
     _BETWEEN, _CHORD, _CUT_OFF, _dev, EXTRA, _LIMIT_SHIFT, MARKER, _match_blocks, _MOVE_ON, _OFF, _ORDER, _RAPID_ON,
-    _STRAY, _SWING, _TIME, _UNKNOWN, ANG_ROUND_RAD, POS_ROUND_MM,
+    _STRAY, _SWING, _TIME, _UNKNOWN, ANG_ROUND_RAD, POS_ROUND_MM, _within,
 )
 
 
@@ -137,6 +137,82 @@ def _round_share(t, b, motion, feed, f_round):
     return t * f_round / feed[b] if motion[b] == 1 and feed[b] > 0 else 0.0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _segment_time_error(lo, hi, b0, b1, p0, p1, pose, tip, motion, feed_mode, feed, inch, xyz, k_dl, rapid, cut_feed,
+                        f_round):
+    """How far the blocks ``lo..hi`` (their times) are from the model's time (eq 12) of the cut from
+    CL point p0 (block b0's pose) to p1 (block b1's), in units of the time check's allowance."""
+    acc = 0.0
+    acc_r = 0.0
+    for k in range(lo, hi + 1):
+        t = _block_time(k, pose, tip, motion, feed_mode, feed, inch, k_dl, rapid)[0]
+        acc += t
+        acc_r += _round_share(t, k, motion, feed, f_round)
+    sq = 0.0
+    for a in range(3):
+        e = (xyz[p1, a] - xyz[p0, a]) / 1000.0
+        sq += e * e
+    tm = path_length(sq, math.radians(pose[b1, 3] - pose[b0, 3]), math.radians(pose[b1, 4] - pose[b0, 4]),
+                     k_dl) / cut_feed[p1]
+    return abs(acc - tm) / (1e-6 * tm + acc_r + 1e-12)
+
+
+@njit(cache=True, error_model="numpy")
+def _singular_splits(match, laser, pose, tip, ax, motion, feed_mode, feed, inch, xyz, caxis, contour, tol_mm, ptol,
+                     k_dl, rapid, cut_feed, f_round):
+    """Where several consecutive laser-on blocks fit a singular CL point p (its axis within its
+    tolerance of the pole), which of them is the point (``match`` changed in place).
+
+    There the head may turn C about the standing tip (SPEC 9: C carried across the singular
+    stretch), in the segment into p or in the one out of it, and every block of the turn fits p:
+    its tip stands within the rounding, its axis is vertical. The matching takes the first; here
+    the one is taken at which the blocks before it and after it (to the next CL point) each take
+    the model's time of their segment (eq 12 with the program's B, C at the point; SPEC 9's
+    shares), the least error of the two together, ties to the earlier. Only where the blocks of
+    both segments are plain (the one before p at p - 1, inner blocks, the one at the next point)."""
+    m = match.shape[0]
+    b = 1
+    while b < m - 1:
+        p = match[b]
+        if not (p > 0 and laser[b] and laser[b + 1] and match[b + 1] <= -3
+                and math.hypot(caxis[p, 0], caxis[p, 1]) <= math.sin(math.radians(ptol[p]))
+                and contour[p] >= 0 and contour[p - 1] == contour[p]):
+            b += 1
+            continue
+        q = -3 - match[b + 1]
+        # the run of blocks that fit p after b (inner blocks of q), and the block at q
+        e = b + 1
+        r = b
+        while e < m and match[e] == -3 - q:
+            if laser[e] and r == e - 1 and _within(tip, ax, e, xyz, caxis, p, tol_mm, ptol)[0]:
+                r = e
+            e += 1
+        if r == b or e >= m or match[e] != q or not laser[e]:
+            b += 1
+            continue
+        s = b - 1            # the block at p - 1, with the segment's inner blocks between
+        while s > 0 and match[s] == -3 - p:
+            s -= 1
+        if match[s] != p - 1:
+            b += 1
+            continue
+        best = b
+        err = math.inf
+        for k in range(b, r + 1):
+            x = (_segment_time_error(s + 1, k, s, k, p - 1, p, pose, tip, motion, feed_mode, feed, inch, xyz, k_dl,
+                                     rapid, cut_feed, f_round)
+                 + _segment_time_error(k + 1, e, k, e, p, q, pose, tip, motion, feed_mode, feed, inch, xyz, k_dl,
+                                       rapid, cut_feed, f_round))
+            if x < err:
+                err = x
+                best = k
+        for k in range(b, best):
+            match[k] = -3 - p
+        match[best] = p
+        b = e
+    return match
+
+
 @njit(cache=True)
 def _replay_arrays(m, n):
     """The arrays of :func:`_replay_kernel` for m blocks and n CL points (made outside it: numba
@@ -232,8 +308,9 @@ def _replay_range(lo, hi, pose, motion, feed_mode, feed, inch, laser, xyz, caxis
             cutting = True
             if end_err > axis_tol:
                 f |= _CHORD
-            if seg == seg_p and u_end <= seg_u - _order_slack(seg, xyz, caxis, l1, l2, tcp) or u_end <= 0.0 \
-                    or u_end >= 1.0:
+            # (within the rounding of its ends: a C turn about a standing tip at a singular point)
+            sl = _order_slack(seg, xyz, caxis, l1, l2, tcp)
+            if seg == seg_p and u_end <= seg_u - sl or u_end <= -sl or u_end >= 1.0 + sl:
                 f |= _ORDER
         elif mb >= 0:
             if math.isfinite(d) and d > mx_tip:
@@ -439,6 +516,9 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
     match, stray_b, back_b, p_end, n_marker, n_extra, first_extra = _match_blocks(
         tip, ax, pose, laser, xyz, caxis, contour, repeat, tol_mm, tol_deg, ptol, tip_tol, between_check, mv_anchor,
         mv_where, mv_lift, mv_pose, mv_type)
+    if between_check:
+        _singular_splits(match, laser, pose, tip, ax, motion, feed_mode, feed, inch, xyz, caxis, contour, tol_mm, ptol,
+                         k_dl, rapid, cut_feed, f_round)
     # The rest per block, in chunks on all cores: what a block takes from the ones before (the
     # previous block's end, the last block at a CL point, the time since then) is found again at a
     # chunk's start from the matches.
