@@ -39,7 +39,16 @@ def _paths() -> dict[str, np.ndarray]:
     return {"demo": demo,
             "tilt": np.column_stack(paths.tilt_in_one_segment()),
             "pole": np.column_stack(paths.near_pole(0.3)),
-            "pass": _pole_pass(), "pass-cone": _pole_pass()}
+            "pass": _pole_pass(), "pass-cone": _pole_pass(), "vertex": _vertex()}
+
+
+def _vertex() -> np.ndarray:
+    """Issue 23 item 5: one vertical CL point between tilts of 11.5 deg at azimuths 0 and 90 deg,
+    5 mm apart: C turns 90 deg about the standing tip there (X and Y follow L1's circle in joint
+    output)."""
+    k = 0.9797958971132712
+    return np.array([[2000.0, 1200.0, 100.0, 0.2, 0.0, k], [2005.0, 1200.0, 100.0, 0.0, 0.0, 1.0],
+                     [2010.0, 1200.0, 100.0, 0.0, 0.2, k]])
 
 
 #: SPEC 12: the programs cut with the beam's tolerance cone (``--cone``, deg).
@@ -169,7 +178,7 @@ def _assert_tip_on_path(c: Case, tip_tol: float) -> None:
     assert np.all(np.diff(at) >= 0), f"{c.name}: CL points reached out of order: {at}"
 
 
-NAMES = ["demo", "tilt", "pole", "pass", "pass-cone"]
+NAMES = ["demo", "tilt", "pole", "pass", "pass-cone", "vertex"]
 
 
 @pytest.mark.parametrize("name", NAMES)
