@@ -188,7 +188,8 @@ def main() -> int:
         # this run's rows replace theirs, in the order of MUTANTS (a mutant no longer listed goes, a
         # new one is added); the score is counted again over every row
         new_rows = {r.split(" | ")[0]: r for r in lines[2:]}
-        old_rows = [r for r in Path(args.write).read_text().splitlines() if r.startswith("| ") and " | " in r][2:]
+        old_rows = [r for r in Path(args.write).read_text().splitlines()
+                    if r.startswith("| ") and " | " in r and r != lines[0]]   # (not the header)
         have = {**{r.split(" | ")[0]: r for r in old_rows}, **new_rows}
         rows = [have[f"| {m[0]}"] for m in MUTANTS if f"| {m[0]}" in have]
         lines = lines[:2] + rows

@@ -398,3 +398,26 @@ def test_reduction_of_a_value_shown_as_zero_is_not_a_percentage():
     rows = {r[0]: r[1:] for r in cone_rows(plain, cone)}
     assert rows["total energy [J]"][2] == "99.8 %" and rows["C travel [deg]"][2] == "100.0 %"
     assert rows["peak |omega_C| [deg/s]"] == ["0.000", "0.000", ""]
+
+
+def test_global_saves_is_the_share_of_the_local_baseline(reports, cases):
+    """The report's "global saves" card and the contour table's reduction are of the local
+    baseline, 100 (local - global) / local (the paper's 31 % on its loop), of the energy and of the
+    cycle time; computed here from the two summaries."""
+    s = _sums(cases["demo"])
+    lo, gl = s["local"], s["global"]
+    text = reports["demo"][1]
+    m = re.search(r'global saves</div><div class="v">(-?[0-9.]+) %</div><div class="s">of the energy; cycle time '
+                  r'(-?[0-9.]+) % shorter', text)
+    assert m, "no 'global saves' card"
+    for got, key in zip(m.groups(), ("total_energy_j", "cycle_time_s")):
+        want = 100.0 * (lo[key] - gl[key]) / lo[key]
+        assert got == f"{want:.1f}", (key, got, want)
+    assert 100.0 * (lo["total_energy_j"] - gl["total_energy_j"]) / gl["total_energy_j"] > float(m.group(1)) + 1.0
+    sm = _sums(cases["multi"])
+    multi = reports["multi"][1]
+    for c_loc, c_glo in zip(sm["local"]["contours"], sm["global"]["contours"]):
+        want = 100.0 * (c_loc["total_energy_j"] - c_glo["total_energy_j"]) / c_loc["total_energy_j"]
+        row = (f"<td>{c_loc['total_energy_j']:.3f}</td><td>{c_glo['total_energy_j']:.3f}</td>"
+               f"<td>{want:.1f} %</td>")
+        assert row in multi, row
