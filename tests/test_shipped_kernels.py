@@ -38,7 +38,7 @@ def _env(path: Path, **extra) -> dict:
     return env
 
 
-# the kernel of a small test: SPEC's tracks of one C branch (core/kinematics._c_branches is plain)
+# one small kernel (the C candidates a singular point may take from its neighbours), then its cache's locator
 _CALL = r"""
 import json, sys
 import numpy as np

@@ -225,20 +225,15 @@ class NCHelper:
         return False
 
 
-#: Beside the package's ``__init__.py`` in a wheel built with its kernels (``setup.py``): the
-#: versions they were compiled with (:func:`laserpose.core.jit.shipped_kernels_apply`).
-SHIPPED = "_kernels.json"
-
-
 def compile_into_build() -> int:
     """``python -m laserpose.cli.warm --into-build``, the wheel build's step (``setup.py``): compile
     every kernel into numba's in-tree cache of this copy of the package (``__pycache__`` beside
-    each module) and record what they were compiled with in :data:`SHIPPED`; returns the exit code."""
+    each module) and record what they were compiled with (:data:`laserpose.core.jit.SHIPPED`);
+    returns the exit code."""
     from laserpose.core import jit
-    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))   # (this file is in laserpose/cli)
     code = run_compile()
     if code == 0:
-        with open(os.path.join(package, SHIPPED), "w") as f:
+        with open(jit.shipped_path(), "w") as f:
             json.dump(jit.kernel_versions(), f, sort_keys=True)
             f.write("\n")
     return code

@@ -79,6 +79,16 @@ def kernel_versions() -> dict:
     return {"numpy": numpy.__version__, "llvmlite": llvmlite.__version__}
 
 
+#: Beside the package's ``__init__.py`` in a wheel built with its kernels (``setup.py``): the
+#: versions they were compiled with (:func:`kernel_versions`).
+SHIPPED = "_kernels.json"
+
+
+def shipped_path() -> str:
+    """Where :data:`SHIPPED` goes in this copy of the package."""
+    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), SHIPPED)
+
+
 _SHIPPED: list = []   # [whether the kernels of a wheel built with them apply here], found once
 
 
@@ -89,9 +99,8 @@ def shipped_kernels_apply() -> bool:
     otherwise."""
     if not _SHIPPED:
         import json
-        path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "_kernels.json")
         try:
-            with open(path) as f:
+            with open(shipped_path()) as f:
                 built = json.load(f)
         except (OSError, ValueError):
             built = None
