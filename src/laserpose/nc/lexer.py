@@ -6,10 +6,15 @@ each group in text order; comment markers and word counts per line; in chunks of
 cores. It flags the first malformed line with an error code; the plain-Python scanner of
 :mod:`laserpose.nc.messages` re-reads that line for the message. Numbers with more than 15-16
 significant digits or more than 22 decimals leave the kernel's exact fast path and are converted
-by ``float()`` (:func:`_slow_number`).
+by ``float()`` (:func:`_slow_number`, :func:`read_slow_numbers`).
+
+Sinumerik's tool-centre point commands (``TRAORI``, ``ORIAXES``, ``TRAFOOF``), which the kernel
+does not read, are found and blanked beforehand by :func:`_without_lines` when a program holds one.
 """
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 from numba import prange
@@ -435,6 +440,34 @@ def _slow_number(raw: bytes, a: int) -> float:
     return float(raw[a:j].replace(b" ", b"").replace(b"\t", b""))
 
 
+def read_slow_numbers(buf: np.ndarray, tval: np.ndarray, tpos: np.ndarray, slow: np.ndarray) -> int:
+    """Convert the numbers the kernel left to ``float()`` (their words flagged ``SLOW``), in place.
+
+    Parameters
+    ----------
+    buf : ndarray of uint8
+        The program's bytes (the kernel's input).
+    tval : ndarray of float64
+        The kernel's word values; a slow word's holds the byte offset of its number, replaced by
+        the number's value.
+    tpos : ndarray
+        The kernel's word positions; the ``SLOW`` flags are cleared.
+    slow : ndarray of int
+        The slow words (indices into ``tval``), ascending.
+
+    Returns
+    -------
+    int
+        The first slow word whose number is out of range (not finite), else -1.
+    """
+    raw = buf.tobytes()
+    tpos &= SLOW - 1
+    for k in slow.tolist():
+        tval[k] = _slow_number(raw, int(tval[k]))
+    fin = np.isfinite(tval[slow])
+    return -1 if fin.all() else int(slow[np.argmin(fin)])
+
+
 def lex_bytes(buf: np.ndarray) -> tuple:
     """Run the tokenizer kernel (see :func:`_lex_kernel` for the returned arrays, all but the last).
 
@@ -479,3 +512,40 @@ def _slow_end(buf, lex):
             end = raw.find(b"\n", int(tval[g][k]))
             return len(raw) if end < 0 else end
     return None
+
+
+# ---------------------------------------------------------------------------
+# Sinumerik's tool-centre point commands (read before the kernel)
+# ---------------------------------------------------------------------------
+
+#: Sinumerik's tool-centre point commands (SPEC 9 ``tcp``: TRAORI on, ORIAXES, TRAFOOF off), each
+#: alone on its line (after an N word, before a ``;`` comment): read as switches that move nothing
+#: in the dialects ``sinumerik`` and ``auto``; ``TRAORI(<n>)`` (a machine's ``[nc] tcp_on``) too.
+SINUMERIK_COMMANDS = ("TRAORI", "ORIAXES", "TRAFOOF")
+_SINUMERIK_WORD = rb"TRAORI(?:\([ \t]*[0-9]{1,2}[ \t]*\))?|ORIAXES|TRAFOOF"
+_SINUMERIK_LINE = re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]+)?(" + _SINUMERIK_WORD + rb")[ \t]*(?:;[^\n]*)?\r?")
+
+
+def _without_lines(data: bytes, buf: np.ndarray):
+    """``buf`` (the bytes ``data``) with each Sinumerik tool-centre point command that stands alone on
+    its line overwritten by spaces (a copy), and those commands: ``(0-based lines, words)``."""
+    spans = []
+    for word in SINUMERIK_COMMANDS:   # (a search for each word: a million lines pay no regex each)
+        w = word.encode()
+        k = data.find(w)
+        while k >= 0:
+            a = data.rfind(b"\n", 0, k) + 1
+            b = data.find(b"\n", k)
+            m = _SINUMERIK_LINE.fullmatch(data, a, len(data) if b < 0 else b)
+            if m is not None and m.start(1) == k:
+                spans.append((k, m.end(1)))
+            k = data.find(w, k + len(w))
+    spans.sort()
+    out = np.array(buf, dtype=np.uint8)
+    nl = np.flatnonzero(np.frombuffer(data, np.uint8) == 10)
+    lines, words = [], []
+    for a, b in spans:
+        out[a:b] = 32
+        lines.append(int(np.searchsorted(nl, a)))
+        words.append(data[a:b].decode())
+    return out, (np.asarray(lines, np.int64), words)

@@ -8,9 +8,12 @@ of every word); where the kernels of :mod:`laserpose.nc.lexer` or a check of
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from laserpose.errors import InputError
+from laserpose.nc.lexer import _SINUMERIK_LINE
 
 
 MARKERS = ("retract", "approach")
@@ -212,6 +215,46 @@ def _raise_first(text: str | bytes, path: str, items) -> None:
 def _raise_at(text: str | bytes, path: str, line0: int, message: str, letter=None, value=None):
     """Raise the InputError for line ``line0``, with the column of the word."""
     _raise_first(text, path, [(line0, 0, message, letter, value)])
+
+
+#: A LinuxCNC O-word of a subroutine or of control flow (``o100 sub``, ``O<name> call``, ``o1 if``).
+_O_WORD = re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]*)?([Oo][ \t]*(?:[0-9]+|<[^>\n]*>))[ \t]*"
+                     rb"(sub|endsub|call|return|if|elseif|else|endif|while|endwhile|do|repeat|endrepeat|break|"
+                     rb"continue)\b", re.I)
+
+
+def _raise_unread(text: str | bytes | np.ndarray, path: str, line0: int, dialect: str):
+    """Raise the InputError for the line the tokenizer kernel could not read.
+
+    Parameters
+    ----------
+    text : str, bytes or ndarray of uint8
+        The program as given.
+    path : str
+        File name for the message.
+    line0 : int
+        0-based line the kernel flagged.
+    dialect : str
+        The dialect the program is read in.
+
+    Raises
+    ------
+    InputError
+        Naming a Sinumerik tool-centre point command read in another dialect, a LinuxCNC O-word
+        (subroutines, control flow), else what :func:`scan_line` finds wrong on the line.
+    """
+    m = _SINUMERIK_LINE.fullmatch(_line_bytes(text, line0))
+    if m is not None and dialect not in ("sinumerik", "auto"):
+        raise InputError(f"{m.group(1).decode()} is a Sinumerik command (tool-centre point control): read the "
+                         f"program as dialect sinumerik (dialect {dialect})", path=path, line=line0 + 1,
+                         column=m.start(1) + 1)
+    m = _O_WORD.match(_line_bytes(text, line0))
+    if m is not None:
+        raise InputError(f"O-word {m.group(1).decode()} {m.group(2).decode().lower()}: subroutines and "
+                         "control flow (sub, call, if, while, repeat, ...) are not supported: the program must "
+                         "be straight G0/G1 blocks, as laserpose writes it", path=path, line=line0 + 1,
+                         column=m.start(1) + 1)
+    _raise_at(text, path, line0, "cannot read this line")
 
 
 _DWELL_WANT = {"linuxcnc": "G4 P<seconds>", "iso": "G04 P<milliseconds> or G04 X<seconds>",

@@ -63,6 +63,13 @@ Implementation
 --------------
 Three modules: the tokenizer (:mod:`laserpose.nc.lexer`), this interpreter, and the messages
 (:mod:`laserpose.nc.messages`: the plain-Python line scanner and the wording of every error).
+The interpreter (:func:`_interpret`) runs named steps in order, each adding what it finds wrong to
+one error list: the words by letter (:func:`_words`), where the unmodal words stand
+(:func:`_check_word_places`), the G words' modal groups (:func:`_g_words`), the M codes
+(:func:`_m_words`, :func:`_check_p_q_h`), the dwells (:func:`_dwells`), the feed words
+(:func:`_feed_words`), the motion blocks (:func:`_motion_blocks`), their motion and feed modes
+(:func:`_block_modes`) and poses (:func:`_fill_pose`); then the laser state, the path control and
+the tool-centre point switches (:func:`_tcp_switches`).
 A numba kernel tokenises the UTF-8 bytes into flat arrays (line, value and
 position in the line of every word, grouped by letter, each group in text
 order; comment markers and word counts per line), in chunks of lines on all cores; numpy checks the words,
@@ -79,7 +86,6 @@ more than 22 decimals leave the kernel's exact fast path and are converted by
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,13 +95,14 @@ from laserpose.core.jit import njit
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.errors import InputError
 from laserpose.machine.schema import READ_DIALECTS
-from laserpose.nc.lexer import (  # noqa: F401  (lex_bytes, _lex_kernel: the reader's names too)
-    ERR_NONE, SLOW, _lex, _lex_kernel, _slow_number, lex_bytes,
+from laserpose.nc.lexer import (  # noqa: F401  (SINUMERIK_COMMANDS, lex_bytes, ...: the reader's names too)
+    ERR_NONE, SINUMERIK_COMMANDS, SLOW, _SINUMERIK_LINE, _lex, _lex_kernel, _slow_number, _without_lines, lex_bytes,
+    read_slow_numbers,
 )
 from laserpose.nc.messages import (  # noqa: F401  (MARKERS, LexError, scan_line: the reader's names too)
     LexError, MARKERS, _ANY_AXIS, _AXES, _DWELL_WANT, _Errors, _G0, _G1, _G4, _G43, _G64, _G80, _G90, _G91,
     _G93, _G94, _G95, _G_ARC, _G_IGNORE, _G_IN, _G_MM, _G_UNKNOWN, _bad_letter_message, _g_message,
-    _line_bytes, _num, _raise_at, _raise_first, scan_line,
+    _line_bytes, _num, _raise_first, _raise_unread, scan_line,
 )
 
 #: How a program may be read: as one of the dialects written, or ``auto`` (any of them).
@@ -657,31 +664,9 @@ def _read(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, even
         text = (text if isinstance(text, bytes) else buf.tobytes()).decode("utf-8")
     err_line, err_code = int(lex[-2]), int(lex[-1])
     if err_code != ERR_NONE:
-        m = _SINUMERIK_LINE.fullmatch(_line_bytes(text, err_line))
-        if m is not None and dialect not in ("sinumerik", "auto"):
-            raise InputError(f"{m.group(1).decode()} is a Sinumerik command (tool-centre point control): read the "
-                             f"program as dialect sinumerik (dialect {dialect})", path=path, line=err_line + 1,
-                             column=m.start(1) + 1)
-        m = _O_WORD.match(_line_bytes(text, err_line))
-        if m is not None:
-            raise InputError(f"O-word {m.group(1).decode()} {m.group(2).decode().lower()}: subroutines and "
-                             "control flow (sub, call, if, while, repeat, ...) are not supported: the program must "
-                             "be straight G0/G1 blocks, as laserpose writes it", path=path, line=err_line + 1,
-                             column=m.start(1) + 1)
-        _raise_at(text, path, err_line, "cannot read this line")
+        _raise_unread(text, path, err_line, dialect)
     return _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, *lex[:-2], axes, slow,
                       events)
-
-
-#: A LinuxCNC O-word of a subroutine or of control flow (``o100 sub``, ``O<name> call``, ``o1 if``).
-_O_WORD = re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]*)?([Oo][ \t]*(?:[0-9]+|<[^>\n]*>))[ \t]*"
-                     rb"(sub|endsub|call|return|if|elseif|else|endif|while|endwhile|do|repeat|endrepeat|break|"
-                     rb"continue)\b", re.I)
-
-#: Sinumerik's tool-centre point commands (SPEC 9 ``tcp``: TRAORI on, ORIAXES, TRAFOOF off), each
-#: alone on its line (after an N word, before a ``;`` comment): read as switches that move nothing
-#: in the dialects ``sinumerik`` and ``auto``; ``TRAORI(<n>)`` (a machine's ``[nc] tcp_on``) too.
-SINUMERIK_COMMANDS = ("TRAORI", "ORIAXES", "TRAFOOF")
 
 
 def tcp_lines(nc) -> tuple[str, ...]:
@@ -690,91 +675,182 @@ def tcp_lines(nc) -> tuple[str, ...]:
     return tuple(t for t in (nc.tcp_on.replace("{tool}", str(nc.tool)) if nc.tcp_on else None, nc.tcp_off) if t)
 
 
-_SINUMERIK_WORD = rb"TRAORI(?:\([ \t]*[0-9]{1,2}[ \t]*\))?|ORIAXES|TRAFOOF"
-_SINUMERIK_LINE = re.compile(rb"[ \t]*(?:[Nn][ \t]*[0-9]+[ \t]+)?(" + _SINUMERIK_WORD + rb")[ \t]*(?:;[^\n]*)?\r?")
-
-
-def _without_lines(data: bytes, buf: np.ndarray):
-    """``buf`` (the bytes ``data``) with each Sinumerik tool-centre point command that stands alone on
-    its line overwritten by spaces (a copy), and those commands: ``(0-based lines, words)``."""
-    spans = []
-    for word in SINUMERIK_COMMANDS:   # (a search for each word: a million lines pay no regex each)
-        w = word.encode()
-        k = data.find(w)
-        while k >= 0:
-            a = data.rfind(b"\n", 0, k) + 1
-            b = data.find(b"\n", k)
-            m = _SINUMERIK_LINE.fullmatch(data, a, len(data) if b < 0 else b)
-            if m is not None and m.start(1) == k:
-                spans.append((k, m.end(1)))
-            k = data.find(w, k + len(w))
-    spans.sort()
-    out = np.array(buf, dtype=np.uint8)
-    nl = np.flatnonzero(np.frombuffer(data, np.uint8) == 10)
-    lines, words = [], []
-    for a, b in spans:
-        out[a:b] = 32
-        lines.append(int(np.searchsorted(nl, a)))
-        words.append(data[a:b].decode())
-    return out, (np.asarray(lines, np.int64), words)
+# ---------------------------------------------------------------------------
+# the interpreter: the kernel's words -> the checks, the modal state, the blocks
+# ---------------------------------------------------------------------------
 
 
 def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off, tl, tval, tpos,
                starts, counts, line_ntok, marker, lines_read, ended, axes, slow, events=None) -> NCProgram:
-    """The modal state and motion blocks from the kernel's arrays (vectorized numpy).
+    """The modal state and motion blocks from the tokenizer kernel's arrays (vectorized numpy).
 
-    Every check adds its first offending word to an error list; the earliest
-    line (and on it the leftmost word) is raised at the end.
+    Parameters
+    ----------
+    text, path, buf, dialect, on_code, off_code, laser_on, laser_off
+        As :func:`_read` has them (``on_code``, ``off_code``: the laser codes' numbers).
+    tl, tval, tpos, starts, counts, line_ntok, marker, lines_read, ended
+        The kernel's arrays (:func:`laserpose.nc.lexer.lex_bytes`): the words by letter, the word
+        count and the retract/approach marker of every line, the lines read and whether the
+        program's end (``M2``/``M30``, ``%``) was among them.
+    axes : ndarray of uint8
+        Per line: it holds an axis word.
+    slow : bool
+        Some number left the kernel's fast path.
+    events : tuple, optional
+        Sinumerik's tool-centre point commands blanked before the kernel (0-based lines, words).
+
+    Returns
+    -------
+    NCProgram
+
+    Raises
+    ------
+    InputError
+        Every check adds its first offending word to an error list; the earliest line (and on it
+        the leftmost word) is raised once all have run.
     """
     errs = _Errors()
     nl = int(lines_read)
-
-    def group(ch):
-        c = ord(ch)
-        return slice(int(starts[c]), int(starts[c] + counts[c]))
-
-    # Numbers off the fast path: float() of their text.
-    slow = np.flatnonzero(tpos & SLOW) if slow else ()
-    if len(slow):
-        raw = buf.tobytes()
-        tpos &= SLOW - 1
-        for k in slow.tolist():
-            tval[k] = _slow_number(raw, int(tval[k]))
-        fin = np.isfinite(tval[slow])
-        if not fin.all():
-            k = int(slow[np.argmin(fin)])
-            ch = chr(int(np.searchsorted(starts, k, side="right")) - 1)
-            errs.add(tl[k], f"number out of range in {ch} word", ch)
-
-    for c in np.flatnonzero(counts):
-        ch = chr(c)
-        if not _ALLOWED[c]:
-            g = group(ch)
-            errs.add(tl[g][0], _bad_letter_message(ch, tval[g][0]), ch, tval[g][0])
-
-    lin = {ch: tl[group(ch)] for ch in _LETTERS}
-    val = {ch: tval[group(ch)] for ch in _LETTERS}
-    pos = {ch: tpos[group(ch)] for ch in "NO"}
-
-    def repeats(ch, order=None):
-        li = lin[ch]
-        errs.at(_first_repeat(li), li, lambda k: f"more than one {ch} word in one block", lambda k: ch,
-                lambda k: val[ch][k], order)
-
+    w = _words(buf, tl, tval, tpos, starts, counts, slow, errs)
     # Two words of one letter in a block: X Y Z B C and F are seen by the block and pose passes
     # below, which read their lines anyway; their errors keep this place among the checks.
     repeat_order = len(errs.items) - 1
-    for ch in "NPSOQH":
-        repeats(ch)
-    errs.first_of(pos["N"] != 0, lin["N"], lambda k: "block number N must be the first word of its line",
-                  lambda k: "N")
-    errs.first_of((pos["O"] != 0) | (line_ntok[lin["O"]] != 1), lin["O"],
-                  lambda k: "program number O must stand alone on its line", lambda k: "O")
-    errs.first_of(val["S"] < 0, lin["S"], lambda k: "negative S word", lambda k: "S")
+    _check_word_places(w, line_ntok, errs)
+    gcat, ggrp = _g_words(w, dialect, errs)
+    gl, gv = w.lin["G"], w.val["G"]
+    dw_l, g64_l = gl[gcat == _G4], gl[gcat == _G64]
+    is_dw, is_g64 = _line_mask(nl, dw_l), _line_mask(nl, g64_l)
+    mcode = _m_words(w, on_code, off_code, errs)
+    _check_p_q_h(w, nl, gcat, mcode, is_dw, is_g64, errs)
+    f_dwell, x_dwell, (dwell_line, dwell_letter, dwell_value, dwell_s) = _dwells(w, nl, dialect, dw_l, is_dw, errs)
+    f_l, f_v = _feed_words(w, f_dwell, errs)
+    bl, ax_lines, ax_vals = _motion_blocks(w, nl, x_dwell, axes)
+    motion, feed_mode, inch, feed, f_lines, f_repeat, f_read = _block_modes(bl, gl, gcat, f_l, f_v, errs)
+    pose = np.empty((len(bl), 5))
+    ax_repeat = np.zeros((CHUNKS, 5), np.bool_)
+    _fill_pose(bl, ax_lines, ax_vals, inch, pose, ax_repeat)
+    # (the dwell words are not in these passes; the F words after the last block neither)
+    again = [*ax_repeat.any(axis=0), f_repeat or _first_repeat(f_lines[max(f_read - 1, 0):]) >= 0]
+    again[0] |= bool(x_dwell.any())
+    again[5] |= bool(f_dwell.any())
+    for i, ch in enumerate("XYZBCF"):
+        if again[i]:
+            w.repeats(errs, ch, repeat_order + (i + 1) / 10)
+    if errs.items:
+        _raise_first(text, path, errs.items)
 
-    # G codes: category and modal group from the table, by code*10.
+    laser = _laser_state(w.lin["M"], mcode, on_code, off_code, bl)
+    path_line, path_tol = _path_control(gl, gv, ggrp, w.lin["P"], w.val["P"], inch, bl)
+    t_l, t_on, t_w = _tcp_switches(gl, gv, gcat, events)
+    return NCProgram(
+        path=path, line=bl + 1, motion=motion, feed_mode=feed_mode, feed=feed,
+        pose=pose, laser=np.asarray(laser, bool), marker=marker[bl].view(np.bool_), inch=inch,
+        dwell_line=dwell_line, dwell_letter=dwell_letter, dwell_value=np.asarray(dwell_value, float),
+        dwell_s=np.asarray(dwell_s, float), m_line=w.lin["M"].astype(np.int64) + 1, m_code=mcode,
+        n_lines=nl, end_line=nl if ended else 0, dialect=dialect, laser_on=laser_on,
+        laser_off=laser_off, path_line=path_line, path_tol=path_tol, tcp_line=t_l + 1, tcp_on=t_on, tcp_word=t_w,
+        g64_line=np.asarray(g64_l, np.int64) + 1, g64_p=_g64_p(g64_l, w.lin["P"], w.val["P"]),
+        s_line=np.asarray(w.lin["S"], np.int64) + 1, s_value=np.asarray(w.val["S"], float))
+
+
+class _Words:
+    """The words of a program by letter, as the tokenizer kernel grouped them (each letter's in text
+    order): ``lin[ch]`` their 0-based lines, ``val[ch]`` their values, ``pos[ch]`` their places in the
+    line (``N`` and ``O`` only), for the letters the reader knows (views of the kernel's arrays)."""
+
+    def __init__(self, tl, tval, tpos, starts, counts):
+        self._starts, self._counts = starts, counts
+        self.lin = {ch: tl[self.group(ch)] for ch in _LETTERS}
+        self.val = {ch: tval[self.group(ch)] for ch in _LETTERS}
+        self.pos = {ch: tpos[self.group(ch)] for ch in "NO"}
+
+    def group(self, ch: str) -> slice:
+        """Where the words of letter ``ch`` stand in the kernel's arrays."""
+        c = ord(ch)
+        return slice(int(self._starts[c]), int(self._starts[c] + self._counts[c]))
+
+    def repeats(self, errs: _Errors, ch: str, order: float | None = None) -> None:
+        """Add the first block with two ``ch`` words to ``errs`` (at ``order`` among the checks)."""
+        li = self.lin[ch]
+        errs.at(_first_repeat(li), li, lambda k: f"more than one {ch} word in one block", lambda k: ch,
+                lambda k: self.val[ch][k], order)
+
+
+def _words(buf, tl, tval, tpos, starts, counts, slow, errs: _Errors) -> _Words:
+    """The words by letter, their numbers read.
+
+    Parameters
+    ----------
+    buf : ndarray of uint8
+        The program's bytes.
+    tl, tval, tpos, starts, counts : ndarray
+        The kernel's words: line, value and place of each, grouped by letter (letter ``c``'s group
+        starts at ``starts[c]``, ``counts[c]`` long). Numbers off the kernel's fast path are read
+        into ``tval`` in place (:func:`laserpose.nc.lexer.read_slow_numbers`).
+    slow : bool
+        Some number left the kernel's fast path.
+    errs : _Errors
+        Gets a number out of range and the first word of each letter the reader does not know.
+
+    Returns
+    -------
+    _Words
+    """
+    slow = np.flatnonzero(tpos & SLOW) if slow else ()
+    if len(slow):
+        k = read_slow_numbers(buf, tval, tpos, slow)
+        if k >= 0:
+            ch = chr(int(np.searchsorted(starts, k, side="right")) - 1)
+            errs.add(tl[k], f"number out of range in {ch} word", ch)
+    w = _Words(tl, tval, tpos, starts, counts)
+    for c in np.flatnonzero(counts):
+        ch = chr(c)
+        if not _ALLOWED[c]:
+            g = w.group(ch)
+            errs.add(tl[g][0], _bad_letter_message(ch, tval[g][0]), ch, tval[g][0])
+    return w
+
+
+def _check_word_places(w: _Words, line_ntok, errs: _Errors) -> None:
+    """Check where the words without a modal state stand.
+
+    Parameters
+    ----------
+    w : _Words
+    line_ntok : ndarray of int
+        Words on each line.
+    errs : _Errors
+        Gets the first block with two ``N``, ``P``, ``S``, ``O``, ``Q`` or ``H`` words, an ``N`` that
+        is not its line's first word, an ``O`` not alone on its line, a negative ``S``.
+    """
+    for ch in "NPSOQH":
+        w.repeats(errs, ch)
+    errs.first_of(w.pos["N"] != 0, w.lin["N"], lambda k: "block number N must be the first word of its line",
+                  lambda k: "N")
+    errs.first_of((w.pos["O"] != 0) | (line_ntok[w.lin["O"]] != 1), w.lin["O"],
+                  lambda k: "program number O must stand alone on its line", lambda k: "O")
+    errs.first_of(w.val["S"] < 0, w.lin["S"], lambda k: "negative S word", lambda k: "S")
+
+
+def _g_words(w: _Words, dialect: str, errs: _Errors) -> tuple[np.ndarray, np.ndarray]:
+    """The category and modal group of every G word, from the dialect's G table (by code*10).
+
+    Parameters
+    ----------
+    w : _Words
+    dialect : str
+        Which table: the controller-specific codes it accepts.
+    errs : _Errors
+        Gets the first refused code (unknown, G91, an arc, G95) and the first block with two G codes
+        of one modal group.
+
+    Returns
+    -------
+    gcat, ggrp : ndarray of int8
+        Per G word: its category (``laserpose.nc.messages``' ``_G*``) and its modal group.
+    """
     gcat_t, ggrp_t = _GTABLES[dialect]
-    gl, gv = lin["G"], val["G"]
+    gl, gv = w.lin["G"], w.val["G"]
     gcat, ggrp, g_bad, g_dup = _g_classes(gl, gv, gcat_t, ggrp_t)
     errs.at(g_bad, gl, lambda k: _g_message(gcat[k], gv[k], dialect), lambda k: "G", lambda k: gv[k])
     if g_dup:   # the word to name (rare: numpy)
@@ -791,14 +867,27 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
                 bad = sub[o[d]]
                 k = int(bad[np.argmin(gl[bad])])
                 errs.add(gl[k], f"two G codes of one modal group in one block (G{_num(gv[k])})", "G", gv[k])
+    return gcat, ggrp
 
-    dw_l = gl[gcat == _G4]
-    g64_l = gl[gcat == _G64]
-    is_dw = _line_mask(nl, dw_l)
-    is_g64 = _line_mask(nl, g64_l)
 
-    # M codes.
-    ml_, mv = lin["M"], val["M"]
+def _m_words(w: _Words, on_code: int, off_code: int, errs: _Errors) -> np.ndarray:
+    """The M codes.
+
+    Parameters
+    ----------
+    w : _Words
+    on_code, off_code : int
+        The laser codes' numbers.
+    errs : _Errors
+        Gets the first M word that is no non-negative integer, and the first block with both laser
+        codes.
+
+    Returns
+    -------
+    ndarray of int64
+        Per M word its code (-1 where refused).
+    """
+    ml_, mv = w.lin["M"], w.val["M"]
     mbad = ~((mv >= 0) & (mv == np.floor(mv)) & (mv < 2 ** 31))
     errs.first_of(mbad, ml_, lambda k: f"M word M{_num(mv[k])}: not an M code (a non-negative integer)",
                   lambda k: "M", lambda k: mv[k])
@@ -809,68 +898,161 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
         d = np.zeros(len(ll), bool)
         d[1:] = ll[1:] == ll[:-1]
         errs.first_of(d, ll, lambda k: "laser on and off codes in one block", lambda k: "M")
-    m_pins = np.isin(mcode, (62, 63, 64, 65, 66))
+    return mcode
 
-    # P and Q words: only with G4 / G64 (and LinuxCNC's M62-M66 for P).
-    p_ok = is_dw | is_g64 | _line_mask(nl, ml_[m_pins])
-    errs.first_of(~p_ok[lin["P"]], lin["P"], lambda k: "P word without G4 (dwell) or G64 to use it",
+
+def _check_p_q_h(w: _Words, nl: int, gcat, mcode, is_dw, is_g64, errs: _Errors) -> None:
+    """Check that every ``P``, ``Q`` and ``H`` word has a code on its line to use it.
+
+    Parameters
+    ----------
+    w : _Words
+    nl : int
+        Lines read.
+    gcat : ndarray of int8
+        Category of every G word (:func:`_g_words`).
+    mcode : ndarray of int64
+        Code of every M word (:func:`_m_words`).
+    is_dw, is_g64 : ndarray of bool, shape (nl,)
+        Lines with a ``G4``, with a ``G64``.
+    errs : _Errors
+        Gets the first ``P`` without G4, G64 or LinuxCNC's M62-M66, ``Q`` without G64, ``H`` without
+        G43.4.
+    """
+    m_pins = np.isin(mcode, (62, 63, 64, 65, 66))
+    p_ok = is_dw | is_g64 | _line_mask(nl, w.lin["M"][m_pins])
+    errs.first_of(~p_ok[w.lin["P"]], w.lin["P"], lambda k: "P word without G4 (dwell) or G64 to use it",
                   lambda k: "P")
-    errs.first_of(~is_g64[lin["Q"]], lin["Q"], lambda k: "Q word without G64 to use it", lambda k: "Q")
-    errs.first_of(~_line_mask(nl, gl[gcat == _G43])[lin["H"]], lin["H"],
+    errs.first_of(~is_g64[w.lin["Q"]], w.lin["Q"], lambda k: "Q word without G64 to use it", lambda k: "Q")
+    errs.first_of(~_line_mask(nl, w.lin["G"][gcat == _G43])[w.lin["H"]], w.lin["H"],
                   lambda k: "H word without G43.4 (tool-centre point control) to use it", lambda k: "H")
 
-    # Dwell: which word gives the time depends on the dialect.
-    fl, xl, pl = lin["F"], lin["X"], lin["P"]
+
+def _dwells(w: _Words, nl: int, dialect: str, dw_l, is_dw, errs: _Errors):
+    """The dwells (``G4``): which word gives the time depends on the dialect.
+
+    Parameters
+    ----------
+    w : _Words
+    nl : int
+        Lines read.
+    dialect : str
+        ``P`` seconds (``linuxcnc``; ``auto``, where without P an ``F`` is Sinumerik's seconds), ``P``
+        milliseconds or ``X`` seconds (``iso``), ``F`` seconds (``sinumerik``).
+    dw_l : ndarray of int
+        0-based lines of the G4 words.
+    is_dw : ndarray of bool, shape (nl,)
+        Lines with a G4.
+    errs : _Errors
+        Gets a Sinumerik G4 with P, a G4 without or with two dwell words, a negative dwell.
+
+    Returns
+    -------
+    f_dwell : ndarray of bool
+        Per F word: it is a dwell time, no feed.
+    x_dwell : ndarray of bool
+        Per X word: it is a dwell time, no axis word.
+    dwell : tuple
+        1-based lines, letters (list of str), values as written and seconds of the dwells.
+    """
+    fl, xl, pl = w.lin["F"], w.lin["X"], w.lin["P"]
     f_dwell = np.zeros(len(fl), bool)
     x_dwell = np.zeros(len(xl), bool)
-    dwell_line = np.zeros(0, np.int64)
-    dwell_letter: list[str] = []
-    dwell_value = np.zeros(0)
-    dwell_s = np.zeros(0)
-    if len(dw_l):
-        p_dw = is_dw[pl]
-        if dialect == "sinumerik":
-            f_dwell = is_dw[fl]
-            if p_dw.any():
-                errs.add(pl[np.argmax(p_dw)], "P word with G4: Sinumerik gives the dwell as G4 F<seconds>", "P")
-        elif dialect == "auto":
-            f_dwell = is_dw[fl] & ~_line_mask(nl, pl)[fl]
-        elif dialect == "iso":
-            x_dwell = is_dw[xl]
-        parts = [(pl[p_dw], val["P"][p_dw], "P"), (fl[f_dwell], val["F"][f_dwell], "F"),
-                 (xl[x_dwell], val["X"][x_dwell], "X")]
-        dline = np.concatenate([q[0] for q in parts])
-        dval = np.concatenate([q[1] for q in parts])
-        dlet = np.concatenate([np.full(len(q[0]), q[2], dtype="U1") for q in parts])
-        o = np.argsort(dline, kind="stable")
-        dline, dval, dlet = dline[o], dval[o], dlet[o]
-        cnt = np.bincount(np.searchsorted(dw_l, dline), minlength=len(dw_l))
-        errs.first_of(cnt == 0, dw_l, lambda k: f"G4 without a dwell time: write {_DWELL_WANT[dialect]}",
-                      lambda k: "G", lambda k: 4.0)
-        errs.first_of(cnt > 1, dw_l, lambda k: "G4 with two dwell words", lambda k: "G", lambda k: 4.0)
-        errs.first_of(dval < 0, dline, lambda k: f"negative dwell time {dlet[k]}{_num(dval[k])}",
-                      lambda k: str(dlet[k]), lambda k: dval[k])
-        dwell_line = dline.astype(np.int64) + 1
-        dwell_letter = [str(x) for x in dlet]
-        dwell_value = dval
-        dwell_s = dval * np.where((dlet == "P") & (dialect == "iso"), 1e-3, 1.0)
+    if not len(dw_l):
+        return f_dwell, x_dwell, (np.zeros(0, np.int64), [], np.zeros(0), np.zeros(0))
+    p_dw = is_dw[pl]
+    if dialect == "sinumerik":
+        f_dwell = is_dw[fl]
+        if p_dw.any():
+            errs.add(pl[np.argmax(p_dw)], "P word with G4: Sinumerik gives the dwell as G4 F<seconds>", "P")
+    elif dialect == "auto":
+        f_dwell = is_dw[fl] & ~_line_mask(nl, pl)[fl]
+    elif dialect == "iso":
+        x_dwell = is_dw[xl]
+    parts = [(pl[p_dw], w.val["P"][p_dw], "P"), (fl[f_dwell], w.val["F"][f_dwell], "F"),
+             (xl[x_dwell], w.val["X"][x_dwell], "X")]
+    dline = np.concatenate([q[0] for q in parts])
+    dval = np.concatenate([q[1] for q in parts])
+    dlet = np.concatenate([np.full(len(q[0]), q[2], dtype="U1") for q in parts])
+    o = np.argsort(dline, kind="stable")
+    dline, dval, dlet = dline[o], dval[o], dlet[o]
+    cnt = np.bincount(np.searchsorted(dw_l, dline), minlength=len(dw_l))
+    errs.first_of(cnt == 0, dw_l, lambda k: f"G4 without a dwell time: write {_DWELL_WANT[dialect]}",
+                  lambda k: "G", lambda k: 4.0)
+    errs.first_of(cnt > 1, dw_l, lambda k: "G4 with two dwell words", lambda k: "G", lambda k: 4.0)
+    errs.first_of(dval < 0, dline, lambda k: f"negative dwell time {dlet[k]}{_num(dval[k])}",
+                  lambda k: str(dlet[k]), lambda k: dval[k])
+    seconds = dval * np.where((dlet == "P") & (dialect == "iso"), 1e-3, 1.0)
+    return f_dwell, x_dwell, (dline.astype(np.int64) + 1, [str(x) for x in dlet], dval, seconds)
 
-    # Feed words (the modal F), without Sinumerik-style dwell F.
-    f_l, f_v = (fl[~f_dwell], val["F"][~f_dwell]) if f_dwell.any() else (fl, val["F"])
+
+def _feed_words(w: _Words, f_dwell, errs: _Errors) -> tuple[np.ndarray, np.ndarray]:
+    """The feed words (the modal F): lines and values of the F words but Sinumerik-style dwell F
+    (``f_dwell``); a negative feed to ``errs``."""
+    fl = w.lin["F"]
+    f_l, f_v = (fl[~f_dwell], w.val["F"][~f_dwell]) if f_dwell.any() else (fl, w.val["F"])
     errs.first_of(f_v < 0, f_l, lambda k: f"negative feed F{_num(f_v[k])}", lambda k: "F",
                   lambda k: f_v[k])
+    return f_l, f_v
 
-    # Motion blocks: the lines with an axis word.
-    ax_l = {ch: lin[ch] for ch in _AXES}
-    ax_v = {ch: val[ch] for ch in _AXES}
+
+def _motion_blocks(w: _Words, nl: int, x_dwell, axes):
+    """The motion blocks: the lines with an axis word (an ISO dwell's X is none).
+
+    Parameters
+    ----------
+    w : _Words
+    nl : int
+        Lines read.
+    x_dwell : ndarray of bool
+        Per X word: a dwell time (:func:`_dwells`).
+    axes : ndarray of uint8
+        Per line: the kernel saw an axis word on it.
+
+    Returns
+    -------
+    bl : ndarray of int64
+        0-based lines of the blocks, ascending.
+    ax_lines, ax_vals : tuple of ndarray
+        Per axis X Y Z B C: 0-based lines (int32) and values (float64) of its words.
+    """
+    ax_l = {ch: w.lin[ch] for ch in _AXES}
+    ax_v = {ch: w.val[ch] for ch in _AXES}
     if x_dwell.any():
-        ax_l["X"], ax_v["X"] = xl[~x_dwell], val["X"][~x_dwell]
+        ax_l["X"], ax_v["X"] = w.lin["X"][~x_dwell], w.val["X"][~x_dwell]
     ax_lines = tuple(np.ascontiguousarray(ax_l[ch], np.int32) for ch in _AXES)
     bl = _block_lines(nl, ax_lines) if x_dwell.any() else np.flatnonzero(axes[:nl])
-    m = len(bl)
+    return bl, ax_lines, tuple(np.ascontiguousarray(ax_v[ch], np.float64) for ch in _AXES)
 
-    # Motion mode, feed mode, G20 and modal F of every block (each G93/G94 resets F to 0, as
-    # LinuxCNC; an F on the same line wins), and the first block of each refusal.
+
+def _block_modes(bl, gl, gcat, f_l, f_v, errs: _Errors):
+    """Motion mode, feed mode, G20 and modal F of every block (:func:`_block_state`: each G93/G94
+    resets F to 0, as LinuxCNC; an F on the same line wins).
+
+    Parameters
+    ----------
+    bl : ndarray of int64
+        0-based lines of the blocks, ascending.
+    gl, gcat : ndarray
+        Lines and categories of the G words.
+    f_l, f_v : ndarray
+        Lines and values of the feed words (:func:`_feed_words`).
+    errs : _Errors
+        Gets the first block with axis words and no motion mode or after G80, a G93 G1 without F or
+        with F0, a G94 G1 with no feed.
+
+    Returns
+    -------
+    motion, feed_mode, inch, feed : ndarray
+        Per block, as :class:`NCProgram` has them.
+    f_lines : ndarray of int32
+        The feed words' lines.
+    f_repeat : bool
+        Two feed words read stand on one line.
+    f_read : int
+        Feed words read (those up to the last block).
+    """
+    m = len(bl)
     motion = np.empty(m, np.int8)
     feed_mode = np.empty(m, np.int16)
     inch = np.empty(m, np.bool_)
@@ -887,27 +1069,13 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
     errs.at(no_feed, bl,
             lambda k: "G1 with zero feed rate: no F word since the program start or the last G93/G94",
             lambda k: "G", lambda k: 1.0)
+    return motion, feed_mode, inch, feed, f_lines, f_repeat, f_read
 
-    # Poses: modal per axis (forward fill over blocks); inches converted to mm.
-    pose = np.empty((m, 5))
-    ax_repeat = np.zeros((CHUNKS, 5), np.bool_)
-    _fill_pose(bl, ax_lines, tuple(np.ascontiguousarray(ax_v[ch], np.float64) for ch in _AXES), inch,
-               pose, ax_repeat)
-    # (the dwell words are not in these passes; the F words after the last block neither)
-    again = [*ax_repeat.any(axis=0), f_repeat or _first_repeat(f_lines[max(f_read - 1, 0):]) >= 0]
-    again[0] |= bool(x_dwell.any())
-    again[5] |= bool(f_dwell.any())
-    for i, ch in enumerate("XYZBCF"):
-        if again[i]:
-            repeats(ch, repeat_order + (i + 1) / 10)
 
-    if errs.items:
-        _raise_first(text, path, errs.items)
-
-    laser = _laser_state(ml_, mcode, on_code, off_code, bl)
-    path_line, path_tol = _path_control(gl, gv, ggrp, lin["P"], val["P"], inch, bl)
-    # Switches of tool-centre point control: G43.4 (on), G49 (off), Sinumerik's commands (read as
-    # nothing above), in line order.
+def _tcp_switches(gl, gv, gcat, events) -> tuple[np.ndarray, np.ndarray, list]:
+    """The switches of tool-centre point control, in line order: ``G43.4`` (on), ``G49`` (off) and
+    Sinumerik's commands blanked before the kernel (``events``: 0-based lines, words; ``ORIAXES``
+    switches nothing). Returns their 0-based lines (int64), on (bool) and words as written."""
     g_on, g_off = gcat == _G43, np.abs(gv - 49.0) < 1e-9
     t_l = [gl[g_on], gl[g_off]]
     t_on = [np.ones(int(g_on.sum()), bool), np.zeros(int(g_off.sum()), bool)]
@@ -919,24 +1087,18 @@ def _interpret(text, path, buf, dialect, on_code, off_code, laser_on, laser_off,
         t_w += [w for w in events[1] if w != "ORIAXES"]
     t_l = np.concatenate(t_l).astype(np.int64)
     o = np.argsort(t_l, kind="stable")
-    t_l = t_l[o]
-    t_on = np.concatenate(t_on)[o]
-    t_w = [t_w[k] for k in o]
-    # G64 and its P word (NaN: bare), S words
+    return t_l[o], np.concatenate(t_on)[o], [t_w[k] for k in o]
+
+
+def _g64_p(g64_l, pl, pv) -> np.ndarray:
+    """The P word of every ``G64`` (0-based lines ``g64_l``; the P words' lines ``pl``, values
+    ``pv``), NaN for a bare ``G64``."""
     g64_p = np.full(len(g64_l), np.nan)
     if len(g64_l) and len(pl):
         k = np.searchsorted(pl, g64_l)
         hit = (k < len(pl)) & (pl[np.minimum(k, len(pl) - 1)] == g64_l)
-        g64_p[hit] = val["P"][k[hit]]
-    return NCProgram(
-        path=path, line=bl + 1, motion=motion, feed_mode=feed_mode, feed=feed,
-        pose=pose, laser=np.asarray(laser, bool), marker=marker[bl].view(np.bool_), inch=inch,
-        dwell_line=dwell_line, dwell_letter=dwell_letter, dwell_value=np.asarray(dwell_value, float),
-        dwell_s=np.asarray(dwell_s, float), m_line=ml_.astype(np.int64) + 1, m_code=mcode,
-        n_lines=nl, end_line=nl if ended else 0, dialect=dialect, laser_on=laser_on,
-        laser_off=laser_off, path_line=path_line, path_tol=path_tol, tcp_line=t_l + 1, tcp_on=t_on, tcp_word=t_w,
-        g64_line=np.asarray(g64_l, np.int64) + 1, g64_p=g64_p, s_line=np.asarray(lin["S"], np.int64) + 1,
-        s_value=np.asarray(val["S"], float))
+        g64_p[hit] = pv[k[hit]]
+    return g64_p
 
 
 def _path_control(gl, gv, ggrp, p_lines, p_vals, inch, bl) -> tuple[np.ndarray, np.ndarray]:
