@@ -1264,14 +1264,21 @@ def big_csv(tmp_path_factory):
 
 
 def _rchar(pid):
+    """Bytes read by process ``pid`` and its children (the ``laserpose`` program runs its work in
+    a child, laserpose.cli.supervise); -1 where unknown."""
+    total = -1
     try:
         with open(f"/proc/{pid}/io") as fh:
             for line in fh:
                 if line.startswith("rchar:"):
-                    return int(line.split()[1])
+                    total = int(line.split()[1])
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            kids = [int(k) for k in fh.read().split()]
     except OSError:
-        return -1
-    return -1
+        return total
+    for k in kids:
+        total += max(0, _rchar(k))
+    return total
 
 
 @pytest.mark.parametrize("sig, phase", [
@@ -1282,8 +1289,8 @@ def _rchar(pid):
 ])
 def test_interrupted_run_leaves_no_output(tmp_path, big_csv, sig, phase):
     """Signal a long run after it has read its input (``computing``), or while an output's
-    temporary file holds data (``writing``): no output, no temporary file, non-zero exit, no
-    traceback."""
+    temporary file holds data (``writing``): no output, no temporary file, non-zero exit within a
+    second, no traceback."""
     if not os.path.exists("/proc/self/io"):
         pytest.skip("needs /proc/<pid>/io to see that the process is past start-up")
     work = tmp_path / "w"
@@ -1308,10 +1315,11 @@ def test_interrupted_run_leaves_no_output(tmp_path, big_csv, sig, phase):
                 if phase == "computing":
                     time.sleep(0.2)
                 proc.send_signal(sig)
-                sent = True
+                sent = time.monotonic()
                 break
             time.sleep(0.001)
         out, err = proc.communicate(timeout=120)
+        took = time.monotonic() - sent if sent else 0.0
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -1319,6 +1327,7 @@ def test_interrupted_run_leaves_no_output(tmp_path, big_csv, sig, phase):
     if not sent:
         pytest.fail(f"the run ended (exit {proc.returncode}) before the {phase} phase was seen")
     assert proc.returncode != 0, f"the run finished despite the signal: {out!r}"
+    assert took < 1.0, f"the run took {took:.2f} s to end after the signal"   # (issue 23)
     assert "Traceback" not in err, err
     assert not nc.exists() and not axes.exists(), "an output was moved into place"
     assert temp_files(work) == [], "temporary files were left behind"

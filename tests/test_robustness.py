@@ -318,7 +318,8 @@ def test_ctrl_c_at_20_random_moments_of_a_million_point_run(tmp_path, million_cs
     reading, the kinematics and solver kernels, writing and verifying, the commit. Every time: exit
     130, one line, nothing left. A run whose outputs all appeared before the signal (a run faster
     than the measured one) is no interruption; it must be complete, and another moment is drawn in
-    the first half of the run (at most 5 times)."""
+    the first half of the run (at most 5 times). Each interrupted run ends within a second of the
+    signal."""
     def start(work):
         work.mkdir()
         return _popen(["optimize", million_csv, "--nc", "o.ngc", "--axes-csv", "a.csv", "--summary-json",
@@ -347,11 +348,13 @@ def test_ctrl_c_at_20_random_moments_of_a_million_point_run(tmp_path, million_cs
         t = wait_for_handlers(proc)
         time.sleep(max(0.0, t + at - time.monotonic()))
         proc.send_signal(signal.SIGINT)
+        sent = time.monotonic()
         # all outputs there right after the signal: their commit came first (an ignored signal
         # in mid-run would leave them to appear much later)
         committed = sorted(os.listdir(work)) == ["a.csv", "o.ngc", "s.json"]
         try:
             out, err = proc.communicate(timeout=300)
+            took = time.monotonic() - sent
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.communicate()
@@ -363,6 +366,8 @@ def test_ctrl_c_at_20_random_moments_of_a_million_point_run(tmp_path, million_cs
             continue
         assert proc.returncode == 130, f"SIGINT at {at:.2f} s of {spans} s: exit {proc.returncode}: {err!r}"
         _check_interrupted(proc, signal.SIGINT, work, out, err)
+        # within a second wherever the run was (issue 23; laserpose.cli.supervise)
+        assert took < 1.0, f"SIGINT at {at:.2f} s: the run took {took:.2f} s to end"
 
 
 # ----------------------------------------------------------------------------------------------

@@ -4,7 +4,9 @@ Importing this package changes nothing, nor does :func:`main` (a function: it re
 code; the signals it takes over for the run (:mod:`.signals`) are given back, and the numba
 event listener of the compile notice is unregistered). Everything the ``laserpose`` program does
 to its own process lives in :func:`script` (the ``laserpose`` program and ``python -m
-laserpose``), before the heavy imports: it takes over the signals for good (from then on a Ctrl-C,
+laserpose``), before the heavy imports: it runs the work in a child process that it watches
+(:mod:`.supervise`: a signal ends the run within a second, a run that dies is reported), takes over
+the signals for good (from then on a Ctrl-C,
 even during the imports, ends the run cleanly at its next checkpoint), turns numpy's transparent
 huge pages off and polars' allocator's retention of freed memory, has glibc's malloc keep freed
 memory for the next arrays (:func:`_keep_freed_memory`), and chooses whether the run's kernels are
@@ -74,10 +76,20 @@ def script() -> None:
     output streams are flushed) also saves freeing a large run's memory piece by piece.
     """
     from laserpose.cli.signals import install_signal_handlers
+    from laserpose.cli.supervise import supervise
+    unblock = supervise()   # the parent watches from here and exits with the run's code
     install_signal_handlers()
+    unblock()
     _program_environment()
     _keep_freed_memory()
-    code = _run(None, choose_jit=True)
+    try:
+        code = _run(None, choose_jit=True)
+    except Exception as exc:   # the imports, outside the run's own handling: under a memory limit
+        from laserpose.cli.supervise import failure, memory_limit, memory_message
+        if memory_limit() is None or os.environ.get("LASERPOSE_DEBUG"):
+            raise
+        print(f"laserpose: error: {memory_message(failure(exc))}; no output written", file=sys.stderr)
+        code = 2
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

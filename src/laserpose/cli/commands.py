@@ -534,6 +534,10 @@ def run(argv: list[str] | None = None) -> int:
     except Exception as exc:  # an internal failure, not the user's input
         if os.environ.get("LASERPOSE_DEBUG"):
             raise
+        from laserpose.cli.supervise import failure, memory_limit, memory_message
+        if isinstance(exc, MemoryError) or memory_limit() is not None:
+            print(f"laserpose: error: {memory_message(failure(exc))}; no output written", file=sys.stderr)
+            return 2
         print(f"laserpose: internal error: {type(exc).__name__}: {exc} "
               f"(set LASERPOSE_DEBUG=1 for a traceback)", file=sys.stderr)
         return 1

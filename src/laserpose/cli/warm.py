@@ -25,6 +25,8 @@ import sys
 import tempfile
 import time
 
+from laserpose.io.files import journal
+
 PARTS = ("core", "nc")
 
 
@@ -106,9 +108,11 @@ def warm(part: str, folder: str, configs=None) -> None:
 def _spawn(part: str, folder: str, configs, **popen) -> subprocess.Popen:
     """A child process that runs :func:`warm` (its own session: ending it ends its own child)."""
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
-    return subprocess.Popen([sys.executable, "-c", _CHILD.format("warm"), part, folder, json.dumps(configs)],
-                            env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, start_new_session=True,
-                            **popen)
+    p = subprocess.Popen([sys.executable, "-c", _CHILD.format("warm"), part, folder, json.dumps(configs)],
+                         env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, start_new_session=True,
+                         **popen)
+    journal(b"G", p.pid)   # (its own session: the watching parent ends it with this run)
+    return p
 
 
 def _end(p: subprocess.Popen) -> None:
@@ -119,6 +123,7 @@ def _end(p: subprocess.Popen) -> None:
         except OSError:
             p.terminate()
     p.wait()
+    journal(b"g", p.pid)
 
 
 def _wait(p: subprocess.Popen) -> None:
@@ -138,6 +143,7 @@ def run_compile(parts=PARTS, stream=None) -> int:
     t0 = time.perf_counter()
     configs = list(_configurations())
     with tempfile.TemporaryDirectory(prefix="laserpose-compile-") as tmp:
+        journal(b"X", tmp)
         procs = []
         try:
             for part in parts:
@@ -197,6 +203,7 @@ class NCHelper:
                "block_numbers": bool(args.block_numbers)}
         from laserpose.cli.progress import compile_split
         self.folder = tempfile.mkdtemp(prefix="laserpose-compile-")
+        journal(b"X", self.folder)
         self.proc = _spawn("nc", self.folder, [({"allow_swings": bool(machine.cut.allow_swings)}, okw)],
                            stderr=subprocess.DEVNULL)
         compile_split(True)
@@ -215,6 +222,7 @@ class NCHelper:
         _end(self.proc)
         self.proc = None
         shutil.rmtree(self.folder, ignore_errors=True)
+        journal(b"x", self.folder)
 
     def __enter__(self):
         return self

@@ -54,6 +54,29 @@ def read_text_file(path: str, what: str = "file", hint: str = "") -> str:
     return decode_utf8(read_bytes_file(path, what, hint), path)
 
 
+_journal_fd = -1
+
+
+def set_journal(fd: int) -> None:
+    """Tell the watching parent process (:mod:`laserpose.cli.supervise`) on file descriptor ``fd``
+    what this run creates, from now on; ``-1``: no journal (library use, the default)."""
+    global _journal_fd
+    _journal_fd = fd
+
+
+def journal(kind: bytes, what="") -> None:
+    """One record for the watching parent, if there is one: ``T`` a temporary file (before it is
+    made), ``D`` / ``d`` a folder made for outputs (before it is made) / not made after all, ``X`` /
+    ``x`` a work folder to remove with its content / removed, ``G`` / ``g`` a process group started
+    / ended, ``C`` / ``E`` / ``R`` the commit's start / end / undoing."""
+    if _journal_fd < 0:
+        return
+    try:
+        os.write(_journal_fd, kind + os.fsencode(str(what)) + b"\0")
+    except OSError:
+        pass
+
+
 _KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
           (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
 
@@ -151,13 +174,16 @@ class AtomicOutputs:
             missing.append(p)
             p = os.path.dirname(p)
         for d in reversed(missing):
+            journal(b"D", d)
             try:
                 os.mkdir(d)
             except FileExistsError:
+                journal(b"d", d)
                 if not os.path.isdir(d):
                     raise InputError("output path exists and is not a folder", path=path) from None
                 continue
             except OSError as exc:
+                journal(b"d", d)
                 raise InputError(f"cannot create the output folder: {exc.strerror}", path=path) from None
             self._made.append(d)
         return path
@@ -181,6 +207,7 @@ class AtomicOutputs:
         while True:
             tmp = _temp_name(folder)
             self._pending.append((tmp, target, path))
+            journal(b"T", tmp)
             try:
                 fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
                 break
@@ -246,6 +273,7 @@ class AtomicOutputs:
             if st is not None and not stat.S_ISREG(st.st_mode):
                 raise InputError("output is no longer a regular file", path=path)
         done: list[tuple[str, str | None]] = []
+        journal(b"C")   # from here the watching parent lets the run finish
         try:
             for tmp, target, path in self._pending:
                 backup = _hard_link_backup(target)
@@ -265,7 +293,9 @@ class AtomicOutputs:
                         os.unlink(target)
                 except OSError:
                     pass
+            journal(b"R")
             raise
+        journal(b"E")
         for _, backup in done:
             if backup is not None:
                 try:
