@@ -40,7 +40,7 @@ except ImportError:   # (not on Windows)
     resource = None
 
 #: Seconds the run has to stop by itself after a signal before the parent ends it.
-GRACE_S = 0.5
+GRACE_S = 0.3
 #: The environment variable that turns the child process off (``0``).
 ENV = "LASERPOSE_SUPERVISE"
 
