@@ -1530,7 +1530,8 @@ def _ids_in_tests() -> set[str]:
     ids |= {c[0] for c in test_apt.APT_REFUSED_10} | {c[0] for c in test_apt.OPTION_REFUSED}
     for f in (Path(__file__), Path(test_apt.__file__), Path(__file__).with_name("test_robustness.py"),
               Path(__file__).with_name("test_robustness3.py"), Path(__file__).with_name("test_feeds.py"),
-              Path(__file__).with_name("test_verify_modal.py"), Path(__file__).with_name("test_pole_turn.py")):
+              Path(__file__).with_name("test_verify_modal.py"), Path(__file__).with_name("test_pole_turn.py"),
+              Path(__file__).with_name("test_supervise.py")):
         for line in re.findall(r"(?m)^# case: (.*)$", f.read_text("utf-8")):
             ids |= set(re.findall(r"`([a-z0-9-]+)`", line))
     return ids

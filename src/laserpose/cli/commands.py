@@ -505,7 +505,7 @@ def _say_compiles(args) -> bool:
 def run(argv: list[str] | None = None) -> int:
     """Run the CLI with the signals already taken over (:func:`laserpose.cli.main`); returns the
     exit code (0 ok, 1 internal, 2 input/usage, 3 verify, 128 + N after signal N)."""
-    from laserpose.io.files import Interrupted, checkpoint, interrupting_signal
+    from laserpose.io.files import Interrupted, checkpoint, interrupting_signal, journal
     listener = None
     try:
         checkpoint()   # a signal during the imports
@@ -530,6 +530,7 @@ def run(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as exc:   # Interrupted at a checkpoint, or a KeyboardInterrupt of ours
         signum = exc.signum if isinstance(exc, Interrupted) else (interrupting_signal() or signal.SIGINT)
         print(f"laserpose: interrupted ({signal.Signals(signum).name}); no output written", file=sys.stderr)
+        journal(b"Q")   # said so: the watching parent, if it ends the run now, says it again no more
         return 128 + signum
     except Exception as exc:  # an internal failure, not the user's input
         if os.environ.get("LASERPOSE_DEBUG"):

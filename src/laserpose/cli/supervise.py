@@ -142,6 +142,7 @@ class _Parent:
         self.groups: list[int] = []     # process groups the run started
         self.state = "run"              # "commit" once it moves outputs into place, "done" after
         self.signals: list[int] = []
+        self.said = False               # the run printed its "interrupted" line
         self._buf = b""
 
     def _on_signal(self, signum, frame):
@@ -181,13 +182,16 @@ class _Parent:
                 break   # the run closed its end: it is exiting
             if deadline is not None and self.state == "run" and time.monotonic() >= deadline:
                 self._end_run()
+                self._drain()   # what the run noted up to its end (a last temporary file, its "Q")
                 self._clean()
-                _say(f"interrupted ({signal.Signals(first).name}); no output written")
+                if not self.said:
+                    _say(f"interrupted ({signal.Signals(first).name}); no output written")
                 return 128 + first
         status = _waitpid(self.pid)
         if os.WIFEXITED(status):
             return os.WEXITSTATUS(status)
         sig = os.WTERMSIG(status)
+        self._drain()
         self._end_groups()
         if self.state == "run":
             self._clean()
@@ -221,7 +225,17 @@ class _Parent:
                 self.state = "done"
             elif kind == b"R":   # the commit failed and was undone: the run goes on cleaning up
                 self.state = "run"
+            elif kind == b"Q":   # the run has said it was interrupted
+                self.said = True
         return True
+
+    def _drain(self) -> None:
+        os.set_blocking(self.journal, False)
+        try:
+            while self._read():
+                pass
+        except BlockingIOError:
+            pass
 
     def _end_run(self) -> None:
         try:

@@ -68,7 +68,8 @@ def journal(kind: bytes, what="") -> None:
     """One record for the watching parent, if there is one: ``T`` a temporary file (before it is
     made), ``D`` / ``d`` a folder made for outputs (before it is made) / not made after all, ``X`` /
     ``x`` a work folder to remove with its content / removed, ``G`` / ``g`` a process group started
-    / ended, ``C`` / ``E`` / ``R`` the commit's start / end / undoing."""
+    / ended, ``C`` / ``E`` / ``R`` the commit's start / end / undoing, ``Q`` the run has said that
+    a signal interrupted it."""
     if _journal_fd < 0:
         return
     try:
