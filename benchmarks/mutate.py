@@ -47,7 +47,10 @@ MUTANTS = [
      "tests/test_solver.py tests/test_fastpaths.py"),
     ("tie tolerance 1e-6", "core/solver.py", "_REL_TIE = 1e-12", "_REL_TIE = 1e-6",
      "tests/test_solver.py tests/test_fastpaths.py"),
-    ("global ends in motion", "core/solver.py", "v = D[q] + kappa(-Ep[q], mode)", "v = D[q]",
+    # (the DP's step is written once, core/solver.py's _take, _relax, _close ...: the global kernel's
+    # paths and the lexicographic one run it; a path ends at rest in _close, before a rapid move,
+    # a re-pose and at the end)
+    ("global ends in motion", "core/solver.py", "v = D[r] + kappa(-Ep[r], mode)", "v = D[r]",
      "tests/test_solver.py tests/test_fastpaths.py"),
     ("local: C only", "core/solver.py", "v = abs(bdeg[o + c] - bdeg[prev]) + abs(cdeg[o + c] - cdeg[prev])",
      "v = abs(cdeg[o + c] - cdeg[prev])", "tests/test_solver.py tests/test_fastpaths.py"),

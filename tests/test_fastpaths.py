@@ -207,6 +207,76 @@ def test_global_kernel_equals_plain_dp_on_long_ragged_paths(mode):
     assert infeasible >= 1
 
 
+def masked_problem(rng: random.Random, style):
+    """A problem and an admissibility mask {(node, a, b): bool} over its cutting pairs: 4
+    candidates everywhere (the kernel's 4 x 4 fast path), 1-8 (its general path) or both mixed;
+    a candidate repeated now and then (equal states: the tie rule)."""
+    n = rng.randint(2, 5) if style == 0 else rng.randint(2, 4)
+    cands = []
+    b, c = rng.uniform(-1, 1), rng.uniform(-3, 3)
+    for _ in range(n):
+        b += rng.gauss(0, 0.05)
+        c += rng.gauss(0, 0.3)
+        k = 4 if style == 0 or (style == 2 and rng.random() < 0.6) else rng.randint(1, 8)
+        pts = [(b + rng.choice([0, 0.02, -0.4, 0.8]), c + rng.choice([0, 0.05, -2 * math.pi, math.pi, 0.3]))
+               for _ in range(k)]
+        if k > 1 and rng.random() < 0.3:
+            pts[-1] = pts[0]
+        cands.append(sorted(pts, key=lambda p: (-p[0], p[1])))
+    kind = [RAPID] + [RAPID if rng.random() < 0.15 else CUT for _ in range(n - 1)]
+    d2 = [0.0] + [rng.choice([0.0, 1e-6, 1e-4, 1e-3]) * rng.random() for _ in range(n - 1)]
+    feed = [0.3 if k == CUT else 1.0 for k in kind]
+    pb = Problem(cands, kind, d2, feed, rng.choice([ESAMO, WEAK, HEAVY]))
+    p = rng.choice([1.0, 0.8, 0.5, 0.3])
+    mask = {(i, a, b): rng.random() < p for i in range(1, n) if kind[i] == CUT
+            for a in range(len(cands[i - 1])) for b in range(len(cands[i]))}
+    return pb, mask
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_global_kernel_with_a_mask_equals_brute_force(mode):
+    """With an admissibility mask (SPEC 9), on both paths of the kernel: its total is the least
+    W_total of every sequence the mask admits, its choice is such a sequence of that cost, and where
+    there is none it fails at the first node that no admitted, feasible prefix reaches."""
+    rng = random.Random(4000 + MODES.index(mode))
+    seen = {"fast": 0, "general": 0, "infeasible": 0}
+    for t in range(150):
+        pb, mask = masked_problem(rng, t % 3)
+        offsets, cb, cc, kind, d2, feed, dyn = pb.arrays()
+        aoff = np.zeros(pb.n, np.int64)
+        adm = []
+        for i in range(1, pb.n):
+            aoff[i] = len(adm)
+            if pb.kind[i] == CUT:
+                adm += [mask[(i, a, b)] for a in range(len(pb.cands[i - 1])) for b in range(len(pb.cands[i]))]
+        choice, total, fail = global_kernel(offsets, cb, cc, kind, d2, feed, dyn, MODES.index(mode),
+                                            np.array(adm + [True], bool), aoff)
+
+        def admitted(seq):
+            return all(pb.kind[i] != CUT or mask[(i, seq[i - 1], seq[i])] for i in range(1, pb.n))
+        costs = [pb.total(seq, mode) for seq in itertools.product(*[range(len(c)) for c in pb.cands])
+                 if admitted(seq)]
+        costs = [v for v in costs if v is not None]
+        K = [len(c) for c in pb.cands]
+        seen["fast" if any(K[i - 2:i + 1] == [4, 4, 4] for i in range(2, pb.n)) else "general"] += 1
+        if not costs:
+            seen["infeasible"] += 1
+            reach, first = set(range(K[0])), None          # candidates an admitted, feasible prefix reaches
+            for i in range(1, pb.n):
+                reach = {c for c in range(K[i]) for b in reach
+                         if pb.feasible(i, b, c) and (pb.kind[i] != CUT or mask[(i, b, c)])}
+                if not reach:
+                    first = i
+                    break
+            assert fail == first, (t, fail, first)
+            continue
+        want = min(costs)
+        assert fail == -1, t
+        assert rel_close(total, want), (t, total, want)
+        assert admitted(list(choice)) and rel_close(pb.total(list(choice), mode), want), t
+    assert min(seen.values()) >= 10, seen
+
+
 def test_global_kernel_routes_around_infeasible_segments():
     """On the WEAK machine the jumps between branches are infeasible but a smooth sequence is
     not: the kernel must route around the infeasible segments, not merely fail."""

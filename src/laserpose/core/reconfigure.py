@@ -24,21 +24,8 @@ from laserpose.core.jit import njit
 from laserpose.core.energy import Dynamics, Evaluation, evaluate, kappa, mode_code, path_length, segment
 from laserpose.core.kinematics import Candidates, pivot_of, plain, trig
 from laserpose.core.parallel import CHUNKS, chunk
-from laserpose.core.solver import _thr
+from laserpose.core.solver import NO_COUNT, _close, _cut, _end, _rapid, _take
 from laserpose.errors import InfeasibleError
-
-NO_COUNT = 1 << 40          # count of an unreached state
-
-
-@njit(cache=True, inline="always")
-def _lex(n, v, bn, bthr):
-    """(n, v) replaces the held (bn, b) with ``bthr = _thr(b)``: fewer reconfigurations, or as
-    many and lower energy by the SPEC 4 tie rule. An infinite v never replaces."""
-    if v == np.inf:
-        return False
-    if n != bn:
-        return n < bn
-    return v < bthr
 
 
 @njit(cache=True, inline="always")
@@ -268,7 +255,9 @@ def lex_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode, adm, aoff, roff, rw):
     reconfiguration allowed at every node i with ``roff[i] >= 0``: the path closes at rest at node
     i in candidate b, the head re-poses to b' (cost ``rw``), and the next segment starts at rest
     from b'. The value of a state is (count, energy), compared lexicographically (count is
-    additive, so the programme stays exact).
+    additive, so the programme stays exact). The steps are the global kernel's own
+    (:mod:`laserpose.core.solver`'s ``_cut``, ``_close``, ``_rapid``, ``_end`` with ``lex``: the
+    keys (count, energy)); the re-pose step alone is this kernel's.
 
     Parameters
     ----------
@@ -326,6 +315,7 @@ def lex_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode, adm, aoff, roff, rw):
     Tn = np.empty(kmax, np.int64)
     U = np.empty(kmax)
     Un = np.empty(kmax, np.int64)
+    alive_a = np.empty(kmax, np.int64)
     pair = False
     for i in range(1, n):
         kp = K[i - 1]
@@ -336,83 +326,26 @@ def lex_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode, adm, aoff, roff, rw):
         alive = False
         if pair:
             # close the path at node i-1 (at rest): needed by a rapid move or a reconfiguration
-            ka = K[i - 2]
             for b in range(kp):
-                best = inf
-                bthr = inf
-                bn = NO_COUNT
-                arg = 0
-                for a in range(ka):
-                    r = a * kp + b
-                    v = D[r] + kappa(-Ep[r], mode)
-                    if _lex(Dn[r], v, bn, bthr):
-                        best = v
-                        bthr = _thr(v)
-                        bn = Dn[r]
-                        arg = a
-                T[b] = best
-                Tn[b] = bn
+                T[b], Tn[b], arg = _close(D, Dn, Ep, b, kp, K[i - 2], mode, True)
                 rca[op + b] = arg
         if kind[i] == 0:
             rc = pair and roff[i - 1] >= 0
             if rc:
                 ro = roff[i - 1]
                 for b2 in range(kp):
-                    best = inf
-                    bthr = inf
-                    bn = NO_COUNT
-                    arg = -1
+                    best, thr, bn, arg = inf, inf, NO_COUNT, -1
                     for b in range(kp):
                         w = rw[ro + b * kp + b2]
                         if T[b] == inf or w == inf:
                             continue
-                        v = T[b] + w
-                        if _lex(Tn[b] + 1, v, bn, bthr):
-                            best = v
-                            bthr = _thr(v)
-                            bn = Tn[b] + 1
-                            arg = b
+                        best, thr, bn, arg = _take(T[b] + w, Tn[b] + 1, best, thr, bn, arg, b, True)
                     U[b2] = best
                     Un[b2] = bn
                     rcb[op + b2] = arg
-            ao = aoff[i]
-            for b in range(kp):
-                for c in range(kc):
-                    _, _, _, e, wf, ok = segment(d2[i], cb[oc + c] - cb[op + b], cc[oc + c] - cc[op + b],
-                                     feed[i], kdl, jb, jc, mb, mc, keb, kec)
-                    q = b * kc + c
-                    E2[q] = e
-                    best = inf
-                    bthr = inf
-                    bn = NO_COUNT
-                    arg = -1
-                    if ok and adm[ao + q]:
-                        if pair:
-                            ka = K[i - 2]
-                            for a in range(ka):
-                                r = a * kp + b
-                                v = D[r] + kappa(e - Ep[r], mode) + wf
-                                if _lex(Dn[r], v, bn, bthr):
-                                    best = v
-                                    bthr = _thr(v)
-                                    bn = Dn[r]
-                                    arg = a
-                            if rc:
-                                v = U[b] + kappa(e, mode) + wf
-                                if _lex(Un[b], v, bn, bthr):
-                                    best = v
-                                    bthr = _thr(v)
-                                    bn = Un[b]
-                                    arg = -2
-                        else:
-                            if S[b] < inf:
-                                best = S[b] + kappa(e, mode) + wf
-                                bn = Sn[b]
-                    D2[q] = best
-                    Dn2[q] = bn
-                    ptr[base + q] = arg
-                    if best < inf:
-                        alive = True
+            alive = _cut(kp, kc, K[i - 2] if pair else 1, op, oc, base, pair, rc, cb, cc, d2[i], feed[i], dyn, adm,
+                         aoff[i], D, Dn, Ep, D2, Dn2, E2, ptr, U if pair else S, Un if pair else Sn, alive_a, mode,
+                         True)
             D, D2 = D2, D
             Dn, Dn2 = Dn2, Dn
             Ep, E2 = E2, Ep
@@ -424,23 +357,8 @@ def lex_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode, adm, aoff, roff, rw):
                     Sn[b] = Tn[b]
                     ptr[base + kc + b] = rca[op + b]
             for c in range(kc):
-                best = inf
-                bthr = inf
-                bn = NO_COUNT
-                arg = 0
-                for b in range(kp):
-                    if S[b] == inf:
-                        continue
-                    _, _, _, e, wf, ok = segment(d2[i], cb[oc + c] - cb[op + b], cc[oc + c] - cc[op + b], feed[i],
-                                     kdl, jb, jc, mb, mc, keb, kec)
-                    if not ok:
-                        continue
-                    v = S[b] + wf + kappa(e, mode) + kappa(-e, mode)
-                    if _lex(Sn[b], v, bn, bthr):
-                        best = v
-                        bthr = _thr(v)
-                        bn = Sn[b]
-                        arg = b
+                best, bn, arg = _rapid(c, kp, op, oc, cb, cc, d2[i], feed[i], kdl, jb, jc, mb, mc, keb, kec, S, Sn,
+                                       mode, True)
                 S2[c] = best
                 Sn2[c] = bn
                 ptr[base + c] = arg
@@ -453,37 +371,10 @@ def lex_kernel(offsets, cb, cc, kind, d2, feed, dyn, mode, adm, aoff, roff, rw):
             return choice, pre, 0, inf, i
 
     last = n - 1
-    best = inf
-    bthr = inf
-    bn = NO_COUNT
-    if pair:
-        kp = K[last - 1]
-        kc = K[last]
-        xa = 0
-        ya = 0
-        for b in range(kp):
-            for c in range(kc):
-                q = b * kc + c
-                v = D[q] + kappa(-Ep[q], mode)
-                if _lex(Dn[q], v, bn, bthr):
-                    best = v
-                    bthr = _thr(v)
-                    bn = Dn[q]
-                    xa = b
-                    ya = c
-        x = xa              # state at node i: (candidate after node i-1, candidate before node i)
-        y = ya
-        st = 1
-    else:
-        y = 0
-        for c in range(K[last]):
-            if _lex(Sn[c], S[c], bn, bthr):
-                best = S[c]
-                bthr = _thr(S[c])
-                bn = Sn[c]
-                y = c
-        x = 0
-        st = 0
+    # the state at node last: (candidate after node last-1, candidate before node last) x, y where
+    # pair (st = 1), else the single state y (st = 0)
+    best, bn, x, y = _end(D, Dn, Ep, S, Sn, K[last - 1] if pair else 0, K[last], pair, mode, True)
+    st = 1 if pair else 0
     count = bn
     # Walk back. st = 1: node i is in pair state (x, y); st = 0: single state y.
     i = last

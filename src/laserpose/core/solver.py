@@ -4,7 +4,9 @@
 consecutive points through dE (eq 17), so the dynamic programme keeps the pair
 (previous candidate, current candidate) as its state along a contour; rapid
 moves between contours run from rest to rest, which collapses the state to a
-single candidate there (SPEC 8).
+single candidate there (SPEC 8). The step of the programme is written once (``_relax`` and the
+helpers beside it), for both paths of this kernel and the lexicographic one of SPEC 9
+(:func:`laserpose.core.reconfigure.lex_kernel`).
 
 ``local``: the baseline of the paper's refs 8-9: fixed start pose, then the
 feasible candidate with the least |dB| + |dC| at every step.
@@ -23,43 +25,248 @@ from laserpose.errors import InfeasibleError
 _REL_TIE = 1e-12
 
 
+#: The count of an unreached state in the lexicographic programme (SPEC 9): more than any path has.
+NO_COUNT = 1 << 40
+
+
+# The DP's step, written once for the three programmes that run it: the 4 x 4 fast path and the
+# general path of the global kernel, and the lexicographic one (core/reconfigure.py's lex_kernel).
+# They compute the same minimum and differed only in how they reach it (before these helpers):
+#
+# - 4 x 4 (_pair4): states q = b * 4 + c, the predecessors (a, b) read from the expanded DX, EX at
+#   a * 16 + q, all four a taken in order (an unreached one has D inf, an infeasible or inadmissible
+#   segment Wf inf: the sum is inf and never wins), the running threshold carried (_take);
+# - general (_global): the predecessors a of a reached (a, b) only (alive_a), the mask tested
+#   before the segment, the threshold worked out again from the best at each candidate (_better:
+#   the same values as a carried one);
+# - lexicographic (lex_kernel): keys (count, energy), fewer reconfigurations first, then the same
+#   tie rule, an infinite energy never replacing (_lex); every a (unreached ones never win); one more
+#   predecessor after them, the rest state at b after a re-pose at node i-1 (pointer -2); the start
+#   of a contour assigned without a comparison where S[b] < inf.
+#
+# Now: _take is the rule (lex a literal: counts compared or not read), _relax the step into one
+# pair state (predecessors dense or listed, and a rest state), _cut the step over a cutting segment
+# of any size, _close the end of a path at rest (before a rapid move, a re-pose, at the end),
+# _rapid the step over a rapid segment (SPEC 8), _end the final state. A boolean or count given
+# as a constant (lex, dense, rest) is folded away by LLVM where the helper is inlined, as mode is
+# in kappa. The same sums in the same order as before, so the same bits and the same choices
+# (for values that are not NaN: NaN is never taken now, the plain programme stored a NaN sum at a
+# contour's start).
+
+
 @njit(cache=True, inline="always")
-def _thr(best):
-    """The value a later candidate must be below to replace ``best`` (SPEC 4 tie rule).
+def _take(v, n, best, thr, bn, arg, a, lex):
+    """One step of a minimum under SPEC 4's tie rule (and SPEC 9's count first where ``lex``).
 
-    The earlier candidate wins unless a later one is lower by more than 1e-12 relative.
-    With nothing held yet (``best`` inf) any finite value wins (``inf - 1e-12 * inf`` would
-    be NaN, which nothing is below).
-    """
-    return best - _REL_TIE * abs(best) if best < np.inf else np.inf
-
-
-@njit(cache=True, inline="always")
-def _better(v, best):
-    return v < _thr(best)
-
-
-@njit(cache=True, inline="always")
-def _take(v, best, thr, arg, a):
-    """One step of a minimum under the tie rule, ``v < thr`` being ``_better(v, best)``.
+    The earlier candidate wins unless a later one is lower by more than 1e-12 relative. With
+    nothing held (``best``, ``thr`` inf) any finite value wins (``inf - 1e-12 * inf`` would be
+    NaN, which nothing is below: hence ``thr`` is carried, inf at first).
 
     Parameters
     ----------
-    v : float
-        Value of candidate ``a``.
-    best, thr, arg : float, float, int
-        The best so far, ``_thr(best)`` and its candidate.
+    v, n : float, int
+        Value (J) and, where ``lex``, count of reconfigurations of candidate ``a``.
+    best, thr, bn, arg : float, float, int, int
+        The best so far, the value a later candidate must be below to replace it, its count and
+        its candidate.
     a : int
+    lex : bool (literal)
+        Keys (count, value), compared lexicographically: a lower count wins whatever the values,
+        except an infinite value (an unreached state) never replaces; equal counts: the tie rule
+        on the values. False: the value alone (``n`` and ``bn`` not compared).
 
     Returns
     -------
-    best, thr, arg
-        Updated. A value taken is finite (``inf < thr`` never holds), so its threshold
-        needs no inf case; branch-free, LLVM turns this into selects.
+    best, thr, bn, arg
+        Updated. Branch-free for a literal ``lex``: LLVM turns this into selects.
     """
+    if lex and n != bn:
+        if v != np.inf and n < bn:
+            return v, v - _REL_TIE * abs(v), n, a
+        return best, thr, bn, arg
     if v < thr:
-        return v, v - _REL_TIE * abs(v), a
-    return best, thr, arg
+        return v, v - _REL_TIE * abs(v), n, a
+    return best, thr, bn, arg
+
+
+@njit(cache=True, inline="always")
+def _relax(D, N, Ep, r0, stride, alive, na, dense, R, Rn, rest, rarg, e, wf, mode, lex):
+    """The DP step into one pair state (b, c) over a cutting segment (eq 22, the kinetic term of eq 17).
+
+    The value of the state (b, c) is the least, over its predecessors, of
+    ``D(a, b) + kappa(E(b, c) - E(a, b)) + Wf(b, c)`` (the segment into node i-1 from a, into node i
+    from b; the tie rule of :func:`_take`, predecessors in order), or, from rest at b (a contour's
+    first segment, or after a re-pose at node i-1, SPEC 9), ``R + kappa(E(b, c)) + Wf(b, c)``.
+
+    Parameters
+    ----------
+    D, N, Ep : float64[:], int64[:], float64[:]
+        Value, count (read only where ``lex``) and E of the states (a, b): that of predecessor a at
+        ``r0 + a * stride``.
+    r0, stride : int
+    alive, na, dense : int64[:], int, bool (literal)
+        The predecessors: a = 0 .. na - 1 where ``dense``, else ``alive[:na]`` (in order).
+    R, Rn, rest, rarg : float, int, bool, int
+        The rest state's value and count, whether it is a predecessor (taken after the others),
+        and the pointer it gives (-1 at a contour's start, -2 after a re-pose).
+    e, wf : float
+        E (eq 15-16) and Wf (eq 18-20) of the segment (b, c); ``wf`` inf makes the state unreached.
+    mode : int
+        Kinetic mode (:func:`laserpose.core.energy.kappa`).
+    lex : bool (literal)
+
+    Returns
+    -------
+    best, bn, arg
+        Value (inf: unreached), count (:data:`NO_COUNT` where unreached) and pointer (the a
+        taken, ``rarg`` or -1 for none).
+    """
+    best, thr, bn, arg = np.inf, np.inf, NO_COUNT, -1
+    for t in range(na):
+        a = t if dense else alive[t]
+        r = np.uint64(a * stride) + np.uint64(r0)
+        best, thr, bn, arg = _take(D[r] + kappa(e - Ep[r], mode) + wf, N[r] if lex else 0, best, thr, bn, arg,
+                                   a, lex)
+    if rest:
+        best, thr, bn, arg = _take(R + kappa(e, mode) + wf, Rn, best, thr, bn, arg, rarg, lex)
+    return best, bn, arg
+
+
+@njit(cache=True, inline="always")
+def _cut(kp, kc, ka, op, oc, base, pair, rc, cb, cc, d2i, feedi, dyn, adm, ao, D, N, Ep, D2, N2, E2, ptr, R, Rn,
+         alive_a, mode, lex):
+    """The DP step over the cutting segment into node i, any number of candidates (SPEC 4, 9).
+
+    Parameters
+    ----------
+    kp, kc, ka : int
+        Candidates of nodes i-1, i and i-2 (``ka`` read only where ``pair``).
+    op, oc, base : int
+        Offsets of the candidates of nodes i-1 and i, and of node i's pointers in ``ptr``.
+    pair, rc : bool
+        Whether node i-1 is in pair state (inside a contour) and, where ``lex``, whether the head
+        may re-pose at it (then ``R``, ``Rn`` hold the values and counts at rest after one).
+    cb, cc, d2i, feedi, dyn
+        As in :func:`global_kernel`, ``d2i``, ``feedi`` those of node i (the arguments are fewer
+        than 31: CPython passes more as a tuple, which numba cannot inline).
+    adm, ao : bool[:], int
+        Admissibility of the pairs (SPEC 9), pair q = b * kc + c at ``ao + q``.
+    D, N, Ep : float64[:], int64[:], float64[:]
+        Value, count and E of the states (a, b) of node i-1 at ``a * kp + b``.
+    D2, N2, E2 : float64[:], int64[:], float64[:]
+        Out: those of the states (b, c) of node i at ``b * kc + c`` (``N2`` only where ``lex``; E
+        0 where not computed, read only beside an inf value).
+    ptr : int16[:]
+        Out: at ``base + q``, the a taken (-1 none, -2 the rest state after a re-pose).
+    R, Rn : float64[:], int64[:]
+        Where not ``pair``: the values (and counts) at rest at node i-1 (the contour starts
+        there); where ``rc``: at rest after a re-pose.
+    alive_a : int64[:]
+        Scratch (at least ka).
+    mode : int
+    lex : bool (literal)
+        The lexicographic programme (counts); False: the plain one (``N``, ``N2``, ``Rn`` unused).
+
+    Returns
+    -------
+    bool
+        Whether any state of node i is reached.
+    """
+    inf = np.inf
+    kdl, jb, jc, mb, mc, keb, kec = dyn[0], dyn[1], dyn[2], dyn[3], dyn[4], dyn[5], dyn[6]
+    alive = False
+    for b in range(kp):
+        # the states (a, b) reached, in order: an unreached one (D inf) never wins, so the minimum
+        # over these alone is the same, tie rule included (many candidates near the pole, SPEC 12,
+        # reach few states)
+        na = 0
+        if pair:
+            for a in range(ka):
+                if D[a * kp + b] < inf:
+                    alive_a[na] = a
+                    na += 1
+        rest = (not pair) or (rc and R[b] < inf)
+        for c in range(kc):
+            # (unsigned indices: no negative-index wraparound code in the hot loop)
+            uc = np.uint64(oc + c)
+            ub = np.uint64(op + b)
+            q = np.uint64(b * kc + c)
+            pq = np.uint64(base) + q   # uint64 + uint64: an index under numba and NumPy alike
+            best, bn, arg = inf, NO_COUNT, -1
+            e = 0.0        # (read only beside an inf value)
+            if (na > 0 or rest) and adm[np.uint64(ao) + q]:
+                _, _, _, e, wf, ok = segment(d2i, cb[uc] - cb[ub], cc[uc] - cc[ub], feedi, kdl, jb, jc, mb, mc, keb,
+                                             kec)
+                if ok:
+                    best, bn, arg = _relax(D, N, Ep, b, kp, alive_a, na, False, R[b], Rn[b] if lex else 0, rest,
+                                           -2 if pair else -1, e, wf, mode, lex)
+            E2[q] = e
+            D2[q] = best
+            if lex:
+                N2[q] = bn
+            ptr[pq] = arg
+            if best < inf:
+                alive = True
+    return alive
+
+
+# Not inlined into the global kernel: there the general path runs at few nodes (a contour's start
+# after a node of other than 4 candidates, the singular points), and inlined it made the kernel's
+# 4 x 4 path about 25 % slower (LLVM's optimisation of the node loop as a whole). The call's
+# constant ``mode`` and ``lex`` are literals here (numba compiles a callee for them), so folded
+# as if inlined. The lexicographic kernel, where it runs at every node, inlines :func:`_cut`.
+@njit(cache=True)
+def _cut_call(kp, kc, ka, op, oc, base, pair, rc, cb, cc, d2i, feedi, dyn, adm, ao, D, N, Ep, D2, N2, E2, ptr, R, Rn,
+              alive_a, mode, lex):
+    """:func:`_cut` as a function of its own."""
+    return _cut(kp, kc, ka, op, oc, base, pair, rc, cb, cc, d2i, feedi, dyn, adm, ao, D, N, Ep, D2, N2, E2, ptr, R,
+                Rn, alive_a, mode, lex)
+
+
+@njit(cache=True, inline="always")
+def _close(D, N, Ep, r0, stride, na, mode, lex):
+    """The best of the states ``r0 + a * stride``, a = 0 .. na - 1, the path ending at rest there
+    (the head stops: ``kappa(0 - E)``, SPEC 8): before a rapid move, a re-pose (SPEC 9) or at
+    the end. Returns ``(value, count, a)`` (a 0 where none is reached), the tie rule of :func:`_take`."""
+    best, thr, bn, arg = np.inf, np.inf, NO_COUNT, 0
+    for a in range(na):
+        r = np.uint64(a * stride) + np.uint64(r0)
+        v = D[r] + kappa(-Ep[r], mode)
+        best, thr, bn, arg = _take(v, N[r] if lex else 0, best, thr, bn, arg, a, lex)
+    return best, bn, arg
+
+
+@njit(cache=True, inline="always")
+def _rapid(c, kp, op, oc, cb, cc, d2i, feedi, kdl, jb, jc, mb, mc, keb, kec, S, Sn, mode, lex):
+    """The DP step over a rapid segment into candidate c of node i (SPEC 8: rest to rest, so
+    single states): the least ``S[b] + Wf + kappa(E) + kappa(-E)`` over the feasible segments from
+    the states b reached at rest at node i-1, the tie rule of :func:`_take`. Returns ``(value,
+    count, b)`` (b 0 where none)."""
+    best, thr, bn, arg = np.inf, np.inf, NO_COUNT, 0
+    for b in range(kp):
+        if S[b] == np.inf:
+            continue
+        _, _, _, e, wf, ok = segment(d2i, cb[oc + c] - cb[op + b], cc[oc + c] - cc[op + b], feedi,
+                                     kdl, jb, jc, mb, mc, keb, kec)
+        if not ok:
+            continue
+        best, thr, bn, arg = _take(S[b] + wf + kappa(e, mode) + kappa(-e, mode), Sn[b] if lex else 0, best, thr,
+                                   bn, arg, b, lex)
+    return best, bn, arg
+
+
+@njit(cache=True, inline="always")
+def _end(D, N, Ep, S, Sn, kp, kc, pair, mode, lex):
+    """The best final state: where ``pair`` the pair state (b, c) of the last two nodes, the path
+    ending at rest (:func:`_close`), else the single state c. Returns ``(value, count, b, c)``
+    (b 0 where not ``pair``)."""
+    if pair:
+        best, bn, q = _close(D, N, Ep, 0, 1, kp * kc, mode, lex)
+        return best, bn, q // kc, q % kc
+    best, thr, bn, arg = np.inf, np.inf, NO_COUNT, 0
+    for c in range(kc):
+        best, thr, bn, arg = _take(S[c], Sn[c] if lex else 0, best, thr, bn, arg, c, lex)
+    return best, bn, 0, arg
 
 
 # The fast path: a CUT segment between nodes of 4 candidates, after one from a node of 4 (the
@@ -111,7 +318,7 @@ def _table4(op, oc, cb, cc, d2i, feedi, kdl, jb, jc, mb, mc, keb, kec, DB, DC, E
 # the arrays do not overlap); inlined, the swapped buffers of the node loop defeat its alias
 # analysis and the loop stays scalar. A call per node costs far less than that.
 @njit(cache=True)
-def _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode):
+def _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode, none):
     """The pair-state step into a node, from the expanded D, E of the previous one.
 
     Parameters
@@ -127,6 +334,8 @@ def _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode):
         Out: at ``base + q``, the a taken, -1 if none.
     base : int
     mode : int (literal)
+    none : int64[:]
+        Stands for the counts and the predecessor list of :func:`_relax` (not read).
 
     Returns
     -------
@@ -138,14 +347,7 @@ def _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode):
     reached = 0
     for uq in range(16):
         q = np.uint64(uq)
-        e = E2[q]
-        wf = W[q]
-        best = inf
-        thr = inf
-        arg = -1
-        for a in range(4):
-            r = np.uint64(a * 16) + q
-            best, thr, arg = _take(DX[r] + kappa(e - EX[r], mode) + wf, best, thr, arg, a)
+        best, _, arg = _relax(DX, none, EX, q, 16, none, 4, True, 0.0, 0, False, -1, E2[q], W[q], mode, False)
         D2[q] = best
         for k in range(4):
             DX2[q * np.uint64(4) + np.uint64(k)] = best
@@ -198,6 +400,7 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, mode):
     S = np.zeros(kmax)
     S2 = np.empty(kmax)
     alive_a = np.empty(kmax, np.int64)
+    none = np.zeros(1, np.int64)     # the counts of the lexicographic programme, which this one has not
     pair = False
     inf = np.inf
     for i in range(1, n):
@@ -216,97 +419,35 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, mode):
                     if not expanded:
                         _expand(D, DX)
                         _expand(Ep, EX)
-                    alive = _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode)
+                    alive = _pair4(DX, EX, E2, W, D2, DX2, ptr, base, mode, none)
                 else:
                     for b in range(4):
                         for c in range(4):
                             q = b * 4 + c
-                            v = S[b] + kappa(E2[q], mode) + W[q]
+                            v, _, arg = _relax(D, none, Ep, b, 4, none, 0, True, S[b], 0, True, -1, E2[q], W[q],
+                                               mode, False)
                             D2[q] = v
-                            ptr[base + q] = -1
+                            ptr[base + q] = arg
                             alive |= v < inf
                     _expand(D2, DX2)
                 DX, DX2 = DX2, DX
                 EX, EX2 = EX2, EX
                 expanded = True
             else:
-                for b in range(kp):
-                    # the states (a, b) reached, in order: an unreached one (D inf) never wins, so the
-                    # minimum over these alone is the same, tie rule included (many candidates near
-                    # the pole, SPEC 12, reach few states)
-                    na = 0
-                    if pair:
-                        for a in range(ka):
-                            if D[a * kp + b] < inf:
-                                alive_a[na] = a
-                                na += 1
-                    for c in range(kc):
-                        # (unsigned indices: no negative-index wraparound code in the hot loop)
-                        uc = np.uint64(oc + c)
-                        ub = np.uint64(op + b)
-                        q = np.uint64(b * kc + c)
-                        pq = np.uint64(base) + q   # uint64 + uint64: an index under numba and NumPy alike
-                        if (pair and na == 0) or not adm[np.uint64(aoff[i]) + q]:
-                            E2[q] = 0.0        # (read only beside an inf D)
-                            D2[q] = inf
-                            ptr[pq] = -1
-                            continue
-                        _, _, _, e, wf, ok = segment(d2[i], cb[uc] - cb[ub], cc[uc] - cc[ub], feed[i],
-                                         kdl, jb, jc, mb, mc, keb, kec)
-                        E2[q] = e
-                        if not ok:
-                            D2[q] = inf
-                            ptr[pq] = -1
-                            continue
-                        if pair:
-                            best = inf
-                            arg = -1
-                            for t in range(na):
-                                a = alive_a[t]
-                                r = np.uint64(a * kp + b)
-                                v = D[r] + kappa(e - Ep[r], mode) + wf
-                                if _better(v, best):
-                                    best = v
-                                    arg = a
-                            D2[q] = best
-                            ptr[pq] = arg
-                        else:
-                            D2[q] = S[b] + kappa(e, mode) + wf
-                            ptr[pq] = -1
-                        if D2[q] < inf:
-                            alive = True
+                alive = _cut_call(kp, kc, ka, op, oc, base, pair, False, cb, cc, d2[i], feed[i], dyn, adm, aoff[i], D,
+                                  none, Ep, D2, none, E2, ptr, S, none, alive_a, mode, False)
                 expanded = False
             D, D2 = D2, D
             Ep, E2 = E2, Ep
             pair = True
         else:
             if pair:
-                ka = K[i - 2]
                 for b in range(kp):
-                    best = inf
-                    arg = 0
-                    for a in range(ka):
-                        r = a * kp + b
-                        v = D[r] + kappa(-Ep[r], mode)
-                        if _better(v, best):
-                            best = v
-                            arg = a
-                    S[b] = best
+                    S[b], _, arg = _close(D, none, Ep, b, kp, K[i - 2], mode, False)
                     ptr[base + kc + b] = arg
             for c in range(kc):
-                best = inf
-                arg = 0
-                for b in range(kp):
-                    if S[b] == inf:
-                        continue
-                    _, _, _, e, wf, ok = segment(d2[i], cb[oc + c] - cb[op + b], cc[oc + c] - cc[op + b], feed[i],
-                                     kdl, jb, jc, mb, mc, keb, kec)
-                    if not ok:
-                        continue
-                    v = S[b] + wf + kappa(e, mode) + kappa(-e, mode)
-                    if _better(v, best):
-                        best = v
-                        arg = b
+                best, _, arg = _rapid(c, kp, op, oc, cb, cc, d2[i], feed[i], kdl, jb, jc, mb, mc, keb, kec, S, none,
+                                      mode, False)
                 S2[c] = best
                 ptr[base + c] = arg
                 if best < inf:
@@ -318,30 +459,10 @@ def _global(offsets, cb, cc, kind, d2, feed, dyn, adm, aoff, mode):
 
     # Close the last contour (the head ends at rest) and pick the best end state.
     last = n - 1
-    best = inf
+    best, _, b, c = _end(D, none, Ep, S, none, K[last - 1] if pair else 0, K[last], pair, mode, False)
+    choice[last] = c
     if pair:
-        kp = K[last - 1]
-        kc = K[last]
-        barg = 0
-        aarg = 0
-        for b in range(kp):
-            for c in range(kc):
-                q = b * kc + c
-                v = D[q] + kappa(-Ep[q], mode)
-                if _better(v, best):
-                    best = v
-                    barg = b
-                    aarg = c
-        # In the pair state (b at last-1, c at last): store both.
-        choice[last] = aarg
-        choice[last - 1] = barg
-    else:
-        arg = 0
-        for c in range(K[last]):
-            if _better(S[c], best):
-                best = S[c]
-                arg = c
-        choice[last] = arg
+        choice[last - 1] = b        # the pair state (b at last-1, c at last)
 
     i = last
     while i > 0:
