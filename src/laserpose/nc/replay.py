@@ -4,28 +4,33 @@
 block's end pose through forward kinematics (eq 5, 6), times it as a controller would
 (:func:`_block_time`), checks the machine limits and the laser, matches it to its CL point
 (:mod:`laserpose.nc.matching`) and checks it between its ends (SPEC 9), in chunks of blocks on all
-cores; the flags it sets are worded by :mod:`laserpose.nc.verify_report`.
+cores; the flags it sets are worded by :mod:`laserpose.nc.verify_report`. :func:`replay_program`
+prepares its arrays from a parsed program, the CL data and the machine, and returns its results
+(:class:`Replay`).
 """
 
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import prange
 
 from laserpose.core.energy import path_length
-from laserpose.core.kinematics import axis_of, pivot_of, tip_of, trig
-from laserpose.core.jit import njit
+from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, axis_of, pivot_of, tip_of, trig
+from laserpose.core.jit import column, njit
 from laserpose.core.linearise import (
     CHECK_SAMPLES, EXACT_SHARE, axis_angle, block_deviation, chord_distance, chord_tip_bound, deviation_bound,
 )
+from laserpose.core.model import segment_feeds
 from laserpose.core.parallel import CHUNKS, chunk
 from laserpose.core.tracking import arc_angle, slerp, track
 from laserpose.nc.matching import (
     _BETWEEN, _CHORD, _CUT_OFF, _dev, EXTRA, _LIMIT_SHIFT, MARKER, _match_blocks, _MOVE_ON, _OFF, _ORDER, _RAPID_ON,
-    _STRAY, _SWING, _TIME, _UNKNOWN, ANG_ROUND_RAD, POS_ROUND_MM, _within,
+    _STRAY, _SWING, _TIME, _UNKNOWN, ANG_ROUND_RAD, BETWEEN_SLACK, F_ROUND, POS_ROUND_MM, SLACK, TIME_REL,
+    _within, laser_off_moves,
 )
 
 
@@ -542,3 +547,113 @@ def _replay_kernel(pose, motion, feed_mode, feed, inch, laser, xyz, caxis, conto
         n_swing += c_swing[q]
     return (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
             n_extra, first_extra, between, n_swing, chord_end, model_times)
+
+
+# ---------------------------------------------------------------------------
+# the replay of a parsed program (plain Python around the kernel)
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class Replay:
+    """What :func:`replay_program` found, block by block (``m`` blocks, ``n`` CL points).
+
+    Attributes
+    ----------
+    line : ndarray of int64, shape (m,)
+        The blocks' NC lines.
+    pose : ndarray of float64, shape (m, 5)
+        Their end poses, as the program writes them.
+    laser : ndarray of bool, shape (m,)
+        Laser on during each block, for the machine's laser codes.
+    contour : ndarray of int64, shape (n,)
+        The CL points' contours.
+    cut_feed : ndarray of float64, shape (n,)
+        The cutting feed of the segment into each CL point, m/s (eq 12).
+    moves : list of LaserOffMove
+        The laser-off moves the post writes (:func:`laserpose.nc.matching.laser_off_moves`).
+    match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker, n_extra,
+    first_extra, between, n_swing, chord_end, model_times
+        :func:`_replay_kernel`'s results, in its order.
+    """
+
+    line: np.ndarray
+    pose: np.ndarray
+    laser: np.ndarray
+    contour: np.ndarray
+    cut_feed: np.ndarray
+    moves: list
+    match: np.ndarray
+    tip_dev: np.ndarray
+    axis_dev: np.ndarray
+    times: np.ndarray
+    flags: np.ndarray
+    repeat: np.ndarray
+    p_end: int
+    any_flags: int
+    max_tip: float
+    max_axis: float
+    n_marker: int
+    n_extra: int
+    first_extra: int
+    between: np.ndarray
+    n_swing: int
+    chord_end: np.ndarray
+    model_times: np.ndarray
+
+    def blocks(self, mask: int) -> np.ndarray:
+        """The blocks with a flag of ``mask``, ascending (only offending programs pay for a search)."""
+        return np.flatnonzero(self.flags & mask) if self.any_flags & mask else np.zeros(0, np.int64)
+
+
+def replay_program(nc, cl, machine, output: str, tol_mm: float, tol_deg: float, ptol: np.ndarray,
+                   tip_tol: float, axis_tol: float, allow_swings: bool, between_check: bool) -> Replay:
+    """Replay a parsed program against CL data on a machine (:func:`_replay_kernel`).
+
+    Parameters
+    ----------
+    nc : NCProgram
+        The program (:func:`laserpose.nc.parser.parse_nc`).
+    cl : CLData
+        The CL points it should reach.
+    machine : Machine
+        Head offsets, limits (the part frame's: NC words are in it; inclusive, 1e-6 mm and 1e-9 rad
+        of slack), rapid feed, k_dl, laser codes and the laser-off moves its post writes.
+    output : {"joint", "tcp"}
+        What the X Y Z words are: the pivot or the tip.
+    tol_mm, tol_deg : float
+        Tip and tool-axis tolerances of a block's end.
+    ptol : ndarray of float64, shape (n,)
+        The tool-axis tolerance at each CL point, deg (slack included).
+    tip_tol, axis_tol : float
+        Between a laser-on block's ends (SPEC 9): mm off the chord, deg off a(u).
+    allow_swings, between_check : bool
+        Check a swing at its ends only; check between the ends at all.
+
+    Returns
+    -------
+    Replay
+    """
+    m, n = nc.n_blocks, cl.n
+    pose = np.ascontiguousarray(np.asarray(nc.pose, float).reshape(m, 5))
+    lim = np.array([(lo - TRAVEL_TOL, hi + TRAVEL_TOL) for lo, hi in machine.part_limits]
+                   + [(math.radians(lo) - ANGLE_TOL, math.radians(hi) + ANGLE_TOL)
+                      for lo, hi in (machine.b_deg, machine.c_deg)], float)
+    laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
+    contour = np.asarray(cl.contour, np.int64)
+    moves = laser_off_moves(machine)
+    cut_feed = column(segment_feeds(cl, machine), n)
+    found = _replay_kernel(
+        pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
+        np.asarray(nc.feed, float), np.asarray(nc.inch, bool), laser,
+        np.ascontiguousarray(np.asarray(cl.xyz, float).reshape(n, 3)),
+        np.ascontiguousarray(np.asarray(cl.axis, float).reshape(n, 3)), contour,
+        float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK, ptol,
+        float(machine.k_dl_si), float(machine.rapid_si), output == "tcp", int(machine.b_direction),
+        int(machine.c_direction), tip_tol * BETWEEN_SLACK + SLACK, math.radians(axis_tol * BETWEEN_SLACK) + SLACK,
+        math.radians(machine.singular_tol_deg), bool(allow_swings), between_check, cut_feed,
+        np.array([0 if mv.anchor == "last" else 1 for mv in moves], np.int64),
+        np.array([mv.where for mv in moves], np.int64), np.array([mv.lift_mm for mv in moves], float),
+        np.array([mv.pose if mv.pose is not None else (np.nan,) * 5 for mv in moves], float).reshape(-1, 5),
+        np.array([mv.shape for mv in moves], np.int64), TIME_REL, F_ROUND, POS_ROUND_MM, ANG_ROUND_RAD)
+    return Replay(np.asarray(nc.line, np.int64), pose, laser, contour, cut_feed, moves, *found)

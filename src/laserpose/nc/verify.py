@@ -6,6 +6,12 @@ the CL point the block should reach, every pose is checked against the
 machine limits, the laser state against the contours, and each block is
 timed as a controller would run it.
 
+:func:`verify_program` runs three steps: the replay (:func:`laserpose.nc.replay.replay_program`,
+one kernel: kinematics, times, limits, laser, and the matching of blocks to CL points with the
+rules of :mod:`laserpose.nc.matching`), the report (:mod:`laserpose.nc.verify_report`: the
+kernel's flags worded, concern by concern) and the checks of the modal state
+(:mod:`laserpose.nc.modal`).
+
 Matching blocks to CL points
 ----------------------------
 Blocks are matched in order: the first (normally the ``G0`` to point 0) to CL point 0, each
@@ -64,22 +70,24 @@ from __future__ import annotations
 
 import math
 import re
+from functools import partial
 
 import numpy as np
 
-from laserpose.core.jit import column
-from laserpose.core.kinematics import ANGLE_TOL, TRAVEL_TOL, pivot
-from laserpose.core.model import CLData, segment_feeds
+from laserpose.core.model import CLData
 from laserpose.errors import InputError
 from laserpose.machine import Machine
-from laserpose.nc.matching import (  # noqa: F401  (_dev, LaserOffMove: the verifier's names too)
+from laserpose.nc.matching import (  # noqa: F401  (_dev, LaserOffMove, ...: the verifier's names too)
     ANG_ROUND_RAD, _BETWEEN, BETWEEN_SLACK, _CHORD, _CUT_OFF, _dev, F_ROUND, laser_off_moves, LaserOffMove, _LIMIT,
     _LIMIT_SHIFT, MARKER, _MOVE_ON, _OFF, _ORDER, _pair_blocks, POS_ROUND_MM, _RAPID_ON, SLACK, _STRAY, _SWING,
     _TIME, TIME_REL, _UNKNOWN,
 )
 from laserpose.nc.parser import NCProgram, parse_nc, tcp_lines
-from laserpose.nc.replay import _replay_kernel
-from laserpose.nc.verify_report import MAX_LISTED, _Problems, VerifyReport  # noqa: F401  (MAX_LISTED)
+from laserpose.nc.replay import _replay_kernel, replay_program  # noqa: F401  (_replay_kernel)
+from laserpose.nc.verify_report import (  # noqa: F401  (MAX_LISTED)
+    MAX_LISTED, _Problems, VerifyReport, cl_where, report_inadmissible, report_laser, report_limits, report_machine_run,
+    report_matching,
+)
 
 
 def _dwells_in_cuts(nc: NCProgram, machine: Machine) -> np.ndarray:
@@ -177,176 +185,19 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     between_check = tip_tol is not None or axis_tol is not None
     tip_tol = machine.cut.tip_tol_mm if tip_tol is None else float(tip_tol)
     axis_tol = machine.cut.axis_tol_deg if axis_tol is None else float(axis_tol)
-    m = nc.n_blocks
-    n = cl.n
-    pose = np.ascontiguousarray(np.asarray(nc.pose, float).reshape(m, 5))
-    line = np.asarray(nc.line, np.int64)
+    r = replay_program(nc, cl, machine, output, tol_mm, tol_deg, point_tolerances(cl, machine, tol_deg) + SLACK,
+                       tip_tol, axis_tol, allow_swings, between_check)
+
+    # The report: each concern's problems in turn (their order breaks ties on a line).
     probs = _Problems()
-    cl_where = lambda p: f"CL point {p} ({cl.path}:{int(cl.lines[p])})"  # noqa: E731
-
-    # Machine limits (inclusive; 1e-6 mm, 1e-9 rad).
-    limits = machine.part_limits     # NC words are in the part frame; travel at part + work offset
-    all_lims = limits + (machine.b_deg, machine.c_deg)
-    lim = np.array([(lo - TRAVEL_TOL, hi + TRAVEL_TOL) for lo, hi in limits]
-                   + [(math.radians(lo) - ANGLE_TOL, math.radians(hi) + ANGLE_TOL)
-                      for lo, hi in (machine.b_deg, machine.c_deg)], float)
-    laser = np.asarray(nc.laser_for(machine.nc.laser_on, machine.nc.laser_off), bool)
-    contour = np.asarray(cl.contour, np.int64)
-    moves = laser_off_moves(machine)
-    cut_feed = column(segment_feeds(cl, machine), n)
-    ptol = point_tolerances(cl, machine, tol_deg) + SLACK
-    (match, tip_dev, axis_dev, times, flags, repeat, p_end, any_flags, max_tip, max_axis, n_marker,
-     n_extra, first_extra, between, n_swing, chord_end, model_times) = _replay_kernel(
-        pose, np.asarray(nc.motion, np.int8), np.asarray(nc.feed_mode, np.int16),
-        np.asarray(nc.feed, float), np.asarray(nc.inch, bool), laser,
-        np.ascontiguousarray(np.asarray(cl.xyz, float).reshape(n, 3)),
-        np.ascontiguousarray(np.asarray(cl.axis, float).reshape(n, 3)), contour,
-        float(machine.l1_mm), float(machine.l2_mm), lim, tol_mm + SLACK, tol_deg + SLACK, ptol,
-        float(machine.k_dl_si), float(machine.rapid_si), output == "tcp", int(machine.b_direction),
-        int(machine.c_direction), tip_tol * BETWEEN_SLACK + SLACK, math.radians(axis_tol * BETWEEN_SLACK) + SLACK,
-        math.radians(machine.singular_tol_deg), bool(allow_swings), between_check, cut_feed,
-        np.array([0 if mv.anchor == "last" else 1 for mv in moves], np.int64),
-        np.array([mv.where for mv in moves], np.int64), np.array([mv.lift_mm for mv in moves], float),
-        np.array([mv.pose if mv.pose is not None else (np.nan,) * 5 for mv in moves], float).reshape(-1, 5),
-        np.array([mv.shape for mv in moves], np.int64), TIME_REL, F_ROUND, POS_ROUND_MM, ANG_ROUND_RAD)
-
-    def blocks(mask):
-        # only offending programs pay for a search of the flags
-        return np.flatnonzero(flags & mask) if any_flags & mask else np.zeros(0, np.int64)
-
-    unk_blocks = blocks(_UNKNOWN)
-    probs.add_many(line[unk_blocks], lambda k: (
-        f"line {line[unk_blocks[k]]}: "
-        + ", ".join("XYZBC"[a] for a in range(5) if flags[unk_blocks[k]] >> a & 1)
-        + " not known yet (no word for it before this block)"), "blocks with an unknown axis")
-
-    off = blocks(_OFF)
-
-    def chord_text(b):
-        d = chord_end[b]
-        return "" if not np.isfinite(d) else (f"; off the chord of its CL segment by {d:.6f} mm "
-                                              f"(tolerance {tip_tol:g} mm)")
-
-    probs.add_many(line[off], lambda k: (
-        f"line {line[off[k]]}: tip {tip_dev[off[k]]:.6f} mm and tool axis {axis_dev[off[k]]:.6f} deg "
-        f"from {cl_where(int(match[off[k]]))} (tolerance {tol_mm:g} mm, {tol_deg:g} deg)"
-        + chord_text(off[k])), "blocks out of tolerance")
-
-    def seg_of(b):
-        return int(-3 - match[b]) if match[b] <= -3 else int(match[b])
-
-    for mask, what in ((_BETWEEN, "out of tolerance between its ends"),
-                       (_SWING, "a swing: its end is not the pose tracking reaches (not admissible)")):
-        bad = blocks(mask)
-        probs.add_many(line[bad], lambda k, bad=bad, what=what: (
-            f"line {line[bad[k]]}: {what}: tip {between[bad[k], 0]:.6f} mm off the chord, tool axis "
-            f"{between[bad[k], 1]:.6f} deg off a(u) of the CL segment into {cl_where(seg_of(bad[k]))} "
-            f"(tolerance {tip_tol:g} mm, {axis_tol:g} deg)"), f"blocks {what}")
-    chord = blocks(_CHORD)
-    probs.add_many(line[chord], lambda k: (
-        f"line {line[chord[k]]}: an inner block off its CL segment (into {cl_where(seg_of(chord[k]))}): its "
-        f"tool axis is more than {axis_tol:g} deg from a(u) there"), "inner blocks off their segment")
-    order = blocks(_ORDER)
-    probs.add_many(line[order], lambda k: (
-        f"line {line[order[k]]}: an inner block out of order on the chord of the CL segment into "
-        f"{cl_where(seg_of(order[k]))} (not after the block before it)"), "inner blocks out of order")
-
-    # Block count.
-    if n_extra:
-        k = n_extra
-        probs.add(line[first_extra], f"line {line[first_extra]}: {k} motion block{'s' if k != 1 else ''} "
-                  f"from here on {'match' if k != 1 else 'matches'} no CL point (the CL data has {n} points)")
-    missing = np.flatnonzero(~repeat[p_end:]) + p_end if p_end < n else np.zeros(0, np.int64)
-    if missing.size:
-        last = int(line[-1]) if m else 0
-        where = f"after line {last}" if m else "the program has no motion block"
-        k = missing.size
-        probs.add(last, f"{where}: {k} CL point{'s have' if k != 1 else ' has'} no motion block "
-                        f"(the first: {cl_where(int(missing[0]))})")
-    n_needed = int(n - int(np.count_nonzero(repeat)) + n_marker)
-
-    out_blocks = blocks(_LIMIT)
-
-    def lim_text(k):
-        b = out_blocks[k]
-        shown, what = pose[b], "XYZBC"
-        if output == "tcp":   # the travel limits hold for the pivot, which the tip words only imply
-            mb, mc = np.radians(pose[b, 3] * machine.b_direction), np.radians(pose[b, 4] * machine.c_direction)
-            shown = [*pivot(pose[b, :3], mb, mc, machine.l1_mm, machine.l2_mm), pose[b, 3], pose[b, 4]]
-            what = ("pivot X", "pivot Y", "pivot Z", "B", "C")
-        parts = []
-        for a in range(5):
-            if flags[b] >> (_LIMIT_SHIFT + a) & 1:
-                unit, dec = ("mm", 4) if a < 3 else ("deg", 5)
-                lo, hi = all_lims[a]
-                parts.append(f"{what[a]} {float(shown[a]):.{dec}f} {unit} outside [{lo:g}, {hi:g}]")
-        return f"line {line[b]}: " + ", ".join(parts)
-
-    probs.add_many(line[out_blocks], lim_text, "blocks outside a machine limit")
-
-    # Laser state per contour.
-    cut_off = blocks(_CUT_OFF)
-    move_on = blocks(_MOVE_ON)
-    laser_wrong = blocks(_CUT_OFF | _MOVE_ON)
-    if cut_off.size:
-        k_of = contour[match[cut_off]]
-        for k in np.unique(k_of):
-            sel = cut_off[k_of == k]
-            probs.add(line[sel[0]], f"line {line[sel[0]]}: laser off on {sel.size} cutting block"
-                      f"{'s' if sel.size != 1 else ''} of contour {cl.labels[k]!r} "
-                      f"(first at {cl_where(int(match[sel[0]]))}; laser on is {machine.nc.laser_on})")
-
-    def on_text(k):
-        b = move_on[k]
-        if match[b] == MARKER:
-            what = "a retract/approach block"
-        elif match[b] == 0 or b == 0:
-            what = "the first move (to the start point)"
-        else:
-            p = int(match[b])
-            what = ("a move through a via point" if contour[p] < 0 or contour[p - 1] < 0
-                    else "a move between contours")
-            what += f" (to {cl_where(p)})"
-        return f"line {line[b]}: laser on during {what}; laser off is {machine.nc.laser_off}"
-
-    probs.add_many(line[move_on], on_text, "moves with the laser on")
-
-    # What the machine will do: times, G0 and dwell with the laser on, moves with no reason.
-    slow = blocks(_TIME)
-
-    def time_text(k):
-        b = slow[k]
-        if match[b] >= 0 and match[b] > 0 and contour[match[b]] >= 0 and contour[match[b] - 1] == contour[match[b]]:
-            what = f"the cut to {cl_where(int(match[b]))} at {cut_feed[match[b]] * 60000.0:g} mm/min"
-        else:
-            what = f"a laser-off move at the rapid feed {machine.rapid_mm_min:g} mm/min"
-        mode = "G93" if nc.feed_mode[b] == 93 else "G94" if nc.motion[b] == 1 else "G0"
-        return (f"line {line[b]}: runs {times[b]:.6g} s ({mode}), the model {model_times[b]:.6g} s for {what} "
-                f"(eq 12): F word or feed mode wrong")
-
-    probs.add_many(line[slow], time_text, "blocks with the wrong time")
-    rapid_on = blocks(_RAPID_ON)
-    probs.add_many(line[rapid_on], lambda k: f"line {line[rapid_on[k]]}: rapid move (G0) with the laser on",
-                   "rapid moves with the laser on")
-    stray = blocks(_STRAY)
-    probs.add_many(line[stray], lambda k: (
-        f"line {line[stray[k]]}: a laser-off move to X{pose[stray[k], 0]:.4f} Y{pose[stray[k], 1]:.4f} "
-        f"Z{pose[stray[k], 2]:.4f} that is none of the moves the program has here (SPEC 8: the move to the "
-        f"next CL point" + (", a retract or an approach along a tool axis" if moves else "") + ")"),
-        "laser-off moves with no reason")
-    dwell_on = _dwells_in_cuts(nc, machine)
-    probs.add_many(dwell_on, lambda k: (
-        f"line {dwell_on[k]}: dwell with the laser on inside a cut (only the pierce dwell, right after "
-        f"{machine.nc.laser_on} and before the first move, may have the laser on)"), "dwells inside a cut")
-
+    n_needed = report_matching(probs, r, cl, tol_mm, tol_deg, tip_tol, axis_tol)
+    out_blocks = report_limits(probs, r, machine, output)
+    laser_wrong = report_laser(probs, r, cl, machine)
+    report_machine_run(probs, r, nc, cl, machine, _dwells_in_cuts(nc, machine))
     if not machine.cut.allow_swings:
-        bad, bad_from = _inadmissible(pose, match, laser, flags, contour, cl, machine,
+        bad, bad_from = _inadmissible(r.pose, r.match, r.laser, r.flags, r.contour, cl, machine,
                                       max(tol_deg, machine.singular_tol_deg))
-        probs.add_many(line[bad], lambda k: (
-            f"line {line[bad[k]]}: laser on through a block that is not admissible (SPEC 9: from B "
-            f"{pose[bad_from[k], 3]:.5f} C {pose[bad_from[k], 4]:.5f} the tracked tool axis does not reach its "
-            f"B {pose[bad[k], 3]:.5f} C {pose[bad[k], 4]:.5f}, or leaves a limit between the points: a swing "
-            f"with the beam on; --allow-swings checks block ends only)"), "inadmissible laser-on blocks")
+        report_inadmissible(probs, r, bad, bad_from)
 
     # What the controller does with the program's modal state (issue 23, nc/modal.py)
     from laserpose.nc import modal
@@ -355,17 +206,17 @@ def verify_program(nc: NCProgram, cl: CLData, machine: Machine, tol_mm: float = 
     modal.check_m_codes(nc, machine, probs)
     modal.check_laser(nc, machine, probs)
     modal.check_dwells(nc, probs)
-    modal.check_retracts(nc, cl, machine, output, match, tol_mm, probs, cl_where)
+    modal.check_retracts(nc, cl, machine, output, r.match, tol_mm, probs, partial(cl_where, cl))
 
     problems = probs.sorted()
     return VerifyReport(
-        ok=not problems, problems=problems, max_tip_mm=float(max_tip), max_axis_deg=float(max_axis),
-        block_times=times, total_time_s=float(times.sum()), n_blocks=m, n_points=n,
-        n_needed=n_needed, match=match, tip_mm=tip_dev, axis_deg=axis_dev,
-        out_of_limits=out_blocks.astype(np.int64), laser_wrong=laser_wrong.astype(np.int64),
-        dwell_time_s=nc.dwell_time_s, model_times=model_times, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
-        cl_path=cl.path, machine=machine.name, between_tip_mm=between[:, 0], between_axis_deg=between[:, 1],
-        swings=int(n_swing), output=output, tip_tol=tip_tol, axis_tol=axis_tol)
+        ok=not problems, problems=problems, max_tip_mm=float(r.max_tip), max_axis_deg=float(r.max_axis),
+        block_times=r.times, total_time_s=float(r.times.sum()), n_blocks=nc.n_blocks, n_points=cl.n,
+        n_needed=n_needed, match=r.match, tip_mm=r.tip_dev, axis_deg=r.axis_dev,
+        out_of_limits=out_blocks, laser_wrong=laser_wrong,
+        dwell_time_s=nc.dwell_time_s, model_times=r.model_times, tol_mm=tol_mm, tol_deg=tol_deg, program=nc.path,
+        cl_path=cl.path, machine=machine.name, between_tip_mm=r.between[:, 0], between_axis_deg=r.between[:, 1],
+        swings=int(r.n_swing), output=output, tip_tol=tip_tol, axis_tol=axis_tol)
 
 
 def _inadmissible(pose, match, laser, flags, contour, cl: CLData, machine: Machine, tol_deg: float):

@@ -1,4 +1,6 @@
-"""What ``laserpose verify`` found, and its wording: :class:`VerifyReport` and the problem list."""
+"""What ``laserpose verify`` found, and its wording: :class:`VerifyReport`, the problem list
+(:class:`_Problems`) and the wording of the replay's flags by concern (``report_*``: the matching,
+the machine limits, the laser, what the machine will do, admissibility)."""
 
 
 from __future__ import annotations
@@ -7,8 +9,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from laserpose.core.kinematics import pivot
 from laserpose.errors import VerifyError
-from laserpose.nc.matching import MARKER
+from laserpose.nc.matching import (
+    _BETWEEN, _CHORD, _CUT_OFF, _LIMIT, _LIMIT_SHIFT, MARKER, _MOVE_ON, _OFF, _ORDER, _RAPID_ON, _STRAY, _SWING, _TIME,
+    _UNKNOWN,
+)
 
 
 #: At most this many problems of one kind are listed; the rest are counted.
@@ -187,3 +193,191 @@ class _Problems:
 
     def sorted(self) -> list[str]:
         return [t for _, _, t in sorted(self.items)]
+
+
+# ---------------------------------------------------------------------------
+# the wording of what the replay found (laserpose.nc.replay.Replay), by concern
+# ---------------------------------------------------------------------------
+
+
+def cl_where(cl, p: int) -> str:
+    """CL point ``p`` as the problems name it: its index, file and line."""
+    return f"CL point {p} ({cl.path}:{int(cl.lines[p])})"
+
+
+def report_matching(probs: _Problems, r, cl, tol_mm: float, tol_deg: float, tip_tol: float,
+                    axis_tol: float) -> int:
+    """The problems of the matching of blocks to CL points.
+
+    Parameters
+    ----------
+    probs : _Problems
+        Gets the blocks with an unknown axis, those out of tolerance at their ends or between them
+        (a swing apart), inner blocks off their segment or out of order, and the blocks or CL points
+        left over.
+    r : Replay
+        What the replay found (:func:`laserpose.nc.replay.replay_program`).
+    cl : CLData
+    tol_mm, tol_deg, tip_tol, axis_tol : float
+        The tolerances, as the messages name them.
+
+    Returns
+    -------
+    int
+        Blocks the CL data needs: its points but the repeats, and the retract/approach blocks.
+    """
+    line, flags, match, m, n = r.line, r.flags, r.match, len(r.line), cl.n
+    unk_blocks = r.blocks(_UNKNOWN)
+    probs.add_many(line[unk_blocks], lambda k: (
+        f"line {line[unk_blocks[k]]}: "
+        + ", ".join("XYZBC"[a] for a in range(5) if flags[unk_blocks[k]] >> a & 1)
+        + " not known yet (no word for it before this block)"), "blocks with an unknown axis")
+
+    off = r.blocks(_OFF)
+
+    def chord_text(b):
+        d = r.chord_end[b]
+        return "" if not np.isfinite(d) else (f"; off the chord of its CL segment by {d:.6f} mm "
+                                              f"(tolerance {tip_tol:g} mm)")
+
+    probs.add_many(line[off], lambda k: (
+        f"line {line[off[k]]}: tip {r.tip_dev[off[k]]:.6f} mm and tool axis {r.axis_dev[off[k]]:.6f} deg "
+        f"from {cl_where(cl, int(match[off[k]]))} (tolerance {tol_mm:g} mm, {tol_deg:g} deg)"
+        + chord_text(off[k])), "blocks out of tolerance")
+
+    def seg_of(b):
+        return int(-3 - match[b]) if match[b] <= -3 else int(match[b])
+
+    for mask, what in ((_BETWEEN, "out of tolerance between its ends"),
+                       (_SWING, "a swing: its end is not the pose tracking reaches (not admissible)")):
+        bad = r.blocks(mask)
+        probs.add_many(line[bad], lambda k, bad=bad, what=what: (
+            f"line {line[bad[k]]}: {what}: tip {r.between[bad[k], 0]:.6f} mm off the chord, tool axis "
+            f"{r.between[bad[k], 1]:.6f} deg off a(u) of the CL segment into {cl_where(cl, seg_of(bad[k]))} "
+            f"(tolerance {tip_tol:g} mm, {axis_tol:g} deg)"), f"blocks {what}")
+    chord = r.blocks(_CHORD)
+    probs.add_many(line[chord], lambda k: (
+        f"line {line[chord[k]]}: an inner block off its CL segment (into {cl_where(cl, seg_of(chord[k]))}): its "
+        f"tool axis is more than {axis_tol:g} deg from a(u) there"), "inner blocks off their segment")
+    order = r.blocks(_ORDER)
+    probs.add_many(line[order], lambda k: (
+        f"line {line[order[k]]}: an inner block out of order on the chord of the CL segment into "
+        f"{cl_where(cl, seg_of(order[k]))} (not after the block before it)"), "inner blocks out of order")
+
+    # Block count.
+    if r.n_extra:
+        k = r.n_extra
+        probs.add(line[r.first_extra], f"line {line[r.first_extra]}: {k} motion block{'s' if k != 1 else ''} "
+                  f"from here on {'match' if k != 1 else 'matches'} no CL point (the CL data has {n} points)")
+    p_end = r.p_end
+    missing = np.flatnonzero(~r.repeat[p_end:]) + p_end if p_end < n else np.zeros(0, np.int64)
+    if missing.size:
+        last = int(line[-1]) if m else 0
+        where = f"after line {last}" if m else "the program has no motion block"
+        k = missing.size
+        probs.add(last, f"{where}: {k} CL point{'s have' if k != 1 else ' has'} no motion block "
+                        f"(the first: {cl_where(cl, int(missing[0]))})")
+    return int(n - int(np.count_nonzero(r.repeat)) + r.n_marker)
+
+
+def report_limits(probs: _Problems, r, machine, output: str) -> np.ndarray:
+    """The blocks outside a machine limit (the part frame's: NC words are in it), each axis out named
+    with its value and range (in ``tcp`` output the pivot's X Y Z, which the travel limits hold for).
+    Returns those blocks (int64)."""
+    line, pose, flags = r.line, r.pose, r.flags
+    all_lims = machine.part_limits + (machine.b_deg, machine.c_deg)
+    out_blocks = r.blocks(_LIMIT)
+
+    def lim_text(k):
+        b = out_blocks[k]
+        shown, what = pose[b], "XYZBC"
+        if output == "tcp":   # the travel limits hold for the pivot, which the tip words only imply
+            mb, mc = np.radians(pose[b, 3] * machine.b_direction), np.radians(pose[b, 4] * machine.c_direction)
+            shown = [*pivot(pose[b, :3], mb, mc, machine.l1_mm, machine.l2_mm), pose[b, 3], pose[b, 4]]
+            what = ("pivot X", "pivot Y", "pivot Z", "B", "C")
+        parts = []
+        for a in range(5):
+            if flags[b] >> (_LIMIT_SHIFT + a) & 1:
+                unit, dec = ("mm", 4) if a < 3 else ("deg", 5)
+                lo, hi = all_lims[a]
+                parts.append(f"{what[a]} {float(shown[a]):.{dec}f} {unit} outside [{lo:g}, {hi:g}]")
+        return f"line {line[b]}: " + ", ".join(parts)
+
+    probs.add_many(line[out_blocks], lim_text, "blocks outside a machine limit")
+    return out_blocks.astype(np.int64)
+
+
+def report_laser(probs: _Problems, r, cl, machine) -> np.ndarray:
+    """The laser state per contour: cutting blocks with the laser off (counted by contour) and laser-off
+    moves (the first one, between contours, through via points, retracts and approaches) with it on.
+    Returns the blocks with the wrong laser state (int64)."""
+    line, match, contour = r.line, r.match, r.contour
+    cut_off = r.blocks(_CUT_OFF)
+    move_on = r.blocks(_MOVE_ON)
+    laser_wrong = r.blocks(_CUT_OFF | _MOVE_ON)
+    if cut_off.size:
+        k_of = contour[match[cut_off]]
+        for k in np.unique(k_of):
+            sel = cut_off[k_of == k]
+            probs.add(line[sel[0]], f"line {line[sel[0]]}: laser off on {sel.size} cutting block"
+                      f"{'s' if sel.size != 1 else ''} of contour {cl.labels[k]!r} "
+                      f"(first at {cl_where(cl, int(match[sel[0]]))}; laser on is {machine.nc.laser_on})")
+
+    def on_text(k):
+        b = move_on[k]
+        if match[b] == MARKER:
+            what = "a retract/approach block"
+        elif match[b] == 0 or b == 0:
+            what = "the first move (to the start point)"
+        else:
+            p = int(match[b])
+            what = ("a move through a via point" if contour[p] < 0 or contour[p - 1] < 0
+                    else "a move between contours")
+            what += f" (to {cl_where(cl, p)})"
+        return f"line {line[b]}: laser on during {what}; laser off is {machine.nc.laser_off}"
+
+    probs.add_many(line[move_on], on_text, "moves with the laser on")
+    return laser_wrong.astype(np.int64)
+
+
+def report_machine_run(probs: _Problems, r, nc, cl, machine, dwell_on: np.ndarray) -> None:
+    """What the machine will do (issue 13): blocks whose time is not the model's (eq 12), rapid moves
+    with the laser on, laser-off moves with no reason, and the dwells ``dwell_on`` (NC lines) with the
+    laser on inside a cut."""
+    line, pose, match, contour, times = r.line, r.pose, r.match, r.contour, r.times
+    slow = r.blocks(_TIME)
+
+    def time_text(k):
+        b = slow[k]
+        if match[b] >= 0 and match[b] > 0 and contour[match[b]] >= 0 and contour[match[b] - 1] == contour[match[b]]:
+            what = f"the cut to {cl_where(cl, int(match[b]))} at {r.cut_feed[match[b]] * 60000.0:g} mm/min"
+        else:
+            what = f"a laser-off move at the rapid feed {machine.rapid_mm_min:g} mm/min"
+        mode = "G93" if nc.feed_mode[b] == 93 else "G94" if nc.motion[b] == 1 else "G0"
+        return (f"line {line[b]}: runs {times[b]:.6g} s ({mode}), the model {r.model_times[b]:.6g} s for {what} "
+                f"(eq 12): F word or feed mode wrong")
+
+    probs.add_many(line[slow], time_text, "blocks with the wrong time")
+    rapid_on = r.blocks(_RAPID_ON)
+    probs.add_many(line[rapid_on], lambda k: f"line {line[rapid_on[k]]}: rapid move (G0) with the laser on",
+                   "rapid moves with the laser on")
+    stray = r.blocks(_STRAY)
+    probs.add_many(line[stray], lambda k: (
+        f"line {line[stray[k]]}: a laser-off move to X{pose[stray[k], 0]:.4f} Y{pose[stray[k], 1]:.4f} "
+        f"Z{pose[stray[k], 2]:.4f} that is none of the moves the program has here (SPEC 8: the move to the "
+        f"next CL point" + (", a retract or an approach along a tool axis" if r.moves else "") + ")"),
+        "laser-off moves with no reason")
+    probs.add_many(dwell_on, lambda k: (
+        f"line {dwell_on[k]}: dwell with the laser on inside a cut (only the pierce dwell, right after "
+        f"{machine.nc.laser_on} and before the first move, may have the laser on)"), "dwells inside a cut")
+
+
+def report_inadmissible(probs: _Problems, r, bad: np.ndarray, bad_from: np.ndarray) -> None:
+    """The laser-on blocks ``bad`` whose pose pair (from the blocks ``bad_from``) is not admissible
+    (SPEC 9: a swing with the beam on)."""
+    line, pose = r.line, r.pose
+    probs.add_many(line[bad], lambda k: (
+        f"line {line[bad[k]]}: laser on through a block that is not admissible (SPEC 9: from B "
+        f"{pose[bad_from[k], 3]:.5f} C {pose[bad_from[k], 4]:.5f} the tracked tool axis does not reach its "
+        f"B {pose[bad[k], 3]:.5f} C {pose[bad[k], 4]:.5f}, or leaves a limit between the points: a swing "
+        f"with the beam on; --allow-swings checks block ends only)"), "inadmissible laser-on blocks")
