@@ -209,14 +209,14 @@ def pair_layout(offsets, kind):
     return aoff, tot
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _closed_range(start, stop, offsets, cb, cc, kind, xyz, axis, singular_tol, l1, l2, lim, blim, clim, aoff, adm,
                   pend):
     """The closed form of :func:`admissible_kernel` over the segments into nodes ``start:stop``
     (its arguments; ``aoff`` its pair layout): the pairs it settles into ``adm``, the first
     candidate of each group it leaves marked in ``pend``. Returns the groups looked at. (One
-    chunk's work: a function of its own, so the parallel kernel around it stays small, which is
-    what numba's parallel compile grows with.)"""
+    chunk's work, inlined into the parallel kernel: called, it made the 1e6-point tracking 14 %
+    slower, benchmarks/README.md.)"""
     box = np.empty((3, 4))
     cnt = 0
     for i in range(start, stop):
@@ -373,12 +373,12 @@ def _model(words, k, col, direction):
     return math.radians(direction * words[k, col])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _block_closed_range(start, stop, axis, xyz, pts, blk, frm, words, bdir, cdir, end_tol, singular_tol, l1, l2, lim,
                         blim, clim, out, left):
     """The closed form of :func:`block_admissible` over rows ``start:stop`` (its arguments): the rows
-    it settles into ``out``, the others marked in ``left``. (One chunk's work: a function of its
-    own, so the parallel kernel around it stays small.)"""
+    it settles into ``out``, the others marked in ``left``. (One chunk's work, inlined as
+    :func:`_closed_range` is.)"""
     box = np.empty((3, 4))
     for r in range(start, stop):
         p = pts[r]

@@ -316,12 +316,12 @@ def _move(b, c, x, y, z, a, tb, tc, tx, ty, tz, o, k):
         tz[o + u] = z[a + u]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _room_range(lo, hi, beta, c0p, c0m, singular, b_lo, b_hi, c_lo, c_hi, room):
     """The first pass of :func:`_regular_kernel` over points ``lo:hi``: each regular point's
-    candidates before the travel filter into ``room[p + 1]``. (One chunk's work: a function of its
-    own, so the parallel kernel around it stays small, which is what numba's parallel compile
-    grows with.)"""
+    candidates before the travel filter into ``room[p + 1]``. (One chunk's work, inlined into the
+    parallel kernel: called, it and :func:`_regular_range` made the 1e6-point candidates 12-14 %
+    slower, benchmarks/README.md.)"""
     for p in range(lo, hi):
         if singular[p]:
             continue
@@ -333,7 +333,7 @@ def _room_range(lo, hi, beta, c0p, c0m, singular, b_lo, b_hi, c_lo, c_hi, room):
         room[p + 1] = k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _regular_range(lo, hi, xyz, beta, c0p, c0m, singular, l1, l2, lim, b_lo, b_hi, c_lo, c_hi, ob, oc, ox, oy, oz, room,
                    counts):
     """The second pass of :func:`_regular_kernel` over points ``lo:hi``: their candidates at their
