@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from laserpose.cli.supervise import GRACE_S
+from lcnc_motion import _alive   # running and not a zombie
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -127,14 +128,9 @@ def test_the_run_dies_with_the_program(tmp_path):
     proc.kill()
     proc.communicate(timeout=30)
     deadline = time.monotonic() + 5
-    while os.path.exists(f"/proc/{kids[0]}") and time.monotonic() < deadline:
-        try:
-            if Path(f"/proc/{kids[0]}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
-                break
-        except OSError:
-            break
+    while _alive(kids[0]) and time.monotonic() < deadline:
         time.sleep(0.01)
-    alive = os.path.exists(f"/proc/{kids[0]}") and Path(f"/proc/{kids[0]}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    alive = _alive(kids[0])
     assert not alive, "the run outlived the program"
 
 
