@@ -57,13 +57,13 @@ _STUCK = textwrap.dedent("""
 """)
 
 
-def _start(tmp_path, action, **env):
+def _start(tmp_path, action, preexec_fn=None, **env):
     work = tmp_path / "w"
     work.mkdir()
     script = tmp_path / "run.py"
     script.write_text(_STUCK.format(action=action))
     proc = subprocess.Popen([sys.executable, str(script), str(work)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=_env(**env))
+                            stderr=subprocess.PIPE, text=True, env=_env(**env), preexec_fn=preexec_fn)
     deadline = time.monotonic() + 120
     while not (tmp_path / "ready").exists():
         assert proc.poll() is None, proc.communicate()
@@ -115,6 +115,29 @@ def test_a_run_that_crashes_is_reported_and_cleaned_up(tmp_path):
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 1, err
     assert err.splitlines() == ["laserpose: internal error: the run died of SIGSEGV; no output written"]
+    assert os.listdir(work) == []
+
+
+# case: `run-crash`
+@pytest.mark.parametrize("limited", [False, True], ids=["no-limit", "memory-limit"])
+def test_a_run_that_exits_before_it_finished_is_reported(tmp_path, limited):
+    """glibc's loader ends a process that cannot allocate a new thread's memory with exit code 127
+    and its own line ("cannot allocate memory for thread-local data: ABORT"), under ``ulimit -v``
+    (stop 30's CI: exit 127 passed on as the program's). An exit the run did not announce is now
+    reported: under a memory limit (here one far above what the run uses) exit 2 naming it, else
+    exit 1; what the run had begun to write is removed."""
+    proc, work = _start(tmp_path, "os._exit(127)", preexec_fn=_limited(2 ** 20) if limited else None)
+    out, err = proc.communicate(timeout=30)
+    if limited:
+        assert proc.returncode == 2, err
+        last, = err.splitlines()
+        assert last.startswith("laserpose: error: the run stopped (exit code 127), under this process's "
+                               "memory limit of 1,048,576 MiB"), last
+        assert last.endswith("raise the limit; no output written"), last
+    else:
+        assert proc.returncode == 1, err
+        assert err.splitlines() == ["laserpose: internal error: the run ended with exit code 127 before it "
+                                    "finished; no output written"]
     assert os.listdir(work) == []
 
 

@@ -76,7 +76,7 @@ def script() -> None:
     output streams are flushed) also saves freeing a large run's memory piece by piece.
     """
     from laserpose.cli.signals import install_signal_handlers
-    from laserpose.cli.supervise import supervise
+    from laserpose.cli.supervise import finished, supervise
     unblock = supervise()   # the parent watches from here and exits with the run's code
     install_signal_handlers()
     unblock()
@@ -84,6 +84,10 @@ def script() -> None:
     _keep_freed_memory()
     try:
         code = _run(None, choose_jit=True)
+    except SystemExit as exc:   # argparse: --help, --version, a usage error
+        code = exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
+        if not isinstance(exc.code, (int, type(None))):
+            print(exc.code, file=sys.stderr)
     except Exception as exc:   # the imports, outside the run's own handling: under a memory limit
         from laserpose.cli.supervise import failure, memory_limit, memory_message
         if memory_limit() is None or os.environ.get("LASERPOSE_DEBUG"):
@@ -95,4 +99,5 @@ def script() -> None:
             stream.flush()
         except (OSError, ValueError):
             pass
+    finished(code)
     os._exit(code)

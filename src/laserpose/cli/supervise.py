@@ -18,7 +18,9 @@ So :func:`supervise` forks before the heavy imports. The parent imports nothing 
   place: what is left is printing the summary);
 * reports a run that died of a signal (no traceback, no "internal error" for a memory limit), and
   removes what it had begun to write;
-* passes the run's exit code on otherwise.
+* reports a run that exited without finishing: the C library's loader ends a process that cannot
+  allocate a thread's memory with exit code 127 and one line of its own, under a memory limit;
+* passes the run's exit code on otherwise (the run says it is finishing, :func:`finished`).
 
 The run tells the parent what it creates on a pipe (:func:`laserpose.io.files.set_journal`): each
 temporary file and folder before it is made, each process group it starts, the start and end of
@@ -43,6 +45,8 @@ except ImportError:   # (not on Windows)
 GRACE_S = 0.3
 #: The environment variable that turns the child process off (``0``).
 ENV = "LASERPOSE_SUPERVISE"
+
+_journal_w = -1   # the run's end of the journal, in the run
 
 _CRASH = {signal.SIGABRT, signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE}
 
@@ -117,10 +121,12 @@ def supervise():
     parent = os.getpid()
     pid = os.fork()
     if pid == 0:
+        global _journal_w
         os.close(r)
         _die_with_parent(parent)
         from laserpose.io.files import set_journal
         set_journal(w)
+        _journal_w = w
         return lambda: signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
     os.close(w)
     code = _Parent(pid, r).wait(old_mask)
@@ -129,6 +135,16 @@ def supervise():
     except (OSError, ValueError):
         pass
     os._exit(code)
+
+
+def finished(code: int) -> None:
+    """In the run: tell the parent that the run is ending by itself with exit code ``code`` (an exit
+    without this is a death outside laserpose's code); nothing where there is no parent."""
+    if _journal_w >= 0:
+        try:
+            os.write(_journal_w, b"Z%d\0" % code)
+        except OSError:
+            pass
 
 
 class _Parent:
@@ -143,6 +159,7 @@ class _Parent:
         self.state = "run"              # "commit" once it moves outputs into place, "done" after
         self.signals: list[int] = []
         self.said = False               # the run printed its "interrupted" line
+        self.finished = False           # the run said it is ending by itself
         self._buf = b""
 
     def _on_signal(self, signum, frame):
@@ -188,14 +205,15 @@ class _Parent:
                     _say(f"interrupted ({signal.Signals(first).name}); no output written")
                 return 128 + first
         status = _waitpid(self.pid)
-        if os.WIFEXITED(status):
+        if os.WIFEXITED(status) and self.finished:
             return os.WEXITSTATUS(status)
-        sig = os.WTERMSIG(status)
         self._drain()
         self._end_groups()
         if self.state == "run":
             self._clean()
-        return _death(sig, self.state)
+        if os.WIFEXITED(status):
+            return _unfinished(os.WEXITSTATUS(status), self.state)
+        return _death(os.WTERMSIG(status), self.state)
 
     def _read(self) -> bool:
         data = os.read(self.journal, 65536)
@@ -227,6 +245,8 @@ class _Parent:
                 self.state = "run"
             elif kind == b"Q":   # the run has said it was interrupted
                 self.said = True
+            elif kind == b"Z":
+                self.finished = True
         return True
 
     def _drain(self) -> None:
@@ -297,4 +317,14 @@ def _death(sig: int, state: str) -> int:
         _say(f"the run was killed (SIGKILL: the system's out-of-memory killer, or kill -9); {written}")
         return 128 + sig
     _say(f"internal error: the run died of {name}; {written}")
+    return 1
+
+
+def _unfinished(code: int, state: str) -> int:
+    """Say that the run exited with ``code`` before it finished; returns the exit code."""
+    written = "no output written" if state == "run" else "its outputs were already in place"
+    if memory_limit() is not None:
+        _say(f"error: {memory_message(f'the run stopped (exit code {code})')}; {written}")
+        return 2
+    _say(f"internal error: the run ended with exit code {code} before it finished; {written}")
     return 1
