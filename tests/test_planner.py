@@ -311,3 +311,141 @@ def test_packed_queue_and_its_reset(seed):
     assert not np.array_equal(f1, f0)
     L.reset(f1, l1, 0, len(blk), 0.001)
     assert np.array_equal(f1, f0) and np.array_equal(l1, l0)
+
+
+def _brute_deviation(tip, axis, p0, p1, a01):
+    """The nearest of the given chords by brute force, and the axis angle from slerp at its u."""
+    best, bu, bq = math.inf, 0.0, -1
+    for q in range(len(p0)):
+        d = p1[q] - p0[q]
+        u = float(np.clip((tip - p0[q]) @ d / (d @ d), 0.0, 1.0))
+        e = float(np.linalg.norm(tip - (p0[q] + u * d)))
+        if e < best:
+            best, bu, bq = e, u, q
+    a0, a1 = a01[bq]
+    om = math.acos(min(1.0, float(a0 @ a1)))
+    ref = a0 if om < 1e-12 else (math.sin((1 - bu) * om) * a0 + math.sin(bu * om) * a1) / math.sin(om)
+    return best, math.degrees(math.acos(min(1.0, float(ref @ axis) / (np.linalg.norm(ref) * np.linalg.norm(axis)))))
+
+
+def test_the_path_search_keeps_to_the_contour_it_cuts():
+    """Two contours over the same edge, 0.004 mm apart, the second with its axis tilted 10 deg (a
+    second pass, as NX's multi-depth contours): a tip of the first pass that wanders 0.003 mm
+    toward the second is still measured against its own contour. The search took the second
+    pass's chord there and kept it for the rest of the run (ptr - 2 never reaches back): 10 deg
+    of axis and, on nx_variable_contour_ust_a2.cls, a tip 3.6 mm off. Oracle: the nearest chord of
+    the run's own contour by brute force."""
+    from types import SimpleNamespace
+
+    from laserpose.nc.planner.deviation import cut_path, cut_segments, path_deviation
+    xs = np.linspace(0.0, 100.0, 11)
+    tilt = np.array([math.sin(math.radians(10)), 0.0, math.cos(math.radians(10))])
+    xyz = np.concatenate([np.c_[xs, np.zeros(11), np.zeros(11)], np.c_[xs, np.full(11, 0.004), np.zeros(11)]])
+    axes = np.concatenate([np.tile([0.0, 0.0, 1.0], (11, 1)), np.tile(tilt, (11, 1))])
+    cl = SimpleNamespace(xyz=xyz, axis=axes, contour=np.repeat([0, 1], 11))
+    p0, p1, a01, span = cut_segments(cl)
+    assert span.tolist() == [[0, 10]] * 10 + [[10, 20]] * 10
+    rng = np.random.default_rng(7)
+    m = 400
+    tip = np.c_[np.linspace(0.0, 100.0, m), rng.uniform(-0.003, 0.003, m), np.zeros(m)]
+    tip[150, 1] = 0.0035   # nearer the second pass than the first
+    axis = np.tile([0.0, 0.0, 1.0], (m, 1))
+    t, a, seg = _search(tip, axis, np.ones(m, np.bool_), cut_path(cl))
+    want = np.array([_brute_deviation(tip[s], axis[s], p0[:10], p1[:10], a01[:10]) for s in range(m)])
+    assert np.all(seg < 10), np.flatnonzero(seg >= 10)[:5]
+    np.testing.assert_allclose(t, want[:, 0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a, want[:, 1], rtol=0, atol=1e-9)
+    assert t.max() <= 0.0035 + 1e-12 and a.max() < 1e-6
+
+
+def _search(tip, axis, laser, path, window=64):
+    from laserpose.nc.planner.deviation import _deviations
+    m = len(tip)
+    t, a, seg = np.zeros(m), np.zeros(m), np.zeros(m, np.int64)
+    _deviations(tip, axis, laser, *path[:4], window, *path[4:], t, a, seg)
+    return t, a, seg
+
+
+def _search_every_chord(tip, axis, laser, p0, p1, a01, span, window=64):
+    """The plain twin of the search: every chord of the range measured (no bound leaves one out)."""
+    from laserpose.nc.planner.deviation import _chord
+    chord = getattr(_chord, "py_func", _chord)
+    m, k = len(tip), len(p0)
+    t, a, seg = np.zeros(m), np.zeros(m), np.full(m, -1, np.int64)
+    ptr, was_on = 0, False
+    for s in range(m):
+        if not laser[s]:
+            was_on = False
+            continue
+        lo, hi = (max(ptr - 2, span[ptr, 0]), min(ptr + window, span[ptr, 1])) if was_on else (max(ptr - 2, 0), k)
+        was_on = True
+        best, bu, bq = math.inf, 0.0, ptr
+        for q in range(lo, hi):
+            d, u = chord(tip, s, p0, p1, q)
+            if d < best:
+                best, bu, bq = d, u, q
+        ptr = bq
+        t[s], seg[s] = best, bq
+        _, ax = _brute_deviation(tip[s], axis[s], p0[bq:bq + 1], p1[bq:bq + 1], a01[bq:bq + 1])
+        a[s] = ax
+    return t, a, seg
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_bounded_search_is_the_search_of_every_chord(seed):
+    """The path search leaves out chords by lower bounds (their last distance less the tip's motion
+    since; their group's bounding sphere). Against the plain search that measures every chord of
+    the range: the same chord, distance and axis for every sample, over stretches that share the
+    search's memory, laser on and off, and contours that cross and run over each other."""
+    from types import SimpleNamespace
+
+    from laserpose.nc.planner.deviation import BIG_GROUP, cut_path
+    rng = np.random.default_rng(seed)
+    pts, axes, contour = [], [], []
+    for c in range(int(rng.integers(3, 7))):
+        n = int(rng.integers(2, 3 * BIG_GROUP))
+        start = rng.uniform(-5, 5, 3) if c % 2 else np.zeros(3)   # every other one over the first
+        step = rng.normal(0, 1, (n, 3)) * rng.choice([0.05, 1.0, 3.0])
+        pts.append(start + np.cumsum(step, axis=0))
+        ax = rng.normal(0, 0.3, (n, 3)) + [0, 0, 1]
+        axes.append(ax / np.linalg.norm(ax, axis=1)[:, None])
+        contour += [c] * n
+    cl = SimpleNamespace(xyz=np.concatenate(pts), axis=np.concatenate(axes), contour=np.array(contour))
+    path = cut_path(cl)
+    p0, p1, a01, span = path[:4]
+    # samples: along the CL points, with noise, jumps and laser-off stretches; three calls
+    idx = np.sort(rng.integers(0, len(cl.xyz) - 1, 3000))
+    w = rng.uniform(0, 1, 3000)[:, None]
+    tip = (1 - w) * cl.xyz[idx] + w * cl.xyz[idx + 1] + rng.normal(0, rng.choice([1e-3, 0.2]), (3000, 3))
+    axis = cl.axis[idx] + rng.normal(0, 0.01, (3000, 3))
+    laser = rng.uniform(0, 1, 3000) > 0.03
+    laser[rng.integers(0, 3000, 20)] = False
+    for a, b in ((0, 1000), (1000, 1001), (1001, 3000)):
+        got = _search(np.ascontiguousarray(tip[a:b]), np.ascontiguousarray(axis[a:b]), laser[a:b], path)
+        want = _search_every_chord(tip[a:b], axis[a:b], laser[a:b], p0, p1, a01, span)
+        np.testing.assert_array_equal(got[2], want[2])
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-9)
+
+
+def test_a_long_program_is_checked_on_the_path_as_verify_checks_it(tmp_path, capsys):
+    """``optimize`` checked the planned motion only up to 5e6 servo periods (83 minutes on the
+    machine); ``verify`` always did. On the NX file nx_variable_contour_ust_a2.cls with
+    benchmarks/big-travel.toml (4.8e7 periods) optimize said nothing and wrote a program that
+    verify refused (exit 3, the blend 0.25 deg off the axis at line 4382; 2521 blocks). Now both
+    check every program: here the tilt in one segment at 1.2 mm/min, 6e6 periods."""
+    import paths
+    xyz, axis = paths.tilt_in_one_segment()
+    csv = tmp_path / "slow.csv"
+    csv.write_text("x,y,z,i,j,k,feed_mm_min\n" + "".join(
+        ",".join(repr(float(v)) for v in [*p, *a, 1.2]) + "\n" for p, a in zip(xyz, axis)))
+    args = ["--machine", "linuxcnc-5axiskins", "--output", "tcp", "--work-offset=-1060,-1200,-100"]
+    code, out, err = run_main(capsys, "optimize", csv, "--nc", tmp_path / "s.ngc", "--summary-json",
+                              tmp_path / "s.json", *args)
+    assert code == 0, err
+    c = json.loads((tmp_path / "s.json").read_text())["controller"]
+    assert c["time_s"] > 5e3 and "path_check" not in c, c.get("path_check")
+    assert c["max_tip_deviation_mm"] <= 0.01 + 0.01 and c["max_axis_deviation_deg"] <= 2 * 0.05
+    code, out, err = run_main(capsys, "verify", tmp_path / "s.ngc", csv, *args)
+    assert code == 0, err
+    assert "planned motion (linuxcnc-2.9)" in out

@@ -452,7 +452,6 @@ def keep_to_path(opt: Optimization, data, prog, path: str):
     import numpy as np
 
     from laserpose.nc.planner import plan, plan_on_path
-    from laserpose.nc.planner.motion import MAX_PATH_PERIODS
     from laserpose.nc.post import DIALECTS
     machine, lin, kinetic = opt.machine, opt.linearisation, opt.result.mode
     dialect = DIALECTS[opt.dialect]
@@ -462,12 +461,6 @@ def keep_to_path(opt: Optimization, data, prog, path: str):
         c = whole.summary()
         c["path_check"] = (f"not done: the planner model is LinuxCNC's, the program's dialect {opt.dialect} "
                            "blends by its controller's own rules")
-        c["exact_stops"] = []
-        return data, prog, c
-    if whole.n_cycles > MAX_PATH_PERIODS:
-        c = whole.summary()
-        c["path_check"] = (f"not done: {whole.n_cycles:,} servo periods, more than {MAX_PATH_PERIODS:,} "
-                           "(the planned deviations are sampled period by period)")
         c["exact_stops"] = []
         return data, prog, c
     original, lines0, stops = data, prog.line, set()

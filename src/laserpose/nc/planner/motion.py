@@ -262,10 +262,6 @@ def _limits(machine):
 
 
 _KINETIC = {"absolute": 0, "positive": 1, "signed": 2}
-#: ``optimize`` checks the planned motion against the path (and stops where it leaves it) for
-#: programs of at most this many servo periods (about an hour and a half on the machine): the
-#: check samples every period, one core, about 0.5 us a period with the path search.
-MAX_PATH_PERIODS = 5_000_000
 
 
 def _cached(nc, machine, key, make, cl=None):
@@ -414,7 +410,7 @@ def plan_on_path(nc, machine, cl, output: str, *, latency_s: float = TASK_LATENC
 
 
 def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
-    from laserpose.nc.planner.deviation import joints_of, path_deviation
+    from laserpose.nc.planner.deviation import cut_path, joints_of, path_deviation
     p = plan(nc, machine, latency_s=latency_s, kinetic=kinetic)
     ex = p.extra
     mod, geo, blk = ex["mod"], ex["geo"], ex["block"]
@@ -430,6 +426,7 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
     econst, period, v_limit = ex["econst"], p.period_s, ex["v_limit"]
     # (what the runs count and sum again here: the plan has it; made once, not once a stretch)
     cycles, blk_e, span = np.zeros(n, np.int64), np.zeros((n, 2)), np.full((n, 2), -1, np.int64)
+    path = cut_path(cl)   # (the chords once, not once a stretch)
     for q in range(len(starts) - 1):
         a, b = int(starts[q]), int(starts[q + 1])
         blocks = np.unique(blk[a:b])
@@ -447,7 +444,7 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
         # the joint command lags the planner by two periods: its block is the one reported then
         rep = np.r_[np.full(2, -1, np.int64), seg[:c - 2]] if c > 2 else np.full(c, -1, np.int64)
         on = (rep >= 0) & inp.laser[np.maximum(rep, 0)]
-        t, ax, _ = path_deviation(joints, on, cl, machine)
+        t, ax, _ = path_deviation(joints, on, cl, machine, path=path)
         k = np.flatnonzero(on)
         np.maximum.at(btip, rep[k], t[k])
         np.maximum.at(baxis, rep[k], ax[k])
