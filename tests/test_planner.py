@@ -449,3 +449,42 @@ def test_a_long_program_is_checked_on_the_path_as_verify_checks_it(tmp_path, cap
     code, out, err = run_main(capsys, "verify", tmp_path / "s.ngc", csv, *args)
     assert code == 0, err
     assert "planned motion (linuxcnc-2.9)" in out
+
+
+def test_stretches_met_again_are_not_planned_again(tmp_path):
+    """``optimize``'s exact-stop rounds plan the program again; a stretch between waits whose
+    queue rows are what they were is taken from the round before (``plan_on_path(known=...)``).
+    Oracle: the plan of the same program without it, to the bit: every block's planned tip and
+    axis deviation and the maxima, with every stretch met again and with one of them changed (the
+    exact stops of the first contour taken out)."""
+    import paths
+
+    import laserpose
+    from laserpose.nc.parser import parse_nc, tcp_lines
+    from laserpose.nc.planner import plan_on_path
+    xyz, axis = paths.tilt_in_one_segment()
+    rows = [(*p, *a, c) for c, off in ((0, 0.0), (1, 30.0)) for p, a in zip(xyz + [0, off, 0], axis)]
+    csv = tmp_path / "two.csv"
+    csv.write_text("x,y,z,i,j,k,contour\n" + "".join(",".join(repr(float(v)) for v in r[:6]) + f",{r[6]}\n"
+                                                     for r in rows))
+    m = laserpose.load_machine("linuxcnc-5axiskins", work_offset_mm=(-1060, -1200, -100))
+    cl = laserpose.read_cl(str(csv), m)
+    opt = laserpose.optimize(cl, m, output="tcp")
+    text = opt.nc_program().decode()
+    assert opt.summary["controller"]["exact_stops"] and text.count("G61") >= 2
+
+    def parse(t):
+        return parse_nc(t, "p.ngc", laser_on=m.nc.laser_on, laser_off=m.nc.laser_off, tcp_lines=tcp_lines(m.nc))
+
+    first_g61 = text.index("G61\n")
+    changed = text[:first_g61] + text[first_g61 + 4:]     # the first contour's stop taken out
+    for other in (text, changed):
+        known: dict = {}
+        plan_on_path(parse(text), m, opt.result.cl, "tcp", known=known)
+        assert known
+        _, dev, bt, ba = plan_on_path(parse(other), m, opt.result.cl, "tcp", known=known)
+        _, dev0, bt0, ba0 = plan_on_path(parse(other), m, opt.result.cl, "tcp")
+        assert dev == dev0
+        np.testing.assert_array_equal(bt, bt0)
+        np.testing.assert_array_equal(ba, ba0)
+    assert bt0.max() > 0 and ba0.max() > 0

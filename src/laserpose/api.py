@@ -464,8 +464,9 @@ def keep_to_path(opt: Optimization, data, prog, path: str):
         c["exact_stops"] = []
         return data, prog, c
     original, lines0, stops = data, prog.line, set()
+    known: dict = {}   # the stretches of one round that the next one's stops leave as they were
     for attempt in range(4):
-        p, dev, bt, ba = plan_on_path(prog, machine, opt.result.cl, lin.output, kinetic=kinetic)
+        p, dev, bt, ba = plan_on_path(prog, machine, opt.result.cl, lin.output, kinetic=kinetic, known=known)
         # where a blend leaves the path (a block's own path is SPEC 9's, checked before)
         bad = np.flatnonzero(((bt > tip_bound) | (ba > axis_bound)) & p.blended())
         if len(bad) == 0 or dialect.exact_stop is None or attempt == 3:

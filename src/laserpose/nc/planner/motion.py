@@ -390,11 +390,16 @@ def joint_filter(samples: np.ndarray, rest: np.ndarray | None = None) -> np.ndar
 
 
 def plan_on_path(nc, machine, cl, output: str, *, latency_s: float = TASK_LATENCY_S,
-                 kinetic: str = "absolute") -> tuple[Plan, dict, np.ndarray, np.ndarray]:
+                 kinetic: str = "absolute", known: dict | None = None) -> tuple[Plan, dict, np.ndarray, np.ndarray]:
     """:func:`plan`, and the planned motion's deviation from the CL path, laser on (SPEC 11).
 
     The stretches between waits run one after the other with their servo-period poses (memory for
     the longest only), through LinuxCNC's joint interpolation and the machine's kinematics.
+
+    ``known`` (a dict, for the plans of one program's versions against the same CL data, machine
+    and output: ``optimize``'s exact-stop rounds) keeps each stretch's deviations under the bytes
+    of everything its run reads; a stretch met again is not run again (each one is planned apart,
+    from rest to rest, so its motion is those bytes' alone).
 
     Returns
     -------
@@ -406,10 +411,22 @@ def plan_on_path(nc, machine, cl, output: str, *, latency_s: float = TASK_LATENC
         The largest deviation while each block is the reported one (0: laser off).
     """
     return _cached(nc, machine, ("path", output, latency_s, kinetic),
-                   lambda: _plan_on_path(nc, machine, cl, output, latency_s, kinetic), cl)
+                   lambda: _plan_on_path(nc, machine, cl, output, latency_s, kinetic, known), cl)
 
 
-def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
+def _stretch_key(geo, fs, fl, blk, inp, blocks, a, b, first, period, v_limit, econst) -> bytes:
+    """The bytes a stretch's run reads: its rows of the queue after the reset (and the geometry of
+    their neighbours), its blocks' waits and laser, the constants."""
+    import hashlib
+    lo, hi = max(a - 1, 0), min(b + 1, len(blk))
+    h = hashlib.blake2b(digest_size=32)
+    for x in (geo[lo:hi], fs[a:b], fl[a:b], blk[lo:hi], inp.wait_s[blocks], inp.laser[blocks],
+              np.array([a, b, first, period], float), np.asarray(v_limit, float), np.asarray(econst, float)):
+        h.update(np.ascontiguousarray(x).tobytes())
+    return h.digest()
+
+
+def _plan_on_path(nc, machine, cl, output, latency_s, kinetic, known=None):
     from laserpose.nc.planner.deviation import cut_path, joints_of, path_deviation
     p = plan(nc, machine, latency_s=latency_s, kinetic=kinetic)
     ex = p.extra
@@ -431,12 +448,22 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
         a, b = int(starts[q]), int(starts[q + 1])
         blocks = np.unique(blk[a:b])
         est = int(1.5 * (inp.programmed_s[blocks].sum() + inp.wait_s[blocks].sum()) / period) + 8 * (b - a) + 100
+        first = mod.SETTLE if q > 0 else 0
+        key = None
+        if known is not None:
+            mod.reset(fs, fl, a, b, period)
+            key = _stretch_key(geo, fs, fl, blk, inp, blocks, a, b, first, period, v_limit, econst)
+            if key in known:
+                b0, t_max, a_max = known[key]
+                np.maximum(btip[b0:b0 + len(t_max)], t_max, out=btip[b0:b0 + len(t_max)])
+                np.maximum(baxis[b0:b0 + len(a_max)], a_max, out=baxis[b0:b0 + len(a_max)])
+                continue
         while True:
             buf = np.empty((est, 5))
             seg = np.empty(est, np.int64)
             mod.reset(fs, fl, a, b, period)
             c = mod.run(geo, fs, fl, blk, a, b, inp.wait_s, v_limit, period, buf, seg, cycles, econst, 0, blk_e,
-                        span, mod.SETTLE if q > 0 else 0)
+                        span, first)
             if c <= est:
                 break
             est = c
@@ -446,8 +473,19 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic):
         on = (rep >= 0) & inp.laser[np.maximum(rep, 0)]
         t, ax, _ = path_deviation(joints, on, cl, machine, path=path)
         k = np.flatnonzero(on)
-        np.maximum.at(btip, rep[k], t[k])
-        np.maximum.at(baxis, rep[k], ax[k])
+        if key is None:
+            np.maximum.at(btip, rep[k], t[k])
+            np.maximum.at(baxis, rep[k], ax[k])
+            continue
+        # this stretch's own maxima, block by block (max is exact in any order: the same bits)
+        b0 = int(rep[k].min()) if len(k) else 0
+        t_max = np.zeros(int(rep[k].max()) + 1 - b0 if len(k) else 0)
+        a_max = np.zeros(len(t_max))
+        np.maximum.at(t_max, rep[k] - b0, t[k])
+        np.maximum.at(a_max, rep[k] - b0, ax[k])
+        known[key] = (b0, t_max, a_max)
+        np.maximum(btip[b0:b0 + len(t_max)], t_max, out=btip[b0:b0 + len(t_max)])
+        np.maximum(baxis[b0:b0 + len(a_max)], a_max, out=baxis[b0:b0 + len(a_max)])
     it, ia = int(np.argmax(btip)) if n else 0, int(np.argmax(baxis)) if n else 0
     dev = {"max_tip_deviation_mm": float(btip.max()) if n else 0.0,
            "max_axis_deviation_deg": float(baxis.max()) if n else 0.0,
