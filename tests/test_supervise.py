@@ -192,3 +192,32 @@ def test_a_memory_limit_is_named(tmp_path, mid_csv, mib):
     assert last.startswith("laserpose: error: ") and f"memory limit of {mib:,} MiB" in last, err
     assert last.endswith("raise the limit; no output written"), last
     assert os.listdir(work) == []
+
+
+class _Panic(BaseException):
+    """As pyo3's ``PanicException`` (a Rust panic in polars): a BaseException, not an Exception."""
+
+
+# case: `memory-limit`
+@pytest.mark.parametrize("limited", [False, True], ids=["no-limit", "memory-limit"])
+def test_a_panic_of_a_library_is_one_line(monkeypatch, capsys, limited):
+    """Under ``ulimit -v`` of 800 MiB polars panicked ("OS can't spawn worker thread", pyo3's
+    PanicException, no Exception) in the CSV reader: a traceback and exit 1 (the final check of
+    4e67975). Now one line: exit 2 naming the limit, else exit 1 ``internal error``."""
+    from laserpose.cli import commands, supervise
+
+    def panic(args):
+        raise _Panic("OS can't spawn worker thread: Resource temporarily unavailable (os error 11)")
+    monkeypatch.setitem(commands.COMMANDS, "optimize", panic)
+    monkeypatch.setattr(supervise, "memory_limit", lambda: 800 * 2 ** 20 if limited else None)
+    monkeypatch.delenv("LASERPOSE_DEBUG", raising=False)
+    code = commands.run(["optimize", "x.csv"])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    if limited:
+        assert code == 2
+        assert err.startswith("laserpose: error: the run failed (_Panic: OS can't spawn worker thread") and \
+            "memory limit of 800 MiB" in err, err
+    else:
+        assert code == 1
+        assert err.startswith("laserpose: internal error: _Panic: OS can't spawn worker thread"), err

@@ -88,9 +88,9 @@ def script() -> None:
         code = exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
         if not isinstance(exc.code, (int, type(None))):
             print(exc.code, file=sys.stderr)
-    except Exception as exc:   # the imports, outside the run's own handling: under a memory limit
+    except BaseException as exc:   # the imports, outside the run's own handling: under a memory limit
         from laserpose.cli.supervise import failure, memory_limit, memory_message
-        if memory_limit() is None or os.environ.get("LASERPOSE_DEBUG"):
+        if isinstance(exc, KeyboardInterrupt) or memory_limit() is None or os.environ.get("LASERPOSE_DEBUG"):
             raise
         print(f"laserpose: error: {memory_message(failure(exc))}; no output written", file=sys.stderr)
         code = 2

@@ -532,7 +532,10 @@ def run(argv: list[str] | None = None) -> int:
         print(f"laserpose: interrupted ({signal.Signals(signum).name}); no output written", file=sys.stderr)
         journal(b"Q")   # said so: the watching parent, if it ends the run now, says it again no more
         return 128 + signum
-    except Exception as exc:  # an internal failure, not the user's input
+    except SystemExit:   # argparse's --help, --version and usage errors
+        raise
+    except BaseException as exc:  # an internal failure, not the user's input (also a Rust panic of
+        # polars, pyo3's PanicException, which is no Exception: a thread it could not start)
         if os.environ.get("LASERPOSE_DEBUG"):
             raise
         from laserpose.cli.supervise import failure, memory_limit, memory_message
