@@ -46,8 +46,6 @@ GRACE_S = 0.3
 #: The environment variable that turns the child process off (``0``).
 ENV = "LASERPOSE_SUPERVISE"
 
-_journal_w = -1   # the run's end of the journal, in the run
-
 _CRASH = {signal.SIGABRT, signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE}
 
 
@@ -121,12 +119,10 @@ def supervise():
     parent = os.getpid()
     pid = os.fork()
     if pid == 0:
-        global _journal_w
         os.close(r)
         _die_with_parent(parent)
         from laserpose.io.files import set_journal
         set_journal(w)
-        _journal_w = w
         return lambda: signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
     os.close(w)
     code = _Parent(pid, r).wait(old_mask)
@@ -140,11 +136,8 @@ def supervise():
 def finished(code: int) -> None:
     """In the run: tell the parent that the run is ending by itself with exit code ``code`` (an exit
     without this is a death outside laserpose's code); nothing where there is no parent."""
-    if _journal_w >= 0:
-        try:
-            os.write(_journal_w, b"Z%d\0" % code)
-        except OSError:
-            pass
+    from laserpose.io.files import journal
+    journal(b"Z", code)
 
 
 class _Parent:

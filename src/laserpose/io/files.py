@@ -69,7 +69,7 @@ def journal(kind: bytes, what="") -> None:
     made), ``D`` / ``d`` a folder made for outputs (before it is made) / not made after all, ``X`` /
     ``x`` a work folder to remove with its content / removed, ``G`` / ``g`` a process group started
     / ended, ``C`` / ``E`` / ``R`` the commit's start / end / undoing, ``Q`` the run has said that
-    a signal interrupted it."""
+    a signal interrupted it, ``Z`` the run ends by itself with this exit code."""
     if _journal_fd < 0:
         return
     try:

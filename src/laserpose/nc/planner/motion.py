@@ -426,6 +426,12 @@ def _stretch_key(geo, fs, fl, blk, inp, blocks, a, b, first, period, v_limit, ec
     return h.digest()
 
 
+def _add_maxima(btip, baxis, b0, t_max, a_max) -> None:
+    """A stretch's per-block maxima (from block ``b0`` on) into the program's."""
+    np.maximum(btip[b0:b0 + len(t_max)], t_max, out=btip[b0:b0 + len(t_max)])
+    np.maximum(baxis[b0:b0 + len(a_max)], a_max, out=baxis[b0:b0 + len(a_max)])
+
+
 def _plan_on_path(nc, machine, cl, output, latency_s, kinetic, known=None):
     from laserpose.nc.planner.deviation import cut_path, joints_of, path_deviation
     p = plan(nc, machine, latency_s=latency_s, kinetic=kinetic)
@@ -454,9 +460,7 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic, known=None):
             mod.reset(fs, fl, a, b, period)
             key = _stretch_key(geo, fs, fl, blk, inp, blocks, a, b, first, period, v_limit, econst)
             if key in known:
-                b0, t_max, a_max = known[key]
-                np.maximum(btip[b0:b0 + len(t_max)], t_max, out=btip[b0:b0 + len(t_max)])
-                np.maximum(baxis[b0:b0 + len(a_max)], a_max, out=baxis[b0:b0 + len(a_max)])
+                _add_maxima(btip, baxis, *known[key])
                 continue
         while True:
             buf = np.empty((est, 5))
@@ -473,19 +477,15 @@ def _plan_on_path(nc, machine, cl, output, latency_s, kinetic, known=None):
         on = (rep >= 0) & inp.laser[np.maximum(rep, 0)]
         t, ax, _ = path_deviation(joints, on, cl, machine, path=path)
         k = np.flatnonzero(on)
-        if key is None:
-            np.maximum.at(btip, rep[k], t[k])
-            np.maximum.at(baxis, rep[k], ax[k])
-            continue
         # this stretch's own maxima, block by block (max is exact in any order: the same bits)
         b0 = int(rep[k].min()) if len(k) else 0
         t_max = np.zeros(int(rep[k].max()) + 1 - b0 if len(k) else 0)
         a_max = np.zeros(len(t_max))
         np.maximum.at(t_max, rep[k] - b0, t[k])
         np.maximum.at(a_max, rep[k] - b0, ax[k])
-        known[key] = (b0, t_max, a_max)
-        np.maximum(btip[b0:b0 + len(t_max)], t_max, out=btip[b0:b0 + len(t_max)])
-        np.maximum(baxis[b0:b0 + len(a_max)], a_max, out=baxis[b0:b0 + len(a_max)])
+        if key is not None:
+            known[key] = (b0, t_max, a_max)
+        _add_maxima(btip, baxis, b0, t_max, a_max)
     it, ia = int(np.argmax(btip)) if n else 0, int(np.argmax(baxis)) if n else 0
     dev = {"max_tip_deviation_mm": float(btip.max()) if n else 0.0,
            "max_axis_deviation_deg": float(baxis.max()) if n else 0.0,
