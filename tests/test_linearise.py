@@ -8,7 +8,7 @@ import numpy as np
 import paths
 import pytest
 
-from laserpose.core.linearise import OK, linearise_result
+from laserpose.core.linearise import LAG_SHARE, OK, REFINE, linearise_result
 from laserpose.core.model import CLData
 from laserpose.core.program import optimize
 from laserpose.core.summary import cutting_mask
@@ -271,3 +271,106 @@ def test_axis_angle_is_the_angle_between_unit_vectors_up_to_a_half_turn():
     assert (want > 0.5 * math.pi).sum() > 100       # both halves of the range are met
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-7)
     assert axis_angle(0.0, 0.0, 1.0, 0.0, 0.0, -1.0) == pytest.approx(math.pi)
+
+
+def _tracked_at(a0, a1, b0, c0, u):
+    """SPEC 9's tracked pose (B, C) at each u of a segment whose arc keeps off the pole, by steps of
+    1/4096 of u and the given u (independent of the kernels): the branch of the start pose (b0, c0),
+    C continuous (numpy's unwrap)."""
+    grid = np.union1d(np.linspace(0.0, 1.0, 4097), u)
+    r = _slerp(a0, a1, grid)
+    beta = np.arctan2(np.hypot(r[:, 0], r[:, 1]), r[:, 2])
+    c = np.arctan2(r[:, 1], r[:, 0])
+    if b0 < 0:
+        beta, c = -beta, c + math.pi
+    c = np.unwrap(np.concatenate([[c0], c]))[1:]
+    c += 2 * math.pi * np.round((c0 - c[0]) / (2 * math.pi))
+    k = np.searchsorted(grid, u)
+    return beta[k], c[k]
+
+
+def _within(s, qa, ua, ub, xyz, axis, b0, c0, l1, l2, tcp):
+    """Whether the block of segment s from pose qa at ua to the tracked pose at ub (its tip on the
+    chord) is within TIP and AX at v = k/32 (SPEC 9), and that end pose."""
+    p0, p1, a0, a1 = xyz[s - 1], xyz[s], axis[s - 1], axis[s]
+    b, c = (float(x[0]) for x in _tracked_at(a0, a1, b0, c0, np.array([ub])))
+    tip = p0 + ub * (p1 - p0)
+    if not tcp:     # eq 7: the pivot of the tip
+        tip = tip + np.array([l2 * math.sin(b) * math.cos(c) + l1 * math.sin(c),
+                              l2 * math.sin(b) * math.sin(c) - l1 * math.cos(c), l2 * math.cos(b)])
+    qb = np.array([*tip, b, c])
+    v = np.linspace(0.0, 1.0, 33)
+    q = qa[None, :] + v[:, None] * (qb - qa)[None, :]
+    sb, cb, sc, cc = np.sin(q[:, 3]), np.cos(q[:, 3]), np.sin(q[:, 4]), np.cos(q[:, 4])
+    t = q[:, :3] if tcp else np.column_stack([q[:, 0] - l2 * sb * cc - l1 * sc, q[:, 1] - l2 * sb * sc + l1 * cc,
+                                              q[:, 2] - l2 * cb])
+    d = p1 - p0
+    w = np.clip((t - p0) @ d / (d @ d), 0.0, 1.0)
+    tip_dev = np.linalg.norm(t - (p0 + w[:, None] * d), axis=1).max()
+    ax = np.column_stack([sb * cc, sb * sc, cb])
+    ref = _slerp(a0, a1, ua + v * (ub - ua))
+    ang = np.arctan2(np.linalg.norm(np.cross(ax, ref), axis=1), np.sum(ax * ref, axis=1)).max()
+    ok = tip_dev <= TIP and ang <= math.radians(AX)
+    if not tcp:     # the axis at the u of the tip's projection, within LAG_SHARE axis_tol
+        lag = _slerp(a0, a1, w)
+        ok = ok and np.arctan2(np.linalg.norm(np.cross(ax, lag), axis=1),
+                               np.sum(ax * lag, axis=1)).max() <= LAG_SHARE * math.radians(AX)
+    return ok, qb
+
+
+def _counts(s, q0, xyz, axis, b0, c0, l1, l2, tcp):
+    """Blocks of segment s by SPEC 9's halving; by the longest block within tolerance from each end
+    on (u to 1e-7); and by blocks 1 / (1 + 1/REFINE) of the longest (the kernel's search stops
+    within that): all by :func:`_within`."""
+    def halve(ua, qa, ub, lev):
+        ok, qb = _within(s, qa, ua, ub, xyz, axis, b0, c0, l1, l2, tcp)
+        if ok or lev == 16:
+            return 1, qb
+        um = 0.5 * (ua + ub)
+        n1, qm = halve(ua, qa, um, lev + 1)
+        n2, qb = halve(um, qm, ub, lev + 1)
+        return n1 + n2, qb
+
+    def steps(share):
+        ua, qa, n = 0.0, q0, 0
+        while True:
+            n += 1
+            ok, qb = _within(s, qa, ua, 1.0, xyz, axis, b0, c0, l1, l2, tcp)
+            if ok:
+                return n
+            lo, hi = ua, 1.0
+            while hi - lo > 1e-7:
+                mid = 0.5 * (lo + hi)
+                if _within(s, qa, ua, mid, xyz, axis, b0, c0, l1, l2, tcp)[0]:
+                    lo = mid
+                else:
+                    hi = mid
+            lo = ua + share * (lo - ua)
+            ua, qa = lo, _within(s, qa, ua, lo, xyz, axis, b0, c0, l1, l2, tcp)[1]
+    return halve(0.0, q0, 1.0, 0)[0], steps(1.0), steps(1.0 / (1.0 + 1.0 / REFINE))
+
+
+@pytest.mark.parametrize("output", ["joint", "tcp"])
+@pytest.mark.parametrize("case", ["demo", "tilt"])
+def test_blocks_are_as_few_as_the_tolerance_lets(case, output, esamo):
+    """Issue 21 item 5: each segment gets no fewer blocks than the longest admissible steps give and
+    no more than steps within 1/REFINE of the longest do (a plain search for the longest block
+    within tolerance from each block end on, the tracked poses and the deviations computed here
+    apart from the kernels), never more than SPEC 9's halving (the same plain judge), and in all
+    10 % fewer than the halving in joint mode."""
+    xyz, axis = CASES[case]()
+    res = optimize(CLData.from_arrays(xyz, axis), esamo, "global")
+    lin = linearise_result(res, output, TIP, AX, cutting=cutting_mask(res))
+    tcp = output == "tcp"
+    words = np.column_stack([xyz if tcp else np.column_stack([res.X, res.Y, res.Z]),
+                             np.radians(res.B), np.radians(res.C)])
+    got = halved = 0
+    for k, s in enumerate(lin.seg):
+        if lin.nblk[k] == 1:
+            continue
+        h, g, slack = _counts(s, words[s - 1], xyz, axis, words[s - 1, 3], words[s - 1, 4], esamo.l1_mm, esamo.l2_mm,
+                              tcp)
+        assert g <= lin.nblk[k] <= min(slack, h)
+        got, halved = got + lin.nblk[k], halved + h
+    if output == "joint":
+        assert got < 0.9 * halved

@@ -76,8 +76,9 @@ def test_summary_has_the_controller_block(demo_dir):
     c = s["controller"]
     assert c["planner"] == "linuxcnc-2.9" and c["period_s"] == 0.001
     assert c["programmed_time_s"] > s["cycle_time_s"]      # the cut and the approach and retract at F
-    # LinuxCNC ran this program in 11.87 s (docs/linuxcnc.md); the model agrees within 1 %
-    assert c["time_s"] == pytest.approx(11.87 + c["standstill_s"], rel=0.01)
+    # LinuxCNC ran this program in 11.697 s (docs/linuxcnc.md, `python benchmarks/linuxcnc.py`,
+    # 284 blocks); the model agrees within 1 %
+    assert c["time_s"] == pytest.approx(11.697 + c["standstill_s"], rel=0.01)
     assert c["laser_on_s"] < c["time_s"] and len(c["contours"]) == 1
     assert c["energy_j"] == pytest.approx(c["friction_energy_j"] + c["kinetic_energy_j"])
     assert c["energy_j"] > s["total_energy_j"]         # kinetic 20-35 times on the controller (SPEC 11)

@@ -68,7 +68,9 @@ def _dense_check(text, cl_path, output, m):
     """Every laser-on block at v = k/256: the tip within the tip tolerance (plus the words'
     rounding) of the contour's chords; where a block has B = 0 at an end and both ends stand at a
     vertical CL point, within it of that point itself. Returns the largest C turn (deg) made
-    by such blocks at one point, and the largest tip distance seen."""
+    by blocks with B = 0 at an end and an end at one point (the longest steps end the turn in
+    the block that leaves the point, its tip within the tolerance of the chord), and the largest
+    tip distance seen."""
     cl = lp.read_cl(str(cl_path))
     xyz, axes = np.asarray(cl.xyz, float), np.asarray(cl.axis, float)
     vertical = [s for s in range(len(xyz)) if math.hypot(axes[s, 0], axes[s, 1]) <= math.sin(math.radians(1e-3))]
@@ -86,9 +88,11 @@ def _dense_check(text, cl_path, output, m):
                 assert d <= m.cut.tip_tol_mm + slack, (line, d)
             if prev[3] == 0.0 or q[3] == 0.0:
                 for s in vertical:
-                    if all(np.linalg.norm(_fk(*e, m, output)[0] - xyz[s]) <= 1e-3 for e in (prev, q)):
+                    at = [np.linalg.norm(_fk(*e, m, output)[0] - xyz[s]) <= 1e-3 for e in (prev, q)]
+                    if all(at):
                         held = max(np.linalg.norm(t - xyz[s]) for t in pts)
                         assert held <= m.cut.tip_tol_mm + slack, (line, "tip leaves the point", held)
+                    if any(at):       # (the block leaving the point may end the turn: issue 21 item 5)
                         turn[s] += abs(math.degrees(q[4] - prev[4]))
         prev = q
     return max(turn.values(), default=0.0), worst

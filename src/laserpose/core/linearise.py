@@ -4,10 +4,14 @@ A cutting block runs from pose q0 to q1 (B, C, and X Y Z: the pivot in ``joint``
 ``tcp`` mode), linear in v. Its tip deviation is the largest distance of its tip from the chord of
 its CL segment, its axis deviation the largest angle between its tool axis and the reference axis
 a(u(v)), u(v) running linearly over the block's part [ua, ub] of the segment; both over
-v = k/32 (SPEC 9). A block out of tolerance is split at its middle u, recursively (at most 16
-levels; 26 where an end lies in a singular stretch, ``SINGULAR_LEVELS``); inner block ends are
-tracked poses (:mod:`laserpose.core.tracking`) with their tips on the chord, and each block takes
-the share of the segment's time t_s that its eq-12 length has.
+v = k/32 (SPEC 9). A segment out of tolerance as one block is cut into blocks each as long as the
+tolerance lets it be (issue 21 item 5: the longest admissible step from each block end on, to
+within 1/32 of its length, :func:`_greedy`); where that fails, SPEC 9's halving at the middle u,
+recursively (at most 16 levels; 26 where an end lies in a singular stretch, ``SINGULAR_LEVELS``),
+decides. In joint mode a block also keeps its axis within ``LAG_SHARE`` axis_tol of a(u) at its
+tip's projection on the chord (SPEC 11's measure). Inner block ends are tracked poses
+(:mod:`laserpose.core.tracking`) with their tips on the chord, and each block takes the share of
+the segment's time t_s that its eq-12 length has.
 
 Lengths in mm, angles in rad, times in s.
 """
@@ -386,7 +390,7 @@ def pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, u):
 
 @njit(cache=True, parallel=True)
 def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, tcp, tip_tol, axis_tol,
-              singular_tol, k_dl, measure, room=4.0):
+              singular_tol, k_dl, measure, longest=True, room=4.0):
     """Split the cutting segments into blocks within tolerance (SPEC 9).
 
     Parameters
@@ -417,6 +421,9 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
     measure : bool
         Sample every block's deviation; else only those whose analytic bound
         (:func:`deviation_bound`) exceeds ``EXACT_SHARE`` of a tolerance, the others reporting that bound.
+    longest : bool
+        Blocks as long as the tolerance lets them be (:func:`_greedy`, issue 21 item 5); else SPEC
+        9's halving alone (:func:`_halving`; the benchmarks' "before").
     room : float
         Rows a segment the blocks get at first (more where they need it; rows not written cost no
         memory). It changes no result.
@@ -494,7 +501,8 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
                 r = base[q]
                 while True:
                     s, r, need[q], knots = _segments(s, hi[q], xyz, axis, seg, words, bc, times, ov, over_q, over_t,
-                                                     l1, l2, tcp, tip_tol, axis_tol, singular_tol, k_dl, measure, nblk,
+                                                     l1, l2, tcp, tip_tol, axis_tol, singular_tol, k_dl, measure,
+                                                     longest, nblk,
                                                      status, dev, stage, r, base[q + 1], loc, rnd, k, ku, kb, kc,
                                                      leaf_u, leaf_q, leaf_d)
                     if knots == 0:
@@ -520,10 +528,324 @@ def linearise(xyz, axis, seg, words, bc, times, over_k, over_q, over_t, l1, l2, 
     return nblk, status, dev, first, rows
 
 
+#: the largest admissible step is found to within this share of the block (a 1/32 longer block
+#: is out of tolerance; issue 21 item 5)
+REFINE = 32
+#: joint mode: a block's tool axis keeps within this many ``axis_tol`` of a(u) at the u where its
+#: tip projects onto the chord (as the planned motion's check and LinuxCNC's tests measure it;
+#: SPEC 11 allows 2 for the blended motion). The tip lags along the chord where B and C turn, and
+#: where a(u) turns fast in u (C spinning about a steep axis) that lag is an angle.
+LAG_SHARE = 1.5
+
+
+@njit(cache=True)
+def _judge(qa, qb, ta, tb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, eax, chord, tip_tol, axis_tol, measure):
+    """Tip (mm) and axis (rad) deviation of the block [fa, fb] of a segment from pose qa to qb as
+    the linearisation judges it: the analytic bounds (:func:`_bound`, :func:`chord_tip_bound`),
+    sampled (:func:`block_deviation`) where they do not show it within both tolerances, or always
+    with ``measure``; the first sample at v = 1/2 (out of tolerance there is out). ``ta, tb``: the
+    sines and cosines of the ends' B and C (:func:`_trig`); ``eax``: the segment's end axis error
+    (rad); ``chord``: its length (mm).
+
+    Returns ``(tip, axis, ok, ratio)``: ``ok`` where both are within tolerance and, in joint mode,
+    the axis within ``LAG_SHARE`` axis_tol of a(u) at the tip's projection (:func:`_lag_axis`; a
+    bound first: the axis deviation plus theta times the tip's distance from p(u(v)) over the
+    chord); ``ratio``: the largest of the three over its bound (the search's guide, deviations
+    growing as the square of the block's length)."""
+    dt, da = _bound(qa[3], qa[4], qb[3], qb[4], ta[0], tb[0], fa, fb, theta, l1, l2, tcp, eax, 0.0)
+    lag = dt          # (joint mode: the tip from p(u(v)), ends on the chord)
+    # at a singular stretch (B = 0 at an end) where the tip stands (the block's part of the chord
+    # is below the tolerance), the head turns C about it: the tip must stay within the tolerance of
+    # the point in every direction, not only of the chord (the L1 swing may run along it), so the
+    # bound decides, not the samples
+    held = -1.0
+    if not tcp and (qa[3] == 0.0 or qb[3] == 0.0) and chord * (fb - fa) <= tip_tol:
+        held = dt
+    if not (measure or tcp or dt <= tip_tol) and da <= axis_tol:
+        dt = min(dt, _chord_bound_sc(qa, qb, ta[0], ta[1], ta[2], ta[3], tb[0], tb[1], tb[2], tb[3], p0, p1,
+                                     l1, l2)[0])
+    if measure or not (dt <= tip_tol and da <= axis_tol):
+        bt, ba = dt, da
+        dt, da = _block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, 2, bt, ba, 0.0, eax)
+        if measure or (dt <= tip_tol and da <= axis_tol):
+            dt, da = _block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, bt, ba, 0.0, eax)
+    dt = max(dt, held)
+    ok = dt <= tip_tol and da <= axis_tol
+    ratio = max(dt / tip_tol, da / axis_tol)
+    if not tcp and chord > 0.0:
+        pa = da + theta * lag / chord
+        if ok and pa > LAG_SHARE * axis_tol:
+            pa = _lag_axis(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, SAMPLES)
+        ok = ok and pa <= LAG_SHARE * axis_tol
+        ratio = max(ratio, pa / (LAG_SHARE * axis_tol))
+    return dt, da, ok, ratio
+
+
+@njit(cache=True)
+def _lag_axis(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, samples):
+    """Largest angle (rad) of a joint-mode block's tool axis from a(u) at the u where its tip
+    projects onto the chord p0 p1 (clamped to [0, 1]), v = k / samples (the ends: on the chord)."""
+    dx = p1[0] - p0[0]
+    dy = p1[1] - p0[1]
+    dz = p1[2] - p0[2]
+    dd = dx * dx + dy * dy + dz * dz
+    worst = 0.0
+    for k in range(1, samples):
+        v = k / samples
+        b = qa[3] + v * (qb[3] - qa[3])
+        c = qa[4] + v * (qb[4] - qa[4])
+        sb, cb, sc, cc = math.sin(b), math.cos(b), math.sin(c), math.cos(c)
+        tx, ty, tz = tip_of(qa[0] + v * (qb[0] - qa[0]), qa[1] + v * (qb[1] - qa[1]), qa[2] + v * (qb[2] - qa[2]),
+                            sb, cb, sc, cc, l1, l2)
+        u = min(1.0, max(0.0, ((tx - p0[0]) * dx + (ty - p0[1]) * dy + (tz - p0[2]) * dz) / dd))
+        rx, ry, rz = slerp(a0, a1, theta, u)
+        ax0, ax1, ax2 = axis_of(sb, cb, sc, cc)
+        worst = max(worst, axis_angle(ax0, ax1, ax2, rx, ry, rz))
+    return worst
+
+
+@njit(cache=True)
+def _pose(u, closed, a0, a1, theta, b0, c0, singular_tol, ku, kb, kc, n, p0, p1, l1, l2, tcp):
+    """The inner block end at ``u`` (knot units): the tracked pose there (the closed form of the
+    start pose (b0, c0), else :func:`pose_at` on the knots) with its tip on the chord p(u).
+    Returns its X Y Z words, B, C and their sines and cosines (:func:`_trig`)."""
+    if closed:
+        b, c = continuous_pose(a0, a1, theta, b0, c0, u / U_ONE)
+    else:
+        b, c = pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, u)
+    t = (math.sin(b), math.cos(b), math.sin(c), math.cos(c))
+    x, y, z = _pose_words(p0, p1, u / U_ONE, t[0], t[1], t[2], t[3], l1, l2, tcp)
+    return (x, y, z, b, c), t
+
+
+@njit(cache=True, inline="always")
+def _deepest(qa, qb):
+    """Levels a block may be split to: ``MAX_LEVELS``, or ``SINGULAR_LEVELS`` where an end is
+    singular (B = 0)."""
+    return SINGULAR_LEVELS if qa[3] == 0.0 or qb[3] == 0.0 else MAX_LEVELS
+
+
+@njit(cache=True)
+def _greedy(q0, q1, t0, t1, dt0, da0, p0, p1, a0, a1, theta, closed, singular_tol, ku, kb, kc, n, l1, l2, tcp, eax,
+            chord, tip_tol, axis_tol, measure, leaf_u, leaf_q, leaf_d):
+    """Blocks of a segment out of tolerance as one block (deviation ``dt0, da0``), each as long as
+    the tolerance lets it be (issue 21 item 5): from the start, the longest block within tolerance
+    (:func:`_judge`) to within ``1 / REFINE`` of its length, then the next from its end.
+
+    Each search starts from the last block's length (the first from the square law of a deviation:
+    ``0.99 / sqrt(max(dt0 / tip_tol, da0 / axis_tol))`` of u) and goes on to where the square
+    law puts the tolerance by the last end's deviations (:func:`_judge`'s ratio), kept to at least
+    halving in, at most doubling out, and a quarter inside a bracket of an end within and one out.
+    Then one block fewer of equal parts of u, if all of them are within (the search's 1/REFINE may
+    cost a block); else, where the last block is less than half the one before, the same number of
+    equal blocks, if all are within: no short last block.
+
+    Where the square law asks for two, the two halves first: within, they are the fewest.
+
+    Writes the leaves (block ends in knot units, their poses, the blocks' [fa, fb]) to
+    ``leaf_u, leaf_q, leaf_d``; returns ``(leaves, worst tip, worst axis, failed)``. ``failed``: a
+    block shorter than SPEC 9's deepest halving was out of tolerance, or the leaves ran out; the
+    caller then halves (:func:`_halving`), as SPEC 9 does."""
+    k = max(2.0, math.ceil(math.sqrt(max(dt0 / tip_tol, da0 / axis_tol))))
+    if k == 2.0 and leaf_u.shape[0] >= 2:   # two halves within are the fewest (one block is out)
+        ok, w0, w1 = _equal(2, 0, q0, q1, t0, t1, p0, p1, a0, a1, theta, closed, singular_tol, ku, kb, kc, n, l1, l2,
+                            tcp, eax, chord, tip_tol, axis_tol, measure, leaf_u, leaf_q, leaf_d)
+        if ok:
+            return 2, w0, w1, False
+    # the length tried first: where the square law puts the tolerance
+    span = max(1, int(0.99 * U_ONE / max(1.0, math.sqrt(max(dt0 / tip_tol, da0 / axis_tol)))))
+    nl = 0
+    ua = 0
+    qa = q0
+    ta = t0
+    worst_t = 0.0
+    worst_a = 0.0
+    last = 0
+    while ua < U_ONE:
+        fa = ua / U_ONE
+        if nl >= leaf_u.shape[0]:
+            return nl, worst_t, worst_a, True
+        # an end within (good) and the first out (bad; U_ONE + 1: none known, and [0, 1] is out)
+        good = -1
+        gq, gt, gd0, gd1 = qa, ta, 0.0, 0.0
+        bad = U_ONE if ua == 0 else U_ONE + 1
+        ub = min(ua + span, bad - 1)
+        if U_ONE - ua <= span + span // REFINE:
+            ub = min(U_ONE, bad - 1)   # (the end first where it may reach it)
+        while True:
+            if ub == U_ONE:
+                qb, tb = q1, t1
+            else:
+                qb, tb = _pose(ub, closed, a0, a1, theta, q0[3], q0[4], singular_tol, ku, kb, kc, n, p0, p1, l1, l2,
+                               tcp)
+            if ub - ua < (U_ONE >> _deepest(qa, qb)):
+                return nl, worst_t, worst_a, True
+            dt, da, ok, ratio = _judge(qa, qb, ta, tb, fa, ub / U_ONE, p0, p1, a0, a1, theta, l1, l2, tcp, eax, chord,
+                                       tip_tol, axis_tol, measure)
+            ln = ub - ua
+            if ok:
+                good, gq, gt, gd0, gd1 = ub, qb, tb, dt, da
+                if good == U_ONE:
+                    break
+            else:
+                bad = ub
+            # the next end: where the square law puts the tolerance (a little inside), kept to
+            # at least halving (in), at most doubling (out), a quarter inside the bracket
+            want = ln / math.sqrt(ratio) if ratio > 0.0 else 2.0 * ln
+            want = ua + 0.99 * want
+            if good < 0:
+                ub = int(min(max(want, ua + ln // 2), ub - max(1, ln // REFINE)))
+            elif bad > U_ONE:
+                ub = int(min(max(want, good + max(1, ln // REFINE)), ua + 2 * ln, U_ONE))
+            else:
+                q = (bad - good) // 4
+                ub = int(min(max(want, good + q), bad - q))
+                if bad - good <= max(1, (good - ua) // REFINE) or ub <= good or ub >= bad:
+                    break
+        _leaf(leaf_u, leaf_q, leaf_d, nl, good, gq, fa, good / U_ONE)
+        nl += 1
+        worst_t = max(worst_t, gd0)
+        worst_a = max(worst_a, gd1)
+        last = good - ua
+        if good < U_ONE:
+            span = good - ua
+        ua, qa, ta = good, gq, gt
+    # one block fewer of equal parts (the search stops within 1/REFINE of the longest, which may
+    # cost a block), else the same number where the last is short; where all are within (the
+    # leaves' second half as scratch)
+    h = leaf_u.shape[0] // 2
+    if nl < 3 or 2 * nl > leaf_u.shape[0]:
+        return nl, worst_t, worst_a, False
+    for k in (nl - 1, nl):
+        if k == nl and 2 * last >= span:
+            break
+        ok, w0, w1 = _equal(k, h, q0, q1, t0, t1, p0, p1, a0, a1, theta, closed, singular_tol, ku, kb, kc, n, l1,
+                            l2, tcp, eax, chord, tip_tol, axis_tol, measure, leaf_u, leaf_q, leaf_d)
+        if ok:
+            _move(leaf_u, leaf_q, leaf_d, h, k)
+            return k, w0, w1, False
+    return nl, worst_t, worst_a, False
+
+
+@njit(cache=True)
+def _equal(k, at, q0, q1, t0, t1, p0, p1, a0, a1, theta, closed, singular_tol, ku, kb, kc, n, l1, l2, tcp, eax, chord,
+           tip_tol, axis_tol, measure, leaf_u, leaf_q, leaf_d):
+    """``k`` blocks of equal parts of u, written to the leaves from row ``at`` on: ``(all within
+    tolerance, worst tip, worst axis)``; it stops at the first block out."""
+    ua = 0
+    qa = q0
+    ta = t0
+    w0 = 0.0
+    w1 = 0.0
+    for j in range(1, k + 1):
+        ub = (j * U_ONE) // k
+        if j == k:
+            qb, tb = q1, t1
+        else:
+            qb, tb = _pose(ub, closed, a0, a1, theta, q0[3], q0[4], singular_tol, ku, kb, kc, n, p0, p1, l1, l2,
+                           tcp)
+        dt, da, ok, _ = _judge(qa, qb, ta, tb, ua / U_ONE, ub / U_ONE, p0, p1, a0, a1, theta, l1, l2, tcp, eax,
+                               chord, tip_tol, axis_tol, measure)
+        if not ok:
+            return False, w0, w1
+        _leaf(leaf_u, leaf_q, leaf_d, at + j - 1, ub, qb, ua / U_ONE, ub / U_ONE)
+        w0 = max(w0, dt)
+        w1 = max(w1, da)
+        ua, qa, ta = ub, qb, tb
+    return True, w0, w1
+
+
+@njit(cache=True)
+def _move(leaf_u, leaf_q, leaf_d, at, k):
+    """Rows ``at .. at + k - 1`` of the leaves to rows ``0 .. k - 1``."""
+    for j in range(k):
+        leaf_u[j] = leaf_u[at + j]
+        for q in range(5):
+            leaf_q[j, q] = leaf_q[at + j, q]
+        leaf_d[j, 0] = leaf_d[at + j, 0]
+        leaf_d[j, 1] = leaf_d[at + j, 1]
+
+
+@njit(cache=True, inline="always")
+def _leaf(leaf_u, leaf_q, leaf_d, k, ub, qb, fa, fb):
+    """Block ``k`` of a segment: its end (knot units), end pose, and part [fa, fb] of the segment."""
+    leaf_u[k] = ub
+    for q in range(5):
+        leaf_q[k, q] = qb[q]
+    leaf_d[k, 0] = fa
+    leaf_d[k, 1] = fb
+
+
+@njit(cache=True)
+def _halving(q0, q1, t0, t1, dt0, da0, st_u, st_q, st_t, p0, p1, a0, a1, theta, closed, singular_tol, ku, kb, kc, n,
+             l1, l2, tcp, eax, chord, tip_tol, axis_tol, measure, leaf_u, leaf_q, leaf_d):
+    """SPEC 9's linearisation of a segment out of tolerance as one block (deviation ``dt0, da0``):
+    split at its middle u, recursively, depth first so that the leaves come out in order, to
+    ``MAX_LEVELS`` (``SINGULAR_LEVELS`` where an end is singular). ``st_u, st_q, st_t``: the DFS
+    stack (ua, ub, level; the end poses; their sines and cosines). Returns as :func:`_greedy`;
+    ``failed``: a deepest block is out of tolerance (not admissible)."""
+    sp = 0
+    _push(st_u, st_q, st_t, 0, 0, U_ONE, 0, q0, q1, t0, t1)
+    nl = 0
+    worst_t = 0.0
+    worst_a = 0.0
+    failed = False
+    while sp >= 0:
+        ua = st_u[sp, 0]
+        ub = st_u[sp, 1]
+        lev = st_u[sp, 2]
+        qa = (st_q[sp, 0], st_q[sp, 1], st_q[sp, 2], st_q[sp, 3], st_q[sp, 4])
+        qb = (st_q[sp, 5], st_q[sp, 6], st_q[sp, 7], st_q[sp, 8], st_q[sp, 9])
+        ta = (st_t[sp, 0], st_t[sp, 1], st_t[sp, 2], st_t[sp, 3])
+        tb = (st_t[sp, 4], st_t[sp, 5], st_t[sp, 6], st_t[sp, 7])
+        sp -= 1
+        fa = ua / U_ONE
+        fb = ub / U_ONE
+        if lev == 0:
+            dt = dt0
+            da = da0
+            ok = False
+        else:
+            dt, da, ok, _ = _judge(qa, qb, ta, tb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, eax, chord, tip_tol,
+                                   axis_tol, measure)
+        # a split must leave room for the leaves of the blocks still on the stack (at the deepest
+        # level SPEC 9's tolerances alone decide)
+        if ok or lev >= _deepest(qa, qb) or nl + sp + 3 > leaf_u.shape[0]:
+            if not (dt <= tip_tol and da <= axis_tol):
+                failed = True
+            _leaf(leaf_u, leaf_q, leaf_d, nl, ub, qb, fa, fb)
+            nl += 1
+            worst_t = max(worst_t, dt)
+            worst_a = max(worst_a, da)
+            continue
+        um = (ua + ub) // 2
+        qm, tm = _pose(um, closed, a0, a1, theta, q0[3], q0[4], singular_tol, ku, kb, kc, n, p0, p1, l1, l2, tcp)
+        sp += 1                       # right half first: the left comes off the stack first
+        _push(st_u, st_q, st_t, sp, um, ub, lev + 1, qm, qb, tm, tb)
+        sp += 1
+        _push(st_u, st_q, st_t, sp, ua, um, lev + 1, qa, qm, ta, tm)
+    return nl, worst_t, worst_a, failed
+
+
+@njit(cache=True, inline="always")
+def _push(st_u, st_q, st_t, sp, ua, ub, lev, qa, qb, ta, tb):
+    """Row ``sp`` of :func:`_halving`'s stack: the block [ua, ub] at level ``lev``, its end poses
+    and their sines and cosines."""
+    st_u[sp, 0] = ua
+    st_u[sp, 1] = ub
+    st_u[sp, 2] = lev
+    for q in range(5):
+        st_q[sp, q] = qa[q]
+        st_q[sp, 5 + q] = qb[q]
+    for q in range(4):
+        st_t[sp, q] = ta[q]
+        st_t[sp, 4 + q] = tb[q]
+
+
 @njit(cache=True)
 def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, l2, tcp, tip_tol, axis_tol,
-              singular_tol, k_dl, measure, nblk, status, dev, rows, r0, r1, loc, rnd, k_round, ku, kb, kc, leaf_u,
-              leaf_q, leaf_d):
+              singular_tol, k_dl, measure, longest, nblk, status, dev, rows, r0, r1, loc, rnd, k_round, ku, kb, kc,
+              leaf_u, leaf_q, leaf_d):
     """Linearise cutting segments ``s0`` to ``s1 - 1`` (the work of :func:`linearise`, its arguments
     and outputs; ``ov``: the index of each segment's override, -1 for none).
 
@@ -609,104 +931,16 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
             status[s] = SWING
             continue
         chord = math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2)
-        # recursive bisection, depth first so that the leaves come out in order
-        sp = 0
-        st_u[0, 0] = 0
-        st_u[0, 1] = U_ONE
-        st_u[0, 2] = 0
-        for q in range(5):
-            st_q[0, q] = q0[q]
-            st_q[0, 5 + q] = q1[q]
-        for q in range(4):
-            st_t[0, q] = t0[q]
-            st_t[0, 4 + q] = t1[q]
-        nl = 0
-        worst_t = 0.0
-        worst_a = 0.0
-        failed = False
-        while sp >= 0:
-            ua = st_u[sp, 0]
-            ub = st_u[sp, 1]
-            lev = st_u[sp, 2]
-            qa = (st_q[sp, 0], st_q[sp, 1], st_q[sp, 2], st_q[sp, 3], st_q[sp, 4])
-            qb = (st_q[sp, 5], st_q[sp, 6], st_q[sp, 7], st_q[sp, 8], st_q[sp, 9])
-            ta = (st_t[sp, 0], st_t[sp, 1], st_t[sp, 2], st_t[sp, 3])
-            tb = (st_t[sp, 4], st_t[sp, 5], st_t[sp, 6], st_t[sp, 7])
-            sp -= 1
-            fa = ua / U_ONE
-            fb = ub / U_ONE
-            if lev == 0:
-                dt = dev[s, 0]
-                da = dev[s, 1]
-            else:
-                dt, da = _bound(qa[3], qa[4], qb[3], qb[4], ta[0], tb[0], fa, fb, theta, l1, l2, tcp, eax, 0.0)
-                # at a singular stretch (B = 0 at an end) where the tip stands (the block's part of
-                # the chord is below the tolerance), the head turns C about it: the tip must stay
-                # within the tolerance of the point in every direction, not only of the chord (the
-                # L1 swing may run along it), so the bound decides, not the samples
-                held = -1.0
-                if not tcp and (qa[3] == 0.0 or qb[3] == 0.0) and chord * (fb - fa) <= tip_tol:
-                    held = dt
-                if not (measure or tcp or dt <= tip_tol) and da <= axis_tol:
-                    dt = min(dt, _chord_bound_sc(qa, qb, ta[0], ta[1], ta[2], ta[3], tb[0], tb[1], tb[2], tb[3], p0, p1,
-                                                 l1, l2)[0])
-                if measure or not (dt <= tip_tol and da <= axis_tol):
-                    # v = 1/2 first: out of tolerance there is out (split), else sample all of it
-                    bt, ba = dt, da
-                    dt, da = _block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, 2, bt, ba, 0.0, eax)
-                    if measure or (dt <= tip_tol and da <= axis_tol):
-                        dt, da = _block_deviation(qa, qb, fa, fb, p0, p1, a0, a1, theta, l1, l2, tcp, SAMPLES, bt, ba,
-                                                 0.0, eax)
-                dt = max(dt, held)
-            # the deepest level: MAX_LEVELS, or SINGULAR_LEVELS where an end is singular (B = 0);
-            # and a split must leave room for the leaves of the blocks still on the stack
-            deepest = SINGULAR_LEVELS if qa[3] == 0.0 or qb[3] == 0.0 else MAX_LEVELS
-            if (dt <= tip_tol and da <= axis_tol) or lev >= deepest or nl + sp + 3 > leaf_u.shape[0]:
-                if not (dt <= tip_tol and da <= axis_tol):
-                    failed = True
-                leaf_u[nl] = ub
-                for q in range(5):
-                    leaf_q[nl, q] = qb[q]
-                leaf_d[nl, 0] = fa
-                leaf_d[nl, 1] = fb
-                nl += 1
-                worst_t = max(worst_t, dt)
-                worst_a = max(worst_a, da)
-                continue
-            um = (ua + ub) // 2
-            if closed:
-                bm, cm = continuous_pose(a0, a1, theta, q0[3], q0[4], um / U_ONE)
-            else:
-                bm, cm = pose_at(a0, a1, theta, singular_tol, ku, kb, kc, n, um)
-            sp += 1                       # right half first: the left comes off the stack first
-            st_t[sp, 0] = math.sin(bm)
-            st_t[sp, 1] = math.cos(bm)
-            st_t[sp, 2] = math.sin(cm)
-            st_t[sp, 3] = math.cos(cm)
-            xm, ym, zm = _pose_words(p0, p1, um / U_ONE, st_t[sp, 0], st_t[sp, 1], st_t[sp, 2], st_t[sp, 3], l1,
-                                     l2, tcp)
-            st_u[sp, 0] = um
-            st_u[sp, 1] = ub
-            st_u[sp, 2] = lev + 1
-            st_q[sp, 0] = xm
-            st_q[sp, 1] = ym
-            st_q[sp, 2] = zm
-            st_q[sp, 3] = bm
-            st_q[sp, 4] = cm
-            for q in range(5):
-                st_q[sp, 5 + q] = qb[q]
-            for q in range(4):
-                st_t[sp, 4 + q] = tb[q]
-            sp += 1
-            st_u[sp, 0] = ua
-            st_u[sp, 1] = um
-            st_u[sp, 2] = lev + 1
-            for q in range(5):
-                st_q[sp, q] = qa[q]
-                st_q[sp, 5 + q] = st_q[sp - 1, q]
-            for q in range(4):
-                st_t[sp, q] = ta[q]
-                st_t[sp, 4 + q] = st_t[sp - 1, q]
+        # the largest admissible steps (issue 21 item 5); where they fail, SPEC 9's halving
+        failed = True
+        if longest:
+            nl, worst_t, worst_a, failed = _greedy(q0, q1, t0, t1, dev[s, 0], dev[s, 1], p0, p1, a0, a1, theta, closed,
+                                                   singular_tol, ku, kb, kc, n, l1, l2, tcp, eax, chord, tip_tol,
+                                                   axis_tol, measure, leaf_u, leaf_q, leaf_d)
+        if failed:
+            nl, worst_t, worst_a, failed = _halving(q0, q1, t0, t1, dev[s, 0], dev[s, 1], st_u, st_q, st_t, p0, p1,
+                                                    a0, a1, theta, closed, singular_tol, ku, kb, kc, n, l1, l2, tcp,
+                                                    eax, chord, tip_tol, axis_tol, measure, leaf_u, leaf_q, leaf_d)
         if failed:
             status[s] = UNSPLIT
         dev[s, 2] = worst_t
@@ -742,6 +976,9 @@ def _segments(s0, s1, xyz, axis, seg, words, bc, times, ov, over_q, over_t, l1, 
 
 
 OUTPUTS = ("joint", "tcp")
+#: :func:`linearise`'s ``longest`` for :func:`linearise_result` (False: SPEC 9's halving alone, for
+#: benchmarks/linearise.py's comparison)
+LONGEST_STEPS = True
 
 
 @dataclass
@@ -829,7 +1066,7 @@ def linearise_result(res, output: str = "joint", tip_tol_mm: float = 0.01, axis_
         c(res.time, dtype=float), over_k[order], c(over_q[order], dtype=float), c(np.asarray(rc.time, float)[order]),
         float(m.l1_mm),
         float(m.l2_mm), output == "tcp", float(tip_tol_mm), math.radians(axis_tol_deg), math.radians(m.singular_tol_deg),
-        float(m.k_dl_mm_per_rad), bool(measure))
+        float(m.k_dl_mm_per_rad), bool(measure), LONGEST_STEPS)
     dev[:, 1] = np.degrees(dev[:, 1])
     dev[:, 3] = np.degrees(dev[:, 3])
     return Linearisation(output, float(tip_tol_mm), float(axis_tol_deg), seg, nblk, status, dev, first, rows)
