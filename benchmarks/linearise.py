@@ -32,10 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
 import laserpose.core.linearise as lin  # noqa: E402
-import laserpose.machine  # noqa: E402
 from laserpose.cli import main as cli_main  # noqa: E402
-
-PRESETS = Path(laserpose.machine.__file__).with_name("presets")
 
 
 def _parts() -> dict[str, tuple[np.ndarray, str]]:
@@ -50,12 +47,8 @@ def _parts() -> dict[str, tuple[np.ndarray, str]]:
 
 def _run(d: Path, name: str, cl: np.ndarray, variant: str, output: str, longest: bool) -> dict:
     from test_lcnc_motion import CONES
-    preset = "esamo-2545" if output == "joint" else "linuxcnc-5axiskins"
-    text = (PRESETS / f"{preset}.toml").read_text()
-    if variant == "acc5000":
-        text = text.replace("_acc_mm_s2 = 20000.0", "_acc_mm_s2 = 5000.0")
-    machine = d / f"{preset}-{variant or 'base'}.toml"
-    machine.write_text(text)
+    from test_lcnc_planner import _machine_file
+    machine = _machine_file(d, "esamo-2545" if output == "joint" else "linuxcnc-5axiskins", variant)
     offset = np.zeros(3) if output == "joint" else -np.round(cl[:, :3].mean(axis=0))
     csv = d / f"{name}.csv"
     csv.write_text("x,y,z,i,j,k\n" + "\n".join(",".join(repr(float(v)) for v in p) for p in cl) + "\n")

@@ -27,9 +27,16 @@ def _slerp(a0, a1, u):
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def _replay(qa, qb, ua, ub, p0, p1, a0, a1, l1, l2, tcp):
-    """Tip distance from the chord (mm) and axis angle from a(u) (deg) of one block, DENSE points."""
-    v = np.linspace(0.0, 1.0, DENSE + 1)
+def _angles(ax, ref):
+    """Angles (rad) between the rows of two arrays of unit vectors."""
+    return np.arctan2(np.linalg.norm(np.cross(ax, ref), axis=1), np.sum(ax * ref, axis=1))
+
+
+def _replay(qa, qb, ua, ub, p0, p1, a0, a1, l1, l2, tcp, samples=DENSE, lag=False):
+    """Tip distance from the chord (mm) and axis angle from a(u) (deg) of one block at v = k /
+    ``samples``; with ``lag`` also the axis angle (deg) from a(u) at the u of the tip's projection
+    onto the chord."""
+    v = np.linspace(0.0, 1.0, samples + 1)
     q = qa[None, :] + v[:, None] * (qb - qa)[None, :]
     b, c = q[:, 3], q[:, 4]
     sb, cb, sc, cc = np.sin(b), np.cos(b), np.sin(c), np.cos(c)
@@ -41,8 +48,9 @@ def _replay(qa, qb, ua, ub, p0, p1, a0, a1, l1, l2, tcp):
     t = np.clip((tip - p0) @ d / (d @ d), 0.0, 1.0)
     tip_dev = np.linalg.norm(tip - (p0 + t[:, None] * d), axis=1).max()
     ax = np.column_stack([sb * cc, sb * sc, cb])
-    ref = _slerp(a0, a1, ua + v * (ub - ua))
-    ang = np.degrees(np.arctan2(np.linalg.norm(np.cross(ax, ref), axis=1), np.sum(ax * ref, axis=1))).max()
+    ang = np.degrees(_angles(ax, _slerp(a0, a1, ua + v * (ub - ua)))).max()
+    if lag:
+        return tip_dev, ang, np.degrees(_angles(ax, _slerp(a0, a1, t))).max()
     return tip_dev, ang
 
 
@@ -299,23 +307,9 @@ def _within(s, qa, ua, ub, xyz, axis, b0, c0, l1, l2, tcp):
         tip = tip + np.array([l2 * math.sin(b) * math.cos(c) + l1 * math.sin(c),
                               l2 * math.sin(b) * math.sin(c) - l1 * math.cos(c), l2 * math.cos(b)])
     qb = np.array([*tip, b, c])
-    v = np.linspace(0.0, 1.0, 33)
-    q = qa[None, :] + v[:, None] * (qb - qa)[None, :]
-    sb, cb, sc, cc = np.sin(q[:, 3]), np.cos(q[:, 3]), np.sin(q[:, 4]), np.cos(q[:, 4])
-    t = q[:, :3] if tcp else np.column_stack([q[:, 0] - l2 * sb * cc - l1 * sc, q[:, 1] - l2 * sb * sc + l1 * cc,
-                                              q[:, 2] - l2 * cb])
-    d = p1 - p0
-    w = np.clip((t - p0) @ d / (d @ d), 0.0, 1.0)
-    tip_dev = np.linalg.norm(t - (p0 + w[:, None] * d), axis=1).max()
-    ax = np.column_stack([sb * cc, sb * sc, cb])
-    ref = _slerp(a0, a1, ua + v * (ub - ua))
-    ang = np.arctan2(np.linalg.norm(np.cross(ax, ref), axis=1), np.sum(ax * ref, axis=1)).max()
-    ok = tip_dev <= TIP and ang <= math.radians(AX)
-    if not tcp:     # the axis at the u of the tip's projection, within LAG_SHARE axis_tol
-        lag = _slerp(a0, a1, w)
-        ok = ok and np.arctan2(np.linalg.norm(np.cross(ax, lag), axis=1),
-                               np.sum(ax * lag, axis=1)).max() <= LAG_SHARE * math.radians(AX)
-    return ok, qb
+    tip_dev, ang, lag = _replay(qa, qb, ua, ub, p0, p1, a0, a1, l1, l2, tcp, samples=32, lag=True)
+    # joint mode: the axis at the u of the tip's projection, within LAG_SHARE axis_tol
+    return tip_dev <= TIP and ang <= AX and (tcp or lag <= LAG_SHARE * AX), qb
 
 
 def _counts(s, q0, xyz, axis, b0, c0, l1, l2, tcp):

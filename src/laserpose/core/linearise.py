@@ -646,14 +646,15 @@ def _greedy(q0, q1, t0, t1, dt0, da0, p0, p1, a0, a1, theta, closed, singular_to
     ``leaf_u, leaf_q, leaf_d``; returns ``(leaves, worst tip, worst axis, failed)``. ``failed``: a
     block shorter than SPEC 9's deepest halving was out of tolerance, or the leaves ran out; the
     caller then halves (:func:`_halving`), as SPEC 9 does."""
-    k = max(2.0, math.ceil(math.sqrt(max(dt0 / tip_tol, da0 / axis_tol))))
+    grow = math.sqrt(max(dt0 / tip_tol, da0 / axis_tol))    # the one block's length over the longest
+    k = max(2.0, math.ceil(grow))
     if k == 2.0 and leaf_u.shape[0] >= 2:   # two halves within are the fewest (one block is out)
         ok, w0, w1 = _equal(2, 0, q0, q1, t0, t1, p0, p1, a0, a1, theta, closed, singular_tol, ku, kb, kc, n, l1, l2,
                             tcp, eax, chord, tip_tol, axis_tol, measure, leaf_u, leaf_q, leaf_d)
         if ok:
             return 2, w0, w1, False
     # the length tried first: where the square law puts the tolerance
-    span = max(1, int(0.99 * U_ONE / max(1.0, math.sqrt(max(dt0 / tip_tol, da0 / axis_tol)))))
+    span = max(1, int(0.99 * U_ONE / max(1.0, grow)))
     nl = 0
     ua = 0
     qa = q0
